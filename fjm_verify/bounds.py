@@ -1,0 +1,532 @@
+"""Bounds stage: the assumption constants alpha, rho_E1, lambda_E2 and rho_k.
+
+Each constant is the extreme of a matrix function over the configuration set and the
+parameter box Sigma. Where the extreme has a closed form over the box (the diagonal E1 of the
+known-D variant, lambda_E2, max ||K||) it is computed exactly and labelled ``rigorous``.
+Elsewhere it is estimated: vectorised sampling of (q, sigma) (uniform points and random box
+vertices, where such extremes usually sit), then local optimisation (L-BFGS-B within the box)
+started from the worst samples. A sampled or optimised maximum is a LOWER estimate of the true
+maximum (a minimum an upper estimate); every such result says so (``estimate=True``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+
+from .errors import BoundsError
+from .spec import RobotSpec
+
+#: Objective of a search: (q of shape (B, n), params mapping of (B,) arrays) -> (B,) values
+#: to MAXIMISE.
+Objective = Callable[[NDArray[np.float64], Mapping[str, NDArray[np.float64]]], NDArray[np.float64]]
+
+
+@dataclass(frozen=True)
+class ConfigurationSet:
+    """The set of link positions q over which the constants are taken."""
+
+    lower: tuple[float, ...]
+    """Lower end of each joint's interval [rad or m]."""
+    upper: tuple[float, ...]
+    """Upper end of each joint's interval."""
+    source: tuple[str, ...]
+    """Per joint: 'full turn' (revolute without a range) or 'declared range'."""
+
+    def describe(self) -> list[str]:
+        return [
+            f"q{i + 1} in [{lo:.6g}, {hi:.6g}] ({src})"
+            for i, (lo, hi, src) in enumerate(zip(self.lower, self.upper, self.source, strict=True))
+        ]
+
+
+@dataclass(frozen=True)
+class ConstantEstimate:
+    """One assumption constant with the provenance of its value."""
+
+    name: str
+    """Identifier, e.g. 'rho_E1'."""
+    value: float
+    """The value used by the checks."""
+    method: str
+    """'rigorous' (closed form over the box), 'sampled', or 'optimised' (sampling + local
+    optimisation improved on the best sample)."""
+    estimate: bool
+    """True when the value is a sampled/optimised extreme: a lower estimate of a maximum, an
+    upper estimate of a minimum."""
+    witness: Mapping[str, Any]
+    """The (q, sigma) that produced the value: {'q': [...], 'sigma': {name: value}}."""
+    samples: int
+    """Number of sampled points (0 for rigorous values)."""
+    seed: int
+    """Seed of the sampler."""
+    optimizer_starts: int = 0
+    """Number of local optimisations run."""
+    best_sample: float | None = None
+    """The best value among the samples alone, before optimisation."""
+    note: str = ""
+    """What the value means, where it is not obvious."""
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "value": self.value,
+            "method": self.method,
+            "estimate": self.estimate,
+            "witness": dict(self.witness),
+            "samples": self.samples,
+            "seed": self.seed,
+            "optimizer_starts": self.optimizer_starts,
+            "best_sample": self.best_sample,
+            "note": self.note,
+        }
+
+
+@dataclass(frozen=True)
+class Constants:
+    """The constants of Assumptions 2-4 and the ingredients of rho_k (47)."""
+
+    alpha: ConstantEstimate
+    """alpha = min lambda_min(D(q, sigma)), Assumption 4 (38)."""
+    rho_E1: ConstantEstimate
+    """max ||E1|| with E1 = Kbar^-1 Dbar D^-1 K - I, Assumption 2 (18), D uncertain."""
+    rho_E1_known_D: ConstantEstimate
+    """max ||Kbar^-1 K - I||, the Remark after (18) (D known)."""
+    lambda_E2: ConstantEstimate
+    """min lambda_min(E2) with E2 = Jbar J^-1 - I, Assumption 3 (33) (see seed-errata)."""
+    k_max: ConstantEstimate
+    """max ||K(sigma)||, used by rho_k of (47)."""
+    beta: ConstantEstimate
+    """max ||D^-1 K|| over q and sigma, used by the tighter rho_k."""
+    d_known: bool
+    """Whether D is known exactly (no inertial or geometric parameter is uncertain and the
+    nominal equals the true value), so that the Remark after (18) applies."""
+    configuration: ConfigurationSet
+    """The set of q the constants cover."""
+    seed: int
+    """Seed of every draw."""
+
+    @property
+    def rho_E1_applicable(self) -> ConstantEstimate:
+        """The rho_E1 that Assumption 2 uses for this robot."""
+        return self.rho_E1_known_D if self.d_known else self.rho_E1
+
+    def rho_E1_limit(self, n: int) -> float:
+        """Limit of Assumption 2: 1/sqrt(n), or 1 when D is known (E1 diagonal)."""
+        return 1.0 if self.d_known else 1.0 / math.sqrt(n)
+
+
+@dataclass(frozen=True)
+class RhoK:
+    """rho_k >= ||P1 B1|| for a given P1, in the paper's form (47) and the tighter form."""
+
+    value: float
+    """The value used: the smaller of the two valid bounds."""
+    paper_47: float
+    """||P1|| ||K||max / alpha."""
+    tight: float
+    """||P1 [0; I]|| max ||D^-1 K||."""
+    form: str
+    """Which of the two is used ('paper-47' or 'tight')."""
+    estimate: bool
+    """True: rests on sampled alpha / beta (lower estimates of the true extremes)."""
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "value": self.value,
+            "paper_47": self.paper_47,
+            "tight": self.tight,
+            "form": self.form,
+            "estimate": self.estimate,
+            "method": "derived from alpha, k_max, beta",
+        }
+
+
+# --------------------------------------------------------------------------------------------
+# Sets and sampling
+# --------------------------------------------------------------------------------------------
+
+
+def configuration_set(spec: RobotSpec) -> ConfigurationSet:
+    """Joint intervals: the declared range, or a full turn for a revolute joint without one."""
+    lo, hi, src = [], [], []
+    for link in spec.doc.robot.links:
+        j = link.joint
+        if j.range is not None:
+            lo.append(float(j.range[0]))
+            hi.append(float(j.range[1]))
+            src.append("declared range")
+        else:  # validated: only revolute joints may omit the range
+            lo.append(-math.pi)
+            hi.append(math.pi)
+            src.append("full turn")
+    return ConfigurationSet(tuple(lo), tuple(hi), tuple(src))
+
+
+@dataclass(frozen=True)
+class _Box:
+    names: tuple[str, ...]
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+
+
+def _sigma_box(spec: RobotSpec, names: list[str] | None = None) -> _Box:
+    infos = [p for p in spec.uncertain if names is None or p.name in names]
+    return _Box(
+        tuple(p.name for p in infos),
+        np.array([p.param.min for p in infos], dtype=float),
+        np.array([p.param.max for p in infos], dtype=float),
+    )
+
+
+def _sample(
+    rng: np.random.Generator, cfg: ConfigurationSet, box: _Box, count: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Uniform q; sigma half uniform in the box, half at random box vertices."""
+    lo, hi = np.array(cfg.lower), np.array(cfg.upper)
+    q = lo + (hi - lo) * rng.random((count, lo.size))
+    width = box.upper - box.lower
+    s_uniform = box.lower + width * rng.random((count, width.size))
+    s_vertex = box.lower + width * (rng.random((count, width.size)) < 0.5)
+    pick_vertex = (np.arange(count) % 2 == 1)[:, None]
+    sigma = np.where(pick_vertex, s_vertex, s_uniform)
+    return q, sigma
+
+
+def _params(box: _Box, sigma: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+    return {name: sigma[:, k] for k, name in enumerate(box.names)}
+
+
+def _witness(cfg: ConfigurationSet, box: _Box, q: NDArray[np.float64],
+             sigma: NDArray[np.float64]) -> dict[str, Any]:
+    return {
+        "q": [float(v) for v in q],
+        "sigma": {name: float(sigma[k]) for k, name in enumerate(box.names)},
+    }
+
+
+def search_extreme(
+    objective: Objective,
+    spec: RobotSpec,
+    *,
+    name: str,
+    maximise: bool,
+    samples: int,
+    starts: int,
+    seed: int,
+    box_names: list[str] | None = None,
+    chunk: int = 20000,
+    note: str = "",
+) -> ConstantEstimate:
+    """Sample (q, sigma) over the configuration set and Sigma, then polish by local search.
+
+    Parameters
+    ----------
+    objective
+        Vectorised function of (q (B, n), params {name: (B,)}) returning (B,) values.
+    maximise
+        Search for the maximum (True) or the minimum (False).
+    samples, starts, seed
+        Sample count, number of L-BFGS-B runs from the best samples, seed of the generator.
+    box_names
+        Restrict sigma to these parameters (others stay nominal); default all uncertain ones.
+    """
+    sign = 1.0 if maximise else -1.0
+    cfg = configuration_set(spec)
+    box = _sigma_box(spec, box_names)
+    rng = np.random.default_rng([seed, _stable_hash(name)])
+    best_vals: list[NDArray[np.float64]] = []
+    best_q: list[NDArray[np.float64]] = []
+    best_s: list[NDArray[np.float64]] = []
+    keep = max(starts, 1)
+    done = 0
+    while done < samples:
+        m = min(chunk, samples - done)
+        q, sigma = _sample(rng, cfg, box, m)
+        vals = sign * np.asarray(objective(q, _params(box, sigma)), dtype=float)
+        if not np.all(np.isfinite(vals)):
+            bad = int(np.flatnonzero(~np.isfinite(vals))[0])
+            raise BoundsError(
+                f"{name}: the objective is not finite at q = {q[bad].tolist()}, "
+                f"sigma = {dict(zip(box.names, sigma[bad].tolist(), strict=True))}"
+            )
+        top = np.argsort(-vals, kind="stable")[:keep]
+        best_vals.append(vals[top])
+        best_q.append(q[top])
+        best_s.append(sigma[top])
+        done += m
+    vals = np.concatenate(best_vals)
+    qs = np.concatenate(best_q)
+    ss = np.concatenate(best_s)
+    order = np.argsort(-vals, kind="stable")[:keep]
+    vals, qs, ss = vals[order], qs[order], ss[order]
+    best_sample = float(vals[0])
+    best = (best_sample, qs[0], ss[0])
+    n = qs.shape[1]
+    lo = np.concatenate([np.array(cfg.lower), box.lower])
+    hi = np.concatenate([np.array(cfg.upper), box.upper])
+    scale = np.where(hi > lo, hi - lo, 1.0)
+
+    def f(x: NDArray[np.float64]) -> float:
+        y = lo + x * scale
+        qq = y[None, :n]
+        pp = {nm: y[n + k : n + k + 1] for k, nm in enumerate(box.names)}
+        return float(-sign * np.asarray(objective(qq, pp))[0])
+
+    for k in range(min(starts, len(vals))):
+        x0 = (np.concatenate([qs[k], ss[k]]) - lo) / scale
+        res = minimize(f, x0, method="L-BFGS-B", bounds=[(0.0, 1.0)] * x0.size,
+                       options={"maxiter": 200})
+        value = -float(res.fun)
+        if np.isfinite(value) and value > best[0]:
+            y = lo + np.clip(res.x, 0.0, 1.0) * scale
+            best = (value, y[:n], y[n:])
+    improved = best[0] > best_sample + 1e-12 * max(1.0, abs(best_sample))
+    return ConstantEstimate(
+        name=name,
+        value=sign * best[0],
+        method="optimised" if improved else "sampled",
+        estimate=True,
+        witness=_witness(cfg, box, best[1], best[2]),
+        samples=samples,
+        seed=seed,
+        optimizer_starts=min(starts, len(vals)),
+        best_sample=sign * best_sample,
+        note=note,
+    )
+
+
+def _stable_hash(text: str) -> int:
+    """A seed component derived from a name, stable across runs (unlike hash())."""
+    return int.from_bytes(text.encode()[:8].ljust(8, b"\0"), "little")
+
+
+# --------------------------------------------------------------------------------------------
+# The constants
+# --------------------------------------------------------------------------------------------
+
+
+def _stiffness_names(spec: RobotSpec) -> list[str]:
+    return [f"links[{i}].joint.stiffness" for i in range(spec.n)]
+
+
+def _rotor_names(spec: RobotSpec) -> list[str]:
+    return [f"links[{i}].joint.rotor_inertia" for i in range(spec.n)]
+
+
+def inertia_is_known(spec: RobotSpec) -> bool:
+    """True when no parameter that enters D is uncertain (the Remark after (18) applies)."""
+    drive = set(_stiffness_names(spec)) | set(_rotor_names(spec))
+    return all(p.name in drive or p.name.startswith("gravity") for p in spec.uncertain)
+
+
+def _diag_ratio_extreme(
+    spec: RobotSpec, names: list[str], fn: Callable[[float, float], float], maximise: bool,
+    name: str, seed: int, note: str,
+) -> ConstantEstimate:
+    """Extreme over the box of fn(true, nominal) per joint, attained at an interval end
+    because fn is monotone in the true value: exact."""
+    best: tuple[float, str, float] | None = None
+    for pname in names:
+        p = spec.parameter(pname)
+        for v in (p.min, p.max):
+            val = fn(v, p.nominal)
+            if best is None or (val > best[0] if maximise else val < best[0]):
+                best = (val, pname, v)
+    assert best is not None
+    return ConstantEstimate(
+        name=name, value=float(best[0]), method="rigorous", estimate=False,
+        witness={"q": None, "sigma": {best[1]: best[2]},
+                 "nominal": {best[1]: spec.parameter(best[1]).nominal}},
+        samples=0, seed=seed, note=note,
+    )
+
+
+def compute_constants(
+    spec: RobotSpec,
+    model: Any,
+    *,
+    samples: int | None = None,
+    starts: int | None = None,
+    seed: int | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Constants:
+    """Compute alpha, rho_E1 (both variants), lambda_E2 and the ingredients of rho_k.
+
+    Parameters
+    ----------
+    spec, model
+        The validated spec and its dynamics (:func:`fjm_verify.build_model`).
+    samples, starts, seed
+        Override the spec's verification block.
+    progress
+        Called with a short line before each long step.
+    """
+    ver = spec.doc.verification
+    samples = ver.samples.constants if samples is None else samples
+    starts = ver.samples.optimizer_starts if starts is None else starts
+    seed = ver.seed if seed is None else seed
+    say = progress or (lambda msg: None)
+    n = spec.n
+
+    def lam_min_d(q: NDArray[np.float64], params: Mapping[str, NDArray[np.float64]]
+                  ) -> NDArray[np.float64]:
+        return np.linalg.eigvalsh(model.inertia(q, params))[..., 0]
+
+    def d_inv_k(q: NDArray[np.float64], params: Mapping[str, NDArray[np.float64]]
+                ) -> NDArray[np.float64]:
+        d = model.inertia(q, params)
+        k = model.stiffness(params)
+        return np.linalg.solve(d, np.broadcast_to(k, d.shape))
+
+    e1_norm = _e1_norm_fn(spec, model)
+
+    def dinvk_norm(q: NDArray[np.float64], params: Mapping[str, NDArray[np.float64]]
+                   ) -> NDArray[np.float64]:
+        return np.linalg.norm(d_inv_k(q, params), ord=2, axis=(-2, -1))
+
+    say(f"alpha: min eig D over {samples} samples + {starts} local searches")
+    alpha = search_extreme(lam_min_d, spec, name="alpha", maximise=False, samples=samples,
+                           starts=starts, seed=seed,
+                           note="sampled minimum: an upper estimate of the true minimum")
+    say(f"rho_E1: max ||E1|| over {samples} samples + {starts} local searches")
+    rho_e1 = search_extreme(e1_norm, spec, name="rho_E1", maximise=True, samples=samples,
+                            starts=starts, seed=seed,
+                            note="sampled maximum: a lower estimate of the true maximum")
+    say(f"beta: max ||D^-1 K|| over {samples} samples + {starts} local searches")
+    beta = search_extreme(dinvk_norm, spec, name="beta", maximise=True, samples=samples,
+                          starts=starts, seed=seed,
+                          note="sampled maximum: a lower estimate of the true maximum")
+    rho_known = _diag_ratio_extreme(
+        spec, _stiffness_names(spec), lambda k, kb: abs(k / kb - 1.0), True, "rho_E1_known_D",
+        seed, "exact: E1 = Kbar^-1 K - I is diagonal and each entry is monotone in K_i",
+    )
+    lam_e2 = _diag_ratio_extreme(
+        spec, _rotor_names(spec), lambda j, jb: jb / j - 1.0, False, "lambda_E2", seed,
+        "exact: E2 = Jbar J^-1 - I is diagonal and each entry is monotone in J_i",
+    )
+    k_max = _diag_ratio_extreme(
+        spec, _stiffness_names(spec), lambda k, kb: k, True, "k_max", seed,
+        "exact: ||K|| = max_i K_i for diagonal K > 0",
+    )
+    return Constants(
+        alpha=alpha, rho_E1=rho_e1, rho_E1_known_D=rho_known, lambda_E2=lam_e2, k_max=k_max,
+        beta=beta, d_known=inertia_is_known(spec), configuration=configuration_set(spec),
+        seed=seed,
+    )
+
+
+def rho_k(constants: Constants, P1: NDArray[np.float64]) -> RhoK:
+    """rho_k >= ||P1 B1|| with B1 = [0; D^-1 K] (46)-(47).
+
+    Both valid bounds are computed: the paper's ||P1|| ||K|| / alpha (47) and the tighter
+    ||P1 [0; I]|| max ||D^-1 K||; the smaller is used. Both rest on sampled extremes.
+    """
+    n2 = P1.shape[0]
+    n = n2 // 2
+    lower_cols = P1[:, n:]
+    paper = float(np.linalg.norm(P1, 2) * constants.k_max.value / constants.alpha.value)
+    tight = float(np.linalg.norm(lower_cols, 2) * constants.beta.value)
+    if constants.alpha.value <= 0:
+        paper = math.inf
+    form = "tight" if tight <= paper else "paper-47"
+    return RhoK(value=min(tight, paper), paper_47=paper, tight=tight, form=form, estimate=True)
+
+
+@dataclass(frozen=True)
+class NominalRepair:
+    """Nominal values that would bring rho_E1 under its limit, re-checked by sampling."""
+
+    nominal: Mapping[str, float]
+    """Suggested nominal value per parameter (only those that change)."""
+    rho_E1: float
+    """rho_E1 recomputed with the suggested nominal values (sampled estimate)."""
+    limit: float
+    """The limit of Assumption 2 that applies."""
+    holds: bool
+    """Whether the recomputed rho_E1 is below the limit."""
+    rule: str
+    """How the values were chosen."""
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"nominal": dict(self.nominal), "rho_E1": self.rho_E1, "limit": self.limit,
+                "holds": self.holds, "rule": self.rule}
+
+
+def _e1_norm_fn(spec: RobotSpec, model: Any, nominal: Mapping[str, float] | None = None
+                ) -> Objective:
+    """||E1(q, sigma)||, E1 = Kbar^-1 Dbar(q) D(q, sigma)^-1 K(sigma) - I (16), (18).
+
+    ``nominal`` overrides nominal values (to evaluate a suggested repair); Dbar is then D at
+    those values.
+    """
+    n = spec.n
+    eye = np.eye(n)
+    nominal = dict(nominal or {})
+    kbar = np.array([nominal.get(nm, spec.parameter(nm).nominal) for nm in _stiffness_names(spec)])
+
+    def e1_norm(q: NDArray[np.float64], params: Mapping[str, NDArray[np.float64]]
+                ) -> NDArray[np.float64]:
+        d = model.inertia(q, params)
+        dbar = model.inertia(q, nominal or None)
+        k = model.stiffness(params)
+        e1 = (dbar @ np.linalg.solve(d, np.broadcast_to(k, d.shape))) / kbar[:, None] - eye
+        return np.linalg.norm(e1, ord=2, axis=(-2, -1))
+
+    return e1_norm
+
+
+def suggest_nominal(spec: RobotSpec, model: Any, constants: Constants, *, samples: int,
+                    seed: int) -> NominalRepair:
+    """Suggest nominal values that shrink rho_E1, then recompute rho_E1 with them.
+
+    Stiffness nominal -> 2 K_min K_max / (K_min + K_max), which minimises
+    max |K/Kbar - 1| over [K_min, K_max] (to (K_max - K_min) / (K_max + K_min)); every other
+    uncertain parameter that enters D -> the midpoint of its range. The result is re-checked:
+    exactly in the known-D variant, by sampling otherwise.
+    """
+    changes: dict[str, float] = {}
+    stiff = _stiffness_names(spec)
+    for info in spec.uncertain:
+        p = info.param
+        if info.name in stiff:
+            new = 2 * p.min * p.max / (p.min + p.max)
+        elif info.name.startswith("gravity") or info.name.endswith("rotor_inertia"):
+            continue
+        else:
+            new = p.midpoint
+        if not math.isclose(new, p.nominal, rel_tol=1e-12, abs_tol=1e-15):
+            changes[info.name] = new
+    if constants.d_known:
+        value = max(
+            abs(v / changes.get(nm, spec.parameter(nm).nominal) - 1.0)
+            for nm in stiff
+            for v in (spec.parameter(nm).min, spec.parameter(nm).max)
+        )
+    else:
+        value = search_extreme(_e1_norm_fn(spec, model, changes), spec, name="rho_E1",
+                               maximise=True, samples=samples, starts=0, seed=seed).value
+    limit = constants.rho_E1_limit(spec.n)
+    return NominalRepair(nominal=changes, rho_E1=float(value), limit=limit, holds=value < limit,
+                         rule="stiffness: harmonic mean of its range; inertial parameters: "
+                              "midpoint of their range")
+
+
+__all__ = [
+    "ConfigurationSet",
+    "ConstantEstimate",
+    "Constants",
+    "NominalRepair",
+    "RhoK",
+    "compute_constants",
+    "configuration_set",
+    "inertia_is_known",
+    "rho_k",
+    "search_extreme",
+    "suggest_nominal",
+]

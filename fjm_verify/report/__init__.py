@@ -1,0 +1,1 @@
+"""Report stage: certificate data -> JSON, HTML, PDF, JUnit, markdown (templates only render)."""
