@@ -319,6 +319,12 @@ def _rotor_names(spec: RobotSpec) -> list[str]:
     return [f"links[{i}].joint.rotor_inertia" for i in range(spec.n)]
 
 
+def _d_k_names(spec: RobotSpec) -> list[str]:
+    """Uncertain parameters that enter D or K (rotor inertias and gravity enter neither)."""
+    return [p.name for p in spec.uncertain
+            if not (p.name.endswith("rotor_inertia") or p.name.startswith("gravity"))]
+
+
 def inertia_is_known(spec: RobotSpec) -> bool:
     """True when no parameter that enters D is uncertain (the Remark after (18) applies)."""
     drive = set(_stiffness_names(spec)) | set(_rotor_names(spec))
@@ -390,17 +396,18 @@ def compute_constants(
                    ) -> NDArray[np.float64]:
         return np.linalg.norm(d_inv_k(q, params), ord=2, axis=(-2, -1))
 
+    link_names = _d_k_names(spec)
     say(f"alpha: min eig D over {samples} samples + {starts} local searches")
     alpha = search_extreme(lam_min_d, spec, name="alpha", maximise=False, samples=samples,
-                           starts=starts, seed=seed,
+                           starts=starts, seed=seed, box_names=link_names,
                            note="sampled minimum: an upper estimate of the true minimum")
     say(f"rho_E1: max ||E1|| over {samples} samples + {starts} local searches")
     rho_e1 = search_extreme(e1_norm, spec, name="rho_E1", maximise=True, samples=samples,
-                            starts=starts, seed=seed,
+                            starts=starts, seed=seed, box_names=link_names,
                             note="sampled maximum: a lower estimate of the true maximum")
     say(f"beta: max ||D^-1 K|| over {samples} samples + {starts} local searches")
     beta = search_extreme(dinvk_norm, spec, name="beta", maximise=True, samples=samples,
-                          starts=starts, seed=seed,
+                          starts=starts, seed=seed, box_names=link_names,
                           note="sampled maximum: a lower estimate of the true maximum")
     rho_known = _diag_ratio_extreme(
         spec, _stiffness_names(spec), lambda k, kb: abs(k / kb - 1.0), True, "rho_E1_known_D",
@@ -510,7 +517,8 @@ def suggest_nominal(spec: RobotSpec, model: Any, constants: Constants, *, sample
         )
     else:
         value = search_extreme(_e1_norm_fn(spec, model, changes), spec, name="rho_E1",
-                               maximise=True, samples=samples, starts=0, seed=seed).value
+                               maximise=True, samples=samples, starts=0, seed=seed,
+                               box_names=_d_k_names(spec)).value
     limit = constants.rho_E1_limit(spec.n)
     return NominalRepair(nominal=changes, rho_E1=float(value), limit=limit, holds=value < limit,
                          rule="stiffness: harmonic mean of its range; inertial parameters: "

@@ -7,8 +7,10 @@
 from __future__ import annotations
 
 import json
+import os
 import shlex
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +53,7 @@ def main() -> None:
 
     \b
     fjm-verify SPEC [options]   verify SPEC and write its certificate (see 'verify --help')
+    fjm-verify diff OLD NEW     compare two certificates (markdown table, gate exit code)
     fjm-verify schema           print the JSON Schema of the spec format
     """
 
@@ -64,37 +67,135 @@ def _progress(quiet: bool) -> Any:
 
 
 @main.command("verify", epilog=EXIT_CODES_HELP)
-@click.argument("spec_path", metavar="SPEC", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("spec_paths", metavar="SPEC...", nargs=-1, required=True,
+                type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Folder for the certificate [default: reports/<spec name>/].")
+              help="Folder for the certificate [default: reports/<spec name>/; with several "
+                   "specs, DIR/<spec name>/].")
 @click.option("--seed", type=click.IntRange(min=0), default=None,
               help="Seed of every random draw [default: the spec's verification.seed].")
 @click.option("--quick", is_flag=True,
               help="Reduced sample counts (for CI); recorded in the certificate and its verdict.")
+@click.option("--format", "formats", type=click.Choice(["json"]), multiple=True,
+              default=("json",), show_default=True, help="Certificate formats to write.")
+@click.option("--baseline", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="A previous certificate.json of the same spec: exit 1 when the guarantee "
+                   "regressed beyond --max-regression.")
+@click.option("--max-regression", "max_regression", type=click.FloatRange(min=0.0),
+              default=0.0, show_default=True,
+              help="Tolerated regression in percent (flipped checks always count).")
+@click.option("--junit", "junit_path", type=click.Path(dir_okay=False, path_type=Path),
+              default=None, help="Write JUnit XML, one testcase per check.")
+@click.option("--summary", "summary_path", type=click.Path(dir_okay=False, path_type=Path),
+              default=None, help="Write a markdown summary (also appended to "
+                                 "$GITHUB_STEP_SUMMARY when set).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
-def verify_cmd(spec_path: Path, out_dir: Path | None, seed: int | None, quick: bool,
+def verify_cmd(spec_paths: tuple[Path, ...], out_dir: Path | None, seed: int | None,
+               quick: bool, formats: tuple[str, ...], baseline: Path | None,
+               max_regression: float, junit_path: Path | None, summary_path: Path | None,
                quiet: bool) -> None:
-    """Verify SPEC: constants, checks, certificate.json; print a table of every check."""
+    """Verify each SPEC: constants, checks, certificate; print a table of every check.
+
+    With several specs the exit code is the worst of them.
+    """
     say = _progress(quiet)
-    code = _run_guarded(lambda: _verify(spec_path, out_dir, seed, quick, say))
-    sys.exit(code)
+    if len(spec_paths) > 1 and (baseline or junit_path or summary_path):
+        click.echo("fjm-verify: error: --baseline, --junit and --summary take a single SPEC",
+                   err=True)
+        sys.exit(EXIT_INVALID)
+    codes = []
+    for spec_path in spec_paths:
+        several = len(spec_paths) > 1
+        opts = _Outputs(None if several else out_dir, out_dir if several else None, formats,
+                        baseline, max_regression, junit_path, summary_path)
+        codes.append(_run_guarded(lambda p=spec_path, o=opts: _verify(p, o, seed, quick, say)))
+    sys.exit(max(codes))
 
 
-def _verify(spec_path: Path, out_dir: Path | None, seed: int | None, quick: bool,
-            say: Any) -> int:
+@dataclass(frozen=True)
+class _Outputs:
+    out_dir: Path | None
+    parent_dir: Path | None
+    formats: tuple[str, ...]
+    baseline: Path | None
+    max_regression: float
+    junit_path: Path | None
+    summary_path: Path | None
+
+
+def _write_text(path: Path, text: str) -> None:
+    from .report.github import OutputError
+
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write: {exc.strerror}") from None
+
+
+def _verify(spec_path: Path, o: _Outputs, seed: int | None, quick: bool, say: Any) -> int:
+    from . import gate
     from .pipeline import RunOptions, verify
-    from .report.certificate import write_json
+    from .report import github, junit, markdown
+    from .report.certificate import to_jsonable, write_json
     from .report.table import render_table
     from .spec import load_spec
 
     spec = load_spec(spec_path)
+    old = None
+    if o.baseline is not None:
+        old = gate.load_certificate(o.baseline)
+        gate.check_baseline(old, spec.name, str(o.baseline))
     command = "fjm-verify " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     cert = verify(spec, RunOptions(seed=seed, quick=quick, command=command), progress=say)
-    out = out_dir if out_dir is not None else Path("reports") / spec.name
+    if o.out_dir is not None:
+        out = o.out_dir
+    else:
+        out = (o.parent_dir or Path("reports")) / spec.name
     path = write_json(cert, out / "certificate.json")
     click.echo(render_table(cert))
     click.echo(f"certificate: {path}")
-    return EXIT_CERTIFIED if cert.verdict == "certified" else EXIT_NOT_CERTIFIED
+    data = to_jsonable(cert.as_dict())
+    decision = None
+    if old is not None:
+        decision = gate.compare(old, data, o.max_regression, old_label=str(o.baseline),
+                                new_label=str(path))
+        click.echo("")
+        click.echo(markdown.diff_table(decision))
+    if o.junit_path is not None:
+        _write_text(o.junit_path, junit.junit_xml(data, decision))
+    md = markdown.summary(data, decision)
+    if o.summary_path is not None:
+        _write_text(o.summary_path, md)
+    github.append_step_summary(md)
+    if os.environ.get("GITHUB_ACTIONS") == "true":
+        for line in github.annotations(data, spec_path.as_posix(), decision):
+            click.echo(line)
+    return gate.exit_code(data["verdict"], decision)
+
+
+@main.command("diff", epilog=EXIT_CODES_HELP)
+@click.argument("old", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("new", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--max-regression", "max_regression", type=click.FloatRange(min=0.0),
+              default=0.0, show_default=True, help="Tolerated regression in percent.")
+def diff_cmd(old: Path, new: Path, max_regression: float) -> None:
+    """Compare two certificates of the same spec; print a markdown table.
+
+    Exit 1 when NEW is not certified or regressed relative to OLD.
+    """
+
+    def run() -> int:
+        from . import gate
+        from .report import markdown
+
+        a = gate.load_certificate(old)
+        b = gate.load_certificate(new)
+        decision = gate.compare(a, b, max_regression, old_label=str(old), new_label=str(new))
+        click.echo(markdown.diff_table(decision))
+        return gate.exit_code(b["verdict"], decision)
+
+    sys.exit(_run_guarded(run))
 
 
 def _run_guarded(fn: Any) -> int:

@@ -8,7 +8,8 @@ be unit-tested without running the verification and repeated from two stored fil
 What counts as a weaker guarantee (a *regression*):
 
 * the verdict went from ``certified`` to ``not-certified``;
-* the ultimate bound d̄_z or the radius R_z of (57)-(58) grew (``lyapunov.d_z``, ``lyapunov.R_z``);
+* the ultimate bound d̄_z (57) or the radius R_z = δ_z (59) grew (``lyapunov.d_z``,
+  ``lyapunov.R_z``);
 * a check's signed margin shrank, relative to ``|old margin|``;
 * a check that held now fails, or a check of the baseline is missing from the new certificate;
 * the worst simulated ratio ``||z||/d̄_z`` grew (``simulation.worst.ratio_to_d_z``);
@@ -43,8 +44,8 @@ Value = float | bool | str | None
 
 # Lower is better for every tracked scalar except margins, where higher is better.
 _SCALARS: tuple[tuple[str, tuple[str, ...], str], ...] = (
-    ("lyapunov.d_z", ("lyapunov", "d_z"), "ultimate bound d̄_z (58)"),
-    ("lyapunov.R_z", ("lyapunov", "R_z"), "radius R_z (57)"),
+    ("lyapunov.d_z", ("lyapunov", "d_z"), "ultimate bound d̄_z (57)"),
+    ("lyapunov.R_z", ("lyapunov", "R_z"), "radius R_z = δ_z (59)"),
 )
 _SIMULATION = (
     "simulation.worst.ratio_to_d_z",
@@ -203,6 +204,36 @@ def validate_certificate(cert: Mapping[str, Any], label: str = "certificate") ->
             seen.add(chk["id"])
     if problems:
         raise BaselineError(f"{label}: malformed certificate: " + "; ".join(problems))
+
+
+def check_baseline(old: Mapping[str, Any], spec_name: str, label: str = "baseline") -> None:
+    """Check, before the verification runs, that ``old`` can serve as the baseline of a spec.
+
+    The CLI calls this right after :func:`load_certificate`, so that an unusable baseline
+    fails in a second (exit 2) instead of after the whole verification.
+
+    Parameters
+    ----------
+    old
+        The baseline certificate.
+    spec_name
+        ``RobotSpec.name`` of the spec about to be verified.
+    label
+        How to name the baseline in messages (its path).
+
+    Raises
+    ------
+    BaselineError
+        When ``old`` is not a valid certificate of schema :data:`SCHEMA` or belongs to another
+        spec.
+    """
+    validate_certificate(old, label)
+    name = old["spec"]["name"]
+    if name != spec_name:
+        raise BaselineError(
+            f"{label}: the baseline is a certificate of spec {name!r}, the spec being verified "
+            f"is {spec_name!r}; compare certificates of the same spec"
+        )
 
 
 # --------------------------------------------------------------------------------------------

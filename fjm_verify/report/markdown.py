@@ -42,6 +42,8 @@ def _num(x: Any) -> str:
 def _pct(p: float | None) -> str:
     if p is None:
         return "—"
+    if p == 0:
+        return "0 %"
     if math.isinf(p):
         return "+inf %" if p > 0 else "-inf %"
     return f"{p:+.3g} %"
@@ -96,17 +98,29 @@ def diff_table(decision: GateDecision) -> str:
     return "\n".join(lines) + "\n"
 
 
+_QUICK = "quick run: fewer samples and scenarios; not a release certificate"
+
+
+def _quick_shown(certificate: Mapping[str, Any]) -> bool:
+    """Whether the reason already says it was a quick run (the pipeline may prefix it)."""
+    return "quick" in str(certificate.get("reason") or "").lower()
+
+
+def _headline(certificate: Mapping[str, Any]) -> str:
+    name = (certificate.get("spec") or {}).get("name", "?")
+    word = "CERTIFIED" if certificate.get("verdict") == "certified" else "NOT CERTIFIED"
+    line = f"{name}: {word}"
+    return f"{line} ({_QUICK})" if certificate.get("quick") else line
+
+
 def verdict_line(certificate: Mapping[str, Any]) -> str:
     """The verdict in one line, with ``--quick`` shown whenever it applies (never silent).
 
-    Plain text that is also valid markdown; the CLI prints it on the terminal.
+    Plain text that is also valid markdown; the CLI may print it on the terminal. The quick
+    notice is not repeated when the reason already mentions the quick run.
     """
-    name = (certificate.get("spec") or {}).get("name", "?")
-    verdict = certificate.get("verdict")
-    word = "CERTIFIED" if verdict == "certified" else "NOT CERTIFIED"
-    line = f"{name}: {word}"
-    if certificate.get("quick"):
-        line += " (quick run: fewer samples and scenarios; not a release certificate)"
+    line = _headline({**certificate, "quick": certificate.get("quick")
+                      and not _quick_shown(certificate)})
     reason = certificate.get("reason")
     return f"{line}: {reason}" if reason else line
 
@@ -130,7 +144,9 @@ def summary(certificate: Mapping[str, Any], decision: GateDecision | None = None
     """
     cert = certificate
     spec = cert.get("spec") or {}
-    lines = [f"## fjm-verify: {_cell(verdict_line(cert))}", ""]
+    lines = [f"## fjm-verify: {_cell(_headline(cert))}", ""]
+    if cert.get("reason"):
+        lines += [_cell(cert["reason"]), ""]
     if spec.get("path") or spec.get("sha256"):
         sha = str(spec.get("sha256") or "")[:12]
         lines += [f"Spec `{_cell(spec.get('path', '?'))}` (sha256 `{sha}`)", ""]

@@ -1,0 +1,363 @@
+"""Bounding functions rho1 (19) and rho2 (34): fit ('auto') and verification.
+
+The uncertainty the robust terms must dominate is
+
+    robust-only:              w1 = h1,                  w2 = h2
+    computed-torque+robust:   w1 = h1 − (I + E1) h̄1,    w2 = h2 − (I + E2) h̄2
+
+(docs/theory.md). With c1 = 1 − √n ρ_E1 (1 − ρ_E1 when D is known) and c2 = 1 + λ_E2, the
+conditions (17)-(19) and (32)-(34) read ||w1|| <= c1 ρ1(z1) and ||w2|| <= c2 ρ2(z).
+
+Both are checked over the spec's operating set (the ball ||z|| <= z_radius), the parameter box
+and, for h2, the rate box of time-varying parameters, by vectorised sampling and a local
+maximisation of the ratio ||w|| / (c ρ) started from the worst samples. The result is a sampled
+estimate of the largest ratio (a lower estimate of the true one), with its witness.
+
+'auto' fits the smallest bound of the form c0 + c1 ||z||² + c2 ||z||⁴ (C∞, as (19) wants C²)
+by linear programming on samples, inflates it by the largest ratio found on fresh samples plus
+a margin, and verifies the result on another fresh set.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import linprog, minimize
+
+from .control import (
+    RhoFunction,
+    RobustController,
+    h2,
+    h2_nominal,
+    state_from_z,
+)
+from .errors import BoundsError
+from .spec import RobotSpec
+
+Array = NDArray[np.float64]
+
+#: Safety factor applied on top of the largest ratio observed when fitting 'auto'.
+AUTO_MARGIN = 1.10
+#: Powers of ||z||² in the 'auto' form.
+AUTO_DEGREE = 2
+
+
+@dataclass(frozen=True)
+class BoundCheck:
+    """Verification of one bounding function."""
+
+    name: str
+    """'rho1' or 'rho2'."""
+    rho: Mapping[str, Any]
+    """The function checked (kind, data, text)."""
+    source: str
+    """'spec' or 'auto' (fitted here)."""
+    factor: float
+    """c1 = 1 − √n ρ_E1 (or 1 − ρ_E1) for rho1, c2 = 1 + λ_E2 for rho2."""
+    ratio: float
+    """Largest ||w|| / (c ρ) found; the condition needs <= 1. A sampled estimate."""
+    holds: bool
+    """ratio <= 1 and c > 0."""
+    witness: Mapping[str, Any]
+    """State, parameters (and rates) of the largest ratio."""
+    samples: int
+    """Samples drawn for the verification."""
+    seed: int
+    method: str
+    """'sampled' or 'optimised'."""
+    region: str
+    """The set the check covers."""
+    message: str
+    """What was found, in one sentence."""
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name, "rho": dict(self.rho), "source": self.source,
+            "factor": self.factor, "ratio": self.ratio, "holds": self.holds,
+            "witness": dict(self.witness), "samples": self.samples, "seed": self.seed,
+            "method": self.method, "estimate": True, "region": self.region,
+            "message": self.message,
+        }
+
+
+# --------------------------------------------------------------------------------------------
+# Sampling the region
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Space:
+    """The sampled space: z in a ball, sigma in its box, sigma-dot in its rate box."""
+
+    dim_z: int
+    radius: float
+    names: tuple[str, ...]
+    lower: Array
+    upper: Array
+    rate_names: tuple[str, ...]
+    rate_max: Array
+
+    @property
+    def dim(self) -> int:
+        return self.dim_z + len(self.names) + len(self.rate_names)
+
+
+def _space(spec: RobotSpec, dim_z: int, with_rates: bool) -> _Space:
+    unc = spec.uncertain
+    rates = [p for p in unc if p.param.is_time_varying] if with_rates else []
+    return _Space(
+        dim_z=dim_z,
+        radius=float(spec.doc.controller.region.operating.z_radius),
+        names=tuple(p.name for p in unc),
+        lower=np.array([p.param.min for p in unc], dtype=float),
+        upper=np.array([p.param.max for p in unc], dtype=float),
+        rate_names=tuple(p.name for p in rates),
+        rate_max=np.array([p.param.rate or 0.0 for p in rates], dtype=float),
+    )
+
+
+def _draw(rng: np.random.Generator, sp: _Space, count: int) -> Array:
+    """Rows (z, sigma, sigma-dot): z uniform in the ball, towards the centre, or on the sphere;
+    sigma and sigma-dot half uniform, half at box vertices."""
+    d = rng.standard_normal((count, sp.dim_z))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    u = rng.random(count)
+    kind = np.arange(count) % 3
+    r = np.where(kind == 0, u ** (1.0 / sp.dim_z), np.where(kind == 1, u, 1.0)) * sp.radius
+    z = d * r[:, None]
+    w = sp.upper - sp.lower
+    vert = np.arange(count) % 2 == 1
+    s = sp.lower + w * np.where(vert[:, None], rng.random((count, w.size)) < 0.5,
+                                rng.random((count, w.size)))
+    rm = sp.rate_max
+    rr = rm * np.where(vert[:, None], np.sign(rng.random((count, rm.size)) - 0.5),
+                       2 * rng.random((count, rm.size)) - 1)
+    return np.concatenate([z, s, rr], axis=1)
+
+
+def _project(sp: _Space, x: Array) -> Array:
+    """Clip a row into the space (z into the ball, the rest into their boxes)."""
+    x = x.copy()
+    z = x[:, : sp.dim_z]
+    nz = np.linalg.norm(z, axis=1, keepdims=True)
+    x[:, : sp.dim_z] = z * np.minimum(1.0, sp.radius / np.maximum(nz, 1e-300))
+    a = sp.dim_z
+    b = a + len(sp.names)
+    x[:, a:b] = np.clip(x[:, a:b], sp.lower, sp.upper)
+    x[:, b:] = np.clip(x[:, b:], -sp.rate_max, sp.rate_max)
+    return x
+
+
+def _unpack(sp: _Space, x: Array) -> tuple[Array, dict[str, Array], dict[str, Array]]:
+    a = sp.dim_z
+    params = {nm: x[:, a + k] for k, nm in enumerate(sp.names)}
+    b = a + len(sp.names)
+    rates = {nm: x[:, b + k] for k, nm in enumerate(sp.rate_names)}
+    return x[:, :a], params, rates
+
+
+def _witness(sp: _Space, x: Array, n: int) -> dict[str, Any]:
+    z, params, rates = _unpack(sp, x[None, :])
+    out: dict[str, Any] = {"z": [float(v) for v in z[0]],
+                           "sigma": {k: float(v[0]) for k, v in params.items()}}
+    if rates:
+        out["sigma_rate"] = {k: float(v[0]) for k, v in rates.items()}
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# The uncertainty each robust term must dominate
+# --------------------------------------------------------------------------------------------
+
+
+def w1_norm(ctrl: RobustController, z1: Array, params: Mapping[str, Array]) -> Array:
+    """||w1||: ||h1|| (robust-only) or ||h1 − (I + E1) h̄1|| (computed torque + robust)."""
+    n = ctrl.n
+    q = z1[:, :n] + ctrl.qd
+    dq = z1[:, n:]
+    w = ctrl.h1(q, dq, params)
+    if ctrl.structure == "computed-torque+robust":
+        hbar = ctrl.h1(q, dq, ctrl.nominal)
+        m = ctrl.model
+        d = m.inertia(q, params)
+        dbar = m.inertia(q, ctrl.nominal)
+        k = np.diagonal(m.stiffness(params), axis1=-2, axis2=-1)
+        kh = np.broadcast_to(k, hbar.shape) * hbar
+        ie1h = np.einsum("bij,bj->bi", dbar, np.linalg.solve(d, kh[..., None])[..., 0])
+        w = w - ie1h / ctrl.kbar
+    return np.sqrt(np.einsum("bi,bi->b", w, w))
+
+
+def w2_norm(ctrl: RobustController, z: Array, params: Mapping[str, Array],
+            rates: Mapping[str, Array]) -> Array:
+    """||w2||: ||h2|| or ||h2 − (I + E2) h̄2||, h2 with ü1 and dσ/dt (pitfall 2)."""
+    n2 = 2 * ctrl.n
+    z1, z2 = z[:, :n2], z[:, n2:]
+    s = state_from_z(ctrl, z1, z2, params, rates)
+    w = h2(ctrl, s, z2, params)
+    if ctrl.structure == "computed-torque+robust":
+        hbar = h2_nominal(ctrl, s, z2)
+        j = np.diagonal(ctrl.model.rotor_inertia(params), axis1=-2, axis2=-1)
+        w = w - ctrl.jbar / np.broadcast_to(j, hbar.shape) * hbar
+    return np.sqrt(np.einsum("bi,bi->b", w, w))
+
+
+# --------------------------------------------------------------------------------------------
+# Search, fit, verify
+# --------------------------------------------------------------------------------------------
+
+Ratio = Callable[[Array], Array]
+
+
+def _max_ratio(ratio: Ratio, sp: _Space, rng: np.random.Generator, samples: int, starts: int,
+               chunk: int = 10000) -> tuple[float, Array, bool]:
+    """Largest ratio over samples, polished by L-BFGS-B from the worst ones."""
+    best_v = -math.inf
+    tops: list[tuple[float, Array]] = []
+    done = 0
+    while done < samples:
+        m = min(chunk, samples - done)
+        x = _draw(rng, sp, m)
+        v = ratio(x)
+        if not np.all(np.isfinite(v)):
+            bad = int(np.flatnonzero(~np.isfinite(v))[0])
+            raise BoundsError(f"bounding function check: not finite at {_witness(sp, x[bad], 0)}")
+        order = np.argsort(-v, kind="stable")[: max(starts, 1)]
+        tops.extend((float(v[i]), x[i]) for i in order)
+        done += m
+    tops.sort(key=lambda t: -t[0])
+    tops = tops[: max(starts, 1)]
+    best_v, best_x = tops[0]
+    sampled_best = best_v
+    lo = np.concatenate([-sp.radius * np.ones(sp.dim_z), sp.lower, -sp.rate_max])
+    hi = np.concatenate([sp.radius * np.ones(sp.dim_z), sp.upper, sp.rate_max])
+    span = np.where(hi > lo, hi - lo, 1.0)
+
+    def f(y: Array) -> float:
+        x = _project(sp, (lo + y * span)[None, :])
+        return -float(ratio(x)[0])
+
+    for _, x0 in tops[:starts]:
+        y0 = (x0 - lo) / span
+        res = minimize(f, y0, method="L-BFGS-B", bounds=[(0.0, 1.0)] * y0.size,
+                       options={"maxiter": 100})
+        if np.isfinite(res.fun) and -res.fun > best_v:
+            best_v = -float(res.fun)
+            best_x = _project(sp, (lo + np.clip(res.x, 0, 1) * span)[None, :])[0]
+    return best_v, best_x, best_v > sampled_best * (1 + 1e-12)
+
+
+def _fit_even_poly(r2: Array, target: Array) -> Array:
+    """Smallest c >= 0 with sum_k c_k r2^k >= target on the samples (LP, mean objective)."""
+    powers = np.stack([r2**k for k in range(AUTO_DEGREE + 1)], axis=1)
+    res = linprog(c=powers.mean(axis=0), A_ub=-powers, b_ub=-target,
+                  bounds=[(0, None)] * powers.shape[1], method="highs")
+    if res.status != 0:
+        raise BoundsError(f"the LP fitting an 'auto' bounding function failed: {res.message}")
+    return np.asarray(res.x)
+
+
+def _check(name: str, rho: RhoFunction, source: str, factor: float, ratio: Ratio,
+           sp: _Space, *, samples: int, starts: int, seed: int, n: int,
+           region: str) -> BoundCheck:
+    rng = np.random.default_rng([seed, 7, 1 if name == "rho1" else 2])
+    if factor <= 0:
+        msg = (f"{name} cannot satisfy its condition: the factor "
+               f"{'1 - sqrt(n) rho_E1' if name == 'rho1' else '1 + lambda_E2'} = {factor:.6g} "
+               "is not positive (an assumption fails)")
+        return BoundCheck(name, rho.as_dict(), source, factor, math.inf, False, {}, 0, seed,
+                          "not run", region, msg)
+    value, x, polished = _max_ratio(ratio, sp, rng, samples, starts)
+    holds = value <= 1.0
+    msg = (f"max ||w||/(c {name}) = {value:.6g} over {samples} samples"
+           + (" and local maximisation" if polished else "")
+           + (" <= 1: the bound holds where sampled" if holds
+              else f" > 1: {name} is too small at the witness"))
+    return BoundCheck(name, rho.as_dict(), source, factor, value, holds, _witness(sp, x, n),
+                      samples, seed, "optimised" if polished else "sampled", region, msg)
+
+
+def bound_rho1(spec: RobotSpec, ctrl_factory: Callable[[RhoFunction], RobustController],
+               factor: float, *, samples: int, starts: int, seed: int,
+               given: RhoFunction | None) -> tuple[RhoFunction, BoundCheck]:
+    """Fit (when ``given`` is None) and verify rho1 >= ||w1|| / c1 over the operating set.
+
+    ``ctrl_factory(rho1)`` builds the controller with that rho1 (only h1, which does not depend
+    on rho1, is evaluated here).
+    """
+    n = spec.n
+    sp = _space(spec, 2 * n, with_rates=False)
+    probe = ctrl_factory(given or RhoFunction("norm2-polynomial", 1, (1.0,), n))
+
+    def wnorm(x: Array) -> Array:
+        z1, params, _ = _unpack(sp, x)
+        return w1_norm(probe, z1, params)
+
+    region = f"||z1|| <= {sp.radius:g}, sigma in its box"
+    if given is None:
+        rho, source = _fit(sp, wnorm, 1, n, factor, samples, starts, seed), "auto"
+    else:
+        rho, source = given, "spec"
+    c = factor
+
+    def ratio(x: Array) -> Array:
+        return wnorm(x) / (c * rho(x[:, : sp.dim_z]))
+
+    return rho, _check("rho1", rho, source, factor, ratio, sp, samples=samples, starts=starts,
+                       seed=seed + 1000, n=n, region=region)
+
+
+def bound_rho2(spec: RobotSpec, ctrl: RobustController, factor: float, *, samples: int,
+               starts: int, seed: int, given: RhoFunction | None
+               ) -> tuple[RhoFunction, BoundCheck]:
+    """Fit (when ``given`` is None) and verify rho2 >= ||w2|| / c2 over the operating set,
+    with the rates of time-varying parameters in their rate box."""
+    n = spec.n
+    sp = _space(spec, 4 * n, with_rates=True)
+
+    def wnorm(x: Array) -> Array:
+        z, params, rates = _unpack(sp, x)
+        return w2_norm(ctrl, z, params, rates)
+
+    region = (f"||z|| <= {sp.radius:g}, sigma in its box"
+              + (", |dsigma/dt| <= rate" if sp.rate_names else ""))
+    if given is None:
+        rho, source = _fit(sp, wnorm, 2, n, factor, samples, starts, seed), "auto"
+    else:
+        rho, source = given, "spec"
+    n2 = 2 * n
+
+    def ratio(x: Array) -> Array:
+        z = x[:, : sp.dim_z]
+        return wnorm(x) / (factor * rho(z[:, :n2], z[:, n2:]))
+
+    return rho, _check("rho2", rho, source, factor, ratio, sp, samples=samples, starts=starts,
+                       seed=seed + 1000, n=n, region=region)
+
+
+def _fit(sp: _Space, wnorm: Ratio, subsystem: int, n: int, factor: float, samples: int,
+         starts: int, seed: int) -> RhoFunction:
+    """'auto': LP fit of ||w||/c on samples, inflated by the worst ratio on fresh samples."""
+    c = factor if factor > 0 else 1.0
+    rng = np.random.default_rng([seed, 11, subsystem])
+    x = _draw(rng, sp, samples)
+    z = x[:, : sp.dim_z]
+    r2 = np.einsum("bi,bi->b", z, z)
+    coeffs = _fit_even_poly(r2, wnorm(x) / c)
+    rho = RhoFunction("norm2-polynomial", subsystem, tuple(float(v) for v in coeffs), n)
+
+    def ratio(x: Array) -> Array:
+        zz = x[:, : sp.dim_z]
+        if subsystem == 1:
+            return wnorm(x) / (c * rho(zz))
+        return wnorm(x) / (c * rho(zz[:, : 2 * n], zz[:, 2 * n:]))
+
+    worst, _, _ = _max_ratio(ratio, sp, np.random.default_rng([seed, 13, subsystem]),
+                             samples, starts)
+    scale = AUTO_MARGIN * max(1.0, worst)
+    return RhoFunction("norm2-polynomial", subsystem, tuple(float(v) * scale for v in coeffs), n)

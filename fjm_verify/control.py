@@ -1,0 +1,378 @@
+"""Control stage: the robust controller of the seed paper, vectorised over batches.
+
+The implanted control u1 (23) is the desired motor position; the input u (36) drives the
+motors. Both are unit-vector laws with a boundary layer; in the ``computed-torque+robust``
+structure they are added to the nominal compensation -h̄1, -h̄2 and their bounding functions
+need to cover only the residual (docs/theory.md, pitfall 5).
+
+Derivatives of u1 along the motion (u̇1 for z2 (11), ü1 for h2 (31)) are directional central
+differences of u1 along the state derivative: u1 is C¹ (C² away from the layer boundary), so a
+directional difference is accurate to the step squared and needs no symbolic derivative of D̄⁻¹
+or of the bounding function. Steps are scaled to the state.
+
+Shapes: q, dq, theta, dtheta are (B, n); every returned array has a leading batch axis.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import expr
+from .spec import NormPolynomial, RhoExpression, RobotSpec
+
+Array = NDArray[np.float64]
+Params = Mapping[str, Any] | None
+
+#: Relative step of the first-order directional difference (u̇1, jerk).
+STEP1 = 1e-6
+#: Relative step of the second-order directional difference (ü1).
+STEP2 = 1e-4
+
+
+# --------------------------------------------------------------------------------------------
+# Bounding functions as the controller evaluates them
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RhoFunction:
+    """A bounding function rho(z): an expression, or a polynomial in ||z|| or ||z||².
+
+    ``subsystem`` 1: a function of z1 (rho1); 2: of z = (z1, z2) (rho2).
+    """
+
+    kind: Literal["expression", "norm-polynomial", "norm2-polynomial"]
+    """How :attr:`data` is read."""
+    subsystem: int
+    """1 for rho1(z1), 2 for rho2(z1, z2)."""
+    data: tuple[float, ...] | str
+    """Coefficients (c0, c1, ...) or the expression text."""
+    n: int
+    """Number of joints."""
+    constants: tuple[tuple[str, float], ...] = ()
+    """Spec constants available to an expression."""
+
+    def __call__(self, z1: Array, z2: Array | None = None) -> Array:
+        z1 = np.atleast_2d(z1)
+        if self.kind == "expression":
+            env = self._env(z1, z2)
+            e = expr.parse(str(self.data))
+            return np.broadcast_to(np.asarray(e(env), dtype=float), z1.shape[:1]).copy()
+        if self.subsystem == 1 or z2 is None:
+            r2 = np.einsum("bi,bi->b", z1, z1)
+        else:
+            r2 = np.einsum("bi,bi->b", z1, z1) + np.einsum("bi,bi->b", z2, z2)
+        coeffs = np.asarray(self.data, dtype=float)
+        base = r2 if self.kind == "norm2-polynomial" else np.sqrt(r2)
+        return np.polynomial.polynomial.polyval(base, coeffs)
+
+    def _env(self, z1: Array, z2: Array | None) -> dict[str, Any]:
+        n = self.n
+        env: dict[str, Any] = dict(self.constants)
+        for i in range(n):
+            env[f"e{i + 1}"] = z1[:, i]
+            env[f"de{i + 1}"] = z1[:, n + i]
+        r1 = np.sqrt(np.einsum("bi,bi->b", z1, z1))
+        env["z1norm"] = r1
+        if z2 is not None:
+            z2 = np.atleast_2d(z2)
+            for i in range(n):
+                env[f"s{i + 1}"] = z2[:, i]
+                env[f"ds{i + 1}"] = z2[:, n + i]
+            r2 = np.sqrt(np.einsum("bi,bi->b", z2, z2))
+            env["z2norm"] = r2
+            env["znorm"] = np.sqrt(r1**2 + r2**2)
+        else:
+            env["znorm"] = r1
+        return env
+
+    def describe(self) -> str:
+        if self.kind == "expression":
+            return f"expression: {self.data}"
+        var = "||z1||" if self.subsystem == 1 else "||z||"
+        powers = 2 if self.kind == "norm2-polynomial" else 1
+        terms = [f"{c:.6g}" + (f" {var}^{k * powers}" if k else "")
+                 for k, c in enumerate(self.data) if c != 0]
+        return " + ".join(terms) or "0"
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "subsystem": self.subsystem,
+                "data": self.data if isinstance(self.data, str) else list(self.data),
+                "text": self.describe()}
+
+
+def rho_from_spec(spec: RobotSpec, which: int) -> RhoFunction | None:
+    """The spec's rho1 (which=1) or rho2 (which=2); None when it is 'auto'."""
+    ctl = spec.doc.controller
+    raw = ctl.rho1 if which == 1 else ctl.rho2
+    consts = tuple(sorted(spec.constants.items()))
+    if isinstance(raw, RhoExpression):
+        return RhoFunction("expression", which, raw.expression, spec.n, consts)
+    if isinstance(raw, NormPolynomial):
+        return RhoFunction("norm-polynomial", which, tuple(raw.norm_polynomial), spec.n, consts)
+    return None
+
+
+# --------------------------------------------------------------------------------------------
+# The controller
+# --------------------------------------------------------------------------------------------
+
+
+def unit_vector_sin(mu: Array, rho: Array, eps: float) -> Array:
+    """u1 of (23), componentwise: −sign(μ_i) ρ outside the layer, −sin(π μ_i / 2ε) ρ inside."""
+    x = mu / eps
+    inside = np.abs(x) <= 1.0
+    return -np.where(inside, np.sin(0.5 * np.pi * np.clip(x, -1.0, 1.0)), np.sign(x)) * rho[:, None]
+
+
+def unit_vector_linear(mu: Array, rho: Array, eps: float) -> Array:
+    """u of (36): −μ/||μ|| ρ outside the layer, −μ ρ/ε inside."""
+    norm = np.sqrt(np.einsum("bi,bi->b", mu, mu))
+    scale = np.where(norm > eps, 1.0 / np.maximum(norm, 1e-300), 1.0 / eps)
+    return -mu * (scale * rho)[:, None]
+
+
+@dataclass(frozen=True)
+class RobustController:
+    """The controller (23), (36) for one spec, with its Lyapunov matrices.
+
+    The controller knows only nominal values: D̄, C̄, Ḡ, K̄, J̄ come from ``model`` at
+    ``nominal`` (None: the spec's nominal values).
+    """
+
+    model: Any
+    """The dynamics (fjm_verify.model.RobotModel)."""
+    qd: Array
+    """Setpoint q_d."""
+    L11: Array
+    L21: Array
+    L12: Array
+    L22: Array
+    P1: Array
+    """Lyapunov matrix of subsystem 1 (25)."""
+    P2: Array
+    """Lyapunov matrix of subsystem 2 (37)."""
+    eps1: float
+    eps2: float
+    rho1: RhoFunction
+    rho2: RhoFunction
+    structure: str
+    """'robust-only' or 'computed-torque+robust'."""
+    kbar: Array
+    """Nominal stiffness diagonal."""
+    jbar: Array
+    """Nominal rotor-inertia diagonal."""
+    nominal: Mapping[str, float] | None = None
+    """Parameter values of the controller's model; None: the spec's nominal values."""
+
+    @property
+    def n(self) -> int:
+        return int(self.qd.size)
+
+    # ---- subsystem 1 ---------------------------------------------------------------------
+
+    def z1(self, q: Array, dq: Array) -> Array:
+        """z1 = (q − q_d, q̇)."""
+        return np.concatenate([q - self.qd, dq], axis=-1)
+
+    def h1(self, q: Array, dq: Array, params: Params) -> Array:
+        """h1 of (15) at parameters ``params``: K̄⁻¹D̄ (L11 e + L21 q̇ − D⁻¹(C q̇ + G + K q))."""
+        m = self.model
+        d = m.inertia(q, params)
+        k = _diag(m.stiffness(params), q.shape[0])
+        rhs = m.bias(q, dq, params) + k * q
+        acc = np.linalg.solve(d, rhs[..., None])[..., 0]
+        inner = self.L11 * (q - self.qd) + self.L21 * dq - acc
+        dbar = m.inertia(q, self.nominal)
+        return np.einsum("bij,bj->bi", dbar, inner) / self.kbar
+
+    def alpha1(self, q: Array, dq: Array) -> Array:
+        """α1 = B̄1ᵀ P1 z1 = K̄ D̄⁻¹ (P1 z1)_lower."""
+        n = self.n
+        w = (self.z1(q, dq) @ self.P1.T)[:, n:]
+        dbar = self.model.inertia(q, self.nominal)
+        return self.kbar * np.linalg.solve(dbar, w[..., None])[..., 0]
+
+    def u1_robust(self, q: Array, dq: Array) -> Array:
+        """The robust part of u1 (23)."""
+        rho = self.rho1(self.z1(q, dq))
+        mu = self.alpha1(q, dq) * rho[:, None]
+        return unit_vector_sin(mu, rho, self.eps1)
+
+    def u1(self, q: Array, dq: Array) -> Array:
+        """Implanted control u1: (23), plus −h̄1 in the computed-torque structure."""
+        v = self.u1_robust(q, dq)
+        if self.structure == "computed-torque+robust":
+            v = v - self.h1(q, dq, self.nominal)
+        return v
+
+    def u1_dot(self, q: Array, dq: Array, ddq: Array) -> Array:
+        """du1/dt along (q̇, q̈), by a central directional difference."""
+        h = _step(STEP1, np.concatenate([q, dq], -1), np.concatenate([dq, ddq], -1))
+        hc = h[:, None]
+        up = self.u1(q + hc * dq, dq + hc * ddq)
+        dn = self.u1(q - hc * dq, dq - hc * ddq)
+        return (up - dn) / (2 * hc)
+
+    def u1_ddot(self, q: Array, dq: Array, ddq: Array, dddq: Array) -> Array:
+        """d²u1/dt² along the motion: u1(z1(t ± h)) with z1(t ± h) to second order in h."""
+        h = _step(STEP2, np.concatenate([q, dq], -1), np.concatenate([dq, ddq], -1))
+        hc = h[:, None]
+        qp = q + hc * dq + 0.5 * hc**2 * ddq
+        vp = dq + hc * ddq + 0.5 * hc**2 * dddq
+        qm = q - hc * dq + 0.5 * hc**2 * ddq
+        vm = dq - hc * ddq + 0.5 * hc**2 * dddq
+        return (self.u1(qp, vp) - 2 * self.u1(q, dq) + self.u1(qm, vm)) / hc**2
+
+    # ---- subsystem 2 ---------------------------------------------------------------------
+
+    def z2(self, q: Array, dq: Array, theta: Array, dtheta: Array, ddq: Array) -> Array:
+        """z2 = (θ − u1, θ̇ − u̇1) (11), with the link acceleration ``ddq`` the controller uses."""
+        return np.concatenate([theta - self.u1(q, dq), dtheta - self.u1_dot(q, dq, ddq)], -1)
+
+    def u_robust(self, z1: Array, z2: Array) -> Array:
+        """The robust part of u (36)."""
+        n = self.n
+        rho = self.rho2(z1, z2)
+        alpha2 = (z2 @ self.P2.T)[:, n:] / self.jbar
+        return unit_vector_linear(alpha2 * rho[:, None], rho, self.eps2)
+
+
+def _diag(mat: Array, batch: int) -> Array:
+    d = np.diagonal(np.asarray(mat), axis1=-2, axis2=-1)
+    return np.broadcast_to(d, (batch, d.shape[-1]))
+
+
+def _step(rel: float, x: Array, v: Array) -> Array:
+    """Per-row step so that the perturbation h·v is about rel·(1 + ||x||)."""
+    xn = np.sqrt(np.einsum("bi,bi->b", x, x))
+    vn = np.sqrt(np.einsum("bi,bi->b", v, v))
+    return rel * (1.0 + xn) / np.maximum(vn, 1.0)
+
+
+def build_controller(spec: RobotSpec, model: Any, P1: Array, P2: Array, rho1: RhoFunction,
+                     rho2: RhoFunction, *, gains: Mapping[str, Array] | None = None,
+                     nominal: Mapping[str, float] | None = None) -> RobustController:
+    """The controller of ``spec`` with the given Lyapunov matrices and bounding functions."""
+    ctl = spec.doc.controller
+    g = dict(gains or {})
+    nom = dict(nominal or {})
+
+    def gain(name: str) -> Array:
+        return np.asarray(g.get(name, getattr(ctl, name)), dtype=float)
+
+    kbar = np.array([nom.get(f"links[{i}].joint.stiffness",
+                             spec.parameter(f"links[{i}].joint.stiffness").nominal)
+                     for i in range(spec.n)])
+    jbar = np.array([nom.get(f"links[{i}].joint.rotor_inertia",
+                             spec.parameter(f"links[{i}].joint.rotor_inertia").nominal)
+                     for i in range(spec.n)])
+    return RobustController(
+        model=model, qd=np.asarray(spec.setpoint, dtype=float), L11=gain("L11"),
+        L21=gain("L21"), L12=gain("L12"), L22=gain("L22"), P1=np.asarray(P1, dtype=float),
+        P2=np.asarray(P2, dtype=float), eps1=float(ctl.eps1), eps2=float(ctl.eps2), rho1=rho1,
+        rho2=rho2, structure=ctl.structure, kbar=kbar, jbar=jbar, nominal=nominal or None,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# The plant as the analysis sees it
+# --------------------------------------------------------------------------------------------
+
+
+def link_acceleration(model: Any, q: Array, dq: Array, theta: Array, params: Params) -> Array:
+    """q̈ = D⁻¹ (K(θ − q) − C q̇ − G), from the first line of (3)."""
+    d = model.inertia(q, params)
+    k = _diag(model.stiffness(params), q.shape[0])
+    rhs = k * (theta - q) - model.bias(q, dq, params)
+    return np.linalg.solve(d, rhs[..., None])[..., 0]
+
+
+def _shift(params: Params, rates: Mapping[str, Array] | None, h: Array) -> Params:
+    if not rates:
+        return params
+    base = dict(params or {})
+    out = dict(base)
+    for name, r in rates.items():
+        out[name] = np.asarray(base[name]) + h * np.asarray(r)
+    return out
+
+
+def link_jerk(model: Any, q: Array, dq: Array, theta: Array, dtheta: Array, ddq: Array,
+              params: Params, rates: Mapping[str, Array] | None = None) -> Array:
+    """q⃛ = d/dt q̈ along (q̇, q̈, θ̇, σ̇): a central directional difference.
+
+    ``rates`` maps parameter names to dσ/dt (time-varying parameters); those names must be in
+    ``params``.
+    """
+    x = np.concatenate([q, dq, theta], -1)
+    v = np.concatenate([dq, ddq, dtheta], -1)
+    h = _step(STEP1, x, v)
+    hc = h[:, None]
+    up = link_acceleration(model, q + hc * dq, dq + hc * ddq, theta + hc * dtheta,
+                           _shift(params, rates, h))
+    dn = link_acceleration(model, q - hc * dq, dq - hc * ddq, theta - hc * dtheta,
+                           _shift(params, rates, -h))
+    return (up - dn) / (2 * hc)
+
+
+@dataclass(frozen=True)
+class Subsystem2State:
+    """The physical state reconstructed from (z1, z2), with the derivatives h2 needs."""
+
+    q: Array
+    dq: Array
+    theta: Array
+    dtheta: Array
+    ddq: Array
+    dddq: Array
+    u1: Array
+    u1_dot: Array
+    u1_ddot: Array
+
+
+def state_from_z(ctrl: RobustController, z1: Array, z2: Array, params: Params,
+                 rates: Mapping[str, Array] | None = None) -> Subsystem2State:
+    """Invert the state transformation (11) at true parameters ``params``.
+
+    θ = Z3 + u1(z1); q̈ from the plant; θ̇ = Z4 + u̇1 with the true q̈ (the analysis'
+    information model); q⃛ along the motion, including dσ/dt.
+    """
+    n = ctrl.n
+    q = z1[:, :n] + ctrl.qd
+    dq = z1[:, n:]
+    u1 = ctrl.u1(q, dq)
+    theta = z2[:, :n] + u1
+    ddq = link_acceleration(ctrl.model, q, dq, theta, params)
+    u1d = ctrl.u1_dot(q, dq, ddq)
+    dtheta = z2[:, n:] + u1d
+    dddq = link_jerk(ctrl.model, q, dq, theta, dtheta, ddq, params, rates)
+    u1dd = ctrl.u1_ddot(q, dq, ddq, dddq)
+    return Subsystem2State(q, dq, theta, dtheta, ddq, dddq, u1, u1d, u1dd)
+
+
+def h2(ctrl: RobustController, s: Subsystem2State, z2: Array, params: Params) -> Array:
+    """h2 of (31), derived: J̄ (L12 Z3 + L22 Z4 − J⁻¹K(θ − q) − ü1) (docs/theory.md)."""
+    n = ctrl.n
+    batch = z2.shape[0]
+    k = _diag(ctrl.model.stiffness(params), batch)
+    j = _diag(ctrl.model.rotor_inertia(params), batch)
+    inner = ctrl.L12 * z2[:, :n] + ctrl.L22 * z2[:, n:] - k * (s.theta - s.q) / j - s.u1_ddot
+    return ctrl.jbar * inner
+
+
+def h2_nominal(ctrl: RobustController, s: Subsystem2State, z2: Array) -> Array:
+    """h̄2: h2 as the controller computes it from its nominal model (σ̇ = 0)."""
+    nominal = ctrl.nominal
+    ddq = link_acceleration(ctrl.model, s.q, s.dq, s.theta, nominal)
+    dddq = link_jerk(ctrl.model, s.q, s.dq, s.theta, s.dtheta, ddq, nominal)
+    u1dd = ctrl.u1_ddot(s.q, s.dq, ddq, dddq)
+    n = ctrl.n
+    inner = (ctrl.L12 * z2[:, :n] + ctrl.L22 * z2[:, n:]
+             - ctrl.kbar * (s.theta - s.q) / ctrl.jbar - u1dd)
+    return ctrl.jbar * inner

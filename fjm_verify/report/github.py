@@ -1,0 +1,172 @@
+"""GitHub Actions outputs and the terminal rules that CI depends on.
+
+* :func:`annotations`: ``::error file=...,title=...::message`` workflow commands, one per
+  failing check and per regression, pointing at the spec so the pull request shows them on the
+  changed file.
+* :func:`append_step_summary`: append markdown to the file named by ``GITHUB_STEP_SUMMARY``.
+* :func:`colour_enabled`, :func:`progress_enabled`: colour and progress bars only on an
+  interactive terminal outside CI.
+
+Escaping follows the workflow-command rules of GitHub's runner (the same as ``@actions/core``):
+in the message ``%``, CR and LF become ``%25``, ``%0D``, ``%0A``; in a property value ``:`` and
+``,`` also become ``%3A`` and ``%2C``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, TextIO
+
+from ..errors import EXIT_INCOMPLETE, FjmError
+from ..gate import GateDecision
+
+
+class OutputError(FjmError):
+    """A report could not be written (exit code 3: the run's outputs are incomplete)."""
+
+    exit_code = EXIT_INCOMPLETE
+
+
+def escape_data(text: str) -> str:
+    """Escape the message part of a workflow command."""
+    return text.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
+
+
+def escape_property(text: str) -> str:
+    """Escape a property value (``file=``, ``title=``) of a workflow command."""
+    return escape_data(text).replace(":", "%3A").replace(",", "%2C")
+
+
+def _command(kind: str, props: Mapping[str, str], message: str) -> str:
+    inner = ",".join(f"{k}={escape_property(v)}" for k, v in props.items())
+    return f"::{kind} {inner}::{escape_data(message)}"
+
+
+def _fmt(x: Any) -> str:
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        return "n/a" if x is None else str(x)
+    return f"{float(x):.6g}"
+
+
+# The name the CLI contract asks for; it rebinds the ``__future__`` feature object, which is
+# harmless at run time (the future import acts at compile time) but mypy sees a redefinition.
+def annotations(  # type: ignore[no-redef]
+    certificate: Mapping[str, Any],
+    spec_path: str | os.PathLike[str],
+    decision: GateDecision | None = None,
+) -> list[str]:
+    """Workflow-command lines that annotate the spec with every failure.
+
+    Parameters
+    ----------
+    certificate
+        A certificate.json document.
+    spec_path
+        The spec as a path relative to the repository root (what GitHub matches against the
+        changed files); backslashes are turned into slashes.
+    decision
+        The baseline comparison; each regression becomes an annotation too.
+
+    Returns
+    -------
+    list of str
+        One ``::error file=<spec>,title=<check id>::<message>`` line per failing check, one
+        ``title=regression <metric>`` line per regression, and one ``title=verdict`` line when
+        the certificate is not certified although no check failed (so a red run is always
+        explained). Print them to stdout, each on its own line.
+    """
+    file = os.fspath(spec_path).replace("\\", "/")
+    quick = " [quick run]" if certificate.get("quick") else ""
+    lines: list[str] = []
+    failing = [c for c in certificate.get("checks") or [] if not c.get("holds")]
+    for chk in failing:
+        eq = f" {chk['equation']}" if chk.get("equation") else ""
+        detail = (f"needs value {chk.get('relation', '?')} {_fmt(chk.get('limit'))}, got "
+                  f"{_fmt(chk.get('value'))} (margin {_fmt(chk.get('margin'))}), "
+                  f"eq.{eq or ' n/a'}")
+        message = f"{chk.get('message', '')}\n{detail}{quick}".lstrip("\n")
+        lines.append(_command("error", {"file": file, "title": str(chk.get("id"))}, message))
+    if certificate.get("verdict") != "certified" and not failing:
+        reason = str(certificate.get("reason") or "not certified")
+        lines.append(_command("error", {"file": file, "title": "verdict"}, reason + quick))
+    if decision is not None:
+        for reg in decision.regressions:
+            lines.append(_command("error", {"file": file, "title": f"regression {reg.metric}"},
+                                  reg.message + quick))
+    return lines
+
+
+def append_step_summary(markdown: str, env: Mapping[str, str] | None = None) -> Path | None:
+    """Append ``markdown`` to the GitHub step summary, when ``GITHUB_STEP_SUMMARY`` names one.
+
+    Parameters
+    ----------
+    markdown
+        The text (e.g. :func:`fjm_verify.report.markdown.summary`).
+    env
+        The environment; ``os.environ`` when None.
+
+    Returns
+    -------
+    Path or None
+        The file appended to, or None when ``GITHUB_STEP_SUMMARY`` is unset or empty.
+
+    Raises
+    ------
+    OutputError
+        When the file cannot be written.
+    """
+    environ = os.environ if env is None else env
+    target = environ.get("GITHUB_STEP_SUMMARY", "")
+    if not target:
+        return None
+    path = Path(target)
+    text = markdown if markdown.endswith("\n") else markdown + "\n"
+    try:
+        with path.open("a", encoding="utf-8") as fh:
+            fh.write(text + "\n")
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot append the step summary: {exc.strerror}") from None
+    return path
+
+
+def _flag(env: Mapping[str, str], name: str) -> bool:
+    """Whether a CI-style variable is set: present, non-empty, and not 0/false/no."""
+    value = env.get(name)
+    return value is not None and value.strip().lower() not in ("", "0", "false", "no")
+
+
+def _is_tty(stream: TextIO | Any) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):  # no isatty, closed, or detached
+        return False
+
+
+def progress_enabled(stream: TextIO | Any, env: Mapping[str, str] | None = None) -> bool:
+    """Whether to draw progress bars on ``stream``.
+
+    False when ``stream`` is not a terminal, when ``CI`` or ``GITHUB_ACTIONS`` is set (CI logs
+    keep every redraw), or on a dumb terminal (``TERM=dumb``). Otherwise plain progress lines
+    are the caller's fallback.
+    """
+    environ = os.environ if env is None else env
+    if not _is_tty(stream):
+        return False
+    if _flag(environ, "CI") or _flag(environ, "GITHUB_ACTIONS"):
+        return False
+    return environ.get("TERM") != "dumb"
+
+
+def colour_enabled(stream: TextIO | Any, env: Mapping[str, str] | None = None) -> bool:
+    """Whether to colour output on ``stream``.
+
+    The rule of :func:`progress_enabled`, and also False when ``NO_COLOR`` is set to anything
+    non-empty (https://no-color.org).
+    """
+    environ = os.environ if env is None else env
+    if environ.get("NO_COLOR", ""):
+        return False
+    return progress_enabled(stream, environ)
