@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linprog, minimize
+from scipy.optimize import linprog
 
 from .control import (
     RhoFunction,
@@ -37,6 +37,7 @@ from .control import (
     state_from_z,
 )
 from .errors import BoundsError
+from .optimise import maximise_in_box
 from .spec import RobotSpec
 
 Array = NDArray[np.float64]
@@ -236,19 +237,14 @@ def _max_ratio(ratio: Ratio, sp: _Space, rng: np.random.Generator, samples: int,
     sampled_best = best_v
     lo = np.concatenate([-sp.radius * np.ones(sp.dim_z), sp.lower, -sp.rate_max])
     hi = np.concatenate([sp.radius * np.ones(sp.dim_z), sp.upper, sp.rate_max])
-    span = np.where(hi > lo, hi - lo, 1.0)
 
-    def f(y: Array) -> float:
-        x = _project(sp, (lo + y * span)[None, :])
-        return -float(ratio(x)[0])
+    def batch(x: Array) -> Array:
+        return ratio(_project(sp, x))
 
     for _, x0 in tops[:starts]:
-        y0 = (x0 - lo) / span
-        res = minimize(f, y0, method="L-BFGS-B", bounds=[(0.0, 1.0)] * y0.size,
-                       options={"maxiter": 100})
-        if np.isfinite(res.fun) and -res.fun > best_v:
-            best_v = -float(res.fun)
-            best_x = _project(sp, (lo + np.clip(res.x, 0, 1) * span)[None, :])[0]
+        value, x = maximise_in_box(batch, x0, lo, hi)
+        if np.isfinite(value) and value > best_v:
+            best_v, best_x = value, _project(sp, x[None, :])[0]
     return best_v, best_x, best_v > sampled_best * (1 + 1e-12)
 
 

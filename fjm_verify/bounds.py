@@ -18,9 +18,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import minimize
 
 from .errors import BoundsError
+from .optimise import maximise_in_box
 from .spec import RobotSpec
 
 #: Objective of a search: (q of shape (B, n), params mapping of (B,) arrays) -> (B,) values
@@ -270,21 +270,14 @@ def search_extreme(
     n = qs.shape[1]
     lo = np.concatenate([np.array(cfg.lower), box.lower])
     hi = np.concatenate([np.array(cfg.upper), box.upper])
-    scale = np.where(hi > lo, hi - lo, 1.0)
 
-    def f(x: NDArray[np.float64]) -> float:
-        y = lo + x * scale
-        qq = y[None, :n]
-        pp = {nm: y[n + k : n + k + 1] for k, nm in enumerate(box.names)}
-        return float(-sign * np.asarray(objective(qq, pp))[0])
+    def batch(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        pp = {nm: x[:, n + k] for k, nm in enumerate(box.names)}
+        return sign * np.asarray(objective(x[:, :n], pp), dtype=float)
 
     for k in range(min(starts, len(vals))):
-        x0 = (np.concatenate([qs[k], ss[k]]) - lo) / scale
-        res = minimize(f, x0, method="L-BFGS-B", bounds=[(0.0, 1.0)] * x0.size,
-                       options={"maxiter": 200})
-        value = -float(res.fun)
+        value, y = maximise_in_box(batch, np.concatenate([qs[k], ss[k]]), lo, hi)
         if np.isfinite(value) and value > best[0]:
-            y = lo + np.clip(res.x, 0.0, 1.0) * scale
             best = (value, y[:n], y[n:])
     improved = best[0] > best_sample + 1e-12 * max(1.0, abs(best_sample))
     return ConstantEstimate(

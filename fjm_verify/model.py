@@ -1,0 +1,629 @@
+"""Model stage: :class:`~fjm_verify.spec.RobotSpec` -> rigid-link dynamics of Spong's model.
+
+The elastic-joint robot of the seed paper, eq. (2)-(3) (Spong's model)::
+
+    D(q, σ) q̈ + C(q, q̇, σ) q̇ + G(q, σ) + K(σ) (q − θ) = 0
+    J(σ) θ̈ + K(σ) (θ − q) = u
+
+:func:`build_model` turns a validated spec into a :class:`RobotModel` that evaluates D, C, G,
+K and J for batches of configurations and of parameter values. D is the inertia of the links
+only; each rotor's inertia about its own axis is the diagonal matrix J.
+
+Method (see ``docs/model.md``): a vectorised spatial-vector formulation in base-frame
+coordinates. Forward kinematics gives each joint's unit twist s_k and each body's spatial
+inertia about the base origin; composite inertias are suffix sums over the chain. Then
+
+* D_kj = s_k · (I^C_j s_j) for k <= j (composite-rigid-body algorithm),
+* C is the Christoffel-symbol matrix, assembled as C = ½ (Ḋ + M − Mᵀ) with M = ∂(D q̇)/∂q;
+  Ḋ and M come from exact closed-form derivatives of the chain (no finite differences),
+* G_k = ∂P/∂q_k from composite masses and first moments,
+* C q̇ + G (``bias``) by the recursive Newton-Euler algorithm, O(n) per configuration.
+
+Everything is O(n²) per configuration, evaluated with numpy on arrays whose last axis is the
+batch; a loop runs over joints, never over samples. Large batches are processed in chunks of
+:data:`CHUNK` configurations to bound memory.
+
+Units are SI: m, kg, kg m², rad, N m (N for prismatic joints).
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, TypeAlias
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import ModelError
+from .spec import RobotSpec
+
+#: Configurations evaluated per chunk; bounds the working memory (about 60 n² kB per chunk).
+CHUNK = 4096
+
+Scalar: TypeAlias = float | NDArray[np.float64]
+"""A parameter value inside the model: a float, or an array of shape (B,) (one per sample)."""
+
+_INERTIA_KEYS = ("xx", "yy", "zz", "xy", "xz", "yz")
+# (row, column) of each inertia key in the 3x3 tensor
+_INERTIA_POS = {"xx": (0, 0), "yy": (1, 1), "zz": (2, 2), "xy": (0, 1), "xz": (0, 2),
+                "yz": (1, 2)}
+
+
+# --------------------------------------------------------------------------------------------
+# Static description of the chain (built once per spec)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _Joint:
+    """Geometry and parameter names of joint i and link i (everything that is not a number)."""
+
+    revolute: bool
+    convention: str
+    # convention dh
+    cos_alpha: float = 1.0
+    sin_alpha: float = 0.0
+    theta: float = 0.0        # fixed DH theta of a prismatic joint
+    offset: float = 0.0
+    a_name: str = ""
+    d_name: str = ""
+    # convention origin-axis
+    rot: NDArray[np.float64] = field(default_factory=lambda: np.eye(3))  # joint frame in parent
+    axis: NDArray[np.float64] = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    axis_cross: NDArray[np.float64] = field(default_factory=lambda: np.zeros((3, 3)))
+    axis_cross2: NDArray[np.float64] = field(default_factory=lambda: np.zeros((3, 3)))
+    xyz_names: tuple[str, ...] = ()
+    # link
+    mass_name: str = ""
+    com_names: tuple[str, ...] = ()
+    inertia_names: Mapping[str, str] = field(default_factory=dict)
+    stiffness_name: str = ""
+    rotor_name: str = ""
+
+
+def _rpy_matrix(rpy: Sequence[float]) -> NDArray[np.float64]:
+    """Rz(yaw) Ry(pitch) Rx(roll)."""
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = (math.cos(r), math.sin(r), math.cos(p), math.sin(p),
+                              math.cos(y), math.sin(y))
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    return rz @ ry @ rx
+
+
+def _skew(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _param_is_zero(p: Any) -> bool:
+    return p.nominal == 0.0 and p.min == 0.0 and p.max == 0.0
+
+
+def _describe_joints(spec: RobotSpec) -> tuple[_Joint, ...]:
+    robot = spec.doc.robot
+    problems: list[str] = []
+    joints = []
+    for i, link in enumerate(robot.links):
+        base = f"links[{i}]"
+        j = link.joint
+        revolute = j.type == "revolute"
+        common: dict[str, Any] = {
+            "revolute": revolute,
+            "convention": robot.convention,
+            "mass_name": f"{base}.mass",
+            "com_names": tuple(f"{base}.com[{k}]" for k in range(3)),
+            "inertia_names": {k: f"{base}.inertia.{k}" for k in _INERTIA_KEYS},
+            "stiffness_name": f"{base}.joint.stiffness",
+            "rotor_name": f"{base}.joint.rotor_inertia",
+        }
+        if robot.convention == "dh":
+            dh = j.dh
+            assert dh is not None  # guaranteed by the spec validator
+            # The spec describes theta for prismatic and d for revolute joints only; a value
+            # in the other field would be silently meaningless, so it is refused.
+            if revolute and dh.theta != 0.0:
+                problems.append(f"{base}.joint.dh.theta: a revolute joint's angle is q + "
+                                f"offset; put the constant {dh.theta:g} in 'offset'")
+            if not revolute and not _param_is_zero(dh.d):
+                problems.append(f"{base}.joint.dh.d: a prismatic joint's d is q + offset; "
+                                "put the constant in 'offset' (d must be 0)")
+            joints.append(_Joint(
+                cos_alpha=math.cos(dh.alpha), sin_alpha=math.sin(dh.alpha),
+                theta=dh.theta, offset=dh.offset,
+                a_name=f"{base}.joint.dh.a", d_name=f"{base}.joint.dh.d", **common))
+        else:
+            axis = np.asarray(j.axis, dtype=float)
+            axis = axis / np.linalg.norm(axis)
+            origin = j.origin
+            rpy = origin.rpy if origin is not None else [0.0, 0.0, 0.0]
+            if origin is not None:
+                xyz_names = tuple(f"{base}.joint.origin.xyz[{k}]" for k in range(3))
+            else:
+                xyz_names = ()
+            kx = _skew(axis)
+            joints.append(_Joint(
+                rot=_rpy_matrix(rpy), axis=axis, axis_cross=kx, axis_cross2=kx @ kx,
+                xyz_names=xyz_names, **common))
+    if problems:
+        raise ModelError(f"{spec.path}: cannot build the model:\n" +
+                         "\n".join(f"  {p}" for p in problems))
+    return tuple(joints)
+
+
+# --------------------------------------------------------------------------------------------
+# Small batched linear algebra; vectors are (3, b) arrays, matrices (3, 3, b), batch last
+# --------------------------------------------------------------------------------------------
+
+
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Cross product along axis -2 (the component axis)."""
+    a0, a1, a2 = a[..., 0, :], a[..., 1, :], a[..., 2, :]
+    b0, b1, b2 = b[..., 0, :], b[..., 1, :], b[..., 2, :]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-2)
+
+
+def _dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Dot product along axis -2."""
+    return np.einsum("...ib,...ib->...b", a, b)
+
+
+def _combine(cols: NDArray[np.float64], coef: Sequence[Scalar]) -> NDArray[np.float64]:
+    """Σ_j cols[:, j] coef[j]: a matrix (3, 3, b) times a vector of scalars/arrays."""
+    out: NDArray[np.float64] = np.zeros((3, 1))
+    for j, c in enumerate(coef):
+        if isinstance(c, float) and c == 0.0:
+            continue
+        out = out + cols[:, j] * c
+    return out
+
+
+def _matmul_const(r: NDArray[np.float64], m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """R M with R (3, 3, b) batched and M a constant 3x3 matrix."""
+    return np.einsum("ijb,jk->ikb", r, m)
+
+
+def _inertia_apply(
+    mass: NDArray[np.float64], h: NDArray[np.float64], io: NDArray[np.float64],
+    s: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Spatial inertia (mass m, first moment h = m c, rotational inertia I_O about the base
+    origin) times motion vectors s = (ω; v): (I_O ω + h × v ; m v − h × ω).
+
+    Shapes: mass (..., b), h (..., 3, b), io (..., 3, 3, b), s (..., 6, b).
+    """
+    w, v = s[..., :3, :], s[..., 3:, :]
+    ang = np.einsum("...ijb,...jb->...ib", io, w) + _cross(h, v)
+    lin = mass[..., None, :] * v - _cross(h, w)
+    return np.concatenate([ang, lin], axis=-2)
+
+
+def _motion_cross(s: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Spatial motion cross product s × t for s = (ω; v), t = (ω'; v')."""
+    w, v = s[..., :3, :], s[..., 3:, :]
+    wt, vt = t[..., :3, :], t[..., 3:, :]
+    return np.concatenate([_cross(w, wt), _cross(w, vt) + _cross(v, wt)], axis=-2)
+
+
+def _force_cross(s: NDArray[np.float64], f: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Spatial force cross product s ×* f for s = (ω; v), f = (n; f)."""
+    w, v = s[..., :3, :], s[..., 3:, :]
+    nf, ff = f[..., :3, :], f[..., 3:, :]
+    return np.concatenate([_cross(w, nf) + _cross(v, ff), _cross(w, ff)], axis=-2)
+
+
+def _suffix_sum(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Σ_{i >= k} x_i along axis 0 (composite bodies k..n)."""
+    out = np.array(x, dtype=np.float64, copy=True)
+    for k in range(out.shape[0] - 2, -1, -1):   # in place: much faster than a reversed cumsum
+        out[k] += out[k + 1]
+    return out
+
+
+def _pair_matrix(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """X_kj = a_k · b_j for a, b of shape (n, 6, B); returns (B, n, n)."""
+    return np.einsum("kcb,jcb->bkj", a, b)
+
+
+# --------------------------------------------------------------------------------------------
+# Chunk kernels (all arrays batch-last)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _Chain:
+    """Kinematic and inertial quantities of one chunk, base-frame coordinates, batch last."""
+
+    s: NDArray[np.float64]         # (n, 6, b) unit twist of each joint (ω; v at base origin)
+    mass: NDArray[np.float64]      # (n, b)
+    h: NDArray[np.float64]         # (n, 3, b) first moment m c
+    io: NDArray[np.float64]        # (n, 3, 3, b) rotational inertia about the base origin
+    gravity: NDArray[np.float64]   # (3, b)
+
+    def composite(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        return _suffix_sum(self.mass), _suffix_sum(self.h), _suffix_sum(self.io)
+
+
+def _chain(joints: Sequence[_Joint], q: NDArray[np.float64], v: Mapping[str, Scalar],
+           gravity_names: Sequence[str]) -> _Chain:
+    """Forward kinematics and body inertias for q of shape (n, b)."""
+    n, b = q.shape
+    s = np.zeros((n, 6, b))
+    mass = np.empty((n, b))
+    h = np.empty((n, 3, b))
+    io = np.empty((n, 3, 3, b))
+    rot: NDArray[np.float64] = np.broadcast_to(np.eye(3)[:, :, None], (3, 3, b))
+    pos: NDArray[np.float64] = np.zeros((3, b))
+    eye = np.eye(3)[:, :, None]
+    for i, jt in enumerate(joints):
+        qi = q[i]
+        if jt.convention == "dh":
+            z = rot[:, 2]
+            o = pos
+            if jt.revolute:
+                th: Scalar = qi + jt.offset
+                d: Scalar = v[jt.d_name]
+            else:
+                th = np.full(b, jt.theta)
+                d = qi + jt.offset
+            ct, st = np.cos(th), np.sin(th)
+            x1 = ct * rot[:, 0] + st * rot[:, 1]
+            y1 = -st * rot[:, 0] + ct * rot[:, 1]
+            ca, sa = jt.cos_alpha, jt.sin_alpha
+            new_rot = np.stack([x1, ca * y1 + sa * z, -sa * y1 + ca * z], axis=1)
+            new_pos = pos + d * z + v[jt.a_name] * x1
+        else:
+            rj = _matmul_const(rot, jt.rot)
+            pj = pos + _combine(rot, [v[k] for k in jt.xyz_names]) if jt.xyz_names else pos
+            z = _combine(rj, list(jt.axis))
+            o = pj
+            if jt.revolute:
+                new_rot = (rj + np.sin(qi) * _matmul_const(rj, jt.axis_cross)
+                           + (1.0 - np.cos(qi)) * _matmul_const(rj, jt.axis_cross2))
+                new_pos = pj
+            else:
+                new_rot = rj
+                new_pos = pj + qi * z
+        if jt.revolute:
+            s[i, :3] = z
+            s[i, 3:] = _cross(o, z)
+        else:
+            s[i, 3:] = z
+        m = v[jt.mass_name]
+        c = new_pos + _combine(new_rot, [v[k] for k in jt.com_names])
+        # R Ic Rᵀ, skipping zero entries (most tensors are diagonal)
+        iw = np.zeros((3, 3, b))
+        for key in _INERTIA_KEYS:
+            val = v[jt.inertia_names[key]]
+            if isinstance(val, float) and val == 0.0:
+                continue
+            r_, c_ = _INERTIA_POS[key]
+            outer = new_rot[:, None, r_] * new_rot[None, :, c_]
+            if r_ != c_:
+                outer = outer + new_rot[:, None, c_] * new_rot[None, :, r_]
+            iw += val * outer
+        cc = c[:, None] * c[None, :]
+        io[i] = iw + m * (np.einsum("iib->b", cc) * eye - cc)
+        h[i] = m * c
+        mass[i] = m
+        rot, pos = new_rot, new_pos
+    g = np.empty((3, b))
+    for k, name in enumerate(gravity_names):
+        g[k] = v[name]
+    return _Chain(s=s, mass=mass, h=h, io=io, gravity=g)
+
+
+def _inertia_kernel(ch: _Chain) -> NDArray[np.float64]:
+    mc, hc, ioc = ch.composite()
+    f = _inertia_apply(mc, hc, ioc, ch.s)                  # F_j = I^C_j s_j
+    return _symmetric_upper(_pair_matrix(ch.s, f))
+
+
+def _symmetric_upper(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Keep X_kj for k <= j and mirror it below the diagonal; x has shape (B, n, n)."""
+    upper = np.triu(x)
+    return upper + np.swapaxes(np.triu(x, 1), -1, -2)
+
+
+def _coriolis_kernel(ch: _Chain, dq: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Christoffel matrix C = ½ (Ḋ + M − Mᵀ), M_kj = ∂(D q̇)_k / ∂q_j (exact)."""
+    s = ch.s
+    mc, hc, ioc = ch.composite()
+    vel = np.cumsum(s * dq[:, None, :], axis=0)          # V_i, spatial velocity of body i
+    sdot = _motion_cross(vel, s)                           # ṡ_k = V_k × s_k
+    f = _inertia_apply(mc, hc, ioc, s)                     # F_k = I^C_k s_k
+    g = _inertia_apply(mc, hc, ioc, sdot)                  # I^C_k ṡ_k
+    mom = _suffix_sum(_inertia_apply(ch.mass, ch.h, ch.io, vel))   # H_k, subtree momentum
+    y = _force_cross(s, mom) + g
+    # M_km = F_k · ṡ_m (m <= k), s_k · Y_m (m > k)
+    lower = _pair_matrix(f, sdot)
+    upper = _pair_matrix(s, y)
+    m_mat = np.tril(lower) + np.triu(upper, 1)
+    # Ḋ: body inertia rates İ_i = V_i ×* I_i − I_i V_i ×, as (ḣ, İ_O) with ṁ = 0
+    w, lv = vel[:, :3], vel[:, 3:]
+    hdot = ch.mass[:, None, :] * lv + _cross(w, ch.h)
+    x = np.stack([_cross(w, ch.io[:, :, k]) for k in range(3)], axis=2)   # [ω] I_O
+    vh = _dot(lv, ch.h)
+    iodot = (x + x.transpose(0, 2, 1, 3)
+             + 2.0 * vh[:, None, None, :] * np.eye(3)[None, :, :, None]
+             - ch.h[:, :, None] * lv[:, None, :] - lv[:, :, None] * ch.h[:, None, :])
+    hdc, iodc = _suffix_sum(hdot), _suffix_sum(iodot)
+    fdot = _inertia_apply(np.zeros_like(mc), hdc, iodc, s) + g     # Ḟ_k
+    ddot = _symmetric_upper(_pair_matrix(sdot, f) + _pair_matrix(s, fdot))
+    return 0.5 * (ddot + m_mat - np.swapaxes(m_mat, -1, -2))
+
+
+def _gravity_kernel(ch: _Chain) -> NDArray[np.float64]:
+    """G_k = ∂P/∂q_k = −(M^C_k gᵀ v_k + ω_k · (h^C_k × g)), P = −Σ m_i gᵀ c_i."""
+    mc, hc, _ = ch.composite()
+    w, lv = ch.s[:, :3], ch.s[:, 3:]
+    g = ch.gravity[None]
+    out = -(mc * _dot(lv, g) + _dot(w, _cross(hc, g)))
+    return out.T
+
+
+def _bias_kernel(ch: _Chain, dq: NDArray[np.float64]) -> NDArray[np.float64]:
+    """C q̇ + G by the recursive Newton-Euler algorithm with q̈ = 0 (base-frame form)."""
+    s = ch.s
+    vel = np.cumsum(s * dq[:, None, :], axis=0)
+    sdot = _motion_cross(vel, s)
+    acc = np.cumsum(sdot * dq[:, None, :], axis=0)
+    acc[:, 3:] -= ch.gravity[None]                        # base accelerates by −g
+    hb = _inertia_apply(ch.mass, ch.h, ch.io, vel)
+    force = _inertia_apply(ch.mass, ch.h, ch.io, acc) + _force_cross(vel, hb)
+    return _dot(s, _suffix_sum(force)).T
+
+
+def _kinetic_kernel(ch: _Chain, dq: NDArray[np.float64]) -> NDArray[np.float64]:
+    vel = np.cumsum(ch.s * dq[:, None, :], axis=0)
+    hb = _inertia_apply(ch.mass, ch.h, ch.io, vel)
+    return 0.5 * _dot(vel, hb).sum(axis=0)
+
+
+def _potential_kernel(ch: _Chain) -> NDArray[np.float64]:
+    return -_dot(ch.h.sum(axis=0), ch.gravity)
+
+
+# --------------------------------------------------------------------------------------------
+# The model
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class RobotModel:
+    """Rigid-link dynamics of an elastic-joint robot, eqs. (2)-(3) (Spong's model).
+
+    Every method takes ``params``: ``None`` for the nominal values, or a mapping from parameter
+    name (a spec path, see :attr:`param_names`) to a float or an array of shape (B,); missing
+    names take their nominal values. ``q`` and ``dq`` have shape (n,) or (B, n). The batch of
+    the result is the common batch of ``q`` and of every array in ``params`` (a parameter array
+    of shape (B,) with ``q`` of shape (n,) gives B results); without any batch the leading axis
+    is dropped.
+    """
+
+    n: int
+    """Number of joints (links)."""
+    joint_types: tuple[str, ...]
+    """``"revolute"`` or ``"prismatic"`` per joint."""
+    param_names: tuple[str, ...]
+    """Every scalar parameter of the spec, in ``spec.parameters`` order."""
+    nominal: Mapping[str, float]
+    """Nominal value of every parameter (read-only)."""
+    name: str = ""
+    """Spec name, for messages."""
+    _joints: tuple[_Joint, ...] = field(default=(), repr=False)
+    _gravity_names: tuple[str, ...] = field(default=(), repr=False)
+
+    # ---- parameters ------------------------------------------------------------------------
+
+    def resolve(self, params: Mapping[str, ArrayLike] | None = None) -> dict[str, Scalar]:
+        """Complete a parameter mapping with the nominal values.
+
+        Parameters
+        ----------
+        params
+            ``None`` or a mapping from parameter name to a float or an array of shape (B,).
+
+        Returns
+        -------
+        dict
+            Every parameter name mapped to a float or a float64 array of shape (B,).
+
+        Raises
+        ------
+        ModelError
+            For an unknown name, a value that is not real and finite, or arrays whose
+            lengths disagree.
+        """
+        values: dict[str, Scalar] = dict(self.nominal)
+        if params is None:
+            return values
+        if not isinstance(params, Mapping):
+            raise ModelError(f"params: expected a mapping from parameter name to value, got "
+                             f"{type(params).__name__}")
+        unknown = [k for k in params if k not in self.nominal]
+        if unknown:
+            lines = []
+            for k in unknown:
+                close = difflib.get_close_matches(str(k), self.param_names, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                lines.append(f"{k!r}{hint}")
+            raise ModelError(f"{self.name}: unknown parameter name(s): {', '.join(lines)}")
+        sizes = set()
+        for k, raw in params.items():
+            if isinstance(raw, bool):
+                raise ModelError(f"params[{k!r}]: expected a number or an array, got a boolean")
+            arr = np.asarray(raw)
+            if np.iscomplexobj(arr) or not (np.issubdtype(arr.dtype, np.number)):
+                raise ModelError(f"params[{k!r}]: expected real numbers, got dtype {arr.dtype}")
+            arr = arr.astype(np.float64)
+            if arr.ndim > 1:
+                raise ModelError(f"params[{k!r}]: expected a number or shape (B,), got shape "
+                                 f"{arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise ModelError(f"params[{k!r}]: expected finite values")
+            if arr.ndim == 0:
+                values[k] = float(arr)
+            else:
+                values[k] = arr
+                sizes.add(arr.shape[0])
+        if len(sizes - {1}) > 1:
+            raise ModelError(f"params: parameter arrays have different lengths {sorted(sizes)}")
+        return values
+
+    @staticmethod
+    def _param_batch(values: Mapping[str, Scalar]) -> int | None:
+        sizes = {v.shape[0] for v in values.values() if isinstance(v, np.ndarray)}
+        if not sizes:
+            return None
+        big = sizes - {1}
+        return big.pop() if big else 1
+
+    # ---- batching --------------------------------------------------------------------------
+
+    def _as_config(self, x: ArrayLike, label: str) -> NDArray[np.float64]:
+        arr = np.asarray(x)
+        if np.iscomplexobj(arr) or not np.issubdtype(arr.dtype, np.number):
+            raise ModelError(f"{label}: expected real numbers, got dtype {arr.dtype}")
+        arr = arr.astype(np.float64, copy=False)
+        if arr.ndim not in (1, 2) or arr.shape[-1] != self.n:
+            raise ModelError(f"{label}: expected shape ({self.n},) or (B, {self.n}), got "
+                             f"{arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ModelError(f"{label}: expected finite values")
+        return arr
+
+    def _run(
+        self,
+        kernel: Callable[..., NDArray[np.float64]],
+        params: Mapping[str, ArrayLike] | None,
+        configs: Sequence[tuple[ArrayLike, str]],
+        tail: tuple[int, ...],
+    ) -> NDArray[np.float64]:
+        """Evaluate ``kernel(chain, *extra)`` chunk by chunk; result shape (B,) + tail."""
+        values = self.resolve(params)
+        arrays = [self._as_config(x, label) for x, label in configs]
+        batches = [a.shape[0] for a in arrays if a.ndim == 2]
+        pb = self._param_batch(values)
+        if pb is not None:
+            batches.append(pb)
+        big = set(batches) - {1}
+        if len(big) > 1:
+            raise ModelError(f"batch sizes disagree: {', '.join(lbl for _, lbl in configs)} "
+                             f"and params give {sorted(set(batches))}")
+        single = not batches
+        total = (big.pop() if big else 1) if batches else 1
+        out = np.empty((total,) + tail)
+        for start in range(0, total, CHUNK):
+            stop = min(start + CHUNK, total)
+            b = stop - start
+            chunk_vals: dict[str, Scalar] = {}
+            for k, val in values.items():
+                if isinstance(val, np.ndarray):
+                    chunk_vals[k] = (np.broadcast_to(val, (b,)) if val.shape[0] == 1
+                                     else val[start:stop])
+                else:
+                    chunk_vals[k] = val
+            cols = []
+            for a in arrays:
+                if a.ndim == 1 or a.shape[0] == 1:
+                    cols.append(np.broadcast_to(a.reshape(-1)[:, None], (self.n, b)))
+                else:
+                    cols.append(np.ascontiguousarray(a[start:stop].T))
+            chain = _chain(self._joints, cols[0], chunk_vals, self._gravity_names) \
+                if cols else None
+            out[start:stop] = kernel(chain, *cols[1:]) if cols else kernel(chunk_vals, b)
+        return out[0] if single else out
+
+    # ---- dynamics --------------------------------------------------------------------------
+
+    def inertia(self, q: ArrayLike, params: Mapping[str, ArrayLike] | None = None
+                ) -> NDArray[np.float64]:
+        """Link inertia matrix D(q, σ) of eq. (2), shape (..., n, n); symmetric positive
+        definite. Rotor inertia about the rotor axis is not included (it is J)."""
+        return self._run(_inertia_kernel, params, [(q, "q")], (self.n, self.n))
+
+    def coriolis(self, q: ArrayLike, dq: ArrayLike,
+                 params: Mapping[str, ArrayLike] | None = None) -> NDArray[np.float64]:
+        """Coriolis/centrifugal matrix C(q, q̇, σ) of eq. (2), the Christoffel-symbol form
+        C_kj = Σ_i ½ (∂D_kj/∂q_i + ∂D_ki/∂q_j − ∂D_ij/∂q_k) q̇_i, shape (..., n, n).
+
+        With this choice Ḋ − 2C is skew-symmetric."""
+        return self._run(lambda ch, dqc: _coriolis_kernel(ch, dqc), params,
+                         [(q, "q"), (dq, "dq")], (self.n, self.n))
+
+    def gravity(self, q: ArrayLike, params: Mapping[str, ArrayLike] | None = None
+                ) -> NDArray[np.float64]:
+        """Gravity vector G(q, σ) = ∂P/∂q of eq. (2), P = −Σ m_i gᵀ p_ci; shape (..., n)."""
+        return self._run(_gravity_kernel, params, [(q, "q")], (self.n,))
+
+    def bias(self, q: ArrayLike, dq: ArrayLike,
+             params: Mapping[str, ArrayLike] | None = None) -> NDArray[np.float64]:
+        """C(q, q̇) q̇ + G(q), shape (..., n), by recursive Newton-Euler (O(n), no matrix)."""
+        return self._run(lambda ch, dqc: _bias_kernel(ch, dqc), params,
+                         [(q, "q"), (dq, "dq")], (self.n,))
+
+    def kinetic_energy(self, q: ArrayLike, dq: ArrayLike,
+                       params: Mapping[str, ArrayLike] | None = None) -> NDArray[np.float64]:
+        """Link kinetic energy ½ q̇ᵀ D(q) q̇, shape (...,)."""
+        return self._run(lambda ch, dqc: _kinetic_kernel(ch, dqc), params,
+                         [(q, "q"), (dq, "dq")], ())
+
+    def potential_energy(self, q: ArrayLike, params: Mapping[str, ArrayLike] | None = None
+                         ) -> NDArray[np.float64]:
+        """Gravity potential energy P = −Σ m_i gᵀ p_ci (base-frame origin as datum), (...,)."""
+        return self._run(_potential_kernel, params, [(q, "q")], ())
+
+    def stiffness(self, params: Mapping[str, ArrayLike] | None = None) -> NDArray[np.float64]:
+        """Joint stiffness K(σ) of eq. (2) as a diagonal matrix, shape (..., n, n)."""
+        names = [jt.stiffness_name for jt in self._joints]
+        return self._run(lambda v, b: _diagonal(v, names, b), params, [], (self.n, self.n))
+
+    def rotor_inertia(self, params: Mapping[str, ArrayLike] | None = None
+                      ) -> NDArray[np.float64]:
+        """Rotor inertia J(σ) of eq. (2) as a diagonal matrix, shape (..., n, n)."""
+        names = [jt.rotor_name for jt in self._joints]
+        return self._run(lambda v, b: _diagonal(v, names, b), params, [], (self.n, self.n))
+
+
+def _diagonal(values: Mapping[str, Scalar], names: Sequence[str], b: int) -> NDArray[np.float64]:
+    out = np.zeros((b, len(names), len(names)))
+    for i, name in enumerate(names):
+        out[:, i, i] = values[name]
+    return out
+
+
+def build_model(spec: RobotSpec) -> RobotModel:
+    """Build the dynamics model of a validated spec.
+
+    Parameters
+    ----------
+    spec
+        The spec, from :func:`fjm_verify.load_spec`.
+
+    Returns
+    -------
+    RobotModel
+        Evaluates D, C, G, K, J of eq. (2) for batches of configurations and parameters.
+
+    Raises
+    ------
+    ModelError
+        If the geometry is ambiguous (a DH field that the joint type does not use is set).
+    """
+    joints = _describe_joints(spec)
+    names = tuple(p.name for p in spec.parameters)
+    nominal = MappingProxyType({p.name: float(p.param.nominal) for p in spec.parameters})
+    return RobotModel(
+        n=spec.n,
+        joint_types=tuple(link.joint.type for link in spec.doc.robot.links),
+        param_names=names,
+        nominal=nominal,
+        name=spec.name,
+        _joints=joints,
+        _gravity_names=tuple(f"gravity[{k}]" for k in range(3)),
+    )
