@@ -37,7 +37,7 @@ from .control import (
     state_from_z,
 )
 from .errors import BoundsError
-from .optimise import maximise_in_box
+from .optimise import maximise_batch
 from .spec import RobotSpec
 
 Array = NDArray[np.float64]
@@ -241,10 +241,11 @@ def _max_ratio(ratio: Ratio, sp: _Space, rng: np.random.Generator, samples: int,
     def batch(x: Array) -> Array:
         return ratio(_project(sp, x))
 
-    for _, x0 in tops[:starts]:
-        value, x = maximise_in_box(batch, x0, lo, hi)
-        if np.isfinite(value) and value > best_v:
-            best_v, best_x = value, _project(sp, x[None, :])[0]
+    if starts > 0:
+        pv, px = maximise_batch(batch, np.array([t[1] for t in tops[:starts]]), lo, hi)
+        k = int(np.argmax(pv))
+        if np.isfinite(pv[k]) and pv[k] > best_v:
+            best_v, best_x = float(pv[k]), _project(sp, px[k][None, :])[0]
     return best_v, best_x, best_v > sampled_best * (1 + 1e-12)
 
 

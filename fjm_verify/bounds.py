@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import BoundsError
-from .optimise import maximise_in_box
+from .optimise import maximise_batch
 from .spec import RobotSpec
 
 #: Objective of a search: (q of shape (B, n), params mapping of (B,) arrays) -> (B,) values
@@ -275,10 +275,12 @@ def search_extreme(
         pp = {nm: x[:, n + k] for k, nm in enumerate(box.names)}
         return sign * np.asarray(objective(x[:, :n], pp), dtype=float)
 
-    for k in range(min(starts, len(vals))):
-        value, y = maximise_in_box(batch, np.concatenate([qs[k], ss[k]]), lo, hi)
-        if np.isfinite(value) and value > best[0]:
-            best = (value, y[:n], y[n:])
+    m = min(starts, len(vals))
+    if m > 0:
+        pv, px = maximise_batch(batch, np.concatenate([qs[:m], ss[:m]], axis=1), lo, hi)
+        k = int(np.argmax(pv))
+        if np.isfinite(pv[k]) and pv[k] > best[0]:
+            best = (float(pv[k]), px[k, :n], px[k, n:])
     improved = best[0] > best_sample + 1e-12 * max(1.0, abs(best_sample))
     return ConstantEstimate(
         name=name,

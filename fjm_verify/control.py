@@ -243,6 +243,25 @@ class RobustController:
         return unit_vector_linear(alpha2 * rho[:, None], rho, self.eps2)
 
 
+    def u(self, q: Array, dq: Array, theta: Array, dtheta: Array, ddq: Array) -> Array:
+        """The motor input u: (36), plus −h̄2 in the computed-torque structure.
+
+        ``ddq`` is the link acceleration the controller has (true or the nominal model's
+        estimate, per the spec's information model); it enters through u̇1 in z2 (11) and,
+        in the computed-torque structure, through ü1 in h̄2.
+        """
+        z1 = self.z1(q, dq)
+        z2 = self.z2(q, dq, theta, dtheta, ddq)
+        v = self.u_robust(z1, z2)
+        if self.structure == "computed-torque+robust":
+            u1 = self.u1(q, dq)
+            u1d = self.u1_dot(q, dq, ddq)
+            s = Subsystem2State(q, dq, theta, dtheta, ddq, np.zeros_like(q), u1, u1d,
+                                np.zeros_like(q))
+            v = v - h2_nominal(self, s, z2)
+        return v
+
+
 def _diag(mat: Array, batch: int) -> Array:
     d = np.diagonal(np.asarray(mat), axis1=-2, axis2=-1)
     return np.broadcast_to(d, (batch, d.shape[-1]))

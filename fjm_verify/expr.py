@@ -7,6 +7,12 @@ runs nothing) and every node is checked against a whitelist: numbers, names, the
 (attributes, subscripts, lambdas, comprehensions, keyword arguments, strings, ...) is rejected
 before the tree is turned into a small closure over numpy. No spec text ever reaches ``eval``,
 ``exec`` or ``sympify``.
+
+Numbers are real and finite (``1e999`` and ``1j`` are rejected); every value is computed in
+float64 with numpy, so ``10**400`` gives ``inf`` instead of a huge integer. Input is bounded:
+at most :data:`MAX_LENGTH` characters and :data:`MAX_DEPTH` levels of nesting, so a hostile or
+runaway expression gives an :class:`~fjm_verify.errors.ExpressionError`, never a
+``RecursionError``.
 """
 
 from __future__ import annotations
@@ -15,13 +21,14 @@ import ast
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from .errors import ExpressionError
 
 #: Functions an expression may call, with their arity.
-FUNCTIONS: dict[str, tuple[Callable[..., object], int]] = {
+FUNCTIONS: dict[str, tuple[Callable[..., Any], int]] = {
     "sin": (np.sin, 1),
     "cos": (np.cos, 1),
     "tan": (np.tan, 1),
@@ -42,7 +49,20 @@ CONSTANTS: dict[str, float] = {"pi": math.pi, "e": math.e}
 #: Longest expression accepted; a bound on the parser's work, not a style rule.
 MAX_LENGTH = 4000
 
-_BINOPS: dict[type, Callable[[object, object], object]] = {
+#: Deepest nesting accepted (parentheses, function calls, powers, products inside sums...).
+#: A chain ``a + b - c + ...`` or ``a * b / c * ...`` counts as one level however long it is,
+#: so long polynomials are fine; the limit keeps parsing and evaluation far from Python's
+#: recursion limit.
+MAX_DEPTH = 100
+
+_OP_SYMBOLS: dict[type, str] = {
+    ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**", ast.Mod: "%",
+    ast.FloorDiv: "//", ast.MatMult: "@", ast.BitAnd: "&", ast.BitOr: "|", ast.BitXor: "^",
+    ast.LShift: "<<", ast.RShift: ">>", ast.Invert: "~", ast.Not: "not", ast.USub: "-",
+    ast.UAdd: "+",
+}
+
+_BINOPS: dict[type, Callable[[Any, Any], Any]] = {
     ast.Add: np.add,
     ast.Sub: np.subtract,
     ast.Mult: np.multiply,
@@ -50,7 +70,7 @@ _BINOPS: dict[type, Callable[[object, object], object]] = {
     ast.Pow: np.power,
 }
 
-Evaluator = Callable[[Mapping[str, object]], object]
+Evaluator = Callable[[Mapping[str, Any]], Any]
 
 
 @dataclass(frozen=True)
@@ -106,24 +126,40 @@ def parse(text: str, allowed_names: frozenset[str] | set[str] | None = None) -> 
     if not text.strip():
         raise ExpressionError("empty expression")
     try:
+        # ast.parse only builds the syntax tree; nothing in it is executed.
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
-        raise ExpressionError(f"does not parse: {exc.msg} in {text!r}") from None
-    except (ValueError, RecursionError, MemoryError):
-        raise ExpressionError(f"does not parse: {text!r}") from None
+        raise ExpressionError(f"does not parse: {exc.msg} in {_short(text)}") from None
+    except ValueError as exc:
+        raise ExpressionError(f"does not parse: {exc} in {_short(text)}") from None
+    except (RecursionError, MemoryError):
+        raise ExpressionError(f"does not parse: nested too deeply in {_short(text)}") from None
     names: set[str] = set()
-    fn = _compile(tree.body, names, allowed_names)
+    fn = _compile(tree.body, names, allowed_names, 0)
     return Expression(text=text, names=frozenset(names), _fn=fn)
 
 
+def _short(text: str, limit: int = 80) -> str:
+    """``repr`` of ``text``, cut to ``limit`` characters for messages."""
+    return repr(text) if len(text) <= limit else repr(text[: limit - 3] + "...")
+
+
+def _symbol(op: ast.AST) -> str:
+    return _OP_SYMBOLS.get(type(op), type(op).__name__)
+
+
 def _compile(
-    node: ast.AST, names: set[str], allowed: frozenset[str] | set[str] | None
+    node: ast.AST, names: set[str], allowed: frozenset[str] | set[str] | None, depth: int
 ) -> Evaluator:
+    if depth > MAX_DEPTH:
+        raise ExpressionError(f"expression nested more than {MAX_DEPTH} levels deep")
     if isinstance(node, ast.Constant):
         value = node.value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ExpressionError(f"only numbers are allowed as literals, got {value!r}")
+            raise ExpressionError(f"only real numbers are allowed as literals, got {value!r}")
         number = float(value)
+        if not math.isfinite(number):
+            raise ExpressionError(f"number {value!r} is not finite")
         return lambda env: number
     if isinstance(node, ast.Name):
         name = node.id
@@ -133,41 +169,75 @@ def _compile(
         if name in FUNCTIONS:
             raise ExpressionError(f"function {name!r} used without a call")
         if allowed is not None and name not in allowed:
-            known = ", ".join(sorted(set(allowed) | set(CONSTANTS)))
-            raise ExpressionError(f"unknown name {name!r} (known: {known})")
+            known = sorted(set(allowed) | set(CONSTANTS))
+            listed = ", ".join(known[:12]) + (", ..." if len(known) > 12 else "")
+            raise ExpressionError(f"unknown name {name!r} (known: {listed})")
         names.add(name)
         return lambda env: env[name]
+    if isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Add, ast.Sub, ast.Mult, ast.Div)):
+        return _compile_chain(node, names, allowed, depth)
     if isinstance(node, ast.BinOp):
-        op = _BINOPS.get(type(node.op))
-        if op is None:
-            raise ExpressionError(f"operator {type(node.op).__name__} is not allowed")
-        left = _compile(node.left, names, allowed)
-        right = _compile(node.right, names, allowed)
-        return lambda env: op(left(env), right(env))
+        if not isinstance(node.op, ast.Pow):
+            raise ExpressionError(f"operator {_symbol(node.op)!r} is not allowed "
+                                  "(allowed: + - * / **)")
+        base = _compile(node.left, names, allowed, depth + 1)
+        exponent = _compile(node.right, names, allowed, depth + 1)
+        return lambda env: np.power(base(env), exponent(env))
     if isinstance(node, ast.UnaryOp):
-        operand = _compile(node.operand, names, allowed)
+        if not isinstance(node.op, (ast.USub, ast.UAdd)):
+            raise ExpressionError(f"operator {_symbol(node.op)!r} is not allowed")
+        operand = _compile(node.operand, names, allowed, depth + 1)
         if isinstance(node.op, ast.USub):
             return lambda env: np.negative(operand(env))
-        if isinstance(node.op, ast.UAdd):
-            return operand
-        raise ExpressionError(f"operator {type(node.op).__name__} is not allowed")
+        return operand
     if isinstance(node, ast.Call):
         if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
             allowed_fns = ", ".join(sorted(FUNCTIONS))
-            raise ExpressionError(
-                f"call of {ast.unparse(node.func)!r} is not allowed (allowed: {allowed_fns})"
-            )
+            try:
+                callee = _short(ast.unparse(node.func), 60)  # formats the tree, runs nothing
+            except RecursionError:
+                callee = "a nested expression"
+            raise ExpressionError(f"call of {callee} is not allowed (allowed: {allowed_fns})")
         if node.keywords:
             raise ExpressionError("keyword arguments are not allowed")
         func, arity = FUNCTIONS[node.func.id]
-        if len(node.args) != arity:
+        if len(node.args) != arity or any(isinstance(a, ast.Starred) for a in node.args):
             raise ExpressionError(
                 f"{node.func.id}() takes {arity} argument(s), got {len(node.args)}"
             )
-        args = [_compile(a, names, allowed) for a in node.args]
+        args = [_compile(a, names, allowed, depth + 1) for a in node.args]
         if arity == 1:
             (a0,) = args
             return lambda env: func(a0(env))
         a0, a1 = args
         return lambda env: func(a0(env), a1(env))
-    raise ExpressionError(f"{type(node).__name__} is not allowed in an expression")
+    what = {ast.Attribute: "attribute access (a.b) is", ast.Subscript: "indexing (a[b]) is",
+            ast.Compare: "comparisons are", ast.BoolOp: "and/or are", ast.IfExp: "if/else is",
+            ast.Lambda: "lambda is", ast.JoinedStr: "f-strings are"}.get(type(node))
+    raise ExpressionError(f"{what or type(node).__name__ + ' is'} not allowed in an expression")
+
+
+def _compile_chain(
+    node: ast.BinOp, names: set[str], allowed: frozenset[str] | set[str] | None, depth: int
+) -> Evaluator:
+    """A left-leaning chain ``a + b - c ...`` (or ``a * b / c ...``) as one level, looped."""
+    additive = isinstance(node.op, (ast.Add, ast.Sub))
+    kinds = (ast.Add, ast.Sub) if additive else (ast.Mult, ast.Div)
+    tail: list[tuple[ast.AST, ast.AST]] = []
+    head: ast.AST = node
+    while isinstance(head, ast.BinOp) and isinstance(head.op, kinds):
+        tail.append((head.op, head.right))
+        head = head.left
+    first = _compile(head, names, allowed, depth + 1)
+    rest = [
+        (_BINOPS[type(op)], _compile(right, names, allowed, depth + 1))
+        for op, right in reversed(tail)
+    ]
+
+    def evaluate(env: Mapping[str, Any]) -> Any:
+        acc = first(env)
+        for op, term in rest:
+            acc = op(acc, term(env))
+        return acc
+
+    return evaluate

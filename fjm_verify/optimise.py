@@ -1,8 +1,11 @@
-"""Local maximisation of a vectorised objective inside a box.
+"""Local maximisation of a vectorised objective inside a box, for many starts at once.
 
 Shared by the constants (bounds), the bounding-function checks and the worst-case search:
-every objective there is a numpy function of a batch of points, so the gradient is taken by
-central differences evaluated in ONE batched call (2d + 1 rows) instead of d + 1 scalar calls.
+every objective there is a numpy function of a batch of points, and a call costs far more
+than a row. So all starts move together: each iteration evaluates every start's central-
+difference gradient in ONE batched call (S (2d + 1) rows), then a trial step along the
+normalised gradient (S rows); a start whose trial improves moves and lengthens its step,
+the others shorten theirs. Deterministic, no Python loop over starts or samples.
 """
 
 from __future__ import annotations
@@ -11,65 +14,76 @@ from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import minimize
 
 Array = NDArray[np.float64]
 BatchObjective = Callable[[Array], Array]
 
-#: Relative step of the central-difference gradient, in the box-scaled coordinates.
+#: Central-difference step, in box-scaled coordinates (the box is [0, 1]^d).
 GRAD_STEP = 1e-6
+#: First trial step, in box-scaled coordinates.
+FIRST_STEP = 0.05
+#: Steps below this end a start's search.
+MIN_STEP = 1e-7
 
 
-def maximise_in_box(fun: BatchObjective, x0: Array, lower: Array, upper: Array, *,
-                    maxiter: int = 100) -> tuple[float, Array]:
-    """Maximise ``fun`` from ``x0`` within [lower, upper] by L-BFGS-B.
+def maximise_batch(fun: BatchObjective, starts: Array, lower: Array, upper: Array, *,
+                   iters: int = 40) -> tuple[Array, Array]:
+    """Maximise ``fun`` from each row of ``starts`` within [lower, upper].
 
     Parameters
     ----------
     fun
-        Maps points of shape (B, d) to values of shape (B,).
-    x0, lower, upper
-        Start and box, shape (d,). Coordinates with lower == upper are held fixed.
+        Maps points (B, d) to values (B,); non-finite values count as -inf.
+    starts
+        Start points (S, d), inside the box.
+    lower, upper
+        The box (d,); coordinates with lower == upper stay fixed.
+    iters
+        Iterations (each one gradient batch and one trial batch).
 
     Returns
     -------
-    (value, x)
-        The best value found (never worse than at ``x0``) and its point.
+    (values, points)
+        Per start the best value found (never worse than at the start) and its point.
     """
     lower = np.asarray(lower, dtype=float)
     upper = np.asarray(upper, dtype=float)
-    span = np.where(upper > lower, upper - lower, 0.0)
+    x0 = np.atleast_2d(np.asarray(starts, dtype=float))
+    s, d = x0.shape
+    span = upper - lower
     free = span > 0
-    d = int(free.sum())
-    start_val = float(fun(np.asarray(x0, dtype=float)[None, :])[0])
-    if d == 0:
-        return start_val, np.asarray(x0, dtype=float)
-    base = np.asarray(x0, dtype=float).copy()
-    idx = np.flatnonzero(free)
+    scale = np.where(free, span, 1.0)
 
-    def point(y: Array) -> Array:
-        x = np.repeat(base[None, :], y.shape[0], axis=0)
-        x[:, idx] = lower[idx] + y * span[idx]
-        return x
+    def f(y: Array) -> Array:
+        v = np.asarray(fun(lower + y * scale), dtype=float)
+        return np.where(np.isfinite(v), v, -np.inf)
 
-    eye = np.eye(d) * GRAD_STEP
-
-    def fg(y: Array) -> tuple[float, Array]:
-        yp = np.clip(y + eye, 0.0, 1.0)
-        ym = np.clip(y - eye, 0.0, 1.0)
-        vals = fun(point(np.vstack([y[None, :], yp, ym])))
-        f = float(vals[0])
-        diff = np.diagonal(yp - ym)
-        grad = (vals[1 : d + 1] - vals[d + 1 :]) / np.where(diff > 0, diff, 1.0)
-        if not np.isfinite(f):
-            return np.inf, np.zeros(d)
-        return -f, -np.nan_to_num(grad)
-
-    y0 = np.clip((base[idx] - lower[idx]) / span[idx], 0.0, 1.0)
-    res = minimize(fg, y0, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * d,
-                   options={"maxiter": maxiter})
-    x_best = point(np.clip(res.x, 0.0, 1.0)[None, :])[0]
-    val = float(fun(x_best[None, :])[0])
-    if not np.isfinite(val) or val < start_val:
-        return start_val, np.asarray(x0, dtype=float)
-    return val, x_best
+    y = np.clip((x0 - lower) / scale, 0.0, 1.0)
+    val = f(y)
+    step = np.full(s, FIRST_STEP)
+    eye = np.eye(d)[free] * GRAD_STEP  # (k, d), k free coordinates
+    k = eye.shape[0]
+    if k == 0 or s == 0:
+        return val, lower + y * scale
+    for _ in range(iters):
+        active = step > MIN_STEP
+        if not active.any():
+            break
+        yp = np.clip(y[:, None, :] + eye[None], 0.0, 1.0)  # (s, k, d)
+        ym = np.clip(y[:, None, :] - eye[None], 0.0, 1.0)
+        vals = f(np.concatenate([yp, ym], axis=1).reshape(-1, d)).reshape(s, 2 * k)
+        h = np.einsum("skd,kd->sk", yp - ym, eye != 0)
+        g = np.zeros((s, d))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            g[:, free] = np.where(h > 0, (vals[:, :k] - vals[:, k:]) / np.where(h > 0, h, 1), 0)
+        g = np.nan_to_num(g, nan=0.0, posinf=0.0, neginf=0.0)
+        norm = np.linalg.norm(g, axis=1)
+        move = active & (norm > 0)
+        direction = g / np.where(norm > 0, norm, 1.0)[:, None]
+        trial = np.clip(y + step[:, None] * direction, 0.0, 1.0)
+        tv = f(trial)
+        better = move & (tv > val)
+        y = np.where(better[:, None], trial, y)
+        val = np.where(better, tv, val)
+        step = np.where(better, step * 1.5, step * 0.3)
+    return val, lower + y * scale

@@ -11,8 +11,23 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import itertools
+import math
+
+import numpy as np
+
 from . import __version__
-from .bounds import Constants, compute_constants, suggest_nominal
+from . import lyapunov as lyap
+from .bounding import BoundCheck, bound_rho1, bound_rho2
+from .bounds import Constants, compute_constants, rho_k, suggest_nominal
+from .control import (
+    RhoFunction,
+    RobustController,
+    build_controller,
+    link_acceleration,
+    rho_from_spec,
+)
+from .errors import FjmError
 from .model import build_model
 from .report.certificate import Certificate, Check, provenance
 from .spec import RobotSpec
@@ -112,12 +127,64 @@ def coverage(spec: RobotSpec, c: Constants) -> dict[str, Any]:
     }
 
 
+def _matrix(raw: Any, n: int) -> np.ndarray | None:
+    """A spec matrix field (identity, diagonal list or full) as an array."""
+    if raw is None:
+        return None
+    if raw == "identity":
+        return np.eye(2 * n)
+    a = np.asarray(raw, dtype=float)
+    return np.diag(a) if a.ndim == 1 else a
+
+
+def _drop_timing(tree: Any) -> Any:
+    """Remove wall-time fields: the certificate must not depend on machine speed."""
+    if isinstance(tree, dict):
+        return {k: _drop_timing(v) for k, v in tree.items()
+                if k not in ("solve_time", "elapsed", "time")}
+    if isinstance(tree, list):
+        return [_drop_timing(v) for v in tree]
+    return tree
+
+
+def initial_radius(spec: RobotSpec, ctrl: RobustController, params: dict[str, float] | None
+                   ) -> tuple[float, list[float]]:
+    """max ||z(0)|| over the vertices of the initial box (and its centre), at rest otherwise.
+
+    z(0) = (q0 - q_d, dq0, theta0 - u1, dtheta0 - du1/dt) with the true link acceleration.
+    ||z|| is convex in the box only where u1 is affine, so this is an estimate; it is exact
+    for a box that is a single point.
+    """
+    n = spec.n
+    init = spec.doc.controller.region.initial
+    half = np.concatenate([np.asarray(getattr(init, f) or [0.0] * n, dtype=float)
+                           for f in ("q_error", "dq", "deflection", "dtheta")])
+    free = np.flatnonzero(half > 0)
+    if free.size > 12:  # at most 4096 vertices
+        free = free[:12]
+    corners = np.array(list(itertools.product((-1.0, 1.0), repeat=free.size))) \
+        if free.size else np.zeros((1, 0))
+    x = np.zeros((corners.shape[0] + 1, 4 * n))
+    x[1:, free] = corners * half[free]
+    q = ctrl.qd + x[:, :n]
+    dq = x[:, n:2 * n]
+    theta = q + x[:, 2 * n:3 * n]
+    dtheta = x[:, 3 * n:]
+    ddq = link_acceleration(ctrl.model, q, dq, theta, params)
+    z = np.concatenate([ctrl.z1(q, dq), ctrl.z2(q, dq, theta, dtheta, ddq)], axis=1)
+    norms = np.linalg.norm(z, axis=1)
+    k = int(np.argmax(norms))
+    return float(norms[k]), [float(v) for v in x[k]]
+
+
 def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = None
            ) -> Certificate:
     """Run every stage on ``spec`` and assemble the certificate data."""
     say = progress or (lambda msg: None)
     b = budget(spec, options)
-    say(f"model: building the dynamics of {spec.n} links")
+    n = spec.n
+    ctl = spec.doc.controller
+    say(f"model: building the dynamics of {n} links")
     model = build_model(spec)
     constants = compute_constants(spec, model, samples=b.constants,
                                   starts=b.optimizer_starts, seed=b.seed, progress=say)
@@ -134,11 +201,125 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
             f"{fix.rho_E1:.6g} {'<' if fix.holds else '>='} {fix.limit:.6g}"
             + ("" if fix.holds else "; the parameter ranges themselves must shrink")
         )
+
+    # ---- Lyapunov equations (25), (37) for the spec's gains -------------------------------
+    gains = lyap.Gains(ctl.L11, ctl.L21, ctl.L12, ctl.L22)
+    q1, q2 = _matrix(ctl.Q1, n), _matrix(ctl.Q2, n)
+    p1, p2 = _matrix(ctl.P1, n), _matrix(ctl.P2, n)
+    sol1 = lyap.solve_lyapunov(gains.A1(), q1, "1") if q1 is not None else \
+        lyap.lyapunov_from_p(gains.A1(), p1, "1")
+    sol2 = lyap.solve_lyapunov(gains.A2(), q2, "2") if q2 is not None else \
+        lyap.lyapunov_from_p(gains.A2(), p2, "2")
+    layers = lyap.BoundaryLayers(ctl.eps1, ctl.eps2, constants.lambda_E2.value)
+    est = f"sampled/optimised, {b.constants} points, seed {b.seed}"
+    coupling = lyap.CouplingBound("tight", k_max=constants.k_max.value,
+                                  alpha=constants.alpha.value, beta=constants.beta.value,
+                                  method=est)
+    rk = rho_k(constants, sol1.P)
+
+    # ---- bounding functions (17)-(19), (32)-(34) ------------------------------------------
+    c1 = 1.0 - (constants.rho_E1_known_D.value if constants.d_known
+                else math.sqrt(n) * constants.rho_E1.value)
+    c2 = 1.0 + constants.lambda_E2.value
+    given1, given2 = rho_from_spec(spec, 1), rho_from_spec(spec, 2)
+    samples_b = spec.doc.verification.samples.bounding
+    if options.quick:
+        samples_b = max(500, samples_b // 10)
+    placeholder = RhoFunction("norm2-polynomial", 2, (1.0,), n)
+
+    def make_ctrl(r1: RhoFunction, r2: RhoFunction = placeholder) -> RobustController:
+        return build_controller(spec, model, sol1.P, sol2.P, r1, r2)
+
+    say(f"rho1: {'fitting and ' if given1 is None else ''}verifying over {samples_b} samples")
+    rho1, chk1 = bound_rho1(spec, make_ctrl, c1, samples=samples_b, starts=b.optimizer_starts,
+                            seed=b.seed, given=given1)
+    say(f"rho2: {'fitting and ' if given2 is None else ''}verifying over {samples_b} samples "
+        "(h2 with the second derivative of u1)")
+    rho2, chk2 = bound_rho2(spec, make_ctrl(rho1), c2, samples=samples_b,
+                            starts=b.optimizer_starts, seed=b.seed, given=given2)
+    ctrl = make_ctrl(rho1, rho2)
+    sections["bounding"] = {"structure": ctl.structure, "rho1": chk1.as_dict(),
+                            "rho2": chk2.as_dict()}
+
+    # ---- condition (54) and the ultimate bound, as specified ------------------------------
+    r0, x0 = initial_radius(spec, ctrl, None)
+    say("lyapunov: condition (54) and the ultimate bound for the controller as specified")
+    spec_kw = {"Q1": sol1.Q} if q1 is not None else {"P1": sol1.P}
+    spec_kw.update({"Q2": sol2.Q} if q2 is not None else {"P2": sol2.P})
+    result = lyap.analyse(gains, coupling, layers, r0=r0, **spec_kw)
+    sections["lyapunov"] = _drop_timing(result.to_dict())
+    sections["lyapunov"]["rho_k_forms"] = rk.as_dict()
+    sections["lyapunov"]["initial_state_of_r0"] = x0
+    cond = result.condition
+    verified = result.solver.verified
+    holds54 = bool(cond.holds and verified)
+    msg54 = cond.explanation + ("" if verified else "; the independent re-check failed")
+    checks.append(Check("condition-54", "condition (54): gamma3 > 0 at the best tau1", "(54)",
+                        holds54, float(cond.gamma3), 0.0, ">", "closed form + numpy re-check",
+                        msg54))
+    checks.append(_bounding_check("bounding-rho1", "(17), (19)", chk1))
+    checks.append(_bounding_check("bounding-rho2", "(32), (34)", chk2))
+    z_op = float(ctl.region.operating.z_radius)
+    d_all = float(result.d_uniform) if holds54 else math.inf
+    checks.append(Check(
+        "operating-region", "the guaranteed ball stays inside the operating set", "(57)",
+        d_all <= z_op, d_all if math.isfinite(d_all) else None, z_op, "<=",
+        "derived (r0 at the initial-box vertices)",
+        (f"||z(t)|| <= d(r0) = {d_all:.6g} for all t from ||z(0)|| <= r0 = {r0:.6g}, "
+         f"{'inside' if d_all <= z_op else 'outside'} the operating ball ||z|| <= {z_op:g} on "
+         "which rho1, rho2 were verified") if holds54 else
+        "no guaranteed bound (condition (54) fails), so the trajectories are not shown to stay "
+        "in the operating set"))
+
+    # ---- synthesis under the spec's gain budget -------------------------------------------
+    say("synthesis: SDP (cvxpy + Clarabel) for P1, P2, tau1 under the spec's gain budget")
+    budget_p = lyap.GainBudget.from_design(sol1.P, sol2.P)
+    synth: lyap.LyapunovResult | None = None
+    try:
+        synth = lyap.synthesise(gains, coupling, layers, budget_p, r0=r0)
+        sections["synthesis"] = _drop_timing(synth.to_dict())
+    except FjmError as exc:
+        sections["synthesis"] = {"status": "failed", "message": str(exc)}
+    if spec.doc.verification.gain_search if hasattr(spec.doc.verification, "gain_search") \
+            else True:
+        say("gain search: diagonal L11, L21, L12, L22 under the spec's pole budget")
+        try:
+            gs = lyap.search_gains(gains, coupling, layers, budget_p, seed=b.seed,
+                                   max_evals=60 if options.quick else 150,
+                                   time_limit=math.inf, r0=r0)
+            sections["gain_search"] = _drop_timing({
+                "gains": gs.gains.to_dict(), "improvement": gs.improvement,
+                "objective": gs.objective, "evaluations": gs.evaluations,
+                "starts": gs.starts, "seed": gs.seed, "stopped_by": gs.stopped_by,
+                "design": gs.design.to_dict(),
+                "note": "the Lyapunov part only: rho1 and rho2 depend on the gains and must "
+                        "be re-derived before a searched design is certified",
+            })
+        except FjmError as exc:
+            sections["gain_search"] = {"status": "failed", "message": str(exc)}
+    if not holds54:
+        if cond.repair is not None:
+            repairs.append("Condition (54): " + cond.repair.describe())
+        if synth is not None and synth.passed:
+            repairs.append(
+                f"Condition (54): the synthesised P1, P2 (same gain budget lambda_max(P_i) <= "
+                f"the spec's) satisfy it with gamma3 = {synth.gamma3:.6g}, d_z = "
+                f"{synth.d_z:.6g}; use Q1, Q2 of the 'synthesis' section")
+    for chk in (chk1, chk2):
+        if not chk.holds and chk.factor > 0:
+            repairs.append(f"{chk.name}: scale it up by at least {chk.ratio:.4g} (or use "
+                           "'auto'), then re-verify")
+        elif not chk.holds:
+            repairs.append(f"{chk.name}: repair the failing assumption first ({chk.message})")
+
     const = {
         "alpha": constants.alpha.as_dict(),
         "rho_E1": constants.rho_E1.as_dict(),
         "rho_E1_known_D": constants.rho_E1_known_D.as_dict(),
         "lambda_E2": constants.lambda_E2.as_dict(),
+        "rho_k": {**rk.as_dict(), "value": rk.value, "samples": constants.beta.samples,
+                  "witness": {"alpha": dict(constants.alpha.witness),
+                              "beta": dict(constants.beta.witness)}},
         "k_max": constants.k_max.as_dict(),
         "beta_DinvK": constants.beta.as_dict(),
         "d_known": constants.d_known,
@@ -146,9 +327,10 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     failed = [c for c in checks if not c.holds]
     verdict = "certified" if not failed else "not-certified"
     if failed:
-        reason = "; ".join(f"{c.id} fails: {c.message}" for c in failed)
+        reason = "fails: " + ", ".join(c.id for c in failed) + " - " + failed[0].message
     else:
-        reason = "every assumption and condition checked holds"
+        reason = ("every assumption and condition holds for the controller as specified "
+                  "(sampled constants and bounding functions: estimates, see coverage)")
     if options.quick:
         reason = "[quick run: reduced samples] " + reason
     return Certificate(
@@ -164,3 +346,8 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         repairs=repairs,
     )
 
+
+def _bounding_check(cid: str, eq: str, chk: BoundCheck) -> Check:
+    return Check(cid, f"{chk.name} dominates the uncertainty ({chk.source})", eq, chk.holds,
+                 chk.ratio if math.isfinite(chk.ratio) else None, 1.0, "<=", chk.method,
+                 chk.message)

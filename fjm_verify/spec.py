@@ -1,10 +1,18 @@
 """Spec stage: YAML file -> validated, typed :class:`RobotSpec`.
 
-The YAML is read with PyYAML's safe composer (no tags, no object construction), turned into
-plain data while every node's line is remembered, validated by the pydantic models below
-(unknown keys are errors, numbers must be finite, strings are never coerced to numbers) and
-then checked for physical sense. Every problem found is collected and raised together as one
-:class:`~fjm_verify.errors.SpecError` whose lines name the file, the line and the field path.
+The YAML is composed with PyYAML's safe loader (no Python tags, no object construction; YAML
+1.2 floats such as ``1e-3`` are read as numbers), turned into plain data while the line of
+every node is remembered, validated by the pydantic models below (unknown keys are errors,
+numbers must be finite, strings are never coerced to numbers) and checked for physical sense.
+
+Every check is attached to the field it concerns (field validators and validators of the
+parameter types, never an after-validator of a large model), so one bad field cannot hide the
+problems of another: every problem of the spec is collected and raised together as one
+:class:`~fjm_verify.errors.SpecError` whose lines read ``file:line: field.path: message``.
+
+Expressions in the spec (constants, time variations, setpoints, bounding functions) are parsed
+by the whitelist grammar of :mod:`fjm_verify.expr`; no spec text reaches ``eval``, ``exec`` or
+``sympify``. The format is documented field by field in ``docs/spec-format.md``.
 
 Units are SI throughout: m, kg, kg m^2, N m/rad (or N/m for a prismatic joint), rad, s.
 """
@@ -13,8 +21,10 @@ from __future__ import annotations
 
 import difflib
 import hashlib
+import keyword
 import math
-from collections.abc import Mapping, Sequence
+import re
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -26,7 +36,9 @@ from pydantic import (
     BaseModel,
     BeforeValidator,
     ConfigDict,
+    Discriminator,
     Field,
+    Tag,
     ValidationError,
     ValidationInfo,
     field_validator,
@@ -41,6 +53,17 @@ FORMAT = "fjm-verify/spec/1"
 #: Instants at which a time variation is checked against its range and rate bound.
 _T_CHECK_POINTS = 4001
 
+#: Bounds on the YAML document: far above any real spec, low enough that an alias bomb or a
+#: pathological nesting is refused quickly instead of exhausting memory or the stack.
+_MAX_YAML_NODES = 50_000
+_MAX_YAML_DEPTH = 64
+
+Loc = tuple[str | int, ...]
+
+#: Defaults of parameter fields: a number, turned into a Param by the field's validators.
+_ZERO: Any = 0.0
+_ZERO3: Any = (0.0, 0.0, 0.0)
+
 
 class _Model(BaseModel):
     model_config = ConfigDict(
@@ -52,13 +75,114 @@ class _Model(BaseModel):
     )
 
 
+class _Issues(ValueError):
+    """Problems of one value, each addressed by a path below the value (``()``: the value)."""
+
+    def __init__(self, items: Sequence[tuple[Loc, str]]) -> None:
+        self.items = [(tuple(sub), msg) for sub, msg in items]
+        super().__init__("; ".join(msg for _, msg in self.items))
+
+
+def _raise(items: Sequence[tuple[Loc, str]]) -> None:
+    if items:
+        raise _Issues(items)
+
+
+def _context(info: ValidationInfo) -> Mapping[str, Any]:
+    return info.context or {}
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+# --------------------------------------------------------------------------------------------
+# Expressions in the spec
+# --------------------------------------------------------------------------------------------
+
+_RHO_VARIABLE = re.compile(r"(d?e|d?s)[0-9]+|z[12]?norm")
+
+
+def rho_variables(n: int, which: Literal["rho1", "rho2"]) -> frozenset[str]:
+    """Names a bounding-function expression may use besides the spec's constants.
+
+    rho1 bounds h1 (15), a function of z1 = (e, de) only, so it may use ``e1..en`` (link
+    position errors q_i - q_d,i), ``de1..den`` (link velocities) and ``z1norm`` = ||z1||. rho2
+    bounds h2 (28), which depends on the whole error state, so it may also use ``s1..sn``
+    (Z3 = theta - u1), ``ds1..dsn`` (Z4 = dtheta - du1), ``z2norm`` = ||z2|| and
+    ``znorm`` = ||(z1, z2)||.
+    """
+    names = {f"{p}{i}" for p in ("e", "de") for i in range(1, n + 1)} | {"z1norm"}
+    if which == "rho2":
+        names |= {f"{p}{i}" for p in ("s", "ds") for i in range(1, n + 1)}
+        names |= {"z2norm", "znorm"}
+    return frozenset(names)
+
+
+def _vocabulary(variables: Sequence[str] | frozenset[str]) -> str:
+    """Readable list of names, e.g. ``e1..e2, de1..de2, z1norm and the names under 'constants'``."""
+    groups: dict[str, list[int]] = {}
+    single: list[str] = []
+    for name in variables:
+        m = re.fullmatch(r"([a-z]+)([0-9]+)", name)
+        if m and name not in ("z1norm", "z2norm"):
+            groups.setdefault(m.group(1), []).append(int(m.group(2)))
+        else:
+            single.append(name)
+    order = {"e": 0, "de": 1, "s": 2, "ds": 3}
+    parts = [
+        f"{p}{min(ix)}..{p}{max(ix)}" if len(ix) > 1 else f"{p}{ix[0]}"
+        for p, ix in sorted(groups.items(), key=lambda kv: (order.get(kv[0], 9), kv[0]))
+    ]
+    parts += sorted(single)
+    parts.append("the names under 'constants'")
+    return ", ".join(parts[:-1]) + " and " + parts[-1] if len(parts) > 1 else parts[0]
+
+
+def _expression(
+    text: str, variables: frozenset[str], ctx: Mapping[str, Any], what: str
+) -> tuple[expr.Expression | None, str | None]:
+    """Parse a spec expression that may use ``variables`` and the spec's constants.
+
+    ``what`` names the expression in the message about an unknown name ("rho1 may use ...").
+    Returns ``(expression, None)``, ``(None, message)``, or ``(None, None)`` when the text uses
+    a constant that is itself invalid (that problem is reported at the constant).
+    """
+    consts: Mapping[str, float] = ctx.get("constants", {})
+    bad: frozenset[str] = ctx.get("bad_constants", frozenset())
+    try:
+        e = expr.parse(text, allowed_names=None)
+    except ExpressionError as exc:
+        return None, str(exc)
+    unknown = e.names - variables - set(consts) - bad
+    if unknown:
+        names = ", ".join(repr(u) for u in sorted(unknown))
+        allowed = (f"{what} may use {_vocabulary(variables)}" if what != "a constant" else
+                   "a constant may use only the constants defined above it")
+        return None, f"unknown name{'s' if len(unknown) > 1 else ''} {names}: {allowed}"
+    if e.names & bad:
+        return None, None
+    return e, None
+
+
+def _evaluate(e: expr.Expression, env: Mapping[str, Any]) -> np.ndarray:
+    return np.asarray(e(env), dtype=float)
+
+
 # --------------------------------------------------------------------------------------------
 # Parameters: a number, or uncertain {nominal, min, max[, variation, rate]}
 # --------------------------------------------------------------------------------------------
 
 
 class Param(_Model):
-    """A physical parameter. A plain number in the YAML means nominal = min = max."""
+    """A physical parameter. A plain number in the YAML means nominal = min = max.
+
+    The consistency checks (min <= max, nominal within [min, max] unless biased, rate given
+    when time-varying, the variation within its bounds) belong to the field types
+    ``AnyParam``, ``PositiveParam`` and ``NonNegParam`` that every spec field uses, so that
+    they can report a sign problem and a range problem of the same parameter together.
+    """
 
     nominal: float = Field(description="Value the controller's nominal model uses (the overbar).")
     min: float = Field(description="Smallest value the true parameter may take.")
@@ -66,12 +190,14 @@ class Param(_Model):
     variation: str | None = Field(
         default=None,
         description="Time variation of the true value used in simulation, an expression in t "
-        "(e.g. '1 + 0.2*sin(t)'); must stay within [min, max].",
+        "[s] and the spec's constants (e.g. '1 + 0.2*sin(t)'); must stay within [min, max] "
+        "and change no faster than `rate`.",
     )
     rate: float | None = Field(
         default=None,
         ge=0.0,
-        description="Bound on |d(parameter)/dt|; required when the parameter is time-varying.",
+        description="Bound on |d(parameter)/dt| [unit of the parameter per s]; required when "
+        "the parameter is time-varying.",
     )
     time_varying: bool | None = Field(
         default=None,
@@ -83,27 +209,6 @@ class Param(_Model):
         description="Allow the nominal value to lie outside [min, max] (a controller model that "
         "is known to be off, as in the seed paper's example).",
     )
-
-    @model_validator(mode="after")
-    def _consistent(self, info: ValidationInfo) -> Param:
-        problems = []
-        if self.min > self.max:
-            problems.append(f"min ({self.min:g}) must be <= max ({self.max:g})")
-        elif not self.biased and not (self.min <= self.nominal <= self.max):
-            problems.append(
-                f"nominal ({self.nominal:g}) lies outside [min, max] = [{self.min:g}, "
-                f"{self.max:g}]; set 'biased: true' if the nominal model is meant to be off"
-            )
-        if self.is_time_varying and self.rate is None:
-            problems.append(
-                "time-varying parameter needs 'rate', a bound on |d/dt| (the bounding "
-                "function rho2 depends on it)"
-            )
-        if self.variation is not None:
-            problems.extend(_check_variation(self, info))
-        if problems:
-            raise ValueError("; ".join(problems))
-        return self
 
     @property
     def is_time_varying(self) -> bool:
@@ -119,69 +224,118 @@ class Param(_Model):
 
     @property
     def midpoint(self) -> float:
+        """Centre of [min, max]."""
         return 0.5 * (self.min + self.max)
 
 
+_SIGN_RULES: dict[str, tuple[Callable[[float], bool], str]] = {
+    "positive": (lambda v: v > 0, "> 0"),
+    "nonneg": (lambda v: v >= 0, ">= 0"),
+}
+
+
+def _param_issues(p: Param, info: ValidationInfo, sign: str | None) -> list[tuple[Loc, str]]:
+    items: list[tuple[Loc, str]] = []
+    ordered = p.min <= p.max
+    if not ordered:
+        items.append((("max",), f"expected a number >= min ({p.min:g}), got {p.max:g}"))
+    elif not p.biased and not (p.min <= p.nominal <= p.max):
+        items.append((("nominal",), f"{p.nominal:g} lies outside [min, max] = [{p.min:g}, "
+                      f"{p.max:g}]; set 'biased: true' if the controller's nominal model is "
+                      "meant to be off"))
+    if sign is not None:
+        ok, relation = _SIGN_RULES[sign]
+        if p.nominal == p.min == p.max:
+            if not ok(p.nominal):
+                items.append(((), f"expected a value {relation} (non-physical otherwise), got "
+                              f"{p.nominal:g}"))
+        else:
+            for key in ("nominal", "min", "max"):
+                value = getattr(p, key)
+                if not ok(value):
+                    items.append(((key,), f"expected a value {relation} (non-physical "
+                                  f"otherwise), got {value:g}"))
+    if p.time_varying is False and p.variation is not None:
+        items.append((("time_varying",), "is false, but a 'variation' is given"))
+    if p.is_time_varying:
+        if p.rate is None:
+            items.append((("rate",), "a time-varying parameter needs 'rate', a bound on the "
+                          "magnitude of its time derivative (unit of the parameter per second); "
+                          "the bounding function rho2 depends on it"))
+        if p.min == p.max:
+            items.append(((), f"is time-varying, but min = max = {p.min:g} leaves it no room to "
+                          "vary; widen [min, max] or drop 'variation'/'rate'/'time_varying'"))
+    if p.variation is not None and ordered:
+        items.extend((("variation",), m) for m in _check_variation(p, info))
+    return items
+
+
 def _check_variation(p: Param, info: ValidationInfo) -> list[str]:
-    ctx = info.context or {}
+    """Sample the variation on [0, horizon] against [min, max] and the rate bound."""
+    ctx = _context(info)
     consts: Mapping[str, float] = ctx.get("constants", {})
     horizon = float(ctx.get("horizon", 20.0))
-    try:
-        e = expr.parse(p.variation or "", allowed_names=set(consts) | {"t"})
-    except ExpressionError as exc:
-        return [f"variation: {exc}"]
+    e, msg = _expression(p.variation or "", frozenset({"t"}), ctx, "a variation")
+    if e is None:
+        return [msg] if msg else []
     t = np.linspace(0.0, max(horizon, 1e-9), _T_CHECK_POINTS)
-    values = np.broadcast_to(np.asarray(e({"t": t, **consts}), dtype=float), t.shape)
+    values = np.broadcast_to(_evaluate(e, {"t": t, **consts}), t.shape)
+    text = _short(p.variation, 40)
     if not np.all(np.isfinite(values)):
-        return [f"variation {p.variation!r} is not finite on [0, {horizon:g}] s"]
+        return [f"{text} is not finite on [0, {horizon:g}] s"]
     out = []
     tol = 1e-9 * max(1.0, abs(p.max), abs(p.min))
     if values.min() < p.min - tol or values.max() > p.max + tol:
         out.append(
-            f"variation {p.variation!r} takes values in [{values.min():.6g}, {values.max():.6g}]"
-            f" on [0, {horizon:g}] s, outside [min, max] = [{p.min:g}, {p.max:g}]"
+            f"{text} takes values in [{values.min():.6g}, {values.max():.6g}] on "
+            f"[0, {horizon:g}] s, outside [min, max] = [{p.min:g}, {p.max:g}]"
         )
     if p.rate is not None:
-        slope = np.abs(np.gradient(values, t)).max()
+        slope = float(np.abs(np.gradient(values, t)).max())
         if slope > p.rate * (1 + 1e-3) + tol:
-            out.append(
-                f"variation {p.variation!r} changes at up to {slope:.6g}/s, above rate {p.rate:g}"
-            )
+            out.append(f"{text} changes at up to {slope:.6g} per second, faster than rate "
+                       f"{p.rate:g}")
     return out
+
+
+def _finite_number(value: int | float) -> float:
+    try:
+        number = float(value)
+    except OverflowError:
+        raise ValueError(f"number too large: {_short(value, 30)}") from None
+    if not math.isfinite(number):
+        raise ValueError(f"expected a finite number, got {value!r}")
+    return number
 
 
 def _coerce_param(value: Any) -> Any:
     if isinstance(value, bool):
-        raise ValueError("expected a number or {nominal, min, max}, got a boolean")
+        raise ValueError(f"expected a number or {{nominal, min, max}}, got {value!r}")
     if isinstance(value, (int, float)):
-        if not math.isfinite(value):
-            raise ValueError(f"expected a finite number, got {value!r}")
-        return {"nominal": value, "min": value, "max": value}
-    if isinstance(value, Mapping) and "nominal" in value:
-        return value
-    if isinstance(value, Mapping):
-        return value  # pydantic reports the missing fields
-    raise ValueError(f"expected a number or {{nominal, min, max}}, got {value!r}")
+        number = _finite_number(value)
+        return {"nominal": number, "min": number, "max": number}
+    if isinstance(value, (Mapping, Param)):
+        return value  # pydantic reports missing or unknown fields
+    raise ValueError(f"expected a number or {{nominal, min, max}}, got {_short(value)}")
 
 
-def _positive(p: Param) -> Param:
-    if p.min <= 0 or p.nominal <= 0:
-        raise ValueError(
-            f"must be > 0 (physical), got min = {p.min:g}, nominal = {p.nominal:g}"
-        )
-    return p
+def _param_check(sign: str | None) -> Callable[[Param, ValidationInfo], Param]:
+    def check(p: Param, info: ValidationInfo) -> Param:
+        _raise(_param_issues(p, info, sign))
+        return p
+
+    return check
 
 
-def _nonnegative(p: Param) -> Param:
-    if p.min < 0 or p.nominal < 0:
-        raise ValueError(f"must be >= 0, got min = {p.min:g}, nominal = {p.nominal:g}")
-    return p
-
-
-AnyParam = Annotated[Param, BeforeValidator(_coerce_param)]
-PositiveParam = Annotated[Param, BeforeValidator(_coerce_param), AfterValidator(_positive)]
-NonNegParam = Annotated[Param, BeforeValidator(_coerce_param), AfterValidator(_nonnegative)]
+AnyParam = Annotated[Param, BeforeValidator(_coerce_param), AfterValidator(_param_check(None))]
+PositiveParam = Annotated[
+    Param, BeforeValidator(_coerce_param), AfterValidator(_param_check("positive"))
+]
+NonNegParam = Annotated[
+    Param, BeforeValidator(_coerce_param), AfterValidator(_param_check("nonneg"))
+]
 Vec3 = Annotated[list[AnyParam], Field(min_length=3, max_length=3)]
+Float3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 
 
 # --------------------------------------------------------------------------------------------
@@ -196,18 +350,22 @@ class DH(_Model):
     about (revolute, theta = q + offset) or along (prismatic, d = q + offset) z_{i-1}.
     """
 
-    a: AnyParam = Field(default=0.0, description="Link length a_i [m].")
+    a: AnyParam = Field(default=_ZERO, description="Link length a_i [m].")
     alpha: float = Field(default=0.0, description="Link twist alpha_i [rad].")
-    d: AnyParam = Field(default=0.0, description="Link offset d_i [m] (revolute joints).")
+    d: AnyParam = Field(default=_ZERO, description="Link offset d_i [m] (revolute joints).")
     theta: float = Field(default=0.0, description="Joint angle theta_i [rad] (prismatic joints).")
-    offset: float = Field(default=0.0, description="Offset added to the joint variable q_i.")
+    offset: float = Field(
+        default=0.0,
+        description="Constant added to the joint variable: theta = q + offset (revolute, "
+        "[rad]) or d = q + offset (prismatic, [m]).",
+    )
 
 
 class Origin(_Model):
     """Pose of a joint frame in the frame of the previous link (URDF-like origin/axis form)."""
 
-    xyz: Vec3 = Field(default=[0.0, 0.0, 0.0], description="Translation [m].")
-    rpy: Annotated[list[float], Field(min_length=3, max_length=3)] = Field(
+    xyz: Vec3 = Field(default=list(_ZERO3), description="Translation [m].")
+    rpy: Float3 = Field(
         default=[0.0, 0.0, 0.0], description="Roll, pitch, yaw [rad], applied as Rz(y) Ry(p) Rx(r)."
     )
 
@@ -218,10 +376,14 @@ class Joint(_Model):
     type: Literal["revolute", "prismatic"] = Field(description="Joint type.")
     dh: DH | None = Field(default=None, description="Standard DH parameters (convention dh).")
     origin: Origin | None = Field(
-        default=None, description="Joint frame in the parent link frame (convention origin-axis)."
+        default=None,
+        description="Joint frame in the parent link frame (convention origin-axis); default: "
+        "the parent link frame itself.",
     )
-    axis: Annotated[list[float], Field(min_length=3, max_length=3)] | None = Field(
-        default=None, description="Joint axis in the joint frame (convention origin-axis)."
+    axis: Float3 | None = Field(
+        default=None,
+        description="Joint axis in the joint frame (convention origin-axis); any non-zero "
+        "length, normalised on loading.",
     )
     stiffness: PositiveParam = Field(description="Spring stiffness K_i [N m/rad or N/m].")
     rotor_inertia: PositiveParam = Field(
@@ -233,60 +395,101 @@ class Joint(_Model):
         description="Joint range [min, max] of q_i [rad or m]; required for prismatic joints.",
     )
 
-    @model_validator(mode="after")
-    def _check(self) -> Joint:
-        problems = []
-        if self.type == "prismatic" and self.range is None:
-            problems.append(
-                "a prismatic joint needs 'range' [min, max]: its inertia matrix is bounded only "
-                "over a bounded stroke"
-            )
-        if self.range is not None and not self.range[0] < self.range[1]:
-            problems.append(f"range must satisfy min < max, got {self.range}")
-        if self.axis is not None and math.hypot(*self.axis) < 1e-12:
-            problems.append("axis must be a non-zero vector")
-        if problems:
-            raise ValueError("; ".join(problems))
-        return self
+    @field_validator("dh")
+    @classmethod
+    def _dh(cls, v: DH | None, info: ValidationInfo) -> DH | None:
+        convention = _context(info).get("convention")
+        if v is None:
+            if convention == "dh":
+                raise ValueError("robot.convention is 'dh', so every joint needs 'dh' parameters")
+            return v
+        if convention == "origin-axis":
+            raise ValueError("'dh' belongs to convention 'dh', but robot.convention is "
+                             "'origin-axis' (give 'origin' and 'axis')")
+        kind = info.data.get("type")
+        items: list[tuple[Loc, str]] = []
+        if kind == "revolute" and v.theta != 0.0:
+            items.append((("theta",), "theta is the joint variable of a revolute joint "
+                          "(theta = q + offset): give a constant angle as 'offset'"))
+        if kind == "prismatic" and (v.d.nominal, v.d.min, v.d.max) != (0.0, 0.0, 0.0):
+            items.append((("d",), "d is the joint variable of a prismatic joint "
+                          "(d = q + offset): give a constant length as 'offset'"))
+        _raise(items)
+        return v
+
+    @field_validator("origin")
+    @classmethod
+    def _origin(cls, v: Origin | None, info: ValidationInfo) -> Origin | None:
+        if v is not None and _context(info).get("convention") == "dh":
+            raise ValueError("'origin' belongs to convention 'origin-axis', but robot.convention "
+                             "is 'dh'")
+        return v
+
+    @field_validator("axis")
+    @classmethod
+    def _axis(cls, v: list[float] | None, info: ValidationInfo) -> list[float] | None:
+        convention = _context(info).get("convention")
+        if v is None:
+            if convention == "origin-axis":
+                raise ValueError("robot.convention is 'origin-axis', so every joint needs "
+                                 "'axis', a 3-vector")
+            return v
+        if convention == "dh":
+            raise ValueError("'axis' belongs to convention 'origin-axis', but robot.convention "
+                             "is 'dh' (the axis of joint i is z_{i-1})")
+        length = math.sqrt(sum(c * c for c in v))
+        if not length > 1e-12:
+            raise ValueError(f"expected a non-zero vector, got {v}")
+        return [c / length for c in v]
+
+    @field_validator("range")
+    @classmethod
+    def _range(cls, v: list[float] | None, info: ValidationInfo) -> list[float] | None:
+        if v is None:
+            if info.data.get("type") == "prismatic":
+                raise ValueError("a prismatic joint needs 'range' [min, max] [m]: its inertia "
+                                 "matrix is bounded only over a bounded stroke")
+            return v
+        if not v[0] < v[1]:
+            raise ValueError(f"expected [min, max] with min < max, got {v}")
+        return v
+
+
+_INERTIA_KEYS = ("xx", "yy", "zz", "xy", "xz", "yz")
 
 
 class Inertia(_Model):
     """Link inertia tensor about the centre of mass, in the link frame [kg m^2]."""
 
-    xx: NonNegParam
-    yy: NonNegParam
-    zz: NonNegParam
-    xy: AnyParam = 0.0
-    xz: AnyParam = 0.0
-    yz: AnyParam = 0.0
+    xx: NonNegParam = Field(description="I_xx [kg m^2].")
+    yy: NonNegParam = Field(description="I_yy [kg m^2].")
+    zz: NonNegParam = Field(description="I_zz [kg m^2].")
+    xy: AnyParam = Field(default=_ZERO, description="Product of inertia I_xy [kg m^2].")
+    xz: AnyParam = Field(default=_ZERO, description="Product of inertia I_xz [kg m^2].")
+    yz: AnyParam = Field(default=_ZERO, description="Product of inertia I_yz [kg m^2].")
 
     @model_validator(mode="after")
     def _physical(self) -> Inertia:
-        # PSD and the triangle inequality are both linear-matrix-inequality conditions on the
-        # six entries (I >= 0 and tr(I)/2 * 1 - I >= 0, the second moment), so they hold on
-        # the whole box once they hold at its corners and at the nominal point.
-        problems = []
+        # PSD and the triangle inequality are both linear matrix inequalities in the six
+        # entries (I >= 0 and tr(I)/2 * 1 - I >= 0), so each defines a convex set: they hold
+        # on the whole parameter box once they hold at its corners (and at the nominal point,
+        # which the controller's model uses and which may lie outside the box when biased).
         for label, tensor in _inertia_corners(self):
             lam = np.linalg.eigvalsh(tensor)
-            second = np.trace(tensor) / 2 * np.eye(3) - tensor
-            mu = np.linalg.eigvalsh(second)
+            mu = np.linalg.eigvalsh(np.trace(tensor) / 2 * np.eye(3) - tensor)
             tol = 1e-12 * max(1.0, float(np.abs(tensor).max()))
+            moments = ", ".join(f"{x:.6g}" for x in lam)
             if lam.min() < -tol:
-                problems.append(f"inertia tensor at {label} is not positive semidefinite "
-                                f"(eigenvalues {np.round(lam, 9).tolist()})")
-                break
+                raise ValueError(f"inertia tensor {label} is not positive semidefinite "
+                                 f"(eigenvalues {moments})")
             if mu.min() < -tol:
-                problems.append(
-                    f"inertia tensor at {label} breaks the triangle inequality "
-                    f"(principal moments {np.round(lam, 9).tolist()}: each must be <= the sum "
-                    "of the other two)"
-                )
-                break
-        if problems:
-            raise ValueError("; ".join(problems))
+                raise ValueError(f"inertia tensor {label} breaks the triangle inequality "
+                                 f"(principal moments {moments}: each must be <= the sum of "
+                                 "the other two)")
         return self
 
     def matrix(self, values: Mapping[str, float]) -> np.ndarray:
+        """The 3x3 tensor from entry values keyed ``xx``, ``yy``, ``zz``, ``xy``, ``xz``, ``yz``."""
         v = values
         return np.array(
             [[v["xx"], v["xy"], v["xz"]], [v["xy"], v["yy"], v["yz"]], [v["xz"], v["yz"], v["zz"]]]
@@ -294,16 +497,18 @@ class Inertia(_Model):
 
 
 def _inertia_corners(inertia: Inertia) -> list[tuple[str, np.ndarray]]:
-    keys = ["xx", "yy", "zz", "xy", "xz", "yz"]
-    params = {k: getattr(inertia, k) for k in keys}
-    out = [("nominal", inertia.matrix({k: p.nominal for k, p in params.items()}))]
-    varying = [k for k in keys if params[k].min != params[k].max]
+    params = {k: getattr(inertia, k) for k in _INERTIA_KEYS}
+    out = [("at the nominal values", inertia.matrix({k: p.nominal for k, p in params.items()}))]
+    varying = [k for k in _INERTIA_KEYS if params[k].min != params[k].max]
     for mask in range(2 ** len(varying)):
-        vals = {k: p.nominal if p.biased else p.min for k, p in params.items()}
-        vals.update({k: params[k].min for k in keys if params[k].min == params[k].max})
+        vals = {k: params[k].min for k in _INERTIA_KEYS}
         for bit, k in enumerate(varying):
             vals[k] = params[k].max if mask >> bit & 1 else params[k].min
-        out.append((f"corner {vals}", inertia.matrix(vals)))
+        if varying:
+            label = "at the corner " + ", ".join(f"{k} = {vals[k]:g}" for k in varying)
+        else:
+            label = "at the true values"
+        out.append((label, inertia.matrix(vals)))
     return out
 
 
@@ -311,10 +516,11 @@ class Link(_Model):
     """Link i with the joint i that moves it."""
 
     name: str | None = Field(default=None, description="Label used in reports.")
-    joint: Joint
+    joint: Joint = Field(description="Joint i, which moves this link.")
     mass: PositiveParam = Field(description="Link mass [kg].")
     com: Vec3 = Field(description="Centre of mass in the link frame [m].")
-    inertia: Inertia = Field(description="Inertia tensor about the centre of mass [kg m^2].")
+    inertia: Inertia = Field(description="Inertia tensor about the centre of mass, in the link "
+                             "frame's axes [kg m^2].")
 
 
 class Robot(_Model):
@@ -325,38 +531,38 @@ class Robot(_Model):
         description="Geometry convention: standard Denavit-Hartenberg, or origin/axis per joint."
     )
     gravity: Vec3 = Field(description="Gravity acceleration vector in the base frame [m/s^2].")
-    links: Annotated[list[Link], Field(min_length=1)]
-
-    @model_validator(mode="after")
-    def _geometry(self) -> Robot:
-        problems = []
-        for i, link in enumerate(self.links):
-            j = link.joint
-            if self.convention == "dh":
-                if j.dh is None:
-                    problems.append(f"links[{i}].joint: convention dh needs 'dh'")
-                if j.origin is not None or j.axis is not None:
-                    problems.append(f"links[{i}].joint: 'origin'/'axis' belong to convention "
-                                    "origin-axis, not dh")
-            else:
-                if j.axis is None:
-                    problems.append(f"links[{i}].joint: convention origin-axis needs 'axis'")
-                if j.dh is not None:
-                    problems.append(f"links[{i}].joint: 'dh' belongs to convention dh")
-        if problems:
-            raise ValueError("; ".join(problems))
-        return self
+    links: Annotated[list[Link], Field(min_length=1)] = Field(
+        description="Links 1..n from the base outwards."
+    )
 
 
 # --------------------------------------------------------------------------------------------
 # Controller, region, verification
 # --------------------------------------------------------------------------------------------
 
-Matrix = Literal["identity"] | list[float] | list[list[float]]
+
+def _matrix_form(v: Any) -> str | None:
+    if isinstance(v, str):
+        return "<identity>"
+    if isinstance(v, list):
+        return "<full>" if v and isinstance(v[0], list) else "<diagonal>"
+    return None
+
+
+Matrix = Annotated[
+    Annotated[Literal["identity"], Tag("<identity>")]
+    | Annotated[list[float], Tag("<diagonal>")]
+    | Annotated[list[list[float]], Tag("<full>")],
+    Discriminator(
+        _matrix_form,
+        custom_error_type="matrix_form",
+        custom_error_message="expected 'identity', a list of diagonal entries or a list of rows",
+    ),
+]
 
 
 class NormPolynomial(_Model):
-    """rho(z) = c0 + c1 ||z|| + c2 ||z||^2 + ...  (z the subsystem's error state)."""
+    """rho = c0 + c1 ||z|| + c2 ||z||^2 + ...  (z1 for rho1, the whole z = (z1, z2) for rho2)."""
 
     norm_polynomial: Annotated[list[float], Field(min_length=1)] = Field(
         description="Coefficients c0, c1, ... (all >= 0)."
@@ -365,30 +571,99 @@ class NormPolynomial(_Model):
     @field_validator("norm_polynomial")
     @classmethod
     def _nonneg(cls, v: list[float]) -> list[float]:
-        if any(c < 0 for c in v):
-            raise ValueError("coefficients must be >= 0")
+        _raise([((i,), f"expected a coefficient >= 0, got {c:g}") for i, c in enumerate(v)
+                if c < 0])
         return v
 
 
 class RhoExpression(_Model):
     """rho as an expression in the error state: e1..en, de1..den (link position error and
-    velocity), for rho2 also s1..sn, ds1..dsn (Z3, Z4), and z1norm, z2norm, znorm."""
+    velocity) and z1norm; for rho2 also s1..sn, ds1..dsn (Z3, Z4), z2norm and znorm."""
 
     expression: str = Field(description="Whitelisted expression; constants may be used.")
 
 
-Rho = Literal["auto"] | NormPolynomial | RhoExpression
+def _rho_form(v: Any) -> str | None:
+    if isinstance(v, str):
+        return "<auto>"
+    if isinstance(v, NormPolynomial):
+        return "<norm_polynomial>"
+    if isinstance(v, RhoExpression):
+        return "<expression>"
+    if isinstance(v, Mapping):
+        if "norm_polynomial" in v:
+            return "<norm_polynomial>"
+        if "expression" in v:
+            return "<expression>"
+        # a misspelt key: validate against the form it resembles, to name the key
+        guess = {str(k): difflib.get_close_matches(str(k), ["norm_polynomial", "expression"],
+                                                   n=1, cutoff=0.6) for k in v}
+        if any(g == ["norm_polynomial"] for g in guess.values()):
+            return "<norm_polynomial>"
+        return "<expression>"
+    return None
+
+
+Rho = Annotated[
+    Annotated[Literal["auto"], Tag("<auto>")]
+    | Annotated[NormPolynomial, Tag("<norm_polynomial>")]
+    | Annotated[RhoExpression, Tag("<expression>")],
+    Discriminator(
+        _rho_form,
+        custom_error_type="rho_form",
+        custom_error_message="expected 'auto', {norm_polynomial: [c0, c1, ...]} or "
+        "{expression: '...'}",
+    ),
+]
+
+
+def _setpoint_entry(v: float | str, info: ValidationInfo) -> float | str:
+    if isinstance(v, str):
+        ctx = _context(info)
+        e, msg = _expression(v, frozenset(), ctx, "a setpoint")
+        if msg:
+            raise ValueError(msg)
+        if e is not None:
+            value = _evaluate(e, ctx.get("constants", {}))
+            if value.shape != () or not np.isfinite(value):
+                raise ValueError(f"{_short(v, 40)} evaluates to {value}, not a finite number")
+    return v
+
+
+SetpointEntry = Annotated[float | str, AfterValidator(_setpoint_entry)]
+
+
+def _box_half_widths(v: list[float] | None, info: ValidationInfo) -> list[float] | None:
+    if v is None:
+        return v
+    n = _context(info).get("n")
+    if n is not None and len(v) != n:
+        raise ValueError(f"expected {n} entries (one per joint), got {len(v)}")
+    _raise([((i,), f"expected a half-width >= 0, got {w:g}") for i, w in enumerate(v) if w < 0])
+    return v
 
 
 class InitialSet(_Model):
     """Box of initial states, as half-widths around the setpoint at rest (SI units)."""
 
-    q_error: list[float] | None = Field(default=None, description="|q_i(0) - q_d,i| <= value.")
-    dq: list[float] | None = Field(default=None, description="|dq_i(0)| <= value.")
-    deflection: list[float] | None = Field(
-        default=None, description="|theta_i(0) - q_i(0)| <= value (spring deflection)."
+    q_error: list[float] | None = Field(
+        default=None, description="|q_i(0) - q_d,i| <= value [rad or m]; default 0."
     )
-    dtheta: list[float] | None = Field(default=None, description="|dtheta_i(0)| <= value.")
+    dq: list[float] | None = Field(
+        default=None, description="|dq_i(0)| <= value [rad/s or m/s]; default 0."
+    )
+    deflection: list[float] | None = Field(
+        default=None,
+        description="|theta_i(0) - q_i(0)| <= value (spring deflection) [rad or m]; default 0.",
+    )
+    dtheta: list[float] | None = Field(
+        default=None, description="|dtheta_i(0)| <= value [rad/s or m/s]; default 0."
+    )
+
+    @field_validator("q_error", "dq", "deflection", "dtheta")
+    @classmethod
+    def _check(cls, v: list[float] | None, info: ValidationInfo) -> list[float] | None:
+        return _box_half_widths(v, info)
 
 
 class OperatingSet(_Model):
@@ -400,8 +675,11 @@ class OperatingSet(_Model):
 class Region(_Model):
     """The region the certificate covers."""
 
-    initial: InitialSet = Field(default_factory=InitialSet)
-    operating: OperatingSet
+    initial: InitialSet = Field(
+        default_factory=InitialSet,
+        description="Initial-condition set (default: the setpoint at rest).",
+    )
+    operating: OperatingSet = Field(description="Operating set of the error state.")
 
 
 class Controller(_Model):
@@ -423,73 +701,105 @@ class Controller(_Model):
     L22: list[float] = Field(description="Diagonal of L22 (velocity gain of subsystem 2).")
     eps1: float = Field(gt=0, description="Boundary-layer width epsilon1 of u1, eq. (23).")
     eps2: float = Field(gt=0, description="Boundary-layer width epsilon2 of u, eq. (36).")
-    Q1: Matrix | None = Field(default=None, description="Q1 of (25): identity, diagonal, or full.")
-    Q2: Matrix | None = Field(default=None, description="Q2 of (37).")
-    P1: Matrix | None = Field(default=None, description="P1 instead of Q1.")
-    P2: Matrix | None = Field(default=None, description="P2 instead of Q2.")
-    setpoint: list[float | str] = Field(
+    Q1: Matrix | None = Field(
+        default=None,
+        description="Q1 of (25), A1^T P1 + P1 A1 = -Q1: 'identity', the 2n diagonal entries, "
+        "or the full symmetric positive definite 2n x 2n matrix. Exactly one of Q1, P1.",
+    )
+    Q2: Matrix | None = Field(default=None, description="Q2 of (37); exactly one of Q2, P2.")
+    P1: Matrix | None = Field(default=None, description="P1 itself, instead of Q1.")
+    P2: Matrix | None = Field(default=None, description="P2 itself, instead of Q2.")
+    setpoint: list[SetpointEntry] = Field(
         description="Desired link position q_d: numbers or constant expressions such as 'pi'."
     )
     rho1: Rho = Field(default="auto", description="Bounding function rho1 of (19).")
     rho2: Rho = Field(default="auto", description="Bounding function rho2 of (34).")
-    region: Region
+    region: Region = Field(description="The region the certificate covers.")
 
     @field_validator("L11", "L21", "L12", "L22")
     @classmethod
     def _gain(cls, v: list[float], info: ValidationInfo) -> list[float]:
-        n = (info.context or {}).get("n")
+        n = _context(info).get("n")
         if n is not None and len(v) != n:
             raise ValueError(f"expected {n} diagonal entries (one per joint), got {len(v)}")
-        if any(g <= 0 for g in v):
-            raise ValueError("diagonal gains must be > 0 (A1, A2 Hurwitz needs L > 0)")
+        _raise([((i,), f"expected a gain > 0 (A1, A2 Hurwitz needs L > 0), got {g:g}")
+                for i, g in enumerate(v) if g <= 0])
         return v
 
     @field_validator("Q1", "Q2", "P1", "P2")
     @classmethod
     def _matrix(cls, v: Any, info: ValidationInfo) -> Any:
-        n = (info.context or {}).get("n")
+        if info.field_name in ("P1", "P2"):
+            q, p = "Q" + info.field_name[1], info.field_name
+            if v is not None and info.data.get(q) is not None:
+                raise ValueError(f"give {q} or {p}, not both")
+            if v is None and q not in _context(info).get("controller_keys", {q}):
+                # no silent default: P1, P2 enter mu1, mu2, so they are part of the controller
+                raise ValueError(f"give {q} (the Lyapunov equation's right-hand side) or {p} "
+                                 f"(its solution); it shapes the control law through mu, not "
+                                 f"only the proof")
+        n = _context(info).get("n")
         if v is None or v == "identity" or n is None:
             return v
         m = 2 * n
         if v and isinstance(v[0], list):
             if len(v) != m or any(len(r) != m for r in v):
-                raise ValueError(f"expected a {m}x{m} matrix, got {len(v)} rows")
+                shape = f"{len(v)}x{'/'.join(sorted({str(len(r)) for r in v}))}"
+                raise ValueError(f"expected a {m}x{m} matrix (2n = {m}), got {shape}")
             a = np.array(v, dtype=float)
             if not np.allclose(a, a.T, rtol=1e-10, atol=1e-12):
-                raise ValueError("must be symmetric")
+                raise ValueError("expected a symmetric matrix")
             if np.linalg.eigvalsh(a).min() <= 0:
-                raise ValueError("must be positive definite")
+                raise ValueError("expected a positive definite matrix (smallest eigenvalue "
+                                 f"{np.linalg.eigvalsh(a).min():.6g})")
         else:
             if len(v) != m:
-                raise ValueError(f"expected {m} diagonal entries, got {len(v)}")
-            if min(v) <= 0:
-                raise ValueError("diagonal entries must be > 0")
+                raise ValueError(f"expected {m} diagonal entries (2n = {m}), got {len(v)}")
+            _raise([((i,), f"expected a diagonal entry > 0, got {d:g}")
+                    for i, d in enumerate(v) if d <= 0])
         return v
 
     @field_validator("setpoint")
     @classmethod
     def _setpoint(cls, v: list[float | str], info: ValidationInfo) -> list[float | str]:
-        ctx = info.context or {}
-        n = ctx.get("n")
+        n = _context(info).get("n")
         if n is not None and len(v) != n:
             raise ValueError(f"expected {n} entries (one per joint), got {len(v)}")
-        for item in v:
-            if isinstance(item, str):
-                try:
-                    expr.parse(item, allowed_names=set(ctx.get("constants", {})))
-                except ExpressionError as exc:
-                    raise ValueError(str(exc)) from None
         return v
 
-    @model_validator(mode="after")
-    def _pairs(self) -> Controller:
-        problems = []
-        for q, p in (("Q1", "P1"), ("Q2", "P2")):
-            if getattr(self, q) is not None and getattr(self, p) is not None:
-                problems.append(f"give {q} or {p}, not both")
-        if problems:
-            raise ValueError("; ".join(problems))
-        return self
+    @field_validator("rho1", "rho2")
+    @classmethod
+    def _rho(cls, v: Any, info: ValidationInfo) -> Any:
+        if not isinstance(v, RhoExpression):
+            return v
+        ctx = _context(info)
+        n = ctx.get("n")
+        which: Literal["rho1", "rho2"] = "rho1" if info.field_name == "rho1" else "rho2"
+        if n is None:  # the robot is broken; check the grammar only
+            try:
+                expr.parse(v.expression)
+            except ExpressionError as exc:
+                raise _Issues([(("expression",), str(exc))]) from None
+            return v
+        variables = rho_variables(n, which)
+        e, msg = _expression(v.expression, variables, ctx, which)
+        if msg:
+            raise _Issues([(("expression",), msg)])
+        if e is not None:
+            # A bounding function bounds a norm: finite and >= 0. Probe it at the origin and
+            # at two symmetric points.
+            consts = ctx.get("constants", {})
+            levels = np.array([0.0, 0.5, -0.5])
+            env: dict[str, Any] = dict.fromkeys(variables, levels)
+            z1 = np.sqrt(2 * n) * np.abs(levels)
+            env.update(z1norm=z1, z2norm=z1, znorm=np.sqrt(2) * z1, **consts)
+            values = np.broadcast_to(_evaluate(e, env), levels.shape)
+            for level, value in zip(levels, values, strict=True):
+                if not (np.isfinite(value) and value >= 0):
+                    raise _Issues([(("expression",), f"{which} must be finite and >= 0 (it "
+                                    f"bounds a norm), but with every error variable = {level:g} "
+                                    f"it is {value:.6g}")])
+        return v
 
 
 class Samples(_Model):
@@ -507,24 +817,37 @@ class Verification(_Model):
     """How hard the tool looks."""
 
     seed: int = Field(default=0, ge=0, description="Seed of every random draw.")
-    samples: Samples = Field(default_factory=Samples)
+    samples: Samples = Field(default_factory=Samples, description="Sample counts.")
     horizon: float = Field(default=20.0, gt=0, description="Simulated time [s].")
+
+
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 
 
 class SpecDocument(_Model):
     """A fjm-verify spec (the YAML file)."""
 
     format: Literal["fjm-verify/spec/1"] = Field(description="Spec format version.")
-    name: str = Field(description="Spec name; the default report folder is reports/<name>/.")
-    description: str | None = None
+    name: str = Field(description="Spec name (letters, digits, '.', '_', '-'); the default "
+                      "report folder is reports/<name>/.")
+    description: str | None = Field(default=None, description="Free text.")
     constants: dict[str, float | str] = Field(
         default_factory=dict,
         description="Named numbers usable in expressions; a value may be an expression of "
         "constants defined above it.",
     )
-    robot: Robot
-    controller: Controller
-    verification: Verification = Field(default_factory=Verification)
+    robot: Robot = Field(description="The manipulator.")
+    controller: Controller = Field(description="The controller and the region to certify.")
+    verification: Verification = Field(default_factory=Verification,
+                                       description="Sample counts, seed and horizon.")
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if not _NAME.fullmatch(v):
+            raise ValueError(f"expected a plain name (letters, digits, '.', '_', '-'; it names "
+                             f"the report folder), got {_short(v)}")
+        return v
 
 
 # --------------------------------------------------------------------------------------------
@@ -537,7 +860,7 @@ class ParameterInfo:
     """One scalar physical parameter of the robot, addressed by its path in the spec."""
 
     name: str
-    """Path of the field in the spec, e.g. ``links[0].mass``; the key of ``params`` maps."""
+    """Path of the field below ``robot``, e.g. ``links[0].mass``; the key of ``params`` maps."""
     param: Param
     """The validated value: nominal, range, time variation."""
 
@@ -561,6 +884,7 @@ class RobotSpec:
 
     @property
     def name(self) -> str:
+        """The spec's name."""
         return self.doc.name
 
     @property
@@ -574,12 +898,14 @@ class RobotSpec:
         return tuple(p for p in self.parameters if p.param.is_uncertain)
 
     def parameter(self, name: str) -> Param:
+        """The parameter at spec path ``name`` (e.g. ``links[0].mass``)."""
         for p in self.parameters:
             if p.name == name:
                 return p.param
         raise KeyError(name)
 
     def nominal_params(self) -> dict[str, float]:
+        """Every parameter's nominal value, keyed by name."""
         return {p.name: p.param.nominal for p in self.parameters}
 
 
@@ -593,7 +919,7 @@ def iter_parameters(robot: Robot) -> list[ParameterInfo]:
         out.append(ParameterInfo(f"{base}.mass", link.mass))
         for k, c in enumerate(link.com):
             out.append(ParameterInfo(f"{base}.com[{k}]", c))
-        for key in ("xx", "yy", "zz", "xy", "xz", "yz"):
+        for key in _INERTIA_KEYS:
             out.append(ParameterInfo(f"{base}.inertia.{key}", getattr(link.inertia, key)))
         j = link.joint
         if j.dh is not None:
@@ -608,58 +934,150 @@ def iter_parameters(robot: Robot) -> list[ParameterInfo]:
 
 
 # --------------------------------------------------------------------------------------------
-# Loading
+# Reading the YAML
 # --------------------------------------------------------------------------------------------
 
-LineMap = dict[tuple[Any, ...], int]
+LineMap = dict[Loc, int]
+
+
+class _SpecLoader(yaml.SafeLoader):
+    """SafeLoader that also reads YAML 1.2 floats without a dot or exponent sign (``1e-3``,
+    ``2E5``), which YAML 1.1 would leave as strings."""
+
+
+_SpecLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
+
+_CORE = "tag:yaml.org,2002:"
+_CONSTRUCT = yaml.constructor.SafeConstructor()
+_SCALAR_TAGS: dict[str, Callable[[yaml.ScalarNode], Any]] = {
+    _CORE + "str": _CONSTRUCT.construct_yaml_str,
+    _CORE + "int": _CONSTRUCT.construct_yaml_int,
+    _CORE + "float": _CONSTRUCT.construct_yaml_float,
+    _CORE + "bool": _CONSTRUCT.construct_yaml_bool,
+    _CORE + "null": _CONSTRUCT.construct_yaml_null,
+    _CORE + "timestamp": lambda node: str(node.value),  # a date is no number: keep the text
+}
+
+
+def _tag_text(tag: str) -> str:
+    return "!!" + tag[len(_CORE):] if tag.startswith(_CORE) else tag
+
+
+class _Reader:
+    """Turns a composed YAML node tree into plain data, recording each node's line."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self.lines: LineMap = {}
+        self.problems: list[tuple[int, str]] = []
+        self.nodes = 0
+        self.active: set[int] = set()
+
+    def fail(self, line: int, loc: Loc, message: str) -> None:
+        self.problems.append((line, f"{self.path}:{line}: {_fmt_loc(loc)}: {message}"))
+
+    def read(self, node: yaml.Node, loc: Loc, line: int) -> Any:
+        self.lines.setdefault(loc, line)
+        self.nodes += 1
+        if self.nodes > _MAX_YAML_NODES:
+            raise _TooLarge(f"more than {_MAX_YAML_NODES} YAML nodes (aliases expanding?)")
+        if len(loc) > _MAX_YAML_DEPTH:
+            self.fail(line, loc, f"nested deeper than {_MAX_YAML_DEPTH} levels")
+            return None
+        if id(node) in self.active:
+            self.fail(line, loc, "recursive YAML alias")
+            return None
+        if isinstance(node, yaml.ScalarNode):
+            construct = _SCALAR_TAGS.get(node.tag)
+            if construct is None:
+                self.fail(line, loc, f"YAML tag {_tag_text(node.tag)!r} is not allowed")
+                return None
+            try:
+                return construct(node)
+            except (yaml.YAMLError, ValueError) as exc:
+                self.fail(line, loc, f"cannot read {node.value!r} as {_tag_text(node.tag)}: {exc}")
+                return None
+        self.active.add(id(node))
+        try:
+            if isinstance(node, yaml.SequenceNode):
+                if node.tag != _CORE + "seq":
+                    self.fail(line, loc, f"YAML tag {_tag_text(node.tag)!r} is not allowed")
+                    return None
+                return [self.read(v, loc + (i,), v.start_mark.line + 1)
+                        for i, v in enumerate(node.value)]
+            if node.tag != _CORE + "map":
+                self.fail(line, loc, f"YAML tag {_tag_text(node.tag)!r} is not allowed")
+                return None
+            out: dict[str, Any] = {}
+            for key_node, value_node in node.value:
+                key_line = key_node.start_mark.line + 1
+                if key_node.tag == _CORE + "merge":
+                    self.fail(key_line, loc, "YAML merge keys ('<<') are not supported; write "
+                              "the fields out")
+                    continue
+                key = self.read(key_node, loc + ("<key>",), key_line)
+                if not isinstance(key, str):
+                    self.fail(key_line, loc, f"keys must be strings, got {key!r}")
+                    continue
+                if key in out:
+                    self.fail(key_line, loc + (key,), "duplicate key")
+                    continue
+                out[key] = self.read(value_node, loc + (key,), key_line)
+            return out
+        finally:
+            self.active.discard(id(node))
+
+
+class _TooLarge(Exception):
+    pass
+
+
+_OPEN_TOKENS = (yaml.FlowSequenceStartToken, yaml.FlowMappingStartToken,
+                yaml.BlockSequenceStartToken, yaml.BlockMappingStartToken)
+_CLOSE_TOKENS = (yaml.FlowSequenceEndToken, yaml.FlowMappingEndToken, yaml.BlockEndToken)
+
+
+def _check_depth(text: str, path: str) -> None:
+    """Refuse pathological nesting before the (recursive) composer sees it."""
+    depth = 0
+    for token in yaml.scan(text, Loader=_SpecLoader):  # the scanner is iterative
+        if isinstance(token, _OPEN_TOKENS):
+            depth += 1
+            if depth > _MAX_YAML_DEPTH:
+                line = token.start_mark.line + 1
+                raise SpecError(path, [f"{path}:{line}: YAML nested deeper than "
+                                       f"{_MAX_YAML_DEPTH} levels"])
+        elif isinstance(token, _CLOSE_TOKENS):
+            depth -= 1
 
 
 def _compose(text: str, path: str) -> tuple[Any, LineMap]:
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        _check_depth(text, path)
+        node = yaml.compose(text, Loader=_SpecLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
         where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else path
         problem = getattr(exc, "problem", None) or str(exc)
-        raise SpecError(path, [f"{where}: YAML syntax error: {problem}"]) from None
+        context = getattr(exc, "context", None)
+        detail = f"{problem} ({context})" if context else problem
+        raise SpecError(path, [f"{where}: YAML syntax error: {detail}"]) from None
+    except RecursionError:
+        raise SpecError(path, [f"{path}: YAML nested too deeply to read"]) from None
     if node is None:
         raise SpecError(path, [f"{path}: the file is empty"])
-    lines: LineMap = {}
-    problems: list[str] = []
-    data = _to_data(node, (), lines, problems, path)
-    if problems:
-        raise SpecError(path, problems)
-    return data, lines
-
-
-def _to_data(
-    node: yaml.Node, loc: tuple[Any, ...], lines: LineMap, problems: list[str], path: str
-) -> Any:
-    lines[loc] = node.start_mark.line + 1
-    if isinstance(node, yaml.MappingNode):
-        out: dict[Any, Any] = {}
-        for key_node, value_node in node.value:
-            key = _scalar(key_node)
-            if not isinstance(key, str):
-                problems.append(f"{path}:{key_node.start_mark.line + 1}: {_fmt_loc(loc)}: keys "
-                                f"must be strings, got {key!r}")
-                continue
-            if key in out:
-                problems.append(f"{path}:{key_node.start_mark.line + 1}: "
-                                f"{_fmt_loc(loc + (key,))}: duplicate key")
-                continue
-            out[key] = _to_data(value_node, loc + (key,), lines, problems, path)
-        return out
-    if isinstance(node, yaml.SequenceNode):
-        return [_to_data(v, loc + (i,), lines, problems, path) for i, v in enumerate(node.value)]
-    return _scalar(node)
-
-
-def _scalar(node: yaml.Node) -> Any:
-    if not isinstance(node, yaml.ScalarNode):
-        return None
-    # SafeConstructor resolves only the YAML core types (null, bool, int, float, str).
-    return yaml.SafeLoader("").construct_object(node, deep=True)
+    reader = _Reader(path)
+    try:
+        data = reader.read(node, (), node.start_mark.line + 1)
+    except _TooLarge as exc:
+        raise SpecError(path, [f"{path}: the spec is too large: {exc}"]) from None
+    if reader.problems:
+        raise SpecError(path, [text for _, text in sorted(reader.problems, key=lambda p: p[0])])
+    return data, reader.lines
 
 
 def _fmt_loc(loc: Sequence[Any]) -> str:
@@ -667,19 +1085,25 @@ def _fmt_loc(loc: Sequence[Any]) -> str:
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
+        elif part == "<key>":
+            continue
         else:
             out += ("." if out else "") + str(part)
-    return out or "(top level)"
+    out = out or "(top level)"
+    return out if len(out) <= 100 else out[:97] + "..."
 
 
-def _line_of(loc: tuple[Any, ...], lines: LineMap) -> int | None:
-    loc = tuple(loc)
+def _line_of(loc: Loc, lines: LineMap) -> int | None:
     while loc:
         if loc in lines:
             return lines[loc]
         loc = loc[:-1]
     return lines.get(())
 
+
+# --------------------------------------------------------------------------------------------
+# Turning pydantic's errors into messages
+# --------------------------------------------------------------------------------------------
 
 _ALL_FIELDS = sorted(
     {
@@ -691,14 +1115,31 @@ _ALL_FIELDS = sorted(
     }
 )
 
-# pydantic inserts the union member's tag into the location; it is noise to a spec author.
-_UNION_TAGS = {"float", "str", "int", "list[float]", "list[list[float]]", "literal['identity']",
-               "literal['auto']", "NormPolynomial", "RhoExpression", "function-after[_consistent(), Param]"}
+# Branch names pydantic puts into the location of a union member; noise to a spec author.
+_UNION_TAGS = {"float", "str", "int", "bool", "list[float]", "list[list[float]]"}
+
+
+def _is_tag(part: Any) -> bool:
+    if not isinstance(part, str):
+        return False
+    return (part in _UNION_TAGS or part.startswith("function-")
+            or (part.startswith("<") and part.endswith(">")))
+
+
+_BOUNDS = {"greater_than": ("gt", ">"), "greater_than_equal": ("ge", ">="),
+           "less_than": ("lt", "<"), "less_than_equal": ("le", "<=")}
+
+_KIND_NAMES = {"float_type": "a number", "float_parsing": "a number", "int_type": "an integer",
+               "int_from_float": "an integer", "finite_number": "a finite number",
+               "list_type": "a list", "string_type": "a string", "bool_type": "true or false",
+               "model_type": "a mapping of fields", "dict_type": "a mapping",
+               "model_attributes_type": "a mapping of fields"}
 
 
 def _describe(err: Mapping[str, Any]) -> str:
     kind = err["type"]
     got = err.get("input")
+    ctx = err.get("ctx") or {}
     if kind == "missing":
         return "required field is missing"
     if kind == "extra_forbidden":
@@ -706,83 +1147,142 @@ def _describe(err: Mapping[str, Any]) -> str:
         close = difflib.get_close_matches(str(key), _ALL_FIELDS, n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         return f"unknown key {key!r}{hint}"
-    if kind in ("float_type", "int_type", "float_parsing"):
-        return f"expected a number, got {got!r}"
-    if kind == "finite_number":
-        return f"expected a finite number, got {got!r}"
-    if kind in ("list_type",):
-        return f"expected a list, got {got!r}"
-    if kind in ("string_type",):
-        return f"expected a string, got {got!r}"
-    if kind in ("bool_type",):
-        return f"expected true or false, got {got!r}"
-    if kind in ("model_type", "dict_type", "model_attributes_type"):
-        return f"expected a mapping of fields, got {got!r}"
+    if kind in ("float_type", "int_type") and isinstance(got, int) and not isinstance(got, bool):
+        if abs(got) > 1.7e308:
+            return f"number too large: {_short(got, 30)}"
+    if kind in _KIND_NAMES:
+        return f"expected {_KIND_NAMES[kind]}, got {_short(got)}"
+    if kind in _BOUNDS:
+        key, rel = _BOUNDS[kind]
+        return f"expected a number {rel} {_num(ctx.get(key))}, got {_num(got)}"
     if kind == "literal_error":
-        expected = err.get("ctx", {}).get("expected", "")
-        return f"expected {expected}, got {got!r}"
-    if kind in ("too_short", "too_long"):
-        ctx = err.get("ctx", {})
-        return (f"expected {ctx.get('min_length', '?')}..{ctx.get('max_length', '?')} items, "
-                f"got {ctx.get('actual_length', '?')}").replace("..?", "").replace("?..", "")
+        return f"expected {ctx.get('expected', '')}, got {_short(got)}"
+    if kind == "too_short":
+        return (f"expected at least {ctx.get('min_length')} item(s), got "
+                f"{ctx.get('actual_length')}")
+    if kind == "too_long":
+        return (f"expected at most {ctx.get('max_length')} item(s), got "
+                f"{ctx.get('actual_length')}")
+    if kind in ("rho_form", "matrix_form"):
+        return f"{err.get('msg')}, got {_short(got)}"
     msg = str(err.get("msg", kind))
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, "):]
     if msg.startswith("Input should be"):
-        msg = "expected" + msg[len("Input should be"):] + f", got {got!r}"
+        msg = "expected" + msg[len("Input should be"):] + f", got {_short(got)}"
     return msg
 
 
-def _format_errors(exc: ValidationError, prefix: tuple[Any, ...], lines: LineMap,
-                   path: str) -> list[str]:
-    seen: dict[str, list[str]] = {}
-    for err in exc.errors(include_url=False):
-        loc = prefix + tuple(p for p in err["loc"] if p not in _UNION_TAGS
-                             and not str(p).startswith("function-"))
+def _num(value: Any) -> str:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return f"{value:g}"
+    return _short(value)
+
+
+_EXPECTED = re.compile(r"expected (.+), got (.+)", re.DOTALL)
+
+
+def _merge(texts: list[str]) -> str:
+    """One message for a value that failed every branch of a union."""
+    if len(texts) == 1:
+        return texts[0]
+    matches = [_EXPECTED.fullmatch(t) for t in texts]
+    if all(matches) and len({m.group(2) for m in matches if m}) == 1:
+        wanted = [m.group(1) for m in matches if m]
+        return f"expected {' or '.join(wanted)}, got {matches[0].group(2)}"  # type: ignore[union-attr]
+    return " | ".join(texts)
+
+
+def _format_errors(exc: ValidationError, lines: LineMap, path: str) -> list[tuple[int, str]]:
+    # Errors pydantic reports at one location come from the branches of a union (a value
+    # that fits none of them) and are merged into one message; the problems a validator of
+    # this module reports (_Issues) are distinct and stay one message each.
+    grouped: dict[tuple[Loc, int], list[str]] = {}
+    for k, err in enumerate(exc.errors(include_url=False)):
+        base = tuple(p for p in err["loc"] if not _is_tag(p))
+        error = (err.get("ctx") or {}).get("error")
+        if isinstance(error, _Issues):
+            for j, (sub, msg) in enumerate(error.items):
+                grouped[(base + sub, -1 - k * 1000 - j)] = [msg]
+        else:
+            texts = grouped.setdefault((base, 0), [])
+            text = _describe(err)
+            if text not in texts:
+                texts.append(text)
+    out = []
+    seen: set[str] = set()
+    for (loc, _), texts in grouped.items():
         line = _line_of(loc, lines)
         where = f"{path}:{line}" if line else path
-        key = f"{where}: {_fmt_loc(loc)}"
-        seen.setdefault(key, [])
-        text = _describe(err)
-        if text not in seen[key]:
-            seen[key].append(text)
-    out = []
-    for key, texts in seen.items():
-        if len(texts) > 1:
-            # a union (number or mapping, matrix forms, rho forms) failed in every branch
-            out.append(f"{key}: " + " | ".join(texts))
-        else:
-            out.append(f"{key}: {texts[0]}")
+        message = f"{where}: {_fmt_loc(loc)}: {_merge(texts)}"
+        if message not in seen:
+            seen.add(message)
+            out.append((line or 0, message))
     return out
 
 
-def _eval_constants(raw: Any, lines: LineMap, path: str,
-                    problems: list[str]) -> dict[str, float]:
+# --------------------------------------------------------------------------------------------
+# Loading
+# --------------------------------------------------------------------------------------------
+
+
+def _reserved_name(name: str) -> str | None:
+    if not name.isidentifier() or keyword.iskeyword(name):
+        return "is not a valid name (letters, digits and '_', not starting with a digit)"
+    if name == "t":
+        return "is reserved for time in variations"
+    if name in expr.CONSTANTS:
+        return "is a built-in constant of expressions"
+    if name in expr.FUNCTIONS:
+        return "is a function of expressions"
+    if _RHO_VARIABLE.fullmatch(name):
+        return "is reserved for the error-state variables of rho expressions"
+    return None
+
+
+def _eval_constants(
+    raw: Any, lines: LineMap, path: str, problems: list[tuple[int, str]]
+) -> tuple[dict[str, float], frozenset[str]]:
+    """Evaluate ``constants`` in order; returns the good ones and the names of the bad ones."""
     consts: dict[str, float] = {}
+    bad: set[str] = set()
     if not isinstance(raw, Mapping):
-        return consts
+        return consts, frozenset()
     for name, value in raw.items():
-        loc = ("constants", name)
-        where = f"{path}:{_line_of(loc, lines)}: constants.{name}"
-        if not name.isidentifier() or name in expr.CONSTANTS or name in expr.FUNCTIONS \
-                or name == "t":
-            problems.append(f"{where}: {name!r} cannot be used as a constant name")
+        loc: Loc = ("constants", name)
+        line = _line_of(loc, lines) or 0
+        where = f"{path}:{line}: constants.{name}"
+        reason = _reserved_name(name)
+        if reason:
+            problems.append((line, f"{where}: {name!r} {reason}; choose another name"))
+            bad.add(name)
             continue
         if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            bad.add(name)
             continue  # pydantic reports the type
         if isinstance(value, str):
-            try:
-                v = float(np.asarray(expr.parse(value, allowed_names=set(consts))(consts)))
-            except ExpressionError as exc:
-                problems.append(f"{where}: {exc}")
+            ctx = {"constants": consts, "bad_constants": frozenset(bad)}
+            e, msg = _expression(value, frozenset(), ctx, "a constant")
+            if e is None:
+                if msg:
+                    problems.append((line, f"{where}: {msg}"))
+                bad.add(name)
                 continue
+            result = _evaluate(e, consts)
+            v = float(result) if result.shape == () else math.nan
         else:
-            v = float(value)
+            try:
+                v = _finite_number(value)
+            except ValueError:
+                bad.add(name)
+                continue  # pydantic reports it
         if not math.isfinite(v):
-            problems.append(f"{where}: expected a finite number, got {v!r}")
+            problems.append((line, f"{where}: {_short(value, 40)} evaluates to {v!r}, not a "
+                             "finite number"))
+            bad.add(name)
             continue
         consts[name] = v
-    return consts
+    return consts, frozenset(bad)
 
 
 def load_spec(path: str | Path) -> RobotSpec:
@@ -796,7 +1296,7 @@ def load_spec(path: str | Path) -> RobotSpec:
     Returns
     -------
     RobotSpec
-        The validated spec.
+        The validated spec; its ``sha256`` is the hash of the file's bytes.
 
     Raises
     ------
@@ -807,9 +1307,9 @@ def load_spec(path: str | Path) -> RobotSpec:
     try:
         raw_bytes = Path(path).read_bytes()
     except OSError as exc:
-        raise SpecError(path, [f"{path}: cannot read the spec: {exc.strerror}"]) from None
+        raise SpecError(path, [f"{path}: cannot read the spec: {exc.strerror or exc}"]) from None
     try:
-        text = raw_bytes.decode("utf-8")
+        text = raw_bytes.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise SpecError(path, [f"{path}: the spec is not UTF-8 text"]) from None
     data, lines = _compose(text, path)
@@ -817,7 +1317,7 @@ def load_spec(path: str | Path) -> RobotSpec:
 
 
 def load_spec_text(text: str, path: str = "<string>") -> RobotSpec:
-    """Validate a spec given as YAML text (for tests and tools)."""
+    """Validate a spec given as YAML text (for tests and tools); ``sha256`` hashes its UTF-8."""
     data, lines = _compose(text, path)
     return _validate(data, lines, path, hashlib.sha256(text.encode()).hexdigest())
 
@@ -826,24 +1326,34 @@ def _validate(data: Any, lines: LineMap, path: str, sha: str) -> RobotSpec:
     if not isinstance(data, Mapping):
         raise SpecError(path, [f"{path}:1: the spec must be a mapping of fields, got "
                                f"{type(data).__name__}"])
-    problems: list[str] = []
-    consts = _eval_constants(data.get("constants"), lines, path, problems)
-    links = data.get("robot", {}).get("links") if isinstance(data.get("robot"), Mapping) else None
+    problems: list[tuple[int, str]] = []
+    consts, bad = _eval_constants(data.get("constants"), lines, path, problems)
+    robot = data.get("robot")
+    robot = robot if isinstance(robot, Mapping) else {}
+    links = robot.get("links")
     n = len(links) if isinstance(links, list) and links else None
+    convention = robot.get("convention")
     horizon = 20.0
     ver = data.get("verification")
-    if isinstance(ver, Mapping) and isinstance(ver.get("horizon"), (int, float)):
-        horizon = float(ver["horizon"])
-    context = {"n": n, "constants": consts, "horizon": horizon}
+    if isinstance(ver, Mapping):
+        h = ver.get("horizon")
+        if isinstance(h, (int, float)) and not isinstance(h, bool) and 0 < h < 1e12:
+            horizon = float(h)
+    controller = data.get("controller")
+    controller_keys = frozenset(controller) if isinstance(controller, Mapping) else None
+    context = {"n": n, "convention": convention, "constants": consts, "bad_constants": bad,
+               "horizon": horizon}
+    if controller_keys is not None:
+        context["controller_keys"] = controller_keys
     doc: SpecDocument | None = None
     try:
         doc = SpecDocument.model_validate(data, context=context)
     except ValidationError as exc:
-        problems.extend(_format_errors(exc, (), lines, path))
+        problems.extend(_format_errors(exc, lines, path))
     if problems or doc is None:
-        raise SpecError(path, problems)
+        raise SpecError(path, [text for _, text in sorted(problems, key=lambda p: p[0])])
     setpoint = np.array(
-        [float(np.asarray(expr.parse(s, set(consts))(consts))) if isinstance(s, str) else float(s)
+        [float(_evaluate(expr.parse(s), consts)) if isinstance(s, str) else float(s)
          for s in doc.controller.setpoint]
     )
     return RobotSpec(
@@ -857,9 +1367,11 @@ def _validate(data: Any, lines: LineMap, path: str, sha: str) -> RobotSpec:
 
 
 def json_schema() -> dict[str, Any]:
-    """JSON Schema of the spec format, for editors (``fjm-verify schema``).
+    """JSON Schema (draft 2020-12) of the spec format, for editors (``fjm-verify schema``).
 
-    A field typed as a parameter accepts a plain number too; the schema says so.
+    A field typed as a parameter accepts a plain number too; the schema says so. The schema
+    checks structure and types only; physical sense, dimensions and expressions are checked by
+    :func:`load_spec`.
     """
     schema = SpecDocument.model_json_schema()
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
@@ -868,5 +1380,6 @@ def json_schema() -> dict[str, Any]:
     if "Param" in defs:
         param = defs.pop("Param")
         defs["Param"] = {"anyOf": [{"type": "number"}, param],
-                         "description": param.get("description", "A physical parameter.")}
+                         "description": "A physical parameter: a number, or "
+                         "{nominal, min, max[, variation, rate, time_varying, biased]}."}
     return schema
