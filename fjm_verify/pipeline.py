@@ -280,8 +280,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         sections["synthesis"] = _drop_timing(synth.to_dict())
     except FjmError as exc:
         sections["synthesis"] = {"status": "failed", "message": str(exc)}
-    if spec.doc.verification.gain_search if hasattr(spec.doc.verification, "gain_search") \
-            else True:
+    if True:  # the gain search is cheap next to the rest; always run it
         say("gain search: diagonal L11, L21, L12, L22 under the spec's pole budget")
         try:
             gs = lyap.search_gains(gains, coupling, layers, budget_p, seed=b.seed,

@@ -1,0 +1,83 @@
+"""Bounding functions: a too-small rho is caught with its witness; 'auto' passes its check."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.linalg import solve_continuous_lyapunov
+
+from fjm_verify import bounding, control
+
+
+def _p(kp: float, kv: float) -> np.ndarray:
+    a = np.array([[0.0, 1.0], [-kp, -kv]])
+    return solve_continuous_lyapunov(a.T, -np.eye(2))
+
+
+def _block(p: np.ndarray, n: int) -> np.ndarray:
+    return np.kron(p, np.eye(n))
+
+
+def _factory(spec, model):
+    ctl = spec.doc.controller
+    n = spec.n
+    # diagonal gains, equal per joint in these specs: P = P_joint (x) I, permuted to (e, de)
+    p1 = _block(_p(ctl.L11[0], ctl.L21[0]), n)
+    p2 = _block(_p(ctl.L12[0], ctl.L22[0]), n)
+    placeholder = control.RhoFunction("norm2-polynomial", 2, (1.0,), n)
+
+    def make(r1, r2=placeholder):
+        return control.build_controller(spec, model, p1, p2, r1, r2)
+
+    return make
+
+
+def test_too_small_rho1_is_caught_with_its_witness(link_spec, link_model):
+    make = _factory(link_spec, link_model)
+    small = control.RhoFunction("norm-polynomial", 1, (1.0,), 1)
+    rho, chk = bounding.bound_rho1(link_spec, make, 0.7, samples=500, starts=2, seed=0,
+                                   given=small)
+    assert rho is small and chk.source == "spec"
+    assert not chk.holds and chk.ratio > 1
+    # the reported ratio is what the witness gives, recomputed independently
+    w = chk.witness
+    z1 = np.array([w["z"]])
+    params = {k: np.array([v]) for k, v in w["sigma"].items()}
+    h1 = make(small).h1(z1[:, :1] + link_spec.setpoint, z1[:, 1:], params)
+    assert np.linalg.norm(h1) / (0.7 * 1.0) == pytest.approx(chk.ratio, rel=1e-9)
+
+
+def test_auto_rho1_and_rho2_pass_their_checks(link_spec, link_model):
+    make = _factory(link_spec, link_model)
+    rho1, chk1 = bounding.bound_rho1(link_spec, make, 0.7, samples=800, starts=2, seed=0,
+                                     given=None)
+    assert chk1.source == "auto" and chk1.holds and 0 < chk1.ratio <= 1
+    assert rho1.kind == "norm2-polynomial" and all(c >= 0 for c in rho1.data)
+    rho2, chk2 = bounding.bound_rho2(link_spec, make(rho1), 1.0, samples=400, starts=1,
+                                     seed=0, given=None)
+    assert chk2.holds and chk2.samples == 400
+    assert "sigma_rate" not in chk2.witness  # the single link has no time-varying parameter
+
+
+def test_rates_enter_rho2_for_time_varying_parameters(seed_spec, seed_model):
+    make = _factory(seed_spec, seed_model)
+    rho1 = control.rho_from_spec(seed_spec, 1)
+    sp = bounding._space(seed_spec, 8, with_rates=True)
+    assert set(sp.rate_names) == {"links[0].mass", "links[1].mass", "links[0].joint.stiffness",
+                                  "links[1].joint.stiffness"}
+    # h2 changes with the rate of the parameters (pitfall 2): the jerk contains dsigma/dt
+    ctrl = make(rho1)
+    z = np.array([[0.1, -0.2, 0.3, 0.1, 0.05, -0.02, 0.1, 0.0]])
+    params = {n: np.array([1.0]) for n in sp.names}
+    zero = {n: np.array([0.0]) for n in sp.rate_names}
+    fast = {n: np.array([0.2]) for n in sp.rate_names}
+    a = bounding.w2_norm(ctrl, z, params, zero)
+    b = bounding.w2_norm(ctrl, z, params, fast)
+    assert abs(a[0] - b[0]) > 1e-6 * max(1.0, a[0])
+
+
+def test_nonpositive_factor_fails_without_running(link_spec, link_model):
+    make = _factory(link_spec, link_model)
+    _, chk = bounding.bound_rho1(link_spec, make, -0.5, samples=100, starts=0, seed=0,
+                                 given=control.RhoFunction("norm-polynomial", 1, (100.0,), 1))
+    assert not chk.holds and chk.samples == 0 and "not positive" in chk.message

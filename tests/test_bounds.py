@@ -1,0 +1,115 @@
+"""Assumption constants against closed forms and independent grids."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fjm_verify import bounds
+
+
+def _seed_D(q2, m1, m2):
+    """(61) with l1 = 1, l2 = lc2 = 0.5, lc1 = 0.5, I1 = I2 = 1: written out independently."""
+    a11 = m2 * 0.5
+    a12 = m2 * (1 + 0.25) + m1 * 0.25 + 2.0
+    a22 = m2 * 0.25 + 1.0
+    c = np.cos(q2)
+    return np.array([[2 * a11 * c + a12, a11 * c + a22], [a11 * c + a22, a22]])
+
+
+@pytest.fixture(scope="module")
+def seed_constants(seed_spec, seed_model):
+    return bounds.compute_constants(seed_spec, seed_model, samples=4000, starts=4, seed=3)
+
+
+def test_exact_constants_of_the_seed(seed_constants):
+    c = seed_constants
+    # Kbar = 0.5, K in [0.8, 1.2]: max |K/Kbar - 1| = 1.4; Jbar = 0.25, J = 0.5: Jbar/J - 1.
+    assert c.rho_E1_known_D.value == pytest.approx(1.4, abs=1e-12)
+    assert c.rho_E1_known_D.method == "rigorous" and not c.rho_E1_known_D.estimate
+    assert c.lambda_E2.value == pytest.approx(-0.5, abs=1e-12)
+    assert c.k_max.value == pytest.approx(1.2, abs=1e-12)
+    assert not c.d_known  # masses are uncertain
+
+
+def test_sampled_constants_match_an_independent_grid(seed_constants):
+    # The extremes over (q2, m1, m2, K1, K2): D depends on q2 only; grid the box vertices.
+    q2 = np.linspace(-math.pi, math.pi, 721)
+    alphas, rhos, betas = [], [], []
+    for m1 in (0.8, 1.2):
+        for m2 in (0.8, 1.2):
+            for k1 in (0.8, 1.2):
+                for k2 in (0.8, 1.2):
+                    k = np.diag([k1, k2])
+                    for x in q2:
+                        d = _seed_D(x, m1, m2)
+                        dbar = _seed_D(x, 1.0, 1.0)
+                        alphas.append(np.linalg.eigvalsh(d)[0])
+                        dik = np.linalg.solve(d, k)
+                        rhos.append(np.linalg.norm(np.diag([2.0, 2.0]) @ dbar @ dik
+                                                   - np.eye(2), 2))
+                        betas.append(np.linalg.norm(dik, 2))
+    c = seed_constants
+    assert c.alpha.value == pytest.approx(min(alphas), rel=1e-4)
+    assert c.rho_E1.value == pytest.approx(max(rhos), rel=1e-4)
+    assert c.beta.value == pytest.approx(max(betas), rel=1e-4)
+    # an estimate never beats the true extreme by more than the grid's resolution
+    assert c.rho_E1.value <= max(rhos) * (1 + 1e-4)
+    for est in (c.alpha, c.rho_E1, c.beta):
+        assert est.estimate and est.method in ("sampled", "optimised")
+        assert est.samples == 4000 and est.seed == 3
+        assert len(est.witness["q"]) == 2
+
+
+def test_witness_reproduces_the_value(seed_spec, seed_model, seed_constants):
+    w = seed_constants.rho_E1.witness
+    q = np.array([w["q"]])
+    params = {k: np.array([v]) for k, v in w["sigma"].items()}
+    d = seed_model.inertia(q, params)[0]
+    dbar = seed_model.inertia(q, None)[0]
+    k = seed_model.stiffness(params)[0] if seed_model.stiffness(params).ndim == 3 \
+        else seed_model.stiffness(params)
+    e1 = np.diag(1 / np.array([0.5, 0.5])) @ dbar @ np.linalg.solve(d, k) - np.eye(2)
+    assert np.linalg.norm(e1, 2) == pytest.approx(seed_constants.rho_E1.value, rel=1e-10)
+
+
+def test_deterministic_and_seed_dependent(seed_spec, seed_model):
+    a = bounds.compute_constants(seed_spec, seed_model, samples=500, starts=1, seed=5)
+    b = bounds.compute_constants(seed_spec, seed_model, samples=500, starts=1, seed=5)
+    c = bounds.compute_constants(seed_spec, seed_model, samples=500, starts=0, seed=6)
+    assert a.rho_E1.value == b.rho_E1.value and a.rho_E1.witness == b.rho_E1.witness
+    assert c.rho_E1.witness != a.rho_E1.witness
+
+
+def test_single_link_closed_form(link_spec, link_model):
+    c = bounds.compute_constants(link_spec, link_model, samples=2000, starts=2, seed=0)
+    izz, lc = 1.0 / 12.0, 0.5
+    d = lambda m: m * lc**2 + izz  # noqa: E731
+    assert c.alpha.value == pytest.approx(d(0.9), rel=1e-9)
+    worst = max(abs(d(1.0) / d(m) * k / 100.0 - 1) for m in (0.9, 1.1) for k in (80, 120))
+    assert c.rho_E1.value == pytest.approx(worst, rel=1e-6)
+    assert c.beta.value == pytest.approx(120.0 / d(0.9), rel=1e-6)
+
+
+def test_rho_k_forms(seed_constants):
+    p1 = np.kron(np.array([[1.5, 0.5], [0.5, 0.5]]), np.eye(2))
+    rk = bounds.rho_k(seed_constants, p1)
+    assert rk.paper_47 == pytest.approx(np.linalg.norm(p1, 2) * 1.2 / seed_constants.alpha.value)
+    assert rk.tight == pytest.approx(np.linalg.norm(p1[:, 2:], 2) * seed_constants.beta.value)
+    assert rk.value == min(rk.tight, rk.paper_47) and rk.tight <= rk.paper_47
+
+
+def test_suggested_nominal_is_rechecked(seed_spec, seed_model, seed_constants):
+    fix = bounds.suggest_nominal(seed_spec, seed_model, seed_constants, samples=2000, seed=1)
+    assert fix.nominal["links[0].joint.stiffness"] == pytest.approx(0.96)
+    # independent recomputation with the closed form at Kbar = 0.96, masses nominal 1
+    q2 = np.linspace(-math.pi, math.pi, 361)
+    worst = max(
+        np.linalg.norm(np.eye(2) / 0.96 @ _seed_D(x, 1, 1) @ np.linalg.solve(
+            _seed_D(x, m1, m2), np.diag([k1, k2])) - np.eye(2), 2)
+        for x in q2 for m1 in (0.8, 1.2) for m2 in (0.8, 1.2) for k1 in (0.8, 1.2)
+        for k2 in (0.8, 1.2))
+    assert fix.rho_E1 == pytest.approx(worst, rel=2e-3)
+    assert fix.holds == (fix.rho_E1 < 1 / math.sqrt(2))

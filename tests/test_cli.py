@@ -1,0 +1,132 @@
+"""The command line: exit codes, messages, the certificate contract, determinism."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from fjm_verify.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+SEED = ROOT / "specs" / "seed_2link.yaml"
+INVALID = ROOT / "tests" / "data" / "invalid"
+
+
+def _run(args):
+    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
+
+
+@pytest.fixture(scope="module")
+def seed_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("seed")
+    result = _run([SEED, "--quick", "--quiet", "--out", out])
+    return result, out
+
+
+def test_seed_is_not_certified_and_says_why(seed_run):
+    result, out = seed_run
+    assert result.exit_code == 1
+    assert "NOT-CERTIFIED" in result.output and "assumption-2" in result.output
+    assert "What would repair it" in result.output
+    cert = json.loads((out / "certificate.json").read_text())
+    assert cert["schema"] == "fjm-verify/certificate/1"
+    assert cert["verdict"] == "not-certified" and cert["quick"] is True
+    assert cert["reason"].startswith("[quick run")
+    ids = [c["id"] for c in cert["checks"]]
+    for cid in ("assumption-2", "assumption-3", "assumption-4", "condition-54",
+                "bounding-rho1", "bounding-rho2"):
+        assert cid in ids
+    for name in ("alpha", "rho_E1", "rho_E1_known_D", "lambda_E2", "rho_k"):
+        entry = cert["constants"][name]
+        assert {"value", "method", "witness", "samples"} <= set(entry)
+    assert cert["spec"]["sha256"] and cert["provenance"]["seed"] == 1
+    for key in ("lyapunov", "synthesis", "bounding"):
+        assert key in cert
+    lyap = cert["lyapunov"]
+    for key in ("P1", "P2", "Q1", "Q2", "tau1", "rho_k", "gamma1", "gamma2", "gamma3",
+                "eps_bar", "R_z", "d_z", "T_z", "solver"):
+        assert key in lyap
+    assert cert["repairs"]
+
+
+def test_same_spec_and_seed_give_the_same_certificate(seed_run, tmp_path):
+    _, out = seed_run
+    again = _run([SEED, "--quick", "--quiet", "--out", tmp_path])
+    assert again.exit_code == 1
+    a = json.loads((out / "certificate.json").read_text())
+    b = json.loads((tmp_path / "certificate.json").read_text())
+    for cert in (a, b):
+        del cert["provenance"]["timestamp"]
+        del cert["provenance"]["command"]
+    assert a == b
+
+
+def test_invalid_spec_exit_2_with_file_and_field_no_traceback(tmp_path):
+    bad = INVALID / "problems_in_every_section.yaml"
+    result = CliRunner().invoke(main, [str(bad), "--out", str(tmp_path)])
+    assert result.exit_code == 2
+    assert str(bad) in result.output
+    assert "Traceback" not in result.output
+    assert not (tmp_path / "certificate.json").exists()
+
+
+def test_missing_file_is_a_clear_error(tmp_path):
+    result = CliRunner().invoke(main, [str(tmp_path / "nope.yaml")])
+    assert result.exit_code == 2 and "cannot read" in result.output
+
+
+def test_schema_command_prints_json():
+    result = _run(["schema"])
+    assert result.exit_code == 0
+    schema = json.loads(result.output)
+    assert "properties" in schema and "robot" in schema["properties"]
+
+
+def test_help_documents_exit_codes():
+    result = _run(["verify", "--help"])
+    assert result.exit_code == 0
+    for code in ("0", "1", "2", "3"):
+        assert f"  {code}  " in result.output
+
+
+def test_injection_in_a_spec_runs_nothing(tmp_path, monkeypatch):
+    spec = tmp_path / "evil.yaml"
+    text = SEED.read_text().replace("variation: 1 + 0.2*sin(t), rate: 0.2, biased",
+                                    "variation: \"__import__('os').system('touch pwned')\", "
+                                    "rate: 0.2, biased", 1)
+    spec.write_text(text)
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(main, [str(spec)])
+    assert result.exit_code == 2
+    assert not (tmp_path / "pwned").exists()
+
+
+def test_baseline_of_another_spec_is_rejected(seed_run, tmp_path):
+    _, out = seed_run
+    other = json.loads((out / "certificate.json").read_text())
+    other["spec"]["name"] = "another_robot"
+    path = tmp_path / "base.json"
+    path.write_text(json.dumps(other))
+    result = CliRunner().invoke(main, [str(SEED), "--quick", "-q", "--out", str(tmp_path),
+                                       "--baseline", str(path)])
+    assert result.exit_code == 2 and "another_robot" in result.output
+
+
+def test_diff_of_identical_certificates_passes_gate_but_keeps_verdict(seed_run):
+    _, out = seed_run
+    cert = out / "certificate.json"
+    result = _run(["diff", cert, cert])
+    assert "| metric" in result.output.lower() or "|" in result.output
+    assert result.exit_code == 1  # the seed is not certified, whatever the comparison
+
+
+def test_reports_folder_default(tmp_path, monkeypatch):
+    shutil.copy(SEED, tmp_path / "s.yaml")
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(main, ["s.yaml", "--quick", "-q"])
+    assert result.exit_code == 1
+    assert (tmp_path / "reports" / "seed_2link" / "certificate.json").exists()
