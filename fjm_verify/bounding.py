@@ -13,7 +13,7 @@ and, for h2, the rate box of time-varying parameters, by vectorised sampling and
 maximisation of the ratio ||w|| / (c ρ) started from the worst samples. The result is a sampled
 estimate of the largest ratio (a lower estimate of the true one), with its witness.
 
-'auto' fits the smallest bound of the form c0 + c1 ||z||² + c2 ||z||⁴ (C∞, as (19) wants C²)
+'auto' fits the smallest bound of the form c0 + c1 ||z||² + c2 ||z||⁴ + c3 ||z||⁶ (C∞, as (19) wants C²)
 by linear programming on samples, inflates it by the largest ratio found on fresh samples plus
 a margin, and verifies the result on another fresh set.
 """
@@ -45,7 +45,7 @@ Array = NDArray[np.float64]
 #: Safety factor applied on top of the largest ratio observed when fitting 'auto'.
 AUTO_MARGIN = 1.10
 #: Powers of ||z||² in the 'auto' form.
-AUTO_DEGREE = 2
+AUTO_DEGREE = 3
 
 
 @dataclass(frozen=True)
@@ -250,13 +250,25 @@ def _max_ratio(ratio: Ratio, sp: _Space, rng: np.random.Generator, samples: int,
 
 
 def _fit_even_poly(r2: Array, target: Array) -> Array:
-    """Smallest c >= 0 with sum_k c_k r2^k >= target on the samples (LP, mean objective)."""
+    """Smallest c >= 0 with sum_k c_k r2^k >= target on the samples (LP, mean objective).
+
+    Columns and target are scaled to unit maximum first: the raw numbers can span many
+    decades (h2 grows like a high power of ||z||), which a solver would reject.
+    """
     powers = np.stack([r2**k for k in range(AUTO_DEGREE + 1)], axis=1)
-    res = linprog(c=powers.mean(axis=0), A_ub=-powers, b_ub=-target,
-                  bounds=[(0, None)] * powers.shape[1], method="highs")
+    col = np.max(np.abs(powers), axis=0)
+    col = np.where(col > 0, col, 1.0)
+    tscale = float(np.max(np.abs(target))) or 1.0
+    a = powers / col
+    res = linprog(c=a.mean(axis=0), A_ub=-a, b_ub=-target / tscale,
+                  bounds=[(0, None)] * a.shape[1], method="highs")
     if res.status != 0:
         raise BoundsError(f"the LP fitting an 'auto' bounding function failed: {res.message}")
-    return np.asarray(res.x)
+    coeffs = np.asarray(res.x) * tscale / col
+    # the scaled LP is solved to a tolerance: restore exact feasibility on the samples
+    fit = powers @ coeffs
+    worst = float(np.max(target / np.where(fit > 0, fit, np.inf))) if np.any(fit > 0) else 1.0
+    return coeffs * max(1.0, worst)
 
 
 def _check(name: str, rho: RhoFunction, source: str, factor: float, ratio: Ratio,
@@ -302,11 +314,11 @@ def bound_rho1(spec: RobotSpec, ctrl_factory: Callable[[RhoFunction], RobustCont
         rho, source = given, "spec"
     c = factor
 
-    def ratio(x: Array) -> Array:
-        return wnorm(x) / (c * rho(x[:, : sp.dim_z]))
+    def ratio_of(r: RhoFunction) -> Ratio:
+        return lambda x: wnorm(x) / (c * r(x[:, : sp.dim_z]))
 
-    return rho, _check("rho1", rho, source, factor, ratio, sp, samples=samples, starts=starts,
-                       seed=seed + 1000, n=n, region=region)
+    return _verify_rounds("rho1", rho, source, factor, ratio_of, sp, samples=samples,
+                          starts=starts, seed=seed, n=n, region=region)
 
 
 def bound_rho2(spec: RobotSpec, ctrl: RobustController, factor: float, *, samples: int,
@@ -329,12 +341,39 @@ def bound_rho2(spec: RobotSpec, ctrl: RobustController, factor: float, *, sample
         rho, source = given, "spec"
     n2 = 2 * n
 
-    def ratio(x: Array) -> Array:
-        z = x[:, : sp.dim_z]
-        return wnorm(x) / (factor * rho(z[:, :n2], z[:, n2:]))
+    def ratio_of(r: RhoFunction) -> Ratio:
+        return lambda x: wnorm(x) / (factor * r(x[:, : sp.dim_z][:, :n2],
+                                                x[:, : sp.dim_z][:, n2:]))
 
-    return rho, _check("rho2", rho, source, factor, ratio, sp, samples=samples, starts=starts,
-                       seed=seed + 1000, n=n, region=region)
+    return _verify_rounds("rho2", rho, source, factor, ratio_of, sp, samples=samples,
+                          starts=starts, seed=seed, n=n, region=region)
+
+
+#: Rounds of re-inflation an 'auto' bound gets when a fresh verification set still finds a
+#: ratio above 1 (each round draws new samples; the reported check is the last round's).
+AUTO_ROUNDS = 3
+
+
+def _verify_rounds(name: str, rho: RhoFunction, source: str, factor: float,
+                   ratio_of: Callable[[RhoFunction], Ratio], sp: _Space, *, samples: int,
+                   starts: int, seed: int, n: int, region: str
+                   ) -> tuple[RhoFunction, BoundCheck]:
+    """Verify ``rho`` on fresh samples; an 'auto' rho that fails is inflated and re-verified
+    on new samples, at most :data:`AUTO_ROUNDS` times. A spec's rho is verified once."""
+    rounds = AUTO_ROUNDS if source == "auto" else 1
+    for k in range(rounds):
+        chk = _check(name, rho, source, factor, ratio_of(rho), sp, samples=samples,
+                     starts=starts, seed=seed + 1000 * (k + 1), n=n, region=region)
+        if chk.holds or k == rounds - 1 or not math.isfinite(chk.ratio):
+            break
+        rho = RhoFunction(rho.kind, rho.subsystem,
+                          tuple(float(v) * chk.ratio * AUTO_MARGIN for v in rho.data), rho.n,
+                          rho.constants)
+    if source == "auto" and k > 0:
+        chk = BoundCheck(chk.name, rho.as_dict(), chk.source, chk.factor, chk.ratio, chk.holds,
+                         chk.witness, chk.samples, chk.seed, chk.method, chk.region,
+                         chk.message + f" (after {k} re-inflation(s) on fresh samples)")
+    return rho, chk
 
 
 def _fit(sp: _Space, wnorm: Ratio, subsystem: int, n: int, factor: float, samples: int,

@@ -395,3 +395,24 @@ def h2_nominal(ctrl: RobustController, s: Subsystem2State, z2: Array) -> Array:
     inner = (ctrl.L12 * z2[:, :n] + ctrl.L22 * z2[:, n:]
              - ctrl.kbar * (s.theta - s.q) / ctrl.jbar - u1dd)
     return ctrl.jbar * inner
+
+
+def static_deflection(model: Any, q: Array, params: Params = None) -> Array:
+    """θ − q at static equilibrium: K⁻¹ G(q) (the spring holds gravity, q̇ = q̈ = 0)."""
+    k = _diag(model.stiffness(params), q.shape[0])
+    return model.gravity(q, params) / k
+
+
+def initial_states(spec: RobotSpec, model: Any, offsets: Array) -> tuple[Array, Array, Array,
+                                                                          Array]:
+    """Initial (q, q̇, θ, θ̇) from offsets (B, 4n) within the spec's initial box.
+
+    Offsets are (q − q_d, q̇, θ − q − K̄⁻¹Ḡ(q), θ̇): the arm starts near rest with its springs
+    pre-deflected to hold gravity in the nominal model, perturbed by at most the box's
+    half-widths (docs/spec-format.md, region.initial).
+    """
+    n = spec.n
+    q = np.asarray(spec.setpoint, dtype=float) + offsets[:, :n]
+    dq = offsets[:, n:2 * n]
+    theta = q + static_deflection(model, q, None) + offsets[:, 2 * n:3 * n]
+    return q, dq, theta, offsets[:, 3 * n:]

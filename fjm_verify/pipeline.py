@@ -7,12 +7,14 @@ beyond comparing values with their limits.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
+import contextlib
 import itertools
 import math
+import warnings
 
 import numpy as np
 
@@ -24,6 +26,7 @@ from .control import (
     RhoFunction,
     RobustController,
     build_controller,
+    initial_states,
     link_acceleration,
     rho_from_spec,
 )
@@ -148,10 +151,11 @@ def _drop_timing(tree: Any) -> Any:
 
 
 def initial_radius(spec: RobotSpec, ctrl: RobustController, params: dict[str, float] | None
-                   ) -> tuple[float, list[float]]:
+                   ) -> tuple[float, list[float], np.ndarray]:
     """max ||z(0)|| over the vertices of the initial box (and its centre), at rest otherwise.
 
-    z(0) = (q0 - q_d, dq0, theta0 - u1, dtheta0 - du1/dt) with the true link acceleration.
+    z(0) = (q0 - q_d, dq0, theta0 - u1, dtheta0 - du1/dt) with the true link acceleration,
+    the springs pre-deflected to hold gravity (:func:`~fjm_verify.control.initial_states`).
     ||z|| is convex in the box only where u1 is affine, so this is an estimate; it is exact
     for a box that is a single point.
     """
@@ -166,15 +170,12 @@ def initial_radius(spec: RobotSpec, ctrl: RobustController, params: dict[str, fl
         if free.size else np.zeros((1, 0))
     x = np.zeros((corners.shape[0] + 1, 4 * n))
     x[1:, free] = corners * half[free]
-    q = ctrl.qd + x[:, :n]
-    dq = x[:, n:2 * n]
-    theta = q + x[:, 2 * n:3 * n]
-    dtheta = x[:, 3 * n:]
+    q, dq, theta, dtheta = initial_states(spec, ctrl.model, x)
     ddq = link_acceleration(ctrl.model, q, dq, theta, params)
     z = np.concatenate([ctrl.z1(q, dq), ctrl.z2(q, dq, theta, dtheta, ddq)], axis=1)
     norms = np.linalg.norm(z, axis=1)
     k = int(np.argmax(norms))
-    return float(norms[k]), [float(v) for v in x[k]]
+    return float(norms[k]), [float(v) for v in x[k]], z
 
 
 def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = None
@@ -242,7 +243,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
                             "rho2": chk2.as_dict()}
 
     # ---- condition (54) and the ultimate bound, as specified ------------------------------
-    r0, x0 = initial_radius(spec, ctrl, None)
+    r0, x0, z0 = initial_radius(spec, ctrl, None)
     say("lyapunov: condition (54) and the ultimate bound for the controller as specified")
     spec_kw = {"Q1": sol1.Q} if q1 is not None else {"P1": sol1.P}
     spec_kw.update({"Q2": sol2.Q} if q2 is not None else {"P2": sol2.P})
@@ -260,32 +261,47 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     checks.append(_bounding_check("bounding-rho1", "(17), (19)", chk1))
     checks.append(_bounding_check("bounding-rho2", "(32), (34)", chk2))
     z_op = float(ctl.region.operating.z_radius)
-    d_all = float(result.d_uniform) if holds54 else math.inf
+    d_all, how = _uniform_bound(result, z0) if holds54 else (math.inf, "")
+    sections["lyapunov"]["uniform_bound"] = {"value": d_all if math.isfinite(d_all) else None,
+                                             "rule": how, "r0": r0}
     checks.append(Check(
         "operating-region", "the guaranteed ball stays inside the operating set", "(57)",
         d_all <= z_op, d_all if math.isfinite(d_all) else None, z_op, "<=",
-        "derived (r0 at the initial-box vertices)",
-        (f"||z(t)|| <= d(r0) = {d_all:.6g} for all t from ||z(0)|| <= r0 = {r0:.6g}, "
+        "derived (V at the initial-box vertices: estimate)",
+        (f"||z(t)|| <= {d_all:.6g} for all t ({how}), "
          f"{'inside' if d_all <= z_op else 'outside'} the operating ball ||z|| <= {z_op:g} on "
          "which rho1, rho2 were verified") if holds54 else
         "no guaranteed bound (condition (54) fails), so the trajectories are not shown to stay "
         "in the operating set"))
+
+    measured = ctl.link_acceleration == "measured"
+    checks.append(Check(
+        "information-model", "the controller has what the theorem assumes", "(11), (31)",
+        measured, None, None, "=", "by construction",
+        "the controller uses the measured link acceleration in du1/dt, as the analysis "
+        "assumes" if measured else
+        "the controller estimates the link acceleration from its nominal model; the mismatch "
+        "(du1/d(dq)) (q'' - estimate) enters subsystem 2 unmatched and Theorem 1 does not "
+        "cover it: measure q'' (link_acceleration: measured) or treat this certificate as "
+        "not covering the controller"))
 
     # ---- synthesis under the spec's gain budget -------------------------------------------
     say("synthesis: SDP (cvxpy + Clarabel) for P1, P2, tau1 under the spec's gain budget")
     budget_p = lyap.GainBudget.from_design(sol1.P, sol2.P)
     synth: lyap.LyapunovResult | None = None
     try:
-        synth = lyap.synthesise(gains, coupling, layers, budget_p, r0=r0)
+        with _quiet_numpy():
+            synth = lyap.synthesise(gains, coupling, layers, budget_p, r0=r0)
         sections["synthesis"] = _drop_timing(synth.to_dict())
     except FjmError as exc:
         sections["synthesis"] = {"status": "failed", "message": str(exc)}
     if True:  # the gain search is cheap next to the rest; always run it
         say("gain search: diagonal L11, L21, L12, L22 under the spec's pole budget")
         try:
-            gs = lyap.search_gains(gains, coupling, layers, budget_p, seed=b.seed,
-                                   max_evals=60 if options.quick else 150,
-                                   time_limit=math.inf, r0=r0)
+            with _quiet_numpy():
+                gs = lyap.search_gains(gains, coupling, layers, budget_p, seed=b.seed,
+                                       max_evals=60 if options.quick else 150,
+                                       time_limit=math.inf, r0=r0)
             sections["gain_search"] = _drop_timing({
                 "gains": gs.gains.to_dict(), "improvement": gs.improvement,
                 "objective": gs.objective, "evaluations": gs.evaluations,
@@ -344,6 +360,37 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         sections=sections,
         repairs=repairs,
     )
+
+
+@contextlib.contextmanager
+def _quiet_numpy() -> Iterator[None]:
+    """Silence numpy RuntimeWarnings that cvxpy raises while evaluating candidate points of
+    badly scaled problems (every answer is re-checked; the warnings only flood the terminal)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        with np.errstate(all="ignore"):
+            yield
+
+
+def _uniform_bound(result: lyap.LyapunovResult, z0: np.ndarray) -> tuple[float, str]:
+    """sup_t ||z(t)|| from the initial states: V never exceeds max(V(z0), its ultimate level).
+
+    Young (55): V̇ < 0 outside ||z|| <= R_z, so V(t) <= max(V0, γ2 R_z²); joint certificate:
+    V̇ <= −κ V + ε̄, so V(t) <= max(V0, ε̄/κ). Then ||z||² <= V/γ1. The smaller is reported.
+    """
+    n2 = z0.shape[1] // 2
+    p1, p2 = result.P1, result.P2
+    v0 = float(np.max(np.einsum("bi,ij,bj->b", z0[:, :n2], p1, z0[:, :n2])
+                      + np.einsum("bi,ij,bj->b", z0[:, n2:], p2, z0[:, n2:])))
+    g1 = float(result.gamma1)
+    young = math.sqrt(max(v0, float(result.gamma2) * float(result.R_z) ** 2) / g1)
+    best, how = young, "Young (55): V(t) <= max(V0, gamma2 R_z^2)"
+    kappa = float(result.joint.rate) if result.joint.holds else 0.0
+    if kappa > 0:
+        joint = math.sqrt(max(v0, float(result.eps_bar) / kappa) / g1)
+        if joint < best:
+            best, how = joint, "joint certificate: V(t) <= max(V0, eps_bar/kappa)"
+    return best, how + f", V0 = {v0:.6g} (max over the initial-box vertices)"
 
 
 def _bounding_check(cid: str, eq: str, chk: BoundCheck) -> Check:

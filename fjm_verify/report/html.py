@@ -1,0 +1,730 @@
+"""The certificate a design review reads: certificate data -> one self-contained HTML file.
+
+:func:`render_html` turns a certificate.json document (the dict, nothing else) into a view
+of display strings and hands it to the jinja2 template ``templates/certificate.html.j2``,
+which only lays it out. Nothing is computed here beyond formatting, the signed margin a check
+already carries, and which numbers are estimates (from the ``method`` and ``estimate`` fields
+the stages record). docs/certificate.md describes every field read.
+
+The file is self-contained: CSS inline, figures inline as SVG (:mod:`.figures`), no script,
+no external reference of any kind, so it opens offline and prints as it looks. The PDF
+(:mod:`.pdf`) is made from the same HTML.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .figures import RenderedFigure, render_figures
+
+#: Top-level keys the report renders in a section of its own; any other key goes to
+#: "Further data" so that nothing in a certificate is hidden from the reviewer.
+KNOWN_KEYS = frozenset({
+    "schema", "verdict", "reason", "quick", "spec", "coverage", "constants", "checks",
+    "repair_nominal", "bounding", "lyapunov", "synthesis", "gain_search", "simulation",
+    "figures", "repairs", "provenance", "controller", "robot",
+})
+
+#: Printed in the report: what the symbols mean, for a reviewer who has not read the paper.
+GLOSSARY = (
+    ("z = (z1, z2)", "error state: z1 = (q − q_d, q̇) of the links, z2 = (θ − u1, θ̇ − u̇1) "
+                     "of the motors relative to the implanted control u1 (11), (23)"),
+    ("ρ_E1", "largest norm of E1 = K̄⁻¹D̄D⁻¹K − I over the parameter box (16), (18): how far "
+             "the nominal link model is from the true one; must be < 1/√n (< 1 if D is "
+             "known)"),
+    ("λ_E2", "smallest eigenvalue of E2 = J̄J⁻¹ − I (33): the rotor-inertia mismatch; must "
+             "be > −1"),
+    ("α", "lower bound on the link inertia matrix, D(q, σ) ≥ αI (38)"),
+    ("ρ_k", "bound on the coupling ‖P1 B1‖ between the two subsystems (46), (47)"),
+    ("γ1, γ2", "smallest and largest eigenvalue of P1, P2: γ1‖z‖² ≤ V ≤ γ2‖z‖² (42)"),
+    ("γ3", "decay rate in V̇ ≤ −γ3‖z‖² + ε̄ (54), (55); condition (54) is γ3 > 0"),
+    ("ε̄", "the boundary layers' contribution, nε1/2 + ε2(1 + λ_E2)/2 (56)"),
+    ("R_z, d̄_z", "R_z = √(ε̄/γ3); d̄_z = R_z√(γ2/γ1) is the guaranteed ultimate bound on "
+                 "‖z(t)‖ (57), (59)"),
+    ("T_z", "time after which ‖z(t)‖ ≤ d is guaranteed, at the stated target d > d̄_z (58), "
+            "corrected"),
+)
+
+_DESIGNS = (
+    ("lyapunov", "As specified", "the spec's gains and Q1, Q2 (or P1, P2)"),
+    ("synthesis", "Synthesised P1, P2", "SDP under the spec's gain budget, spec's gains"),
+    ("gain_search", "Searched gains", "gain search under the spec's pole budget, with its "
+                                      "own synthesis"),
+)
+
+
+# ---- formatting -----------------------------------------------------------------------------
+
+def num(x: Any, digits: int = 6) -> str:
+    """A number for display: 6 significant digits, '—' for absent, yes/no for booleans."""
+    if x is None:
+        return "—"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, int):
+        return str(x)
+    if isinstance(x, float):
+        if math.isnan(x):
+            return "—"
+        if math.isinf(x):
+            return "∞" if x > 0 else "−∞"
+        text = f"{x:.{digits}g}"
+        return text.replace("-", "−")
+    return str(x)
+
+
+def _vector(values: Any, digits: int = 4) -> str:
+    if not isinstance(values, Sequence) or isinstance(values, str):
+        return num(values)
+    return "(" + ", ".join(num(v, digits) for v in values) + ")"
+
+
+def _assignments(values: Any, digits: int = 4) -> str:
+    if not isinstance(values, Mapping) or not values:
+        return ""
+    return ", ".join(f"{k} = {num(v, digits)}" for k, v in values.items())
+
+
+def witness_text(w: Any) -> str:
+    """A witness (the point where an extreme was found) as one line, '—' when there is none.
+
+    Reads the keys the stages write: ``q`` (configuration), ``sigma`` (parameter values),
+    ``sigma_rate``, ``z`` (error state), ``nominal`` and, for a derived constant, one witness
+    per ingredient (e.g. ``alpha``, ``beta``).
+    """
+    if not isinstance(w, Mapping) or not w:
+        return "—"
+    parts = []
+    if isinstance(w.get("q"), Sequence):
+        parts.append("q = " + _vector(w["q"]))
+    if isinstance(w.get("z"), Sequence):
+        parts.append("z = " + _vector(w["z"], 3))
+    if w.get("sigma"):
+        parts.append("σ: " + _assignments(w["sigma"]))
+    if w.get("sigma_rate"):
+        parts.append("dσ/dt: " + _assignments(w["sigma_rate"]))
+    if w.get("nominal"):
+        parts.append("nominal: " + _assignments(w["nominal"]))
+    for key, sub in w.items():
+        if key in ("q", "z", "sigma", "sigma_rate", "nominal"):
+            continue
+        if isinstance(sub, Mapping):
+            parts.append(f"{key} at " + witness_text(sub))
+        elif sub is not None:
+            parts.append(f"{key} = {num(sub) if not isinstance(sub, list) else _vector(sub)}")
+    return "; ".join(parts) or "—"
+
+
+def _section(cert: Mapping[str, Any], name: str) -> Mapping[str, Any]:
+    v = cert.get(name)
+    return v if isinstance(v, Mapping) else {}
+
+
+# ---- evidence: which numbers are estimates ----------------------------------------------------
+
+#: Evidence classes shown next to each check and constant.
+EVIDENCE = {
+    "exact": "exact: closed form or a monotonicity argument over the whole box",
+    "estimate": "estimate: sampled or sampled then locally optimised; a sampled maximum can "
+                "only underestimate the true maximum (a minimum, overestimate)",
+    "derived": "computed exactly from constants that are themselves estimates",
+    "not run": "not evaluated (a prerequisite failed)",
+}
+
+
+def evidence(method: Any, estimate: Any = None, rests_on_estimates: bool = True) -> str:
+    """The evidence class of a number from its recorded ``method`` and ``estimate`` flag."""
+    m = str(method or "").lower()
+    if m.startswith("not run") or m == "skipped":
+        return "not run"
+    if estimate is True and ("sampled" in m or "optimised" in m or "optimized" in m):
+        return "estimate"
+    if m == "rigorous" or estimate is False:
+        return "exact"
+    if "sampled" in m or "optimised" in m or "optimized" in m or estimate is True:
+        return "estimate"
+    return "derived" if rests_on_estimates else "exact"
+
+
+# Where the witness of a check lives when the check itself carries none (certificates of
+# schema 1 before checks carried ``witness``).
+_WITNESS_SOURCE = {
+    "assumption-2": ("constants", "rho_E1"),
+    "assumption-3": ("constants", "lambda_E2"),
+    "assumption-4": ("constants", "alpha"),
+    "bounding-rho1": ("bounding", "rho1"),
+    "bounding-rho2": ("bounding", "rho2"),
+}
+
+
+def _check_witness(cert: Mapping[str, Any], chk: Mapping[str, Any]) -> str:
+    if "witness" in chk:
+        return witness_text(chk.get("witness"))
+    cid = str(chk.get("id"))
+    if cid == "assumption-2" and _section(cert, "constants").get("d_known"):
+        source: tuple[str, str] | None = ("constants", "rho_E1_known_D")
+    else:
+        source = _WITNESS_SOURCE.get(cid)
+    if source is not None:
+        sec = _section(cert, source[0]).get(source[1])
+        if isinstance(sec, Mapping):
+            return witness_text(sec.get("witness"))
+    if cid == "operating-region":
+        x0 = _section(cert, "lyapunov").get("initial_state_of_r0")
+        if isinstance(x0, Sequence) and x0:
+            return "initial state of r0 (q − q_d, q̇, θ − q, θ̇) = " + _vector(x0, 3)
+    if cid == "condition-54":
+        lyap = _section(cert, "lyapunov")
+        if lyap.get("tau1") is not None:
+            return f"τ1 = {num(lyap.get('tau1'))} ({lyap.get('tau1_rule', 'rule not stated')})"
+    return "—"
+
+
+def _any_estimate(cert: Mapping[str, Any]) -> bool:
+    return any(isinstance(c, Mapping) and c.get("estimate") is True
+               for c in _section(cert, "constants").values())
+
+
+# ---- the view ---------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Row:
+    """One labelled value in a two-column table."""
+
+    label: str
+    value: str
+    note: str = ""
+    cls: str = ""
+
+
+def _check_rows(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
+    rests = _any_estimate(cert)
+    rows = []
+    for chk in cert.get("checks") or []:
+        if not isinstance(chk, Mapping):
+            continue
+        ev = evidence(chk.get("method"), chk.get("estimate"), rests)
+        value = num(chk.get("value"))
+        if ev == "estimate" and chk.get("value") is not None:
+            value = "≈ " + value
+        relation = str(chk.get("relation") or "")
+        rows.append({
+            "id": str(chk.get("id", "?")),
+            "title": str(chk.get("title", "")),
+            "equation": str(chk.get("equation") or "—"),
+            "value": value,
+            "limit": f"{relation} {num(chk.get('limit'))}".strip(),
+            "margin": num(chk.get("margin")),
+            "margin_negative": isinstance(chk.get("margin"), int | float)
+                               and not isinstance(chk.get("margin"), bool)
+                               and chk["margin"] < 0,
+            "method": str(chk.get("method") or "—"),
+            "evidence": ev,
+            "witness": _check_witness(cert, chk),
+            "holds": bool(chk.get("holds")),
+            "message": str(chk.get("message") or ""),
+        })
+    return rows
+
+
+def _constant_rows(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
+    rows = []
+    labels = {
+        "alpha": ("α", "min λ_min(D) over q and σ, Assumption 4 (38)"),
+        "rho_E1": ("ρ_E1", "max ‖E1‖, D uncertain, Assumption 2 (18)"),
+        "rho_E1_known_D": ("ρ_E1 (D known)", "max ‖K̄⁻¹ΔK‖, Remark after (18)"),
+        "lambda_E2": ("λ_E2", "min λ_min(E2), Assumption 3 (33)"),
+        "rho_k": ("ρ_k", "coupling bound ‖P1 B1‖, (46), (47)"),
+        "k_max": ("k_max", "max ‖K‖ over the box"),
+        "beta_DinvK": ("β", "max ‖D⁻¹K‖ over q and σ (tight ρ_k)"),
+    }
+    for name, c in _section(cert, "constants").items():
+        if not isinstance(c, Mapping):
+            continue
+        symbol, meaning = labels.get(name, (name, ""))
+        ev = evidence(c.get("method"), c.get("estimate"), True)
+        value = num(c.get("value"))
+        if ev == "estimate":
+            value = "≈ " + value
+        extra = []
+        if c.get("note"):
+            extra.append(str(c["note"]))
+        if name == "rho_k":
+            if c.get("paper_47") is not None:
+                extra.append(f"paper's (47): {num(c.get('paper_47'))}; tight: "
+                             f"{num(c.get('tight'))}; used: {c.get('form', '?')}")
+        if c.get("best_sample") is not None and c.get("best_sample") != c.get("value"):
+            extra.append(f"best sample before local optimisation: {num(c.get('best_sample'))}")
+        rows.append({
+            "name": name, "symbol": symbol, "meaning": meaning, "value": value,
+            "method": str(c.get("method") or "—"), "evidence": ev,
+            "samples": num(c.get("samples")),
+            "starts": num(c.get("optimizer_starts")) if "optimizer_starts" in c else "—",
+            "seed": num(c.get("seed")) if "seed" in c else "—",
+            "witness": witness_text(c.get("witness")),
+            "note": "; ".join(extra),
+        })
+    return rows
+
+
+def _parameter_rows(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
+    rows = []
+    params = _section(cert, "coverage").get("parameters")
+    if not isinstance(params, Mapping):
+        return rows
+    for name, p in params.items():
+        if not isinstance(p, Mapping):
+            continue
+        lo, hi, nominal = p.get("min"), p.get("max"), p.get("nominal")
+        outside = (all(isinstance(v, int | float) for v in (lo, hi, nominal))
+                   and not lo <= nominal <= hi)
+        if p.get("time_varying"):
+            variation = str(p.get("variation") or "time-varying (any signal in the range)")
+            rate = num(p.get("rate")) if p.get("rate") is not None else "not stated"
+        else:
+            variation, rate = "constant (unknown)", "—"
+        rows.append({
+            "name": str(name), "nominal": num(nominal), "min": num(lo), "max": num(hi),
+            "unit": str(p.get("unit") or ""), "variation": variation, "rate": rate,
+            "outside": outside,
+        })
+    return rows
+
+
+def _initial_rows(coverage: Mapping[str, Any]) -> list[Row]:
+    labels = {"q_error": "|q − q_d| ≤", "dq": "|q̇| ≤", "deflection": "|θ − q| ≤",
+              "dtheta": "|θ̇| ≤"}
+    init = coverage.get("initial_set")
+    rows = []
+    if isinstance(init, Mapping):
+        for key, value in init.items():
+            rows.append(Row(labels.get(key, key), _vector(value, 6) if value is not None
+                            else "0 (at rest)"))
+    return rows
+
+
+def _controller_rows(cert: Mapping[str, Any]) -> list[Row]:
+    """Structure and gains: from ``controller`` when the pipeline records it, else from the
+    sections that carry parts of it."""
+    rows: list[Row] = []
+    ctl = cert.get("controller")
+    bounding = _section(cert, "bounding")
+    lyap = _section(cert, "lyapunov")
+    if isinstance(ctl, Mapping):
+        for key, value in ctl.items():
+            if isinstance(value, Mapping):
+                value = _assignments(value, 6) or "—"
+            elif isinstance(value, list):
+                value = _vector(value, 6)
+            else:
+                value = num(value)
+            rows.append(Row(str(key), str(value)))
+        return rows
+    if bounding.get("structure"):
+        rows.append(Row("structure", str(bounding["structure"]),
+                        "robust-only: the paper's u1 (23) and u (36) as printed; "
+                        "computed-torque+robust: nominal compensation plus robust terms"))
+    gains = lyap.get("gains")
+    if isinstance(gains, Mapping):
+        for key, value in gains.items():
+            rows.append(Row(f"gain {key}", _vector(value, 6), "per joint"))
+    given = lyap.get("given")
+    if isinstance(given, Mapping):
+        rows.append(Row("weighting given as",
+                        ", ".join(f"subsystem {k}: {v}" for k, v in given.items())))
+    for key in ("rho1", "rho2"):
+        b = bounding.get(key)
+        if isinstance(b, Mapping) and isinstance(b.get("rho"), Mapping):
+            rows.append(Row(f"bounding function {key}", str(b["rho"].get("text") or "—"),
+                            f"source: {b.get('source', '?')}"))
+    if lyap.get("eps_bar") is not None:
+        rows.append(Row("ε̄ (boundary layers, (56))", num(lyap.get("eps_bar"))))
+    return rows
+
+
+def _matrix(m: Any) -> list[list[dict[str, Any]]] | None:
+    if not isinstance(m, Sequence) or not m or not all(isinstance(r, Sequence) for r in m):
+        return None
+    flat = [abs(v) for r in m for v in r if isinstance(v, int | float)]
+    scale = max(flat) if flat else 0.0
+    return [[{"text": num(v, 4),
+              "tiny": isinstance(v, int | float) and scale > 0 and abs(v) < 1e-6 * scale}
+             for v in r] for r in m]
+
+
+def _design(name: str, data: Mapping[str, Any]) -> dict[str, Any]:
+    """One Lyapunov/SDP result as display values (section lyapunov, synthesis, or the design of
+    gain_search)."""
+    cond = data.get("condition_54") if isinstance(data.get("condition_54"), Mapping) else {}
+    joint = data.get("joint") if isinstance(data.get("joint"), Mapping) else {}
+    solver = data.get("solver") if isinstance(data.get("solver"), Mapping) else {}
+    recheck = data.get("recheck") if isinstance(data.get("recheck"), Mapping) else {}
+    tau = num(data.get("tau1"))
+    if data.get("tau1_rule"):
+        tau += f" ({data['tau1_rule']})"
+    dt = data.get("d_target")
+    t_z = num(data.get("T_z"))
+    if data.get("T_z") is not None and dt is not None:
+        t_z += f" at d = {num(dt)}"
+        if data.get("d_target_rule"):
+            t_z += f" ({data['d_target_rule']})"
+    return {
+        "holds54": cond.get("holds"),
+        "values": {
+            "condition (54) holds": num(cond.get("holds")),
+            "τ1": tau,
+            "ρ_k": num(data.get("rho_k")),
+            "λ_min(Q1), λ_min(Q2)": f"{num(cond.get('lam_min_Q1'))}, "
+                                    f"{num(cond.get('lam_min_Q2'))}",
+            "γ1": num(data.get("gamma1")),
+            "γ2": num(data.get("gamma2")),
+            "γ3": num(data.get("gamma3")),
+            "ε̄": num(data.get("eps_bar")),
+            "R_z": num(data.get("R_z")),
+            "d̄_z (ultimate bound)": num(data.get("d_z")),
+            "r0 = max ‖z(0)‖": num(data.get("r0")),
+            "d(r0): bound for all t": num(data.get("d_uniform")),
+            "T_z": t_z,
+            "T_z, comparison lemma": num(data.get("T_z_comparison")),
+            "joint certificate: holds, κ, d̄_z": (
+                f"{num(joint.get('holds'))}, {num(joint.get('kappa'))}, "
+                f"{num(joint.get('d_z'))}" if joint else "—"),
+            "solver, status": (f"{solver.get('name', '?')}: {solver.get('status', '?')}"
+                               if solver else "—"),
+            "independent re-check": (("passed" if recheck.get("passed") else "FAILED: "
+                                      + "; ".join(str(p) for p in recheck.get("problems")
+                                                  or []))
+                                     if recheck else "—"),
+        },
+        "explanation": str(cond.get("explanation") or ""),
+        "matrices": [(k, _matrix(data.get(k))) for k in ("P1", "P2", "Q1", "Q2")
+                     if _matrix(data.get(k)) is not None],
+        "gains": [(k, _vector(v, 6)) for k, v in (data.get("gains") or {}).items()]
+                 if isinstance(data.get("gains"), Mapping) else [],
+        "notes": [str(n) for n in data.get("notes") or []],
+        "coupling": (str(data["coupling"].get("method"))
+                     if isinstance(data.get("coupling"), Mapping)
+                     and data["coupling"].get("method") else ""),
+        "failed": data.get("status") == "failed",
+        "message": str(data.get("message") or ""),
+        "budget": "",
+        "search": [],
+        "search_note": "",
+    }
+
+
+def _designs(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
+    out = []
+    for key, title, what in _DESIGNS:
+        sec = cert.get(key)
+        if not isinstance(sec, Mapping):
+            continue
+        data = sec.get("design") if key == "gain_search" and isinstance(sec.get("design"),
+                                                                          Mapping) else sec
+        d = _design(key, data)
+        d.update({"key": key, "title": title, "what": what})
+        if key == "gain_search":
+            d["search"] = [
+                Row("improvement of d̄_z over the synthesis", num(sec.get("improvement"))),
+                Row("objective", str(sec.get("objective") or "—")),
+                Row("evaluations, starts, seed",
+                    f"{num(sec.get('evaluations'))}, {num(sec.get('starts'))}, "
+                    f"{num(sec.get('seed'))}"),
+                Row("stopped by", str(sec.get("stopped_by") or "—")),
+            ]
+            d["search_note"] = str(sec.get("note") or "")
+            if sec.get("status") == "failed":
+                d["failed"], d["message"] = True, str(sec.get("message") or "")
+        if key == "synthesis" and isinstance(sec.get("budget"), Mapping):
+            b = sec["budget"]
+            d["budget"] = (f"λ_max(P1) ≤ {num(b.get('lam_max_P1'))}, λ_max(P2) ≤ "
+                           f"{num(b.get('lam_max_P2'))} ({b.get('source', '?')})")
+        out.append(d)
+    return out
+
+
+def _bounding(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
+    out = []
+    for key, sec in _section(cert, "bounding").items():
+        if not isinstance(sec, Mapping):
+            continue
+        rho = sec.get("rho") if isinstance(sec.get("rho"), Mapping) else {}
+        ev = evidence(sec.get("method"), sec.get("estimate"), True)
+        ratio = num(sec.get("ratio"))
+        if ev == "estimate" and sec.get("ratio") is not None:
+            ratio = "≈ " + ratio
+        out.append({
+            "name": str(sec.get("name") or key),
+            "holds": bool(sec.get("holds")),
+            "rows": [
+                Row("bounding function", str(rho.get("text") or "—"),
+                    f"source: {sec.get('source', '?')}; subsystem {rho.get('subsystem', '?')}"),
+                Row("division factor (1 − √n ρ_E1 or 1 + λ_E2)", num(sec.get("factor"))),
+                Row("max ‖h‖ / (factor · ρ), must be ≤ 1", ratio),
+                Row("region", str(sec.get("region") or "—")),
+                Row("method, samples, seed", f"{sec.get('method', '?')}, "
+                    f"{num(sec.get('samples'))}, {num(sec.get('seed'))}", "", ev),
+                Row("witness (largest ratio found)", witness_text(sec.get("witness"))),
+            ],
+            "message": str(sec.get("message") or ""),
+        })
+    return out
+
+
+def tree(value: Any, depth: int = 0) -> dict[str, Any]:
+    """A nested value as a display tree: {'kind': 'scalar'|'list'|'map', ...}.
+
+    Long numeric lists are summarised (first values and the count), so that a section the
+    report does not know in advance (e.g. a new ``simulation`` field) is still shown whole in
+    structure, and readable.
+    """
+    if isinstance(value, Mapping):
+        return {"kind": "map", "items": [(str(k), tree(v, depth + 1)) for k, v in value.items()]}
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        if all(not isinstance(v, Mapping | list | tuple) for v in value):
+            head = ", ".join(num(v) for v in value[:8])
+            more = f", … ({len(value)} values)" if len(value) > 8 else ""
+            return {"kind": "scalar", "text": f"[{head}{more}]"}
+        if all(isinstance(v, Sequence) and not isinstance(v, str) for v in value) \
+                and len(value) > 8:
+            return {"kind": "scalar", "text": f"[{len(value)} lists]"}
+        return {"kind": "list", "items": [tree(v, depth + 1) for v in value]}
+    return {"kind": "scalar", "text": num(value)}
+
+
+def _simulation(cert: Mapping[str, Any]) -> dict[str, Any] | None:
+    sim = cert.get("simulation")
+    if not isinstance(sim, Mapping):
+        return None
+    worst = sim.get("worst") if isinstance(sim.get("worst"), Mapping) else {}
+    rows = []
+    if sim.get("scenarios") is not None:
+        rows.append(Row("scenarios simulated", num(sim.get("scenarios"))))
+    methods = sim.get("methods")
+    if isinstance(methods, Mapping):
+        rows.append(Row("scenarios by method", _assignments(methods, 6)))
+    elif isinstance(methods, Sequence) and not isinstance(methods, str):
+        rows.append(Row("methods", ", ".join(str(m) for m in methods)))
+    for key, label in (("ratio_to_d_z", "worst max ‖z(t)‖ after T_z / d̄_z (must be ≤ 1)"),
+                       ("max_z_after_T_z", "worst max ‖z(t)‖ after T_z"),
+                       ("t_entry", "latest entry time into the ball ‖z‖ ≤ d̄_z [s]")):
+        if key in worst:
+            rows.append(Row(label, num(worst.get(key))))
+    if worst.get("sigma") is not None:
+        sigma = worst["sigma"]
+        rows.append(Row("worst scenario σ", _assignments(sigma) if isinstance(sigma, Mapping)
+                        else str(sigma)))
+    if worst.get("x0") is not None:
+        rows.append(Row("worst scenario x0", _vector(worst["x0"])))
+    return {"rows": rows, "tree": tree(sim)}
+
+
+def _solver_rows(cert: Mapping[str, Any]) -> list[dict[str, str]]:
+    rows = []
+    for key, title, _ in _DESIGNS:
+        sec = cert.get(key)
+        if not isinstance(sec, Mapping):
+            continue
+        data = sec.get("design") if key == "gain_search" and isinstance(sec.get("design"),
+                                                                          Mapping) else sec
+        s = data.get("solver") if isinstance(data.get("solver"), Mapping) else None
+        r = data.get("recheck") if isinstance(data.get("recheck"), Mapping) else {}
+        if s is None:
+            if sec.get("status") == "failed":
+                rows.append({"design": title, "solver": "—", "status": "failed",
+                             "raw": "—", "verified": "—", "residual": "—", "recheck": "—",
+                             "solves": "—"})
+            continue
+        rows.append({
+            "design": title, "solver": str(s.get("name") or "?"),
+            "status": str(s.get("status") or "?"), "raw": str(s.get("raw_status") or "—"),
+            "verified": num(s.get("verified")), "residual": num(s.get("residual"), 3),
+            "recheck": "passed" if r.get("passed") else ("failed" if r else "—"),
+            "solves": num(s.get("solves")),
+        })
+    return rows
+
+
+def _decision(cert: Mapping[str, Any], checks: list[dict[str, Any]]) -> dict[str, Any]:
+    certified = cert.get("verdict") == "certified"
+    failing = [c["id"] for c in checks if not c["holds"]]
+    estimates = [c["id"] for c in checks if c["evidence"] in ("estimate", "derived")]
+    if certified:
+        line = (f"All {len(checks)} checks hold. The controller as specified meets the "
+                "assumptions and conditions of the guarantee over the region covered below.")
+    elif failing:
+        line = (f"{len(failing)} of {len(checks)} checks fail ({', '.join(failing)}). The "
+                "controller as specified is not shown to meet its guarantee: do not ship it "
+                "on the strength of this certificate.")
+    else:
+        line = ("The certificate is not certified although no check failed: see the reason. "
+                "Do not ship on the strength of this certificate.")
+    return {"certified": certified, "line": line, "failing": failing,
+            "estimates": estimates}
+
+
+def _first_sentence(text: str, limit: int = 240) -> str:
+    """The reason's headline: up to the first ' - ' or the limit (the full text follows)."""
+    head = text.split(" - ", 1)[0]
+    return head if len(head) <= limit else head[: limit - 1] + "…"
+
+
+def build_view(cert: Mapping[str, Any]) -> dict[str, Any]:
+    """Everything the template shows, as display strings (no computation beyond formatting).
+
+    Parameters
+    ----------
+    cert
+        A certificate.json document.
+
+    Returns
+    -------
+    dict
+        The template's context; see templates/certificate.html.j2 for its use.
+    """
+    if not isinstance(cert, Mapping):
+        raise TypeError(f"expected the certificate as a mapping (the JSON document), got "
+                        f"{type(cert).__name__}")
+    spec = _section(cert, "spec")
+    coverage = _section(cert, "coverage")
+    prov = _section(cert, "provenance")
+    checks = _check_rows(cert)
+    figures: list[RenderedFigure] = render_figures(cert)
+    reason = str(cert.get("reason") or "")
+    packages = prov.get("packages") if isinstance(prov.get("packages"), Mapping) else {}
+    other = {k: v for k, v in cert.items() if k not in KNOWN_KEYS}
+    repair_nominal = _section(cert, "repair_nominal")
+    return {
+        "schema": str(cert.get("schema") or "—"),
+        "spec_name": str(spec.get("name") or "unnamed spec"),
+        "spec_path": str(spec.get("path") or "—"),
+        "spec_sha256": str(spec.get("sha256") or "—"),
+        "robot_name": str(spec.get("robot") or _section(cert, "robot").get("name") or ""),
+        "description": str(spec.get("description") or ""),
+        "verdict": str(cert.get("verdict") or "unknown"),
+        "verdict_word": ("CERTIFIED" if cert.get("verdict") == "certified"
+                         else "NOT CERTIFIED"),
+        "reason": reason,
+        "reason_head": _first_sentence(reason),
+        "quick": bool(cert.get("quick")),
+        "decision": _decision(cert, checks),
+        "checks": checks,
+        "evidence_legend": EVIDENCE,
+        "constants": _constant_rows(cert),
+        "d_known": _section(cert, "constants").get("d_known"),
+        "parameters": _parameter_rows(cert),
+        "controller": _controller_rows(cert),
+        "configuration": [str(c) for c in coverage.get("configuration") or []],
+        "prismatic_note": str(coverage.get("prismatic_note") or ""),
+        "initial_set": _initial_rows(coverage),
+        "operating_set": (_assignments(coverage.get("operating_set"), 6)
+                          if isinstance(coverage.get("operating_set"), Mapping) else ""),
+        "sampled_not_proven": [str(s) for s in coverage.get("sampled_not_proven") or []],
+        "designs": _designs(cert),
+        "bounding": _bounding(cert),
+        "simulation": _simulation(cert),
+        "figures": figures,
+        "repairs": [str(r) for r in cert.get("repairs") or []],
+        "failing_checks": [c for c in checks if not c["holds"]],
+        "repair_nominal": {
+            "values": _assignments(repair_nominal.get("nominal"), 6),
+            "rho_E1": num(repair_nominal.get("rho_E1")),
+            "limit": num(repair_nominal.get("limit")),
+            "holds": repair_nominal.get("holds"),
+            "rule": str(repair_nominal.get("rule") or ""),
+        } if repair_nominal else None,
+        "provenance": [
+            Row("spec file", str(spec.get("path") or "—")),
+            Row("spec sha256", str(spec.get("sha256") or "—")),
+            Row("command line", str(prov.get("command") or "—")),
+            Row("seed", num(prov.get("seed"))),
+            Row("quick run", num(bool(cert.get("quick")))),
+            Row("fjm-verify", str(prov.get("version") or "—")),
+            Row("certificate schema", str(cert.get("schema") or "—")),
+            Row("python", str(prov.get("python") or "—")),
+            Row("platform", str(prov.get("platform") or "—")),
+            Row("date (UTC)", str(prov.get("timestamp") or "—")),
+        ],
+        "packages": [(str(k), str(v) if v is not None else "not installed")
+                     for k, v in packages.items()],
+        "solvers": _solver_rows(cert),
+        "timestamp": str(prov.get("timestamp") or ""),
+        "version": str(prov.get("version") or ""),
+        "glossary": GLOSSARY,
+        "other": [(k, tree(v)) for k, v in other.items()],
+    }
+
+
+# ---- rendering --------------------------------------------------------------------------------
+
+def _environment() -> Any:
+    import jinja2
+
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("fjm_verify", "templates"),
+        autoescape=jinja2.select_autoescape(("html", "j2")),
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+    )
+    env.filters["sym"] = symbols
+    return env
+
+
+_SUB = re.compile(r"([A-Za-zα-ωεγλρτκ̄]+)_([A-Za-z0-9]+)")
+
+
+def symbols(text: str) -> Any:
+    """Escape ``text`` and typeset the subscripts of symbols: 'd̄_z' -> 'd̄<sub>z</sub>'."""
+    from markupsafe import Markup, escape
+
+    escaped = str(escape(text))
+    return Markup(_SUB.sub(lambda m: f"{m.group(1)}<sub>{m.group(2)}</sub>", escaped))
+
+
+def render_html(cert: Mapping[str, Any]) -> str:
+    """The certificate as one self-contained HTML document.
+
+    Parameters
+    ----------
+    cert
+        A certificate.json document (the parsed JSON, not the dataclass).
+
+    Returns
+    -------
+    str
+        HTML5 with inline CSS and inline SVG figures; no script, no external reference.
+    """
+    view = build_view(cert)
+    return str(_environment().get_template("certificate.html.j2").render(**view))
+
+
+def write_html(cert: Mapping[str, Any], path: Path) -> Path:
+    """Write certificate.html atomically.
+
+    Raises
+    ------
+    OutputError
+        When the file cannot be written (exit code 3).
+    """
+    return _write(path, render_html(cert).encode("utf-8"))
+
+
+def _write(path: Path, data: bytes) -> Path:
+    from .github import OutputError
+
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_bytes(data)
+        tmp.replace(path)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write: {exc.strerror}") from None
+    return path
