@@ -13,9 +13,10 @@ and, for h2, the rate box of time-varying parameters, by vectorised sampling and
 maximisation of the ratio ||w|| / (c ρ) started from the worst samples. The result is a sampled
 estimate of the largest ratio (a lower estimate of the true one), with its witness.
 
-'auto' fits the smallest bound of the form c0 + c1 ||z||² + c2 ||z||⁴ + c3 ||z||⁶ (C∞, as (19) wants C²)
-by linear programming on samples, inflates it by the largest ratio found on fresh samples plus
-a margin, and verifies the result on another fresh set.
+'auto' fits the smallest bound of the form c0 + c1 ||z||² + c2 ||z||⁴ + c3 ||z||⁶ (C∞, as
+(19) wants C²) by linear programming on samples, inflates it by the largest ratio found on
+fresh samples plus a margin, and verifies the result on another fresh set (re-inflating, on
+new samples each time, while a check still finds a ratio above 1).
 """
 
 from __future__ import annotations

@@ -373,7 +373,6 @@ def compute_constants(
     starts = ver.samples.optimizer_starts if starts is None else starts
     seed = ver.seed if seed is None else seed
     say = progress or (lambda msg: None)
-    n = spec.n
 
     def lam_min_d(q: NDArray[np.float64], params: Mapping[str, NDArray[np.float64]]
                   ) -> NDArray[np.float64]:

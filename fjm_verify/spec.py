@@ -654,7 +654,8 @@ class InitialSet(_Model):
     )
     deflection: list[float] | None = Field(
         default=None,
-        description="|theta_i(0) - q_i(0)| <= value (spring deflection) [rad or m]; default 0.",
+        description="|theta_i(0) - q_i(0) - (Kbar^-1 Gbar(q(0)))_i| <= value: spring deflection "
+        "beyond the static one that holds gravity in the nominal model [rad or m]; default 0.",
     )
     dtheta: list[float] | None = Field(
         default=None, description="|dtheta_i(0)| <= value [rad/s or m/s]; default 0."

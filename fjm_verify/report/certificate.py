@@ -14,7 +14,7 @@ import platform
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -168,5 +168,5 @@ def provenance(*, version: str, seed: int, command: str) -> dict[str, Any]:
         "python": sys.version.split()[0],
         "platform": platform.platform(terse=True),
         "packages": packages,
-        "timestamp": datetime.now(timezone.utc).replace(microsecond=0).isoformat(),
+        "timestamp": datetime.now(UTC).replace(microsecond=0).isoformat(),
     }

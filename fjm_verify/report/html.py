@@ -73,6 +73,8 @@ def num(x: Any, digits: int = 6) -> str:
             return "—"
         if math.isinf(x):
             return "∞" if x > 0 else "−∞"
+        if x == 0.0:
+            return "0"  # also -0.0
         text = f"{x:.{digits}g}"
         return text.replace("-", "−")
     return str(x)
@@ -394,8 +396,9 @@ def _design(name: str, data: Mapping[str, Any]) -> dict[str, Any]:
             "joint certificate: holds, κ, d̄_z": (
                 f"{num(joint.get('holds'))}, {num(joint.get('kappa'))}, "
                 f"{num(joint.get('d_z'))}" if joint else "—"),
-            "solver, status": (f"{solver.get('name', '?')}: {solver.get('status', '?')}"
-                               if solver else "—"),
+            "solver status (see Reproducibility)": (
+                f"{solver.get('status', '?')}, {'verified' if solver.get('verified') else 'NOT verified'}"
+                if solver else "—"),
             "independent re-check": (("passed" if recheck.get("passed") else "FAILED: "
                                       + "; ".join(str(p) for p in recheck.get("problems")
                                                   or []))
