@@ -9,7 +9,9 @@ from __future__ import annotations
 import json
 import os
 import shlex
+import shutil
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -58,12 +60,39 @@ def main() -> None:
     """
 
 
-def _progress(quiet: bool) -> Any:
-    def say(msg: str) -> None:
-        if not quiet:
+class _Progress:
+    """Progress on stderr: a redrawn status line on a terminal, plain lines otherwise
+    (CI logs, pipes), nothing with --quiet."""
+
+    def __init__(self, quiet: bool) -> None:
+        from .report.github import progress_enabled
+
+        self.quiet = quiet
+        self.live = not quiet and progress_enabled(sys.stderr)
+        self.start = time.perf_counter()
+        self.drawn = False
+
+    def __call__(self, msg: str) -> None:
+        if self.quiet:
+            return
+        if self.live:
+            width = shutil.get_terminal_size((100, 20)).columns
+            line = f"[{time.perf_counter() - self.start:6.1f} s] {msg}"[: max(width - 1, 20)]
+            sys.stderr.write("\r\033[K" + line)
+            sys.stderr.flush()
+            self.drawn = True
+        else:
             click.echo(f"fjm-verify: {msg}", err=True)
 
-    return say
+    def done(self) -> None:
+        if self.drawn:
+            sys.stderr.write("\r\033[K")
+            sys.stderr.flush()
+            self.drawn = False
+
+
+def _progress(quiet: bool) -> _Progress:
+    return _Progress(quiet)
 
 
 @main.command("verify", epilog=EXIT_CODES_HELP)
@@ -147,13 +176,18 @@ def _verify(spec_path: Path, o: _Outputs, seed: int | None, quick: bool, say: An
         old = gate.load_certificate(o.baseline)
         gate.check_baseline(old, spec.name, str(o.baseline))
     command = "fjm-verify " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    cert = verify(spec, RunOptions(seed=seed, quick=quick, command=command), progress=say)
+    try:
+        cert = verify(spec, RunOptions(seed=seed, quick=quick, command=command), progress=say)
+    finally:
+        say.done()
     if o.out_dir is not None:
         out = o.out_dir
     else:
         out = (o.parent_dir or Path("reports")) / spec.name
     path = write_json(cert, out / "certificate.json")
-    click.echo(render_table(cert))
+    from .report.github import colour_enabled
+
+    click.echo(render_table(cert, colour=colour_enabled(sys.stdout)))
     click.echo(f"certificate: {path}")
     data = to_jsonable(cert.as_dict())
     decision = None

@@ -41,9 +41,14 @@ def _grid(headers: list[str], rows: list[list[str]]) -> list[str]:
     return out
 
 
-def render_table(cert: Certificate) -> str:
-    """Verdict, constants with witnesses, and one row per check."""
-    lines = [f"fjm-verify {cert.spec['name']}: {cert.verdict.upper()}", f"  {cert.reason}", ""]
+def render_table(cert: Certificate, colour: bool = False) -> str:
+    """Verdict, constants with witnesses, and one row per check (verdict in colour on a
+    terminal that wants it)."""
+    head = f"fjm-verify {cert.spec['name']}: {cert.verdict.upper()}"
+    if colour:
+        code = "32" if cert.verdict == "certified" else "31"
+        head = f"\033[1;{code}m{head}\033[0m"
+    lines = [head, f"  {cert.reason}", ""]
     rows = []
     for name, c in cert.constants.items():
         if not isinstance(c, dict):
