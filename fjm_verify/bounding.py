@@ -251,24 +251,40 @@ def _max_ratio(ratio: Ratio, sp: _Space, rng: np.random.Generator, samples: int,
 
 
 def _fit_even_poly(r2: Array, target: Array) -> Array:
-    """Smallest c >= 0 with sum_k c_k r2^k >= target on the samples (LP, mean objective).
+    """Smallest c >= 0 with sum_k c_k r2^k >= target on the samples (LP), or a cruder
+    envelope when the LP cannot be solved.
 
-    Columns and target are scaled to unit maximum first: the raw numbers can span many
-    decades (h2 grows like a high power of ||z||), which a solver would reject.
+    The LP divides each constraint by its target and each column by its largest entry and
+    minimises the mean relative overestimate ρ(z_s)/target_s: the raw numbers can span dozens
+    of decades (h2 grows like a high power of ||z||). When even the scaled LP fails (HiGHS
+    drops entries below its tolerance), the envelope c0 = max target on ||z|| <= 1 and
+    c_top = max target / r2^top beyond is used: valid on every sample, looser.
     """
     powers = np.stack([r2**k for k in range(AUTO_DEGREE + 1)], axis=1)
-    col = np.max(np.abs(powers), axis=0)
+    keep = target > 0
+    if not np.any(keep):
+        return np.zeros(powers.shape[1])
+    rows = powers[keep] / target[keep, None]
+    col = np.max(rows, axis=0)
     col = np.where(col > 0, col, 1.0)
-    tscale = float(np.max(np.abs(target))) or 1.0
-    a = powers / col
-    res = linprog(c=a.mean(axis=0), A_ub=-a, b_ub=-target / tscale,
+    a = rows / col
+    res = linprog(c=a.mean(axis=0), A_ub=-a, b_ub=-np.ones(a.shape[0]),
                   bounds=[(0, None)] * a.shape[1], method="highs")
-    if res.status != 0:
-        raise BoundsError(f"the LP fitting an 'auto' bounding function failed: {res.message}")
-    coeffs = np.asarray(res.x) * tscale / col
-    # the scaled LP is solved to a tolerance: restore exact feasibility on the samples
+    if res.status == 0:
+        coeffs = np.asarray(res.x) / col
+    else:
+        coeffs = np.zeros(powers.shape[1])
+        inner = r2 <= 1.0
+        coeffs[0] = float(np.max(target[inner], initial=0.0))
+        outer = ~inner
+        if np.any(outer):
+            coeffs[-1] = float(np.max(target[outer] / r2[outer] ** AUTO_DEGREE))
+    # the LP is solved to a tolerance: restore exact feasibility on the samples
     fit = powers @ coeffs
-    worst = float(np.max(target / np.where(fit > 0, fit, np.inf))) if np.any(fit > 0) else 1.0
+    worst = float(np.max(target[keep] / np.maximum(fit[keep], 1e-300)))
+    if not np.isfinite(worst):
+        raise BoundsError("no 'auto' bounding function of the form sum c_k ||z||^2k covers "
+                          "the samples (the uncertainty is not finite on the operating set)")
     return coeffs * max(1.0, worst)
 
 

@@ -105,8 +105,9 @@ def _progress(quiet: bool) -> _Progress:
               help="Seed of every random draw [default: the spec's verification.seed].")
 @click.option("--quick", is_flag=True,
               help="Reduced sample counts (for CI); recorded in the certificate and its verdict.")
-@click.option("--format", "formats", type=click.Choice(["json"]), multiple=True,
-              default=("json",), show_default=True, help="Certificate formats to write.")
+@click.option("--format", "formats", type=click.Choice(["json", "html", "pdf"]), multiple=True,
+              default=("json", "html", "pdf"), show_default=True,
+              help="Certificate formats to write (repeat the option for several).")
 @click.option("--baseline", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="A previous certificate.json of the same spec: exit 1 when the guarantee "
                    "regressed beyond --max-regression.")
@@ -167,6 +168,7 @@ def _verify(spec_path: Path, o: _Outputs, seed: int | None, quick: bool, say: An
     from .pipeline import RunOptions, verify
     from .report import github, junit, markdown
     from .report.certificate import to_jsonable, write_json
+    from .report.github import colour_enabled
     from .report.table import render_table
     from .spec import load_spec
 
@@ -184,12 +186,26 @@ def _verify(spec_path: Path, o: _Outputs, seed: int | None, quick: bool, say: An
         out = o.out_dir
     else:
         out = (o.parent_dir or Path("reports")) / spec.name
-    path = write_json(cert, out / "certificate.json")
-    from .report.github import colour_enabled
-
-    click.echo(render_table(cert, colour=colour_enabled(sys.stdout)))
-    click.echo(f"certificate: {path}")
     data = to_jsonable(cert.as_dict())
+    # JSON first, always: a report that fails to render loses no work.
+    written = [write_json(cert, out / "certificate.json")]
+    if {"html", "pdf"} & set(o.formats):
+        from .report.html import render_html, write_html
+
+        say("report: drawing figures")
+        html = render_html(data)
+        if "html" in o.formats:
+            written.append(write_html(data, out / "certificate.html", html=html))
+        if "pdf" in o.formats:
+            from .report.pdf import write_pdf
+
+            say("report: laying out the PDF")
+            written.append(write_pdf(data, out / "certificate.pdf", html=html, progress=say))
+        say.done()
+    path = written[0]
+    click.echo(render_table(cert, colour=colour_enabled(sys.stdout)))
+    for item in written:
+        click.echo(f"certificate: {item}")
     decision = None
     if old is not None:
         decision = gate.compare(old, data, o.max_regression, old_label=str(o.baseline),

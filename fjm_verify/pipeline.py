@@ -320,7 +320,11 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
                 f"the spec's) satisfy it with gamma3 = {synth.gamma3:.6g}, d_z = "
                 f"{synth.d_z:.6g}; use Q1, Q2 of the 'synthesis' section")
     for chk in (chk1, chk2):
-        if not chk.holds and chk.factor > 0:
+        if not chk.holds and chk.factor > 0 and chk.source == "auto":
+            repairs.append(f"{chk.name}: the 'auto' fit still falls short by {chk.ratio:.4g}x "
+                           "on fresh samples; give it explicitly (scaled up) or raise "
+                           "verification.samples.bounding")
+        elif not chk.holds and chk.factor > 0:
             repairs.append(f"{chk.name}: scale it up by at least {chk.ratio:.4g} (or use "
                            "'auto'), then re-verify")
         elif not chk.holds:

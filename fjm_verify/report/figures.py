@@ -34,7 +34,7 @@ MAX_POINTS = 1500
 #: Most cases drawn in one ||z|| or V panel (the largest-peak ones are kept).
 MAX_CASES = 12
 
-_RC = {
+_RC: dict[str, Any] = {
     "svg.hashsalt": "fjm-verify",
     "svg.fonttype": "path",
     "font.family": "DejaVu Sans",
@@ -71,9 +71,10 @@ class RenderedFigure:
     key: str
     """Stable identifier, e.g. 'comparison-link' (also the prefix of the SVG's ids)."""
     title: str
-    """Short title, shown above the caption."""
+    """Short title, plain text (no markup)."""
     caption: str
-    """What the figure shows and what to look at; empty when skipped."""
+    """What the figure shows and what to look at, as trusted HTML (a constant of this
+    module, never certificate text); empty when skipped."""
     svg: str | None
     """The inline SVG element (no XML declaration), or None when not drawn."""
     note: str | None
@@ -151,6 +152,9 @@ def _to_svg(fig: Any, key: str) -> str:
     text = buf.getvalue()
     text = text[text.index("<svg"):]
     text = re.sub(r"\s*<metadata>.*?</metadata>", "", text, count=1, flags=re.S)
+    # matplotlib repeats every label in a comment; labels come from the certificate, and a
+    # comment is no place for them inside an HTML document.
+    text = re.sub(r"\s*<!--.*?-->", "", text, flags=re.S)
     prefix = f"fig-{key}-"
     text = _ID.sub(lambda m: f'id="{prefix}{m.group(1)}"', text)
     text = _URL.sub(lambda m: f"url(#{prefix}{m.group(1)})", text)
@@ -160,11 +164,20 @@ def _to_svg(fig: Any, key: str) -> str:
     return text.strip() + "\n"
 
 
-def _new_figure(height: float, cols: int = 1, rows: int = 1, sharey: str | bool = False
+def _legend_below(fig: Any, ax: Any) -> None:
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", frameon=False,
+                   ncols=min(3, len(labels)))
+
+
+def _new_figure(height: float, cols: int = 1, rows: int = 1, sharey: Any = False
                 ) -> tuple[Any, Any]:
     from matplotlib.figure import Figure
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
 
-    fig = Figure(figsize=(WIDTH, height), layout="constrained")
+    fig = Figure(figsize=(WIDTH, height),
+                 layout=ConstrainedLayoutEngine(w_pad=0.06, h_pad=0.06))
     axes = fig.subplots(rows, cols, squeeze=False, sharey=sharey)
     return fig, axes
 
@@ -203,6 +216,8 @@ def _controllers(data: Mapping[str, Any]) -> list[tuple[str, str, Mapping[str, A
 
 
 def _comparison(data: Mapping[str, Any], keys: Sequence[str], key: str) -> str:
+    from matplotlib.ticker import MaxNLocator
+
     t = _series(data, "t", "figures.comparison")
     ctrls = _controllers(data)
     rows = len(keys)
@@ -223,6 +238,7 @@ def _comparison(data: Mapping[str, Any], keys: Sequence[str], key: str) -> str:
             if row == rows - 1:
                 ax.set_xlabel("time t [s]")
             ax.set_xlim(float(tt[0]), float(tt[-1]))
+            ax.xaxis.set_major_locator(MaxNLocator(nbins=5))
     handles, labels = axes[0][-1].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 6),
                frameon=False)
@@ -279,8 +295,8 @@ def _worst_z(data: Mapping[str, Any], key: str) -> str:
                    label=f"$T_z$ = {t_z:.4g} s")
     ax.set_yscale("log")
     ax.set_xlabel("time t [s]")
-    ax.set_ylabel("$\\|z(t)\\|$ [error-state norm, SI units]")
-    ax.legend(loc="best", ncols=2 if len(cases) > 4 else 1)
+    ax.set_ylabel("$\\|z(t)\\|$ [rad, rad/s mixed]")
+    _legend_below(fig, ax)
     return _to_svg(fig, key)
 
 
@@ -302,42 +318,53 @@ def _lyapunov_v(data: Mapping[str, Any], key: str) -> str:
     ax.set_yscale("log")
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("$V(t) = z_1^T P_1 z_1 + z_2^T P_2 z_2$ [-]")
-    ax.legend(loc="best", ncols=2 if len(cases) > 4 else 1)
+    _legend_below(fig, ax)
     return _to_svg(fig, key)
 
 
 def _violation(data: Mapping[str, Any], key: str) -> str:
     where = "figures.violation"
     values = _series(data, "values", where)
-    finite = values[np.isfinite(values)]
+    ok = np.isfinite(values)
+    finite = values[ok]
     if finite.size == 0:
-        raise FigureDataError(f"{where}.values: no finite value")
+        raise FigureDataError(f"{where}.values: no finite value (every scenario diverged?)")
     limit = _number(data, "limit")
     methods = data.get("methods")
     fig, axes = _new_figure(2.8)
     ax = axes[0][0]
-    hi = max(float(finite.max()), limit or 0.0) * 1.05
-    lo = min(float(finite.min()), 0.0)
+    lo, top = min(float(finite.min()), 0.0), float(finite.max())
+    # The limit is drawn when it is within reach of the data; when every value is far below
+    # it (a conservative bound) the axis shows the data and says where the limit is.
+    limit_on_axis = limit is not None and top >= 0.2 * limit
+    hi = max(top, limit) * 1.05 if limit_on_axis and limit is not None else top * 1.05
     bins = np.linspace(lo, hi if hi > lo else lo + 1.0, 41)
     if isinstance(methods, Sequence) and not isinstance(methods, str) \
             and len(methods) == values.size:
         labels = np.array([str(m) for m in methods])
-        groups = sorted(set(labels[np.isfinite(values)].tolist()))
-        stacks = [values[(labels == g) & np.isfinite(values)] for g in groups]
+        groups = sorted(set(labels[ok].tolist()))
+        stacks = [values[(labels == g) & ok] for g in groups]
         ax.hist(stacks, bins=bins, stacked=True,
-                label=[f"{g} ({s.size})" for g, s in zip(groups, stacks, strict=True)],
+                label=[f"{g} ({v.size})" for g, v in zip(groups, stacks, strict=True)],
                 color=[_case_colour(i) for i in range(len(groups))])
     else:
         ax.hist(finite, bins=bins, color=_case_colour(0), label=f"{finite.size} scenarios")
-    if limit is not None:
+    if limit is not None and limit_on_axis:
         ax.axvline(limit, color="#b00020", linestyle="--", linewidth=1.4,
                    label=f"limit {limit:.4g} (guarantee broken beyond)")
+    titles = []
+    if limit is not None and not limit_on_axis:
+        titles.append(f"the limit {limit:.4g} is off the axis: {limit / top:.3g} times the "
+                      f"largest value {top:.3g}")
+    dropped = int(values.size - finite.size)
+    if dropped:
+        titles.append(f"{dropped} scenario(s) diverged (no finite value): not drawn, each one "
+                      "is a violation")
+    if titles:
+        ax.set_title("\n".join(titles), color="#b00020" if dropped else "black")
     ax.set_xlabel(str(data.get("label") or "violation measure") + " [-]")
     ax.set_ylabel("scenarios [count]")
-    dropped = values.size - finite.size
-    if dropped:
-        ax.set_title(f"{dropped} scenario(s) without a finite value (diverged) not drawn")
-    ax.legend(loc="best")
+    _legend_below(fig, ax)
     return _to_svg(fig, key)
 
 
@@ -377,7 +404,7 @@ def _lambda_min_d(data: Mapping[str, Any], key: str) -> str:
                        label=f"$\\alpha$ = {alpha:.4g} (Assumption 4)")
     if data.get("q") is not None:
         ax.set_ylabel("$\\lambda_{min}(D)$ [kg m$^2$]")
-    ax.legend(loc="best")
+    _legend_below(fig, ax)
     return _to_svg(fig, key)
 
 
@@ -416,9 +443,12 @@ def _reaching_time(cert: Mapping[str, Any], key: str) -> str:
     if d_z is not None:
         ax.axvline(d_z, color="black", linestyle="--", linewidth=1.0,
                    label=f"$\\bar d_z$ = {d_z:.4g}")
+        if float(np.nanmin(d)) < d_z:
+            ax.axvspan(float(np.nanmin(d)), d_z, color="#bbbbbb", alpha=0.3, linewidth=0,
+                       label="$d \\leq \\bar d_z$: no guarantee from (58), T = ∞")
     ax.set_xlabel("target radius d of the ball $\\|z\\| \\leq d$ [-]")
     ax.set_ylabel("guaranteed reaching time T(d) [s]")
-    ax.legend(loc="best")
+    _legend_below(fig, ax)
     return _to_svg(fig, key)
 
 
@@ -439,8 +469,8 @@ def _specs() -> list[_Spec]:
     def comp(keys: Sequence[str]) -> Callable[[Mapping[str, Any], str], str]:
         return lambda data, key: _comparison(data, keys, key)
 
-    absent_sim = ("not computed: the certificate has no {src} (the closed-loop simulation "
-                  "has not run or did not record it)")
+    absent_sim = ("not computed: no data in the certificate (the closed-loop simulation has "
+                  "not run, or did not record it)")
     return [
         _Spec("comparison-link", "figures.comparison",
               "Link angle errors and velocities (paper's Figs 2 and 5)",
@@ -462,37 +492,44 @@ def _specs() -> list[_Spec]:
               "layer (small ε) trades a smaller bound for a harsher input.",
               absent_sim, comp(("u",))),
         _Spec("worst-z", "figures.worst_z",
-              "Error norm ||z(t)|| of the worst scenarios against the guarantee",
+              "Error norm ‖z(t)‖ of the worst scenarios against the guarantee",
               "Each curve is one of the worst scenarios the search found. The guarantee "
-              "(57), (59) says every curve stays below the dashed line d̄z after Tz; a curve "
-              "above it after Tz breaks the certificate. The gap between the curves and the "
-              "dashed line is the conservatism of the bound. Logarithmic scale.",
+              "(57), (59) says every curve stays below the dashed line d̄<sub>z</sub> after "
+              "T<sub>z</sub>; a curve above it after T<sub>z</sub> breaks the certificate. "
+              "The gap between the curves and the dashed line is the conservatism of the "
+              "bound. Logarithmic scale.",
               absent_sim, _worst_z),
         _Spec("lyapunov-v", "figures.V",
               "Lyapunov function V(t) along the worst scenarios",
-              "V must decrease whenever it lies above V∞ = ε̄γ2/γ3 (dashed), by (55); a "
-              "curve that rises while above the line contradicts the proof's inequality "
-              "and is a monitor finding. Logarithmic scale.",
+              "V must decrease whenever it lies above V<sub>∞</sub> = "
+              "ε̄γ<sub>2</sub>/γ<sub>3</sub> (dashed), by (55); a curve that rises while "
+              "above the line contradicts the proof's inequality and is a monitor finding. "
+              "Logarithmic scale.",
               absent_sim, _lyapunov_v),
         _Spec("violation", "figures.violation",
               "Distribution of the violation measure over all simulated scenarios",
-              "One count per scenario. Every scenario must lie left of the limit line; mass "
-              "close to the line means the guarantee is nearly reached, mass far left means "
-              "the bound is conservative for the scenarios tried.",
-              "not computed: the certificate has no {src} (the worst-case search has not "
-              "run)", _violation),
+              "One count per scenario, coloured by how the scenario was generated. Every "
+              "scenario must lie left of the limit; mass close to it means the guarantee is "
+              "nearly reached, mass far left means the bound is conservative for the "
+              "scenarios tried. A diverged scenario has no value and is counted in the "
+              "title.",
+              "not computed: no data in the certificate (the worst-case search has not run)",
+              _violation),
         _Spec("lambda-min-d", "figures.lambda_min_D",
               "Smallest eigenvalue of the inertia matrix D(q, σ) over the configuration set",
               "Assumption 4 needs D(q, σ) ≥ αI with α > 0 everywhere. The dashed line is the "
-              "α the certificate uses: the band (or every sample) must lie on or above it. "
-              "α comes from sampling and local optimisation: an estimate, not a proof.",
-              "not computed: the certificate has no {src}", _lambda_min_d),
+              "α the certificate uses: the band (or every sample) must lie on or above it, "
+              "and the band's lowest point is where α was found. α comes from sampling and "
+              "local optimisation: an estimate, not a proof.",
+              "not computed: no data in the certificate (the constants stage did not record "
+              "the sampled eigenvalues)", _lambda_min_d),
         _Spec("reaching-time", "lyapunov.curve / synthesis.curve",
-              "Guaranteed time to reach the ball ||z|| ≤ d",
+              "Guaranteed time to reach the ball ‖z‖ ≤ d",
               "From the Lyapunov constants alone (no simulation): the time after which "
-              "||z(t)|| ≤ d is guaranteed for every start with ||z(0)|| ≤ r0, against the "
-              "target radius d. It is infinite at d̄z and falls to 0 once the ball contains "
-              "the guaranteed bound of the initial set.",
+              "‖z(t)‖ ≤ d is guaranteed for every start with ‖z(0)‖ ≤ r<sub>0</sub>, "
+              "against the target radius d, by (58) corrected and by the comparison lemma. "
+              "It is infinite at d̄<sub>z</sub> and falls to 0 once the ball contains the "
+              "guaranteed bound of the initial set.",
               "not computed: no design has a finite ultimate bound, so there is no reaching "
               "time", lambda cert, key: _reaching_time(cert, key), from_figures=False),
     ]
@@ -508,7 +545,8 @@ def _trivial_curve(cert: Mapping[str, Any]) -> str | None:
     if values and all(isinstance(v, int | float) and v == 0 for v in values):
         r0 = _number(curve, "r0")
         r0_text = f" (r0 = {r0:.4g})" if r0 is not None else ""
-        return (f"not drawn: the reaching time of the {name} design is 0 for every target "
+        design = {"lyapunov": "specified", "synthesis": "synthesised"}.get(name, name)
+        return (f"not drawn: the reaching time of the {design} design is 0 for every target "
                 f"radius computed: the initial set{r0_text} already lies inside every ball "
                 "considered")
     return None
@@ -537,14 +575,14 @@ def render_figures(cert: Mapping[str, Any]) -> list[RenderedFigure]:
     figures = cert.get("figures")
     figures = figures if isinstance(figures, Mapping) else {}
     out = []
-    with matplotlib.rc_context(_RC):
+    with matplotlib.rc_context(_RC):  # type: ignore[arg-type]
         for s in _specs():
             if s.from_figures:
                 name = s.source.split(".", 1)[1]
                 data = figures.get(name)
                 if not isinstance(data, Mapping):
                     out.append(RenderedFigure(s.key, s.title, "", None,
-                                              s.absent.format(src=s.source), s.source))
+                                              s.absent, s.source))
                     continue
                 arg: Mapping[str, Any] = data
             else:

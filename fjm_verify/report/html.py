@@ -123,6 +123,7 @@ def witness_text(w: Any) -> str:
 
 
 def _section(cert: Mapping[str, Any], name: str) -> Mapping[str, Any]:
+    """``cert[name]`` when it is an object, else an empty one (absent or malformed)."""
     v = cert.get(name)
     return v if isinstance(v, Mapping) else {}
 
@@ -199,9 +200,15 @@ class Row:
     """One labelled value in a two-column table."""
 
     label: str
+    """The label; symbols with '_' are typeset as subscripts when ``math``."""
     value: str
+    """The value, plain text."""
     note: str = ""
+    """A smaller line under the value."""
     cls: str = ""
+    """An evidence class (see :data:`EVIDENCE`) shown as a badge, or ''."""
+    math: bool = True
+    """False for labels taken from the certificate (spec keys such as 'link_acceleration')."""
 
 
 def _check_rows(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
@@ -275,7 +282,7 @@ def _constant_rows(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
 
 
 def _parameter_rows(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
-    rows = []
+    rows: list[dict[str, Any]] = []
     params = _section(cert, "coverage").get("parameters")
     if not isinstance(params, Mapping):
         return rows
@@ -283,8 +290,8 @@ def _parameter_rows(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
         if not isinstance(p, Mapping):
             continue
         lo, hi, nominal = p.get("min"), p.get("max"), p.get("nominal")
-        outside = (all(isinstance(v, int | float) for v in (lo, hi, nominal))
-                   and not lo <= nominal <= hi)
+        outside = (isinstance(lo, int | float) and isinstance(hi, int | float)
+                   and isinstance(nominal, int | float) and not lo <= nominal <= hi)
         if p.get("time_varying"):
             variation = str(p.get("variation") or "time-varying (any signal in the range)")
             rate = num(p.get("rate")) if p.get("rate") is not None else "not stated"
@@ -302,11 +309,11 @@ def _initial_rows(coverage: Mapping[str, Any]) -> list[Row]:
     labels = {"q_error": "|q − q_d| ≤", "dq": "|q̇| ≤", "deflection": "|θ − q| ≤",
               "dtheta": "|θ̇| ≤"}
     init = coverage.get("initial_set")
-    rows = []
+    rows: list[Row] = []
     if isinstance(init, Mapping):
         for key, value in init.items():
-            rows.append(Row(labels.get(key, key), _vector(value, 6) if value is not None
-                            else "0 (at rest)"))
+            rows.append(Row(labels.get(key, str(key)), _vector(value, 6) if value is not None
+                            else "0 (at rest)", math=key in labels))
     return rows
 
 
@@ -325,7 +332,7 @@ def _controller_rows(cert: Mapping[str, Any]) -> list[Row]:
                 value = _vector(value, 6)
             else:
                 value = num(value)
-            rows.append(Row(str(key), str(value)))
+            rows.append(Row(str(key), str(value), math=False))
         return rows
     if bounding.get("structure"):
         rows.append(Row("structure", str(bounding["structure"]),
@@ -349,23 +356,37 @@ def _controller_rows(cert: Mapping[str, Any]) -> list[Row]:
     return rows
 
 
+#: Matrix entries below this fraction of the largest entry are shown as '≈0' (solver round-off;
+#: the exact values are in certificate.json).
+TINY = 1e-6
+
+
 def _matrix(m: Any) -> list[list[dict[str, Any]]] | None:
     if not isinstance(m, Sequence) or not m or not all(isinstance(r, Sequence) for r in m):
         return None
     flat = [abs(v) for r in m for v in r if isinstance(v, int | float)]
     scale = max(flat) if flat else 0.0
-    return [[{"text": num(v, 4),
-              "tiny": isinstance(v, int | float) and scale > 0 and abs(v) < 1e-6 * scale}
-             for v in r] for r in m]
+    out = []
+    for r in m:
+        row = []
+        for v in r:
+            tiny = (isinstance(v, int | float) and v != 0 and scale > 0
+                    and abs(v) < TINY * scale)
+            row.append({"text": "≈0" if tiny else num(v, 4), "tiny": tiny,
+                        "faint": tiny or v == 0})
+        out.append(row)
+    return out
 
 
 def _design(name: str, data: Mapping[str, Any]) -> dict[str, Any]:
     """One Lyapunov/SDP result as display values (section lyapunov, synthesis, or the design of
     gain_search)."""
-    cond = data.get("condition_54") if isinstance(data.get("condition_54"), Mapping) else {}
-    joint = data.get("joint") if isinstance(data.get("joint"), Mapping) else {}
-    solver = data.get("solver") if isinstance(data.get("solver"), Mapping) else {}
-    recheck = data.get("recheck") if isinstance(data.get("recheck"), Mapping) else {}
+    matrices = [(k, m) for k in ("P1", "P2", "Q1", "Q2")
+                if (m := _matrix(data.get(k))) is not None]
+    cond = _section(data, "condition_54")
+    joint = _section(data, "joint")
+    solver = _section(data, "solver")
+    recheck = _section(data, "recheck")
     tau = num(data.get("tau1"))
     if data.get("tau1_rule"):
         tau += f" ({data['tau1_rule']})"
@@ -397,7 +418,8 @@ def _design(name: str, data: Mapping[str, Any]) -> dict[str, Any]:
                 f"{num(joint.get('holds'))}, {num(joint.get('kappa'))}, "
                 f"{num(joint.get('d_z'))}" if joint else "—"),
             "solver status (see Reproducibility)": (
-                f"{solver.get('status', '?')}, {'verified' if solver.get('verified') else 'NOT verified'}"
+                f"{solver.get('status', '?')}, "
+                f"{'verified' if solver.get('verified') else 'NOT verified'}"
                 if solver else "—"),
             "independent re-check": (("passed" if recheck.get("passed") else "FAILED: "
                                       + "; ".join(str(p) for p in recheck.get("problems")
@@ -405,8 +427,8 @@ def _design(name: str, data: Mapping[str, Any]) -> dict[str, Any]:
                                      if recheck else "—"),
         },
         "explanation": str(cond.get("explanation") or ""),
-        "matrices": [(k, _matrix(data.get(k))) for k in ("P1", "P2", "Q1", "Q2")
-                     if _matrix(data.get(k)) is not None],
+        "matrices": matrices,
+        "tiny_entries": any(c["tiny"] for _, m in matrices for row in m for c in row),
         "gains": [(k, _vector(v, 6)) for k, v in (data.get("gains") or {}).items()]
                  if isinstance(data.get("gains"), Mapping) else [],
         "notes": [str(n) for n in data.get("notes") or []],
@@ -427,8 +449,8 @@ def _designs(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
         sec = cert.get(key)
         if not isinstance(sec, Mapping):
             continue
-        data = sec.get("design") if key == "gain_search" and isinstance(sec.get("design"),
-                                                                          Mapping) else sec
+        data = _section(sec, "design") if key == "gain_search" and _section(sec, "design") \
+            else sec
         d = _design(key, data)
         d.update({"key": key, "title": title, "what": what})
         if key == "gain_search":
@@ -456,7 +478,7 @@ def _bounding(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
     for key, sec in _section(cert, "bounding").items():
         if not isinstance(sec, Mapping):
             continue
-        rho = sec.get("rho") if isinstance(sec.get("rho"), Mapping) else {}
+        rho = _section(sec, "rho")
         ev = evidence(sec.get("method"), sec.get("estimate"), True)
         ratio = num(sec.get("ratio"))
         if ev == "estimate" and sec.get("ratio") is not None:
@@ -504,7 +526,7 @@ def _simulation(cert: Mapping[str, Any]) -> dict[str, Any] | None:
     sim = cert.get("simulation")
     if not isinstance(sim, Mapping):
         return None
-    worst = sim.get("worst") if isinstance(sim.get("worst"), Mapping) else {}
+    worst = _section(sim, "worst")
     rows = []
     if sim.get("scenarios") is not None:
         rows.append(Row("scenarios simulated", num(sim.get("scenarios"))))
@@ -533,10 +555,10 @@ def _solver_rows(cert: Mapping[str, Any]) -> list[dict[str, str]]:
         sec = cert.get(key)
         if not isinstance(sec, Mapping):
             continue
-        data = sec.get("design") if key == "gain_search" and isinstance(sec.get("design"),
-                                                                          Mapping) else sec
-        s = data.get("solver") if isinstance(data.get("solver"), Mapping) else None
-        r = data.get("recheck") if isinstance(data.get("recheck"), Mapping) else {}
+        data = _section(sec, "design") if key == "gain_search" and _section(sec, "design") \
+            else sec
+        s: Mapping[str, Any] | None = _section(data, "solver") or None
+        r = _section(data, "recheck")
         if s is None:
             if sec.get("status") == "failed":
                 rows.append({"design": title, "solver": "—", "status": "failed",
@@ -571,10 +593,11 @@ def _decision(cert: Mapping[str, Any], checks: list[dict[str, Any]]) -> dict[str
             "estimates": estimates}
 
 
-def _first_sentence(text: str, limit: int = 240) -> str:
-    """The reason's headline: up to the first ' - ' or the limit (the full text follows)."""
-    head = text.split(" - ", 1)[0]
-    return head if len(head) <= limit else head[: limit - 1] + "…"
+def _split_reason(text: str) -> tuple[str, str]:
+    """The reason as (headline, detail): split at the first ' - ' the pipeline writes
+    between the list of failing checks and the first failure's message."""
+    head, _, rest = text.partition(" - ")
+    return head, rest
 
 
 def build_view(cert: Mapping[str, Any]) -> dict[str, Any]:
@@ -599,7 +622,7 @@ def build_view(cert: Mapping[str, Any]) -> dict[str, Any]:
     checks = _check_rows(cert)
     figures: list[RenderedFigure] = render_figures(cert)
     reason = str(cert.get("reason") or "")
-    packages = prov.get("packages") if isinstance(prov.get("packages"), Mapping) else {}
+    packages = _section(prov, "packages")
     other = {k: v for k, v in cert.items() if k not in KNOWN_KEYS}
     repair_nominal = _section(cert, "repair_nominal")
     return {
@@ -613,7 +636,8 @@ def build_view(cert: Mapping[str, Any]) -> dict[str, Any]:
         "verdict_word": ("CERTIFIED" if cert.get("verdict") == "certified"
                          else "NOT CERTIFIED"),
         "reason": reason,
-        "reason_head": _first_sentence(reason),
+        "reason_head": _split_reason(reason)[0],
+        "reason_rest": _split_reason(reason)[1],
         "quick": bool(cert.get("quick")),
         "decision": _decision(cert, checks),
         "checks": checks,
@@ -708,15 +732,26 @@ def render_html(cert: Mapping[str, Any]) -> str:
     return str(_environment().get_template("certificate.html.j2").render(**view))
 
 
-def write_html(cert: Mapping[str, Any], path: Path) -> Path:
+def write_html(cert: Mapping[str, Any], path: Path, html: str | None = None) -> Path:
     """Write certificate.html atomically.
+
+    Parameters
+    ----------
+    cert
+        A certificate.json document.
+    path
+        The file to write (its folder is created).
+    html
+        The document when already rendered by :func:`render_html` (the CLI renders once for
+        both HTML and PDF); rendered from ``cert`` when None.
 
     Raises
     ------
     OutputError
         When the file cannot be written (exit code 3).
     """
-    return _write(path, render_html(cert).encode("utf-8"))
+    text = render_html(cert) if html is None else html
+    return _write(path, text.encode("utf-8"))
 
 
 def _write(path: Path, data: bytes) -> Path:

@@ -10,7 +10,10 @@ force.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+import logging
+import re
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +22,69 @@ from .html import _write, render_html
 
 def _refuse(url: str, *args: Any, **kwargs: Any) -> Any:
     raise ValueError(f"the certificate must be self-contained; refused to fetch {url!r}")
+
+
+def _fetcher(weasyprint: Any) -> Any:
+    """A URL fetcher that fetches nothing: a subclass of ``weasyprint.urls.URLFetcher`` where
+    it exists (WeasyPrint >= 68 requires one), the plain function before."""
+    base = getattr(getattr(weasyprint, "urls", None), "URLFetcher", None)
+    if base is None:
+        return _refuse
+
+    class Refuse(base):  # type: ignore[misc, valid-type]
+        def fetch(self, url: str, headers: Any = None) -> Any:
+            return _refuse(url)
+
+    return Refuse(allowed_protocols=())
+
+
+# WeasyPrint reads the style attributes of inline SVG elements with its HTML CSS parser too,
+# and warns once per SVG property it does not know there ("Ignored `stroke: #1f77b4` ...,
+# unknown property"); its SVG renderer applies them all the same. Those warnings only are
+# dropped; every other message passes.
+_SVG_PROPERTY_WARNING = re.compile(
+    r"Ignored `(?:fill|stroke|clip|font|opacity|stop|marker|paint|text-anchor|dominant)"
+    r"[^`]*`.*unknown property")
+
+
+class _DropSvgPropertyWarnings(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not _SVG_PROPERTY_WARNING.search(record.getMessage())
+
+
+@contextmanager
+def _quiet_svg_warnings() -> Iterator[None]:
+    logger = logging.getLogger("weasyprint")
+    flt = _DropSvgPropertyWarnings()
+    logger.addFilter(flt)
+    try:
+        yield
+    finally:
+        logger.removeFilter(flt)
+
+
+def _weasyprint() -> Any:
+    from .github import OutputError
+
+    try:
+        import weasyprint
+    except (ImportError, OSError) as exc:  # OSError: its native libraries (pango) missing
+        raise OutputError(f"PDF output needs WeasyPrint and its system libraries (pip install "
+                          f"weasyprint; https://doc.courtbouillon.org/weasyprint): {exc}"
+                          ) from None
+    return weasyprint
+
+
+def layout(html: str) -> Any:
+    """Lay the certificate's HTML out in pages (a ``weasyprint.Document``).
+
+    ``render_pdf`` is ``layout(html).write_pdf()``; the tests inspect the pages (which element
+    landed on which page) through it.
+    """
+    weasyprint = _weasyprint()
+    with _quiet_svg_warnings():
+        return weasyprint.HTML(string=html, url_fetcher=_fetcher(weasyprint),
+                               media_type="print").render()
 
 
 def render_pdf(cert: Mapping[str, Any], html: str | None = None,
@@ -48,18 +114,13 @@ def render_pdf(cert: Mapping[str, Any], html: str | None = None,
     from .github import OutputError
 
     say = progress or (lambda msg: None)
-    try:
-        import weasyprint
-    except (ImportError, OSError) as exc:  # OSError: its native libraries (pango) missing
-        raise OutputError(f"PDF output needs WeasyPrint and its system libraries (pip install "
-                          f"weasyprint; https://doc.courtbouillon.org/weasyprint): {exc}"
-                          ) from None
+    _weasyprint()
     if html is None:
         say("report: rendering the HTML certificate")
         html = render_html(cert)
     say("report: paging the certificate to PDF (WeasyPrint)")
-    document = weasyprint.HTML(string=html, url_fetcher=_refuse, media_type="print")
-    data = document.write_pdf(pdf_identifier=b"fjm-verify-certificate", uncompressed_pdf=False)
+    with _quiet_svg_warnings():
+        data = layout(html).write_pdf(pdf_identifier=b"fjm-verify-certificate")
     if not isinstance(data, bytes):
         raise OutputError("WeasyPrint returned no PDF")
     return data
