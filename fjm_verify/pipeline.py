@@ -20,7 +20,7 @@ import numpy as np
 from . import __version__
 from . import lyapunov as lyap
 from .bounding import BoundCheck, bound_rho1, bound_rho2
-from .bounds import Constants, compute_constants, rho_k, suggest_nominal
+from .bounds import Constants, compute_constants, configuration_set, rho_k, suggest_nominal
 from .control import (
     RhoFunction,
     RobustController,
@@ -330,6 +330,9 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         elif not chk.holds:
             repairs.append(f"{chk.name}: repair the failing assumption first ({chk.message})")
 
+    sections["figures"] = {
+        "lambda_min_D": lambda_min_d_figure(spec, model, constants.alpha.value, b.seed),
+    }
     const = {
         "alpha": constants.alpha.as_dict(),
         "rho_E1": constants.rho_E1.as_dict(),
@@ -363,6 +366,45 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         sections=sections,
         repairs=repairs,
     )
+
+
+def lambda_min_d_figure(spec: RobotSpec, model: Any, alpha: float, seed: int
+                        ) -> dict[str, Any]:
+    """Figure data: lambda_min(D) over the configuration space (docs/certificate.md).
+
+    n <= 2: a band over the last joint coordinate (the others at 0), min and max over the
+    vertices of the box of the parameters that enter D (at most 64, random beyond); n > 2: a
+    sample of values at random q and random vertices.
+    """
+    n = spec.n
+    box = [p for p in spec.uncertain
+           if not (p.name.endswith("rotor_inertia") or p.name.startswith("gravity"))]
+    rng = np.random.default_rng([seed, 99])
+    if len(box) <= 6:
+        verts = np.array(list(itertools.product((0, 1), repeat=len(box))), dtype=float)
+    else:
+        verts = (rng.random((64, len(box))) < 0.5).astype(float)
+    lo = np.array([p.param.min for p in box])
+    hi = np.array([p.param.max for p in box])
+    sigma = lo + verts * (hi - lo) if box else np.zeros((1, 0))
+    cfg = configuration_set(spec)
+    if n <= 2:
+        grid = np.linspace(cfg.lower[-1], cfg.upper[-1], 181)
+        q = np.zeros((grid.size * sigma.shape[0], n))
+        q[:, -1] = np.repeat(grid, sigma.shape[0])
+        params = {p.name: np.tile(sigma[:, k], grid.size) for k, p in enumerate(box)}
+        lam = np.linalg.eigvalsh(model.inertia(q, params or None))[:, 0]
+        lam = lam.reshape(grid.size, sigma.shape[0])
+        unit = "m" if spec.doc.robot.links[-1].joint.type == "prismatic" else "rad"
+        return {"axis": f"q{n}", "unit": unit, "q": grid.tolist(), "min": lam.min(1).tolist(),
+                "max": lam.max(1).tolist(), "alpha": alpha}
+    m = 2000
+    lo_q, hi_q = np.array(cfg.lower), np.array(cfg.upper)
+    q = lo_q + (hi_q - lo_q) * rng.random((m, n))
+    pick = rng.integers(0, sigma.shape[0], m)
+    params = {p.name: sigma[pick, k] for k, p in enumerate(box)}
+    lam = np.linalg.eigvalsh(model.inertia(q, params or None))[:, 0]
+    return {"samples": [float(v) for v in lam], "alpha": alpha}
 
 
 @contextlib.contextmanager
