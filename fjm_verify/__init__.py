@@ -7,12 +7,17 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from typing import TYPE_CHECKING
+
 from .spec import RobotSpec, load_spec
+
+if TYPE_CHECKING:
+    from .model import RobotModel
 
 __all__ = ["RobotSpec", "load_spec", "build_model", "__version__"]
 
 
-def build_model(spec: RobotSpec):  # type: ignore[no-untyped-def]
+def build_model(spec: RobotSpec) -> RobotModel:
     """Build the dynamics model of ``spec`` (see :mod:`fjm_verify.model`)."""
     from .model import build_model as _build
 

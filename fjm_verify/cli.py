@@ -219,7 +219,7 @@ def _verify(spec_path: Path, o: _Outputs, seed: int | None, quick: bool, say: An
         _write_text(o.summary_path, md)
     github.append_step_summary(md)
     if os.environ.get("GITHUB_ACTIONS") == "true":
-        for line in github.annotations(data, spec_path.as_posix(), decision):
+        for line in github.error_annotations(data, spec_path.as_posix(), decision):
             click.echo(line)
     return gate.exit_code(data["verdict"], decision)
 

@@ -139,6 +139,15 @@ def _matrix(raw: Any, n: int) -> np.ndarray | None:
     return np.diag(a) if a.ndim == 1 else a
 
 
+def _lyapunov(a: np.ndarray, q: np.ndarray | None, p: np.ndarray | None, tag: str
+              ) -> lyap.LyapunovSolution:
+    """(25)/(37) from the spec's Q (or its P: the validated spec gives exactly one)."""
+    if q is not None:
+        return lyap.solve_lyapunov(a, q, tag)
+    assert p is not None
+    return lyap.lyapunov_from_p(a, p, tag)
+
+
 def _drop_timing(tree: Any) -> Any:
     """Remove wall-time fields: the certificate must not depend on machine speed."""
     if isinstance(tree, dict):
@@ -203,13 +212,11 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         )
 
     # ---- Lyapunov equations (25), (37) for the spec's gains -------------------------------
-    gains = lyap.Gains(ctl.L11, ctl.L21, ctl.L12, ctl.L22)
+    gains = lyap.Gains(tuple(ctl.L11), tuple(ctl.L21), tuple(ctl.L12), tuple(ctl.L22))
     q1, q2 = _matrix(ctl.Q1, n), _matrix(ctl.Q2, n)
     p1, p2 = _matrix(ctl.P1, n), _matrix(ctl.P2, n)
-    sol1 = lyap.solve_lyapunov(gains.A1(), q1, "1") if q1 is not None else \
-        lyap.lyapunov_from_p(gains.A1(), p1, "1")
-    sol2 = lyap.solve_lyapunov(gains.A2(), q2, "2") if q2 is not None else \
-        lyap.lyapunov_from_p(gains.A2(), p2, "2")
+    sol1 = _lyapunov(gains.A1(), q1, p1, "1")
+    sol2 = _lyapunov(gains.A2(), q2, p2, "2")
     layers = lyap.BoundaryLayers(ctl.eps1, ctl.eps2, constants.lambda_E2.value)
     est = f"sampled/optimised, {b.constants} points, seed {b.seed}"
     coupling = lyap.CouplingBound("tight", k_max=constants.k_max.value,
@@ -244,9 +251,11 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     # ---- condition (54) and the ultimate bound, as specified ------------------------------
     r0, x0, z0 = initial_radius(spec, ctrl, None)
     say("lyapunov: condition (54) and the ultimate bound for the controller as specified")
-    spec_kw = {"Q1": sol1.Q} if q1 is not None else {"P1": sol1.P}
-    spec_kw.update({"Q2": sol2.Q} if q2 is not None else {"P2": sol2.P})
-    result = lyap.analyse(gains, coupling, layers, r0=r0, **spec_kw)
+    result = lyap.analyse(gains, coupling, layers, r0=r0,
+                          Q1=sol1.Q if q1 is not None else None,
+                          P1=sol1.P if q1 is None else None,
+                          Q2=sol2.Q if q2 is not None else None,
+                          P2=sol2.P if q2 is None else None)
     sections["lyapunov"] = _drop_timing(result.to_dict())
     sections["lyapunov"]["rho_k_forms"] = rk.as_dict()
     sections["lyapunov"]["initial_state_of_r0"] = x0

@@ -155,7 +155,7 @@ def write_json(cert: Certificate, path: Path) -> Path:
 
 def provenance(*, version: str, seed: int, command: str) -> dict[str, Any]:
     """Tool, interpreter and dependency versions, the command line and the time."""
-    packages = {}
+    packages: dict[str, str | None] = {}
     for name in PROVENANCE_PACKAGES:
         try:
             packages[name] = metadata.version(name)

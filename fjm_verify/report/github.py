@@ -50,9 +50,7 @@ def _fmt(x: Any) -> str:
     return f"{float(x):.6g}"
 
 
-# The name the CLI contract asks for; it rebinds the ``__future__`` feature object, which is
-# harmless at run time (the future import acts at compile time) but mypy sees a redefinition.
-def annotations(  # type: ignore[no-redef]
+def error_annotations(
     certificate: Mapping[str, Any],
     spec_path: str | os.PathLike[str],
     decision: GateDecision | None = None,
@@ -170,3 +168,9 @@ def colour_enabled(stream: TextIO | Any, env: Mapping[str, str] | None = None) -
     if environ.get("NO_COLOR", ""):
         return False
     return progress_enabled(stream, environ)
+
+
+# The name the contract uses. It rebinds the ``__future__`` feature object, which is
+# harmless at run time (the future import acts at compile time); callers inside the package
+# use error_annotations, which type checkers can follow.
+annotations = error_annotations  # type: ignore[assignment]
