@@ -8,6 +8,7 @@ beyond comparing values with their limits.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import itertools
 import math
 import warnings
@@ -47,6 +48,9 @@ class RunOptions:
     """Reduced sample counts for CI (recorded in the certificate)."""
     command: str = "fjm-verify"
     """The command line, for the provenance."""
+    simulate: bool = False
+    """Run the worst-case simulation and the comparison with feedback linearisation (issue 4;
+    off until the simulation stage meets its time budget on the example specs)."""
 
 
 @dataclass(frozen=True)
@@ -152,7 +156,7 @@ def _drop_timing(tree: Any) -> Any:
     """Remove wall-time fields: the certificate must not depend on machine speed."""
     if isinstance(tree, dict):
         return {k: _drop_timing(v) for k, v in tree.items()
-                if k not in ("solve_time", "elapsed", "time")}
+                if k not in ("solve_time", "elapsed", "time", "wall", "wall_s")}
     if isinstance(tree, list):
         return [_drop_timing(v) for v in tree]
     return tree
@@ -342,6 +346,14 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     sections["figures"] = {
         "lambda_min_D": lambda_min_d_figure(spec, model, constants.alpha.value, b.seed),
     }
+
+    # ---- simulation: try to break the guarantee ----------------------------------------------
+    if options.simulate:
+        sim_section, sim_figures, sim_check = _simulation(
+            spec, model, ctrl, result, c1, c2, holds54, options, b.seed, say)
+        sections["simulation"] = sim_section
+        sections["figures"].update(sim_figures)
+        checks.append(sim_check)
     const = {
         "alpha": constants.alpha.as_dict(),
         "rho_E1": constants.rho_E1.as_dict(),
@@ -424,6 +436,44 @@ def _quiet_numpy() -> Iterator[None]:
         warnings.simplefilter("ignore", RuntimeWarning)
         with np.errstate(all="ignore"):
             yield
+
+
+def _simulation(spec: RobotSpec, model: Any, ctrl: RobustController,
+                result: lyap.LyapunovResult, c1: float, c2: float, holds54: bool,
+                options: RunOptions, seed: int, say: Progress
+                ) -> tuple[dict[str, Any], dict[str, Any], Check]:
+    """Worst-case search, monitors and the section V comparison (fjm_verify.simulate).
+
+    No wall-clock limit is passed: the certificate must not depend on machine speed.
+    """
+    from . import simulate as sim
+
+    guarantee = sim.Guarantee(
+        d_z=float(result.d_z) if holds54 else math.inf,
+        T_z=float(result.T_z) if holds54 else math.inf,
+        R_z=float(result.R_z) if holds54 else math.inf,
+        gamma1=float(result.gamma1), gamma2=float(result.gamma2),
+        gamma3=float(result.condition.gamma3), eps_bar=float(result.eps_bar), c1=c1, c2=c2,
+        z_radius=float(spec.doc.controller.region.operating.z_radius),
+        source="lyapunov stage, controller as specified (young-46)")
+    base = sim.SearchBudget()
+    budget = dataclasses.replace(base, time_limit=None, confirm_time_limit=1e9)
+    if options.quick:
+        budget = dataclasses.replace(budget, vertex_cap=16, initial_vertex_cap=4, piecewise=8,
+                                     smooth=8, population=8, generations=1)
+    found = sim.search(spec, ctrl, guarantee, model=model, budget=budget, seed=seed,
+                       progress=say)
+    comparison = None
+    try:
+        comparison = sim.compare_with_baseline(spec, ctrl, model=model, progress=say)
+    except FjmError as exc:
+        say(f"comparison with feedback linearisation skipped: {exc}")
+    section = _drop_timing(sim.simulation_section(found, comparison))
+    figs = _drop_timing(sim.figures(found, comparison))
+    c = sim.uub_check(found)
+    check = Check(c["id"], c["title"], c["equation"], c["holds"], c["value"], c["limit"],
+                  c["relation"], c["method"], c["message"])
+    return section, figs, check
 
 
 def _uniform_bound(result: lyap.LyapunovResult, z0: np.ndarray) -> tuple[float, str]:
