@@ -1,0 +1,156 @@
+"""The closed loop: the true plant (2)-(3) with σ(t) under a controller that knows only what it
+could know on a real robot.
+
+State x = (q, q̇, θ, θ̇), shape (b, 4n). The plant uses the TRUE parameters σ(t) of each
+scenario::
+
+    q̈ = D(q, σ)⁻¹ (K(σ)(θ − q) − C(q, q̇, σ) q̇ − G(q, σ))
+    θ̈ = J(σ)⁻¹ (u − K(σ)(θ − q))
+
+The controller gets the measured (q, q̇, θ, θ̇) and, for the link acceleration it needs in u̇1
+(THEORY.md pitfall 3), either the true q̈ (``measured``: an accelerometer, as the analysis
+assumes) or the nominal model's estimate D̄⁻¹(K̄(θ − q) − C̄q̇ − Ḡ) from the measured state
+(``nominal-model``). It never sees σ.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Literal, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..control import RobustController, link_acceleration
+from .signals import SignalBank
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+Information = Literal["measured", "nominal-model"]
+
+
+class Controller(Protocol):
+    """What the closed loop needs of a controller: the motor torque from measurements."""
+
+    def u(self, q: Array, dq: Array, theta: Array, dtheta: Array, ddq: Array) -> Array:
+        """Motor torque (b, n); ``ddq`` is the link acceleration the controller has."""
+        ...
+
+
+def _diag(mat: Array, b: int) -> Array:
+    d = np.diagonal(np.asarray(mat), axis1=-2, axis2=-1)
+    return np.broadcast_to(d, (b, d.shape[-1]))
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoop:
+    """Plant + controller(s) + the scenarios' σ(t): the right-hand side the integrator calls.
+
+    Several controllers may share one batch (``assign`` maps each scenario to one of
+    ``controllers``): the comparison runs the robust controller and the baseline in one
+    lock-step integration instead of two.
+    """
+
+    model: Any
+    """The dynamics (fjm_verify.model.RobotModel), evaluated at the true σ."""
+    controllers: tuple[Any, ...]
+    """:class:`Controller` objects (the robust controller, the feedback-linearisation
+    baseline, ...)."""
+    signals: SignalBank
+    """σ(t) of every scenario."""
+    information: Information
+    """What a controller uses for q̈: the true value or the nominal model's estimate."""
+    assign: IntArray | None = None
+    """Controller index per scenario (S,); None: every scenario uses ``controllers[0]``."""
+    controller_nominal: Mapping[str, float] | None = None
+    """Parameters of the controllers' model (None: the spec's nominal values)."""
+
+    @property
+    def n(self) -> int:
+        return int(self.model.n)
+
+    def split(self, x: Array) -> tuple[Array, Array, Array, Array]:
+        n = self.n
+        return x[:, :n], x[:, n:2 * n], x[:, 2 * n:3 * n], x[:, 3 * n:]
+
+    def controller_acceleration(self, q: Array, dq: Array, theta: Array,
+                                ddq_true: Array) -> Array:
+        """The link acceleration a controller has under the information model."""
+        if self.information == "measured":
+            return ddq_true
+        return link_acceleration(self.model, q, dq, theta, self.controller_nominal)
+
+    def _diagonal(self, params: Mapping[str, Any], kind: str, b: int) -> Array:
+        """K or J diagonal (b, n) straight from the parameter values (no model call)."""
+        nominal = self.model.nominal
+        cols = []
+        for i in range(self.n):
+            name = f"links[{i}].joint.{kind}"
+            v = params[name] if name in params else nominal[name]
+            cols.append(np.broadcast_to(np.asarray(v, dtype=float), (b,)))
+        return np.stack(cols, axis=1)
+
+    def _torque(self, ctrl: Any, q: Array, dq: Array, th: Array, dth: Array,
+                ddq: Array) -> Array:
+        if isinstance(ctrl, RobustController):
+            a = self.controller_acceleration(q, dq, th, ddq)
+        else:
+            a = ddq      # the baseline computes what it needs from its own model
+        return np.asarray(ctrl.u(q, dq, th, dth, a))
+
+    def evaluate(self, x: Array, params: Mapping[str, Array], idx: IntArray | None = None
+                 ) -> tuple[Array, Array, Array]:
+        """(q̈ true, θ̈ true, u) at states ``x`` of scenarios ``idx`` and true parameters."""
+        q, dq, th, dth = self.split(x)
+        b = x.shape[0]
+        ddq = link_acceleration(self.model, q, dq, th, params)
+        if self.assign is None or len(self.controllers) == 1 or idx is None:
+            u = self._torque(self.controllers[0], q, dq, th, dth, ddq)
+        else:
+            which = self.assign[idx]
+            u = np.empty_like(q)
+            for c, ctrl in enumerate(self.controllers):   # a few controllers, not samples
+                r = np.flatnonzero(which == c)
+                if r.size:
+                    u[r] = self._torque(ctrl, q[r], dq[r], th[r], dth[r], ddq[r])
+        k = self._diagonal(params, "stiffness", b)
+        j = self._diagonal(params, "rotor_inertia", b)
+        ddth = (u - k * (th - q)) / j
+        return ddq, ddth, u
+
+    def rhs_params(self, t: Array, x: Array, params: Mapping[str, Array],
+                   idx: IntArray | None = None) -> Array:
+        """dx/dt at states ``x`` (b, 4n) with the true parameters ``params`` (name -> (b,) or
+        float) given explicitly; ``t`` is unused (σ is given), ``idx`` picks the controller
+        of mixed batches."""
+        ddq, ddth, _ = self.evaluate(x, params, idx)
+        n = self.n
+        return np.concatenate([x[:, n:2 * n], ddq, x[:, 3 * n:], ddth], axis=1)
+
+    def rhs(self, t: Array, x: Array, idx: IntArray) -> Array:
+        """dx/dt for rows of scenarios ``idx`` at times ``t`` (the integrator's signature)."""
+        return self.rhs_params(t, x, self.signals.params(t, idx), idx)
+
+
+# --------------------------------------------------------------------------------------------
+# Error coordinates of the analysis
+# --------------------------------------------------------------------------------------------
+
+
+def error_coordinates(ctrl: RobustController, x: Array, ddq_true: Array) -> tuple[Array, Array]:
+    """z1 = (q − q_d, q̇) and z2 = (θ − u1, θ̇ − u̇1) of (11), u̇1 along the TRUE motion.
+
+    These are the coordinates of Theorem 1 (V, d̄_z, T_z); with ``nominal-model`` information
+    the controller's own z2 uses an estimated q̈ and differs from this one.
+    """
+    n = ctrl.n
+    q, dq, th, dth = x[:, :n], x[:, n:2 * n], x[:, 2 * n:3 * n], x[:, 3 * n:]
+    z1 = ctrl.z1(q, dq)
+    z2 = np.concatenate([th - ctrl.u1(q, dq), dth - ctrl.u1_dot(q, dq, ddq_true)], axis=1)
+    return z1, z2
+
+
+def lyapunov_value(P1: Array, P2: Array, z1: Array, z2: Array) -> Array:
+    """V = z1ᵀ P1 z1 + z2ᵀ P2 z2 of (39)-(41)."""
+    return (np.einsum("bi,ij,bj->b", z1, P1, z1) + np.einsum("bi,ij,bj->b", z2, P2, z2))

@@ -1,0 +1,705 @@
+"""Worst-case search: try hard to push ||z(t)|| out of the guaranteed ball.
+
+Scenarios, all seeded from one numpy Generator (the spec's seed):
+
+1. ``vertex``: every vertex of the parameter box held constant (random distinct vertices
+   beyond a cap, said so), each with every vertex of the initial box (capped likewise);
+2. ``spec-variation``: the spec's own σ(t) expressions, from every initial vertex (capped);
+3. ``piecewise``: random levels joined by cosine ramps at the rate bound, random initial
+   states;
+4. ``smooth``: random sums of sinusoids within the range and the rate bound;
+5. ``optimiser``: differential evolution (best/1/bin, vectorised: every generation is one
+   batched simulation) over piecewise signals (levels at fixed knots, ramps at the rate
+   bound) and the initial state, maximising the violation measure. Its random initial
+   members are simulated in the same batch as 1-4, and the worst vertex scenarios of 1 join
+   its first population (so the optimiser starts from the vertex search's best).
+
+The violation measure of a trajectory is m = max_{t >= T_ref} ||z(t)|| / d̄_z with T_ref = T_z
+(the guaranteed entry time); without a finite T_z < horizon, T_ref is the start of the last
+quarter of the horizon and, without a finite d̄_z, m is the plain tail maximum of ||z||. A
+diverged trajectory scores :data:`DIVERGED_SCORE`. The peak ||z|| over the whole horizon is
+reported alongside, with its own worst case. The worst scenarios are simulated again at tight
+tolerance (``confirmed``) so that a search-tolerance artefact cannot pass for a finding.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..control import RobustController
+from ..spec import RobotSpec
+from . import signals as sg
+from .core import InitialBox, IntegratorInfo, Scenarios, Trajectories, combine, initial_box
+from .core import simulate as run_batch
+from .integrator import IntegratorOptions
+from .monitors import Guarantee, MonitorReport, MonitorResult, monitor
+
+Array = NDArray[np.float64]
+Progress = Callable[[str], None]
+
+#: Score of a trajectory that diverged or produced NaN (the worst possible outcome).
+DIVERGED_SCORE = 1e6
+#: Statuses that are a failure of the closed loop (not of the integrator's resolution).
+FAILURE_STATUSES = ("diverged", "non-finite")
+#: Worst trajectories kept (||z||, V) for the certificate's figures.
+CASES = 6
+#: Crossover probability of the differential evolution.
+DE_CR = 0.7
+
+
+@dataclass(frozen=True)
+class SearchBudget:
+    """How many scenarios each method gets, and the integration settings of the search."""
+
+    vertex_cap: int = 64
+    """Most (parameter vertex, initial vertex) pairs; beyond it, random distinct pairs."""
+    initial_vertex_cap: int = 16
+    """Most initial-box vertices combined with each parameter vertex / the spec variation."""
+    piecewise: int = 52
+    """Random piecewise-constant signals (with random initial states)."""
+    smooth: int = 52
+    """Random smooth signals."""
+    knots: int = 3
+    """Level changes per piecewise signal (random and optimiser)."""
+    population: int = 32
+    """Differential-evolution population (one batched simulation per generation)."""
+    generations: int = 2
+    """Differential-evolution generations after the initial population (0: no optimiser)."""
+    outputs: int = 101
+    """Output points per trajectory (the measure and the monitors are evaluated there)."""
+    rtol: float = 1e-3
+    """Relative tolerance of the search integrations."""
+    atol: float = 1e-5
+    """Absolute tolerance of the search integrations."""
+    confirm_rtol: float = 1e-4
+    """Relative tolerance of the confirmation runs of the worst scenarios (0: none)."""
+    confirm_time_limit: float = 15.0
+    """Wall-clock limit [s] of the confirmation run."""
+    time_limit: float | None = 40.0
+    """Wall-clock budget [s] of the whole search; the optimiser stops early to respect it."""
+
+    @property
+    def planned(self) -> int:
+        """Upper estimate of the scenarios simulated."""
+        return (self.vertex_cap + self.initial_vertex_cap + self.piecewise + self.smooth
+                + self.population * (self.generations + 1))
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class Measure:
+    """The violation measure of a batch of trajectories."""
+
+    t_ref: float
+    """Start of the window of the ultimate bound (T_z, or 0.75 horizon)."""
+    rule: str
+    """How t_ref was chosen."""
+    after: Array
+    """max_{t >= t_ref} ||z(t)|| per scenario (inf for a failed one)."""
+    ratio: Array
+    """after / d̄_z (NaN without a finite d̄_z)."""
+    peak: Array
+    """max_t ||z(t)|| per scenario."""
+    t_entry: Array
+    """First time after which ||z|| <= d̄_z at every later output point (inf: never; NaN:
+    no finite d̄_z)."""
+    score: Array
+    """The optimiser's objective (ratio, or after without d̄_z; DIVERGED_SCORE on failure)."""
+
+
+def measure(traj: Trajectories, guarantee: Guarantee) -> Measure:
+    """The violation measure of every trajectory (see the module docstring)."""
+    t = traj.t
+    horizon = float(t[-1])
+    if math.isfinite(guarantee.T_z) and guarantee.T_z < horizon:
+        t_ref, rule = float(guarantee.T_z), "T_z (guaranteed entry time)"
+    else:
+        t_ref = float(t[0] + 0.75 * (horizon - t[0]))
+        rule = ("no finite T_z below the horizon: the last quarter of the horizon "
+                f"(t >= {t_ref:g} s)")
+    zn = traj.znorm
+    assert zn is not None
+    failed = np.array([s in FAILURE_STATUSES for s in traj.status])
+    win = t >= t_ref - 1e-12
+    with np.errstate(invalid="ignore"):
+        after = np.nanmax(np.where(win, zn, -np.inf), axis=1)
+        peak = np.nanmax(np.where(np.isfinite(zn), zn, -np.inf), axis=1)
+    after = np.where(failed, math.inf, after)
+    peak = np.where(failed, math.inf, peak)
+    dz = guarantee.d_z
+    if math.isfinite(dz) and dz > 0:
+        ratio = after / dz
+        outside = ~(zn <= dz)
+        last = np.where(outside.any(axis=1), t.size - 1 - np.argmax(outside[:, ::-1], axis=1),
+                        -1)
+        t_entry = np.where(last < 0, t[0], np.where(last >= t.size - 1, math.inf,
+                                                    t[np.minimum(last + 1, t.size - 1)]))
+        t_entry = np.where(failed, math.inf, t_entry)
+        score = ratio
+    else:
+        ratio = np.full(after.shape, math.nan)
+        t_entry = np.full(after.shape, math.nan)
+        score = after
+    score = np.where(np.isfinite(score), score, DIVERGED_SCORE)
+    score = np.where(score < 0, 0.0, score)   # -inf: nothing finite in the window
+    return Measure(t_ref, rule, after, ratio, peak, t_entry, score)
+
+
+@dataclass(frozen=True)
+class WorstCase:
+    """The worst scenario found for one criterion."""
+
+    criterion: str
+    """'max ||z|| after T_z relative to d_z' or 'peak ||z||'."""
+    scenario: int
+    """Index among all scenarios of the search (in the order they were simulated)."""
+    method: str
+    """How it was generated."""
+    sigma: Mapping[str, Any]
+    """σ(t), per parameter."""
+    x0: Mapping[str, list[float]]
+    """Initial state."""
+    status: str
+    """Integrator status of the search run."""
+    max_z_after_T_z: float
+    """max ||z(t)|| for t >= T_ref."""
+    ratio_to_d_z: float
+    """max_z_after_T_z / d̄_z (NaN without a finite d̄_z)."""
+    t_entry: float
+    """Entry time into the ball ||z|| <= d̄_z (inf: never)."""
+    peak_z: float
+    """max ||z(t)|| over the horizon."""
+    confirmed: Mapping[str, Any] | None
+    """The same numbers from a re-run at tight tolerance (None if not re-run)."""
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"criterion": self.criterion, "scenario": self.scenario, "method": self.method,
+                "sigma": dict(self.sigma), "x0": dict(self.x0), "status": self.status,
+                "max_z_after_T_z": _num(self.max_z_after_T_z),
+                "ratio_to_d_z": _num(self.ratio_to_d_z), "t_entry": _num(self.t_entry),
+                "peak_z": _num(self.peak_z),
+                "confirmed": None if self.confirmed is None else dict(self.confirmed)}
+
+
+def _num(v: Any) -> Any:
+    if isinstance(v, float | np.floating):
+        v = float(v)
+        return v if math.isfinite(v) else (None if math.isnan(v) else
+                                           ("inf" if v > 0 else "-inf"))
+    return v
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """Outcome of the worst-case search (the certificate's ``simulation`` section, without
+    the baseline comparison)."""
+
+    scenarios: int
+    """Scenarios simulated."""
+    methods: Mapping[str, Mapping[str, Any]]
+    """Per method: how many scenarios, and notes (vertex caps, generations run)."""
+    integrator: IntegratorInfo
+    """Integrator of the search (of the first batch; every batch uses the same settings)."""
+    guarantee: Guarantee
+    """The numbers checked against."""
+    t_ref: float
+    """Start of the window of the observed ultimate bound."""
+    t_ref_rule: str
+    """How t_ref was chosen."""
+    worst: WorstCase
+    """Worst scenario by max ||z|| after T_ref (relative to d̄_z)."""
+    worst_peak: WorstCase
+    """Worst scenario by peak ||z||."""
+    observed_bound: float
+    """Largest max ||z|| after T_ref over the scenarios that completed (the observed ultimate
+    bound)."""
+    conservatism: float
+    """observed_bound / d̄_z (NaN without a finite d̄_z): < 1 means the bound held with room."""
+    t_entry_max: float
+    """Latest entry time into the ball ||z|| <= d̄_z (inf: some trajectory never entered)."""
+    statuses: Mapping[str, int]
+    """Scenario count per integrator status."""
+    monitors: MonitorReport
+    """The monitors along every trajectory of the search."""
+    uub_holds: bool
+    """The check 'simulation-uub': a finite d̄_z, every scenario completed, none outside the
+    ball after T_z, every monitor holds."""
+    uub_reason: str
+    """Why the check holds or fails, in one sentence."""
+    seed: int
+    """Seed of every random draw of the search."""
+    budget: SearchBudget
+    """The budget used."""
+    wall: float
+    """Wall time [s] of the search."""
+    scores: Array = field(repr=False)
+    """Violation score of every scenario, in simulation order."""
+    scenario_methods: tuple[str, ...] = field(repr=False, default=())
+    """How every scenario was generated, in simulation order."""
+    series_t: Array = field(repr=False, default_factory=lambda: np.zeros(0))
+    """Output times of the search trajectories."""
+    cases: tuple[Mapping[str, Any], ...] = field(repr=False, default=())
+    """The worst few trajectories: label, scenario, method, z_norm (T,), V (T,)."""
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "scenarios": self.scenarios,
+            "methods": {k: dict(v) for k, v in self.methods.items()},
+            "integrator": self.integrator.as_dict(),
+            "guarantee": self.guarantee.as_dict(),
+            "t_ref": self.t_ref, "t_ref_rule": self.t_ref_rule,
+            "worst": self.worst.as_dict(),
+            "worst_peak": self.worst_peak.as_dict(),
+            "observed_ultimate_bound": _num(self.observed_bound),
+            "conservatism_ratio": _num(self.conservatism),
+            "t_entry_max": _num(self.t_entry_max),
+            "T_z": _num(self.guarantee.T_z), "d_z": _num(self.guarantee.d_z),
+            "statuses": dict(self.statuses),
+            "monitors": self.monitors.as_dict(),
+            "uub": {"holds": self.uub_holds, "reason": self.uub_reason},
+            "seed": self.seed, "budget": self.budget.as_dict(), "wall_s": self.wall,
+        }
+
+
+# --------------------------------------------------------------------------------------------
+# Scenario generation
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """The optimiser's decision vector: σ levels at the knots, then initial coordinates."""
+
+    box: sg.ParamBox
+    ini: InitialBox
+    knots: int
+    horizon: float
+
+    @property
+    def sigma_slots(self) -> list[tuple[int, int]]:
+        """(parameter, knot) pairs that are decision variables."""
+        out: list[tuple[int, int]] = []
+        for j in range(self.box.size):
+            if self.box.varying[j] and self.box.free[j]:
+                out.extend((j, k) for k in range(self.knots + 1))
+            elif self.box.free[j]:
+                out.append((j, 0))
+        return out
+
+    @property
+    def x_slots(self) -> list[int]:
+        return [int(i) for i in np.flatnonzero(self.ini.free)]
+
+    @property
+    def dim(self) -> int:
+        return len(self.sigma_slots) + len(self.x_slots)
+
+    def scenarios(self, v: Array) -> Scenarios:
+        """Scenarios of decision vectors ``v`` (S, dim) in [0, 1]."""
+        v = np.clip(np.atleast_2d(v), 0.0, 1.0)
+        s = v.shape[0]
+        u = np.zeros((s, self.box.size, self.knots + 1))
+        col = 0
+        for j, k in self.sigma_slots:
+            if self.box.varying[j]:
+                u[:, j, k] = v[:, col]
+            else:
+                u[:, j, :] = v[:, col][:, None]
+            col += 1
+        bank = sg.piecewise_from_unit(self.box, u, self.horizon, self.knots, "optimiser")
+        xu = np.zeros((s, self.ini.half.size))
+        for i in self.x_slots:
+            xu[:, i] = 2.0 * v[:, col] - 1.0
+            col += 1
+        return Scenarios(self.ini.state(xu), bank, ("optimiser",) * s)
+
+    def encode_constant(self, sigma: Array, x0: Array) -> Array:
+        """Decision vectors of constant-σ scenarios (σ (S, P), x0 (S, 4n))."""
+        span = np.where(self.box.free, self.box.upper - self.box.lower, 1.0)
+        frac = np.clip((sigma - self.box.lower) / span, 0.0, 1.0)
+        cols = [frac[:, j] for j, _ in self.sigma_slots]
+        xu = self.ini.unit(x0)
+        cols += [0.5 * (xu[:, i] + 1.0) for i in self.x_slots]
+        return np.stack(cols, axis=1) if cols else np.zeros((sigma.shape[0], 0))
+
+
+def _pairs(a: int, b: int, cap: int, rng: np.random.Generator) -> tuple[Array, bool]:
+    """Index pairs (i < a, j < b): all when a b <= cap, else ``cap`` distinct random ones."""
+    if a * b <= cap:
+        ii, jj = np.meshgrid(np.arange(a), np.arange(b), indexing="ij")
+        return np.stack([ii.ravel(), jj.ravel()], axis=1), True
+    flat = rng.choice(a * b, size=cap, replace=False)
+    flat.sort()
+    return np.stack([flat // b, flat % b], axis=1), False
+
+
+def initial_scenarios(spec: RobotSpec, budget: SearchBudget, rng: np.random.Generator
+                      ) -> tuple[Scenarios, dict[str, dict[str, Any]]]:
+    """The non-optimiser scenarios (methods 1-4) and their bookkeeping."""
+    box = sg.param_box(spec)
+    ini = initial_box(spec)
+    horizon = float(spec.doc.verification.horizon)
+    methods: dict[str, dict[str, Any]] = {}
+    parts: list[Scenarios] = []
+    pv, p_complete = sg.vertices(box, max(2, budget.vertex_cap), rng)
+    iv, i_complete = ini.vertices(max(1, budget.initial_vertex_cap), rng)
+    pairs, pair_complete = _pairs(pv.shape[0], iv.shape[0], budget.vertex_cap, rng)
+    if pairs.size:
+        bank = sg.constant(box, pv[pairs[:, 0]], "vertex")
+        parts.append(Scenarios(ini.state(iv[pairs[:, 1]]), bank, ("vertex",) * len(pairs)))
+    k_free = int(box.free.sum())
+    methods["vertex"] = {
+        "count": int(len(pairs)),
+        "parameter_vertices": int(pv.shape[0]), "parameter_vertices_total": 2**k_free,
+        "initial_vertices": int(iv.shape[0]),
+        "initial_vertices_total": 2 ** int(ini.free.sum()),
+        "complete": bool(p_complete and i_complete and pair_complete),
+        "note": ("every (parameter vertex, initial vertex) pair" if
+                 p_complete and i_complete and pair_complete else
+                 f"random distinct pairs: the cap is {budget.vertex_cap}"),
+    }
+    if any(v is not None for v in box.variation):
+        nv = min(iv.shape[0], budget.initial_vertex_cap)
+        sv = sg.spec_variation(box)
+        bank = sg.concat([sv] * nv)
+        parts.append(Scenarios(ini.state(iv[:nv]), bank, ("spec-variation",) * nv))
+        methods["spec-variation"] = {"count": nv,
+                                     "note": "the spec's variation expressions from initial "
+                                             "vertices; other uncertain parameters at mid-range"}
+    else:
+        methods["spec-variation"] = {"count": 0, "note": "the spec has no variation"}
+    varying = bool(np.any(box.varying & box.free))
+    if budget.piecewise > 0:
+        bank = sg.piecewise(box, budget.piecewise, horizon, rng, budget.knots)
+        parts.append(Scenarios(ini.state(ini.random(budget.piecewise, rng)), bank,
+                               ("piecewise",) * budget.piecewise))
+        methods["piecewise"] = {"count": budget.piecewise, "knots": budget.knots,
+                                "note": ("random levels, cosine ramps at the rate bound" if varying
+                                         else "no time-varying parameter: random constants")}
+    if budget.smooth > 0:
+        bank = sg.smooth(box, budget.smooth, rng)
+        parts.append(Scenarios(ini.state(ini.random(budget.smooth, rng)), bank,
+                               ("smooth",) * budget.smooth))
+        methods["smooth"] = {"count": budget.smooth,
+                             "note": (f"3 sinusoids, |dsigma/dt| <= rate, omega <= "
+                                      f"{sg.OMEGA_MAX:g} rad/s" if varying else
+                                      "no time-varying parameter: random constants")}
+    return combine(parts), methods
+
+
+# --------------------------------------------------------------------------------------------
+# The search
+# --------------------------------------------------------------------------------------------
+
+
+class _Accumulator:
+    """Scenarios, scores and monitor results of every batch, in simulation order."""
+
+    def __init__(self) -> None:
+        self.batches: list[tuple[Scenarios, Trajectories, Measure]] = []
+        self.monitors: list[MonitorReport] = []
+        self.offset = 0
+
+    def add(self, sc: Scenarios, traj: Trajectories, m: Measure, mon: MonitorReport) -> None:
+        self.batches.append((sc, traj, m))
+        self.monitors.append(_shift(mon, self.offset))
+        self.offset += sc.count
+
+    def cat(self, name: str) -> Array:
+        return np.concatenate([getattr(m, name) for _, _, m in self.batches])
+
+    @property
+    def statuses(self) -> list[str]:
+        return [s for _, tr, _ in self.batches for s in tr.status]
+
+    def locate(self, i: int) -> tuple[Scenarios, int, Trajectories]:
+        for sc, tr, _ in self.batches:
+            if i < sc.count:
+                return sc, i, tr
+            i -= sc.count
+        raise IndexError(i)
+
+
+def _shift(rep: MonitorReport, offset: int) -> MonitorReport:
+    """Scenario indices of findings moved by ``offset`` (batch-local to search-global)."""
+    from dataclasses import replace
+
+    def fix(f: Any) -> Any:
+        return None if f is None else replace(f, scenario=f.scenario + offset)
+
+    return MonitorReport(tuple(replace(m, first=fix(m.first), worst=fix(m.worst))
+                               for m in rep.monitors), rep.sampling)
+
+
+def merge_monitors(reports: list[MonitorReport]) -> MonitorReport:
+    """One report over several batches (counts added, earliest first violation, worst of
+    worsts)."""
+    if not reports:
+        raise ValueError("merge_monitors: nothing to merge")
+    out = []
+    for k, m0 in enumerate(reports[0].monitors):
+        ms = [r.monitors[k] for r in reports]
+        firsts = [m.first for m in ms if m.first is not None]
+        worsts = [(m.worst_ratio, m.worst) for m in ms
+                  if m.worst is not None and np.isfinite(m.worst_ratio)]
+        first = min(firsts, key=lambda f: f.t) if firsts else None
+        wr, worst = max(worsts, key=lambda p: p[0]) if worsts else (math.nan, None)
+        points = sum(m.points for m in ms)
+        inside = sum(m.inside for m in ms)
+        viol = sum(m.violations for m in ms)
+        scen = sum(m.scenarios for m in ms)
+        meaningful = all(m.holds or m.violations > 0 for m in ms)
+        holds = meaningful and viol == 0
+        if not meaningful:
+            note = m0.note
+        elif viol:
+            assert first is not None
+            note = (f"violated at {viol} of {inside} points in {scen} scenario(s); first at "
+                    f"t = {first.t:.4g} s in scenario {first.scenario} ({first.method})")
+        else:
+            note = f"holds at all {inside} points inside the operating set"
+        out.append(MonitorResult(m0.name, m0.inequality, points, inside, viol, scen, wr, holds,
+                                 first, worst, note))
+    return MonitorReport(tuple(out), reports[0].sampling.split(" of each of")[0]
+                         + " of every trajectory; not between them")
+
+
+def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
+           model: Any = None, budget: SearchBudget | None = None, seed: int | None = None,
+           progress: Progress | None = None) -> SearchResult:
+    """Search σ(t) in Σ (rate bounds respected) and initial states for the worst violation.
+
+    Parameters
+    ----------
+    spec
+        The spec (parameter box, rates, variations, initial set, horizon, seed).
+    ctrl
+        The robust controller of the design under test (P1, P2, ρ1, ρ2 are its own).
+    guarantee
+        d̄_z, T_z, γ3, ε̄, c1, c2, operating radius: what the certificate claims.
+    model
+        The dynamics (default: the controller's).
+    budget
+        Scenario counts and integration settings; default :class:`SearchBudget`.
+    seed
+        Seed of every draw; None: the spec's ``verification.seed``.
+    progress
+        Progress messages (stderr in the CLI).
+
+    Returns
+    -------
+    SearchResult
+        The worst cases, the observed ultimate bound against d̄_z, the monitors, and the
+        check 'simulation-uub'. The same spec, design and seed give the same result.
+    """
+    say = progress or (lambda msg: None)
+    bud = budget or SearchBudget()
+    sd = int(spec.doc.verification.seed if seed is None else seed)
+    rng = np.random.default_rng([sd, 4])
+    mdl = model if model is not None else ctrl.model
+    start = time.perf_counter()
+    horizon = float(spec.doc.verification.horizon)
+    ini = initial_box(spec)
+    box = sg.param_box(spec)
+    acc = _Accumulator()
+
+    def remaining() -> float | None:
+        if bud.time_limit is None:
+            return None
+        return max(0.0, bud.time_limit - (time.perf_counter() - start))
+
+    def run(sc: Scenarios, label: str) -> Measure:
+        lim = remaining()
+        o = IntegratorOptions(rtol=bud.rtol, atol=bud.atol,
+                              time_limit=None if lim is None else max(lim, 1.0))
+        tr = run_batch(spec, sc, ctrl, model=mdl, options=o, outputs=bud.outputs,
+                       progress=say)
+        m = measure(tr, guarantee)
+        mon = monitor(tr, ctrl, guarantee, model=mdl, box=ini)
+        acc.add(sc, tr, m, mon)
+        say(f"search: {label}: {sc.count} scenarios in {tr.integrator.wall:.1f} s, worst "
+            f"score {np.max(m.score):.4g}")
+        return m
+
+    first, methods = initial_scenarios(spec, bud, rng)
+    layout = _Layout(box, ini, bud.knots, horizon)
+    use_de = bud.generations > 0 and bud.population >= 4 and layout.dim > 0
+    vert = np.flatnonzero(np.array(first.method) == "vertex")
+    n_seeded = min(vert.size, bud.population // 4) if use_de else 0
+    n_random = bud.population - n_seeded if use_de else 0
+    pop_x = _latin(rng, n_random, layout.dim) if use_de else np.zeros((0, layout.dim))
+    batch1 = combine([first, layout.scenarios(pop_x)]) if n_random else first
+    say(f"search: {batch1.count} scenarios (vertices, variation, random signals, optimiser "
+        f"start), horizon {horizon:g} s")
+    m1 = run(batch1, "first batch")
+    info = acc.batches[0][1].integrator
+
+    # ---- optimiser: differential evolution, best/1/bin with dither, deferred updating -----
+    gens_done = 0
+    n_opt = n_random
+    if use_de:
+        f1 = m1.score[: first.count]
+        best_v = vert[np.argsort(-f1[vert], kind="stable")[:n_seeded]]
+        seeded = layout.encode_constant(first.signals.const[best_v], first.x0[best_v])
+        pop_x = np.concatenate([seeded, pop_x])
+        pop_f = np.concatenate([f1[best_v], m1.score[first.count:]])
+        de_rng = np.random.default_rng([sd, 5])
+        last_wall = 0.0
+        for g in range(bud.generations):
+            lim = remaining()
+            if lim is not None and lim < max(last_wall, 1.0):
+                break
+            trial = _de_trials(de_rng, pop_x, pop_f)
+            t0 = time.perf_counter()
+            m = run(layout.scenarios(trial), f"optimiser generation {g + 1}")
+            last_wall = time.perf_counter() - t0
+            n_opt += trial.shape[0]
+            better = m.score >= pop_f
+            pop_x = np.where(better[:, None], trial, pop_x)
+            pop_f = np.where(better, m.score, pop_f)
+            gens_done += 1
+        methods["optimiser"] = {
+            "count": n_opt,
+            "algorithm": "differential evolution best/1/bin (F ~ U(0.5, 1) per generation, "
+                         f"CR = {DE_CR:g}), vectorised: one batched simulation per generation",
+            "population": bud.population, "seeded_from_vertices": int(n_seeded),
+            "generations_planned": bud.generations, "generations_run": gens_done,
+            "dimension": layout.dim, "knots": bud.knots,
+            "note": "maximises the violation measure over piecewise signals at the rate bound "
+                    "and the initial state; the first population holds the worst vertex "
+                    "scenarios" + ("" if gens_done == bud.generations else
+                                   "; stopped early by the time budget"),
+        }
+    else:
+        methods["optimiser"] = {"count": 0, "note": "disabled by the budget or nothing to vary"}
+
+    # ---- summary ---------------------------------------------------------------------------
+    scores = acc.cat("score")
+    after = acc.cat("after")
+    peak = acc.cat("peak")
+    ratio = acc.cat("ratio")
+    t_entry = acc.cat("t_entry")
+    statuses = acc.statuses
+    total = scores.size
+    i_w = int(np.argmax(scores))
+    pk = np.where(np.isfinite(peak), peak, DIVERGED_SCORE)
+    i_p = int(np.argmax(pk))
+    t_ref, rule = m1.t_ref, m1.rule
+
+    picks = [i_w] if i_p == i_w else [i_w, i_p]
+    located = [acc.locate(i) for i in picks]
+    confirmed: list[dict[str, Any] | None] = [None] * len(picks)
+    if bud.confirm_rtol:
+        say(f"search: confirming the worst scenario(s) at rtol {bud.confirm_rtol:g}")
+        both = combine([sc.take([k]) for sc, k, _ in located])
+        confirmed = list(_confirm(spec, ctrl, mdl, both, guarantee, bud))
+
+    def worst_case(j: int, criterion: str) -> WorstCase:
+        i = picks[j]
+        sc, k, _ = located[j]
+        return WorstCase(criterion, i, sc.method[k], sc.signals.describe(k),
+                         ini.describe(sc.x0[k]), statuses[i], float(after[i]), float(ratio[i]),
+                         float(t_entry[i]), float(peak[i]), confirmed[j])
+
+    worst = worst_case(0, "max ||z|| after T_ref relative to d_z")
+    worst_peak = worst if i_p == i_w else worst_case(1, "peak ||z||")
+    done = np.array([s == "ok" for s in statuses])
+    observed = float(np.max(after[done])) if done.any() else math.nan
+    dz = guarantee.d_z
+    conservatism = observed / dz if math.isfinite(dz) and dz > 0 else math.nan
+    t_entry_max = float(np.max(t_entry)) if t_entry.size else math.nan
+    counts: dict[str, int] = {}
+    for s in statuses:
+        counts[s] = counts.get(s, 0) + 1
+    mon = merge_monitors(acc.monitors)
+    holds, reason = _uub(guarantee, counts, total, ratio, t_entry, t_ref, mon, worst)
+    order = [int(i) for i in np.argsort(-scores, kind="stable")[:CASES]]
+    if i_p not in order:
+        order.append(i_p)
+    cases = []
+    for i in order:
+        sc, k, tr = acc.locate(i)
+        zn = tr.znorm
+        assert zn is not None and tr.V is not None
+        cases.append({"label": f"{sc.method[k]} #{i}", "scenario": i, "method": sc.method[k],
+                      "z_norm": zn[k].copy(), "V": tr.V[k].copy()})
+    return SearchResult(
+        scenarios=total, methods=methods, integrator=info, guarantee=guarantee, t_ref=t_ref,
+        t_ref_rule=rule, worst=worst, worst_peak=worst_peak, observed_bound=observed,
+        conservatism=conservatism, t_entry_max=t_entry_max, statuses=counts, monitors=mon,
+        uub_holds=holds, uub_reason=reason, seed=sd, budget=bud,
+        wall=time.perf_counter() - start, scores=scores,
+        scenario_methods=tuple(m for sc, _, _ in acc.batches for m in sc.method),
+        series_t=acc.batches[0][1].t.copy(), cases=tuple(cases),
+    )
+
+
+def _de_trials(rng: np.random.Generator, x: Array, f: Array) -> Array:
+    """Trial vectors of one generation of best/1/bin: x_best + F (x_r1 − x_r2), binomial
+    crossover with probability DE_CR (one coordinate always from the mutant), clipped to
+    [0, 1]."""
+    p, d = x.shape
+    best = x[int(np.argmax(f))]
+    r = rng.random((p, p))
+    r[np.arange(p), np.arange(p)] = np.inf        # r1, r2 distinct and != i
+    pick = np.argsort(r, axis=1)[:, :2]
+    scale = rng.uniform(0.5, 1.0)
+    mutant = best[None, :] + scale * (x[pick[:, 0]] - x[pick[:, 1]])
+    cross = rng.random((p, d)) < DE_CR
+    cross[np.arange(p), rng.integers(0, d, size=p)] = True
+    return np.clip(np.where(cross, mutant, x), 0.0, 1.0)
+
+
+def _latin(rng: np.random.Generator, count: int, dim: int) -> Array:
+    """A Latin-hypercube sample of ``count`` points in [0, 1]^dim."""
+    cells = np.argsort(rng.random((count, dim)), axis=0)
+    return (cells + rng.random((count, dim))) / count
+
+
+def _confirm(spec: RobotSpec, ctrl: RobustController, model: Any, sc: Scenarios,
+             guarantee: Guarantee, bud: SearchBudget) -> list[dict[str, Any]]:
+    """The measure of a few scenarios re-simulated (in one batch) at tight tolerance."""
+    opts = IntegratorOptions(rtol=bud.confirm_rtol, atol=bud.confirm_rtol * 1e-2,
+                             time_limit=bud.confirm_time_limit)
+    tr = run_batch(spec, sc, ctrl, model=model, options=opts, outputs=bud.outputs)
+    m = measure(tr, guarantee)
+    return [{"rtol": bud.confirm_rtol, "status": tr.status[i],
+             "max_z_after_T_z": _num(float(m.after[i])),
+             "ratio_to_d_z": _num(float(m.ratio[i])), "t_entry": _num(float(m.t_entry[i])),
+             "peak_z": _num(float(m.peak[i])), "wall_s": tr.integrator.wall}
+            for i in range(sc.count)]
+
+
+def _uub(g: Guarantee, counts: Mapping[str, int], total: int, ratio: Array, t_entry: Array,
+         t_ref: float, mon: MonitorReport, worst: WorstCase) -> tuple[bool, str]:
+    """The check 'simulation-uub' and its reason."""
+    if not math.isfinite(g.d_z):
+        return False, ("no finite ultimate bound d_z is certified, so there is no ball to "
+                       "check the trajectories against")
+    not_ok = total - counts.get("ok", 0)
+    if not_ok:
+        bad = ", ".join(f"{k}: {v}" for k, v in sorted(counts.items()) if k != "ok")
+        return False, (f"{not_ok} of {total} scenarios did not complete ({bad}); a diverged "
+                       "or unresolved trajectory cannot be shown to stay in the ball")
+    out = int(np.sum(ratio > 1.0))
+    if out:
+        return False, (f"{out} of {total} trajectories exceed d_z = {g.d_z:.6g} after "
+                       f"t = {t_ref:.4g} s (worst ratio {np.nanmax(ratio):.4g}, scenario "
+                       f"{worst.scenario}, {worst.method})")
+    failed = [m.name for m in mon.monitors if not m.holds]
+    if failed:
+        return False, ("every trajectory stays within d_z after T_z, but monitor(s) "
+                       f"{', '.join(failed)} fail, so the premises of Theorem 1 do not hold "
+                       "along the simulated motion")
+    return True, (f"all {total} trajectories stay within d_z = {g.d_z:.6g} after "
+                  f"t = {t_ref:.4g} s (largest ratio {np.nanmax(ratio):.4g}) and every "
+                  "monitor holds")

@@ -1,0 +1,98 @@
+"""The certificate's ``simulation`` section, the check 'simulation-uub' and figure data.
+
+Only assembles what :func:`~fjm_verify.simulate.search.search` and
+:func:`~fjm_verify.simulate.compare.compare_with_baseline` computed; the layout follows
+docs/certificate.md ("simulation" and "figures").
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .compare import Comparison
+from .search import SearchResult
+
+
+def _json(v: Any) -> Any:
+    if isinstance(v, float | np.floating):
+        v = float(v)
+        return v if math.isfinite(v) else None
+    return v
+
+
+def simulation_section(result: SearchResult, comparison: Comparison | None = None
+                       ) -> dict[str, Any]:
+    """``simulation``: scenarios, integrator, methods, worst, baseline, monitors, ..."""
+    d = result.as_dict()
+    w = result.worst
+    worst = {"sigma": dict(w.sigma), "x0": dict(w.x0),
+             "max_z_after_T_z": d["worst"]["max_z_after_T_z"],
+             "ratio_to_d_z": d["worst"]["ratio_to_d_z"], "t_entry": d["worst"]["t_entry"]}
+    worst |= {k: v for k, v in d["worst"].items() if k not in worst}
+    out: dict[str, Any] = {
+        "scenarios": d["scenarios"],
+        "integrator": d["integrator"],
+        "methods": d["methods"],
+        "worst": worst,
+        "worst_peak": d["worst_peak"],
+        "baseline": None if comparison is None else comparison.as_dict(),
+        "monitors": d["monitors"],
+    }
+    for k in ("guarantee", "t_ref", "t_ref_rule", "observed_ultimate_bound",
+              "conservatism_ratio", "t_entry_max", "T_z", "d_z", "statuses", "uub", "seed",
+              "budget", "wall_s"):
+        out[k] = d[k]
+    return out
+
+
+def uub_check(result: SearchResult) -> dict[str, Any]:
+    """The check 'simulation-uub' as the fields of ``report.certificate.Check``.
+
+    value: the largest max ||z|| after T_z relative to d̄_z over all scenarios (None when no
+    finite d̄_z); limit 1; relation '<='.
+    """
+    ratio = result.worst.ratio_to_d_z
+    return {
+        "id": "simulation-uub",
+        "title": "simulated trajectories stay in the guaranteed ball after T_z, monitors hold",
+        "equation": "(55)-(59)",
+        "holds": bool(result.uub_holds),
+        "value": _json(ratio) if isinstance(ratio, float) and math.isfinite(ratio) else None,
+        "limit": 1.0,
+        "relation": "<=",
+        "method": "simulated",
+        "message": result.uub_reason,
+    }
+
+
+def figures(result: SearchResult, comparison: Comparison | None = None) -> dict[str, Any]:
+    """``figures.worst_z``, ``figures.V``, ``figures.violation`` and (with a comparison)
+    ``figures.comparison``."""
+    g = result.guarantee
+    t = [float(v) for v in result.series_t]
+
+    def series(a: np.ndarray) -> list[float | None]:
+        return [float(v) if math.isfinite(v) else None for v in a]
+
+    out: dict[str, Any] = {
+        "worst_z": {"t": t, "cases": [{"label": c["label"], "z_norm": series(c["z_norm"])}
+                                      for c in result.cases],
+                    "d_z": _json(g.d_z), "R_z": _json(g.R_z), "T_z": _json(g.T_z)},
+        "V": {"t": t, "cases": [{"label": c["label"], "V": series(c["V"])}
+                                for c in result.cases],
+              "V_inf": _json(g.eps_bar * g.gamma2 / g.gamma3)
+              if g.gamma3 > 0 and math.isfinite(g.gamma2) else None},
+        "violation": {
+            "values": [None if v >= 1e6 else float(v) for v in result.scores],
+            "methods": list(result.scenario_methods),
+            "limit": 1.0 if math.isfinite(g.d_z) else None,
+            "label": ("max_{t >= T_z} ||z(t)|| / d_z" if math.isfinite(g.d_z) else
+                      "max ||z(t)|| over the last quarter of the horizon"),
+        },
+    }
+    if comparison is not None:
+        out["comparison"] = comparison.figure()
+    return out
