@@ -17,7 +17,13 @@ See docs/simulation.md.
 from __future__ import annotations
 
 from .closedloop import ClosedLoop, error_coordinates, lyapunov_value
-from .compare import Comparison, ControllerPerformance, compare_with_baseline
+from .compare import (
+    Comparison,
+    ControllerPerformance,
+    Rho2Choice,
+    compare_with_baseline,
+    trajectory_rho2,
+)
 from .core import (
     InitialBox,
     IntegratorInfo,
@@ -49,5 +55,5 @@ __all__ = [
     "Trajectories", "WorstCase", "combine", "compare_with_baseline", "error_coordinates",
     "initial_box", "integrate", "lyapunov_value", "measure", "monitor", "output_times",
     "param_box", "search", "settle_metrics", "simulate", "simulation_section", "uub_check",
-    "figures", "lyapunov_derivative",
+    "figures", "lyapunov_derivative", "Rho2Choice", "trajectory_rho2",
 ]

@@ -22,9 +22,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..baseline import FeedbackLinearisation, build_baseline
-from ..control import RobustController
+from ..bounding import w2_norm
+from ..control import RobustController, link_acceleration
 from ..spec import RobotSpec
 from . import signals as sg
+from .closedloop import error_coordinates
 from .core import Scenarios, Trajectories, combine, initial_box, settle_metrics, simulate
 from .integrator import IntegratorOptions
 
@@ -290,3 +292,98 @@ def _verdict(pr: ControllerPerformance, pb: ControllerPerformance, smaller_ess: 
     for c in bad:
         parts.append(f"{c.label}: integrator status {', '.join(c.status)}.")
     return " ".join(parts)
+
+
+@dataclass(frozen=True)
+class Rho2Choice:
+    """A constant ρ2 that dominates ||w2|| / c2 along the comparison's own trajectories."""
+
+    rho2: float
+    """The constant chosen."""
+    required: float
+    """max ||w2|| / c2 along the final trajectories (rho2 >= margin x required)."""
+    margin: float
+    """Safety factor applied."""
+    history: tuple[tuple[float, float], ...]
+    """(ρ2 tried, max ||w2||/c2 found) per iteration."""
+    consistent: bool
+    """Whether the last ρ2 tried dominates along its own trajectories."""
+    note: str
+    """How it was chosen, for the certificate's assumptions."""
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"rho2": self.rho2, "required": self.required, "margin": self.margin,
+                "history": [list(h) for h in self.history], "consistent": self.consistent,
+                "note": self.note}
+
+
+def trajectory_rho2(spec: RobotSpec, make: Callable[[float], RobustController], c2: float,
+                    *, model: Any = None, margin: float = 1.1, iterations: int = 4,
+                    options: IntegratorOptions | None = None) -> Rho2Choice:
+    """Choose a constant ρ2 for the comparison that is consistent along its trajectories.
+
+    The paper does not state ρ2, and a bound certified over the whole operating set (an
+    'auto' ρ2 growing like ||z||⁴) can make the boundary layer of (36) so thin that no
+    integrator resolves it. This picks instead the smallest constant that dominates the
+    uncertainty the simulated motion actually meets: start from ||w2||/c2 at the initial
+    states, simulate, take margin x max ||w2||/c2 along the trajectories (true σ, dσ/dt), and
+    repeat until the constant dominates along its own trajectories (a fixed point, reached in
+    one or two iterations when ρ2 dominates). It is a statement about these trajectories
+    only, not a certified bound: the certificate must say so.
+
+    Parameters
+    ----------
+    spec
+        The spec.
+    make
+        Builds the robust controller for a constant ρ2.
+    c2
+        1 + λ_E2 (the factor of (34)); must be > 0.
+    model, margin, iterations, options
+        Dynamics, safety factor, most simulations, integrator settings (default rtol 1e-3).
+    """
+    if c2 <= 0:
+        raise ValueError(f"trajectory_rho2: c2 = 1 + lambda_E2 = {c2:g} is not positive")
+    box = sg.param_box(spec)
+    ini = initial_box(spec)
+    u0, _ = ini.vertices(MAX_INITIAL, np.random.default_rng(0))
+    x0 = ini.state(u0[:MAX_INITIAL])
+    count = x0.shape[0]
+    sc = Scenarios(x0, sg.concat([sg.spec_variation(box)] * count), ("comparison",) * count)
+    opts = options or IntegratorOptions(rtol=1e-3, atol=1e-5)
+    probe = make(1.0)
+    mdl = model if model is not None else probe.model
+    n = spec.n
+    # start: ||w2|| at the initial states, with u̇1 along the true motion
+    t0 = np.zeros(count)
+    idx = np.arange(count)
+    params = sc.signals.params(t0, idx)
+    rates = sc.signals.param_rates(t0, idx)
+    a0 = link_acceleration(mdl, x0[:, :n], x0[:, n:2 * n], x0[:, 2 * n:3 * n], params)
+    z1, z2 = error_coordinates(probe, x0, a0)
+    rho = margin * float(np.max(w2_norm(probe, np.concatenate([z1, z2], 1), params, rates))) / c2
+    history: list[tuple[float, float]] = []
+    need = rho
+    for _ in range(max(1, iterations)):
+        ctrl = make(rho)
+        tr = simulate(spec, sc, ctrl, model=mdl, options=opts, outputs=101)
+        assert tr.z is not None
+        s_count, n_out = tr.q.shape[:2]
+        zz = tr.z.reshape(-1, 4 * n)
+        ok = np.isfinite(zz).all(axis=1)
+        tt = np.tile(tr.t, s_count)[ok]
+        ii = np.repeat(np.arange(s_count), n_out)[ok]
+        w = w2_norm(ctrl, zz[ok], sc.signals.params(tt, ii), sc.signals.param_rates(tt, ii))
+        need = float(np.max(w)) / c2 if w.size else math.inf
+        history.append((rho, need))
+        if need <= rho and all(s == "ok" for s in tr.status):
+            break
+        rho = margin * need
+    consistent = bool(history[-1][1] <= history[-1][0])
+    final = history[-1][0] if consistent else rho
+    note = (f"rho2 = {final:.6g} (constant): the smallest constant, times {margin:g}, that "
+            "dominates ||w2||/(1 + lambda_E2) along the comparison's own trajectories "
+            f"(max {history[-1][1]:.6g}); the paper does not state rho2, and this is not a "
+            "bound certified over the operating set"
+            + ("" if consistent else "; NOT consistent after the iterations allowed"))
+    return Rho2Choice(final, history[-1][1], margin, tuple(history), consistent, note)
