@@ -384,7 +384,8 @@ def test_monitor_catches_a_too_small_rho2(seed: RobotSpec, model: Any) -> None:
     assert rep2.get("h2-bound").worst_ratio < 1.0
     # Assumption 2 fails on the seed (c1 < 0): the h1 monitor cannot hold, and says why
     h1 = rep2.get("h1-bound")
-    assert not h1.holds and "c1" in h1.note
+    assert not h1.holds and not h1.applicable and "c1" in h1.note
+    assert rep2.get("h2-bound").applicable
     json.dumps(rep.as_dict(), allow_nan=False)
 
 
@@ -453,6 +454,9 @@ def test_search_section_and_check(short_setup: tuple[RobotSpec, Any, Any]) -> No
     # h1 monitor fails, so the check cannot hold
     assert res.worst.ratio_to_d_z < 1.0
     assert not res.uub_holds and "h1-bound" in res.uub_reason
+    merged = res.monitors.get("h1-bound")
+    assert not merged.applicable and "c1" in merged.note
+    assert merged.points == res.scenarios * budget.outputs
 
 
 def test_uub_fails_without_a_finite_bound(short_setup: tuple[RobotSpec, Any, Any]) -> None:

@@ -318,18 +318,20 @@ class Rho2Choice:
 
 
 def trajectory_rho2(spec: RobotSpec, make: Callable[[float], RobustController], c2: float,
-                    *, model: Any = None, margin: float = 1.1, iterations: int = 4,
-                    options: IntegratorOptions | None = None) -> Rho2Choice:
+                    *, model: Any = None, margin: float = 1.1, largest: float = 1e3,
+                    candidates: int = 6, options: IntegratorOptions | None = None,
+                    progress: Progress | None = None) -> Rho2Choice:
     """Choose a constant ρ2 for the comparison that is consistent along its trajectories.
 
     The paper does not state ρ2, and a bound certified over the whole operating set (an
     'auto' ρ2 growing like ||z||⁴) can make the boundary layer of (36) so thin that no
-    integrator resolves it. This picks instead the smallest constant that dominates the
-    uncertainty the simulated motion actually meets: start from ||w2||/c2 at the initial
-    states, simulate, take margin x max ||w2||/c2 along the trajectories (true σ, dσ/dt), and
-    repeat until the constant dominates along its own trajectories (a fixed point, reached in
-    one or two iterations when ρ2 dominates). It is a statement about these trajectories
-    only, not a certified bound: the certificate must say so.
+    integrator resolves it. This picks instead the smallest of a geometric ladder of
+    constants, from ``largest`` down to margin x ||w2||/c2 at the initial states, that
+    dominates the uncertainty its own simulated motion meets: margin x max ||w2||/c2 along the
+    trajectories (true σ and dσ/dt) <= ρ2, every run completed. A too small ρ2 lets the arm
+    swing far and meet a far larger ||w2||, so the ladder is simulated (all rungs in one
+    batch) rather than iterated. It is a statement about these trajectories only, not a
+    certified bound: the certificate must say so.
 
     Parameters
     ----------
@@ -339,8 +341,9 @@ def trajectory_rho2(spec: RobotSpec, make: Callable[[float], RobustController], 
         Builds the robust controller for a constant ρ2.
     c2
         1 + λ_E2 (the factor of (34)); must be > 0.
-    model, margin, iterations, options
-        Dynamics, safety factor, most simulations, integrator settings (default rtol 1e-3).
+    model, margin, largest, candidates, options, progress
+        Dynamics, safety factor, top rung, number of rungs, integrator settings (default rtol
+        1e-3, at most 30 s), progress messages.
     """
     if c2 <= 0:
         raise ValueError(f"trajectory_rho2: c2 = 1 + lambda_E2 = {c2:g} is not positive")
@@ -350,40 +353,46 @@ def trajectory_rho2(spec: RobotSpec, make: Callable[[float], RobustController], 
     x0 = ini.state(u0[:MAX_INITIAL])
     count = x0.shape[0]
     sc = Scenarios(x0, sg.concat([sg.spec_variation(box)] * count), ("comparison",) * count)
-    opts = options or IntegratorOptions(rtol=1e-3, atol=1e-5)
+    opts = options or IntegratorOptions(rtol=1e-3, atol=1e-5, time_limit=30.0)
     probe = make(1.0)
     mdl = model if model is not None else probe.model
     n = spec.n
-    # start: ||w2|| at the initial states, with u̇1 along the true motion
     t0 = np.zeros(count)
     idx = np.arange(count)
     params = sc.signals.params(t0, idx)
     rates = sc.signals.param_rates(t0, idx)
     a0 = link_acceleration(mdl, x0[:, :n], x0[:, n:2 * n], x0[:, 2 * n:3 * n], params)
     z1, z2 = error_coordinates(probe, x0, a0)
-    rho = margin * float(np.max(w2_norm(probe, np.concatenate([z1, z2], 1), params, rates))) / c2
+    floor = margin * float(np.max(w2_norm(probe, np.concatenate([z1, z2], 1), params,
+                                          rates))) / c2
+    k = max(2, candidates)
+    ladder = np.geomspace(max(largest, floor), min(floor, largest), k)
+    ctrls = [make(float(r)) for r in ladder]
+    both = combine([sc] * k)
+    tr = simulate(spec, both, ctrls, assign=np.repeat(np.arange(k), count), model=mdl,
+                  options=opts, outputs=101, progress=progress)
+    assert tr.z is not None
     history: list[tuple[float, float]] = []
-    need = rho
-    for _ in range(max(1, iterations)):
-        ctrl = make(rho)
-        tr = simulate(spec, sc, ctrl, model=mdl, options=opts, outputs=101)
-        assert tr.z is not None
-        s_count, n_out = tr.q.shape[:2]
-        zz = tr.z.reshape(-1, 4 * n)
+    for c, r in enumerate(ladder):
+        rows = np.arange(c * count, (c + 1) * count)
+        sub = tr.take(rows)
+        assert sub.z is not None
+        zz = sub.z.reshape(-1, 4 * n)
         ok = np.isfinite(zz).all(axis=1)
-        tt = np.tile(tr.t, s_count)[ok]
-        ii = np.repeat(np.arange(s_count), n_out)[ok]
-        w = w2_norm(ctrl, zz[ok], sc.signals.params(tt, ii), sc.signals.param_rates(tt, ii))
-        need = float(np.max(w)) / c2 if w.size else math.inf
-        history.append((rho, need))
-        if need <= rho and all(s == "ok" for s in tr.status):
-            break
-        rho = margin * need
-    consistent = bool(history[-1][1] <= history[-1][0])
-    final = history[-1][0] if consistent else rho
-    note = (f"rho2 = {final:.6g} (constant): the smallest constant, times {margin:g}, that "
-            "dominates ||w2||/(1 + lambda_E2) along the comparison's own trajectories "
-            f"(max {history[-1][1]:.6g}); the paper does not state rho2, and this is not a "
-            "bound certified over the operating set"
-            + ("" if consistent else "; NOT consistent after the iterations allowed"))
-    return Rho2Choice(final, history[-1][1], margin, tuple(history), consistent, note)
+        tt = np.tile(sub.t, count)[ok]
+        ii = np.repeat(np.arange(count), sub.t.size)[ok]
+        done = all(s == "ok" for s in sub.status)
+        w = w2_norm(ctrls[c], zz[ok], sc.signals.params(tt, ii), sc.signals.param_rates(tt, ii))
+        need = float(np.max(w)) / c2 if (w.size and done) else math.inf
+        history.append((float(r), need))
+    good = [(r, need) for r, need in history if margin * need <= r]
+    consistent = bool(good)
+    final, req = min(good) if good else history[0]
+    note = (f"rho2 = {final:.6g} (constant): the smallest of {k} constants from "
+            f"{ladder[0]:.4g} down to {ladder[-1]:.4g} that dominates {margin:g} x "
+            f"||w2||/(1 + lambda_E2) along its own comparison trajectories (max {req:.6g}); "
+            "the paper does not state rho2, and this is not a bound certified over the "
+            "operating set"
+            + ("" if consistent else "; NO constant of the ladder is consistent: the largest "
+               "is used"))
+    return Rho2Choice(float(final), float(req), margin, tuple(history), consistent, note)

@@ -130,9 +130,12 @@ class MonitorResult:
     """The point of :attr:`worst_ratio`."""
     note: str
     """What was found, in one sentence."""
+    applicable: bool = True
+    """False when the inequality cannot hold by construction (its factor c <= 0)."""
 
     def as_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "inequality": self.inequality, "points": self.points,
+        return {"name": self.name, "inequality": self.inequality, "applicable": self.applicable,
+                "points": self.points,
                 "inside_operating_set": self.inside, "violations": self.violations,
                 "scenarios_violating": self.scenarios, "worst_ratio": _num(self.worst_ratio),
                 "holds": self.holds,
@@ -210,7 +213,7 @@ def _summarise(name: str, text: str, traj: Trajectories, box: InitialBox | None,
     else:
         note = f"holds at all {int(inside.sum())} points inside the operating set"
     return MonitorResult(name, text, int(rows.size), int(inside.sum()), nv, int(scen.size),
-                         worst_ratio, holds, first, worst, note)
+                         worst_ratio, holds, first, worst, note, meaningful)
 
 
 def _vdot_rows(ctrl: RobustController, mdl: Any, x: Array, z: Array, u: Array, ddq: Array,

@@ -133,8 +133,9 @@ def measure(traj: Trajectories, guarantee: Guarantee) -> Measure:
     with np.errstate(invalid="ignore"):
         after = np.nanmax(np.where(win, zn, -np.inf), axis=1)
         peak = np.nanmax(np.where(np.isfinite(zn), zn, -np.inf), axis=1)
-    after = np.where(failed, math.inf, after)
-    peak = np.where(failed, math.inf, peak)
+    # no finite point in the window (a run that stopped early, unresolved): unknown, not 0
+    after = np.where(failed, math.inf, np.where(np.isfinite(after), after, math.nan))
+    peak = np.where(failed, math.inf, np.where(np.isfinite(peak), peak, math.nan))
     dz = guarantee.d_z
     if math.isfinite(dz) and dz > 0:
         ratio = after / dz
@@ -149,8 +150,7 @@ def measure(traj: Trajectories, guarantee: Guarantee) -> Measure:
         ratio = np.full(after.shape, math.nan)
         t_entry = np.full(after.shape, math.nan)
         score = after
-    score = np.where(np.isfinite(score), score, DIVERGED_SCORE)
-    score = np.where(score < 0, 0.0, score)   # -inf: nothing finite in the window
+    score = np.where(failed, DIVERGED_SCORE, np.where(np.isfinite(score), score, 0.0))
     return Measure(t_ref, rule, after, ratio, peak, t_entry, score)
 
 
@@ -457,7 +457,7 @@ def merge_monitors(reports: list[MonitorReport]) -> MonitorReport:
         inside = sum(m.inside for m in ms)
         viol = sum(m.violations for m in ms)
         scen = sum(m.scenarios for m in ms)
-        meaningful = all(m.holds or m.violations > 0 for m in ms)
+        meaningful = all(m.applicable for m in ms)
         holds = meaningful and viol == 0
         if not meaningful:
             note = m0.note
@@ -468,7 +468,7 @@ def merge_monitors(reports: list[MonitorReport]) -> MonitorReport:
         else:
             note = f"holds at all {inside} points inside the operating set"
         out.append(MonitorResult(m0.name, m0.inequality, points, inside, viol, scen, wr, holds,
-                                 first, worst, note))
+                                 first, worst, note, meaningful))
     return MonitorReport(tuple(out), reports[0].sampling.split(" of each of")[0]
                          + " of every trajectory; not between them")
 
@@ -688,8 +688,11 @@ def _uub(g: Guarantee, counts: Mapping[str, int], total: int, ratio: Array, t_en
     not_ok = total - counts.get("ok", 0)
     if not_ok:
         bad = ", ".join(f"{k}: {v}" for k, v in sorted(counts.items()) if k != "ok")
+        hint = (" (step-underflow: the closed loop is too stiff to resolve, e.g. a boundary "
+                "layer far thinner than the motion; docs/simulation.md section 3)"
+                if counts.get("step-underflow") else "")
         return False, (f"{not_ok} of {total} scenarios did not complete ({bad}); a diverged "
-                       "or unresolved trajectory cannot be shown to stay in the ball")
+                       f"or unresolved trajectory cannot be shown to stay in the ball{hint}")
     out = int(np.sum(ratio > 1.0))
     if out:
         return False, (f"{out} of {total} trajectories exceed d_z = {g.d_z:.6g} after "

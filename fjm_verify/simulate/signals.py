@@ -127,15 +127,18 @@ class SignalBank:
     def _expr_values(self, t: Array, shift: float = 0.0) -> Array | None:
         cols = []
         any_expr = False
+        done: dict[str, Array] = {}       # parameters often share one expression text
         for j, text in enumerate(self.box.variation):
             if text is None or not self.use_expr[:, j].any():
                 cols.append(np.zeros_like(t))
                 continue
             any_expr = True
-            e = _parsed(text)
-            env: dict[str, Any] = dict(self.box.constants)
-            env["t"] = t + shift
-            cols.append(np.broadcast_to(np.asarray(e(env), dtype=float), t.shape))
+            if text not in done:
+                env: dict[str, Any] = dict(self.box.constants)
+                env["t"] = t + shift
+                done[text] = np.broadcast_to(np.asarray(_parsed(text)(env), dtype=float),
+                                             t.shape)
+            cols.append(done[text])
         return np.stack(cols, axis=-1) if any_expr else None
 
     def values(self, t: Array, idx: IntArray) -> Array:
