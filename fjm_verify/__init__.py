@@ -1,20 +1,31 @@
 """fjm-verify: verify the robust controller of flexible-joint manipulators.
 
-Public API: :func:`load_spec`, :func:`build_model`.
+Public API: :func:`load_spec`, :func:`build_model`, ``simulate`` (the batched closed-loop
+simulation: ``fjm_verify.simulate(spec, scenarios, controller, ...)``, which is also the
+namespace of the simulation stage, :mod:`fjm_verify.simulate`).
 """
 
 from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .spec import RobotSpec, load_spec
 
 if TYPE_CHECKING:
     from .model import RobotModel
 
-__all__ = ["RobotSpec", "load_spec", "build_model", "__version__"]
+__all__ = ["RobotSpec", "load_spec", "build_model", "simulate", "__version__"]
+
+
+def __getattr__(name: str) -> Any:
+    """``fjm_verify.simulate`` on first use (numpy/scipy heavy; the CLI loads it late)."""
+    if name == "simulate":
+        import importlib
+
+        return importlib.import_module(".simulate", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def build_model(spec: RobotSpec) -> RobotModel:

@@ -45,8 +45,11 @@ Array = NDArray[np.float64]
 
 #: Safety factor applied on top of the largest ratio observed when fitting 'auto'.
 AUTO_MARGIN = 1.10
-#: Powers of ||z||² in the 'auto' form.
-AUTO_DEGREE = 3
+#: Highest power of ||z|| in the 'auto' form c0 + c1 ||z|| + ... + c6 ||z||^6. Odd powers
+#: matter: an uncertainty that grows about linearly in ||z|| forces an even-only fit to put
+#: its whole far-field value into c0, which makes rho huge at the equilibrium (a thin,
+#: very stiff boundary layer that no simulation, and no digital controller, resolves).
+AUTO_DEGREE = 6
 
 
 @dataclass(frozen=True)
@@ -124,13 +127,16 @@ def _space(spec: RobotSpec, dim_z: int, with_rates: bool) -> _Space:
 
 
 def _draw(rng: np.random.Generator, sp: _Space, count: int) -> Array:
-    """Rows (z, sigma, sigma-dot): z uniform in the ball, towards the centre, or on the sphere;
-    sigma and sigma-dot half uniform, half at box vertices."""
+    """Rows (z, sigma, sigma-dot): z uniform in the ball, uniform in radius, on the sphere, or
+    near the centre (radius up to 5 % of the ball's: the uncertainty at the equilibrium sets
+    a bounding function's constant term, and a ball in 4n dimensions has almost no volume
+    there); sigma and sigma-dot half uniform, half at box vertices."""
     d = rng.standard_normal((count, sp.dim_z))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     u = rng.random(count)
-    kind = np.arange(count) % 3
-    r = np.where(kind == 0, u ** (1.0 / sp.dim_z), np.where(kind == 1, u, 1.0)) * sp.radius
+    kind = np.arange(count) % 4
+    r = np.select([kind == 0, kind == 1, kind == 2], [u ** (1.0 / sp.dim_z), u, 1.0],
+                  0.05 * u) * sp.radius
     z = d * r[:, None]
     w = sp.upper - sp.lower
     vert = np.arange(count) % 2 == 1
@@ -250,17 +256,17 @@ def _max_ratio(ratio: Ratio, sp: _Space, rng: np.random.Generator, samples: int,
     return best_v, best_x, best_v > sampled_best * (1 + 1e-12)
 
 
-def _fit_even_poly(r2: Array, target: Array) -> Array:
-    """Smallest c >= 0 with sum_k c_k r2^k >= target on the samples (LP), or a cruder
-    envelope when the LP cannot be solved.
+def _fit_norm_poly(r: Array, target: Array) -> Array:
+    """Smallest c >= 0 with sum_k c_k r^k >= target on the samples (LP), or a cruder
+    envelope when the LP cannot be solved; ``r`` = ||z||.
 
     The LP divides each constraint by its target and each column by its largest entry and
     minimises the mean relative overestimate ρ(z_s)/target_s: the raw numbers can span dozens
     of decades (h2 grows like a high power of ||z||). When even the scaled LP fails (HiGHS
     drops entries below its tolerance), the envelope c0 = max target on ||z|| <= 1 and
-    c_top = max target / r2^top beyond is used: valid on every sample, looser.
+    c_top = max target / r^top beyond is used: valid on every sample, looser.
     """
-    powers = np.stack([r2**k for k in range(AUTO_DEGREE + 1)], axis=1)
+    powers = np.stack([r**k for k in range(AUTO_DEGREE + 1)], axis=1)
     keep = target > 0
     if not np.any(keep):
         return np.zeros(powers.shape[1])
@@ -274,16 +280,16 @@ def _fit_even_poly(r2: Array, target: Array) -> Array:
         coeffs = np.asarray(res.x) / col
     else:
         coeffs = np.zeros(powers.shape[1])
-        inner = r2 <= 1.0
+        inner = r <= 1.0
         coeffs[0] = float(np.max(target[inner], initial=0.0))
         outer = ~inner
         if np.any(outer):
-            coeffs[-1] = float(np.max(target[outer] / r2[outer] ** AUTO_DEGREE))
+            coeffs[-1] = float(np.max(target[outer] / r[outer] ** AUTO_DEGREE))
     # the LP is solved to a tolerance: restore exact feasibility on the samples
     fit = powers @ coeffs
     worst = float(np.max(target[keep] / np.maximum(fit[keep], 1e-300)))
     if not np.isfinite(worst):
-        raise BoundsError("no 'auto' bounding function of the form sum c_k ||z||^2k covers "
+        raise BoundsError("no 'auto' bounding function of the form sum c_k ||z||^k covers "
                           "the samples (the uncertainty is not finite on the operating set)")
     return coeffs * max(1.0, worst)
 
@@ -400,9 +406,9 @@ def _fit(sp: _Space, wnorm: Ratio, subsystem: int, n: int, factor: float, sample
     rng = np.random.default_rng([seed, 11, subsystem])
     x = _draw(rng, sp, samples)
     z = x[:, : sp.dim_z]
-    r2 = np.einsum("bi,bi->b", z, z)
-    coeffs = _fit_even_poly(r2, wnorm(x) / c)
-    rho = RhoFunction("norm2-polynomial", subsystem, tuple(float(v) for v in coeffs), n)
+    r = np.sqrt(np.einsum("bi,bi->b", z, z))
+    coeffs = _fit_norm_poly(r, wnorm(x) / c)
+    rho = RhoFunction("norm-polynomial", subsystem, tuple(float(v) for v in coeffs), n)
 
     def ratio(x: Array) -> Array:
         zz = x[:, : sp.dim_z]
@@ -413,4 +419,4 @@ def _fit(sp: _Space, wnorm: Ratio, subsystem: int, n: int, factor: float, sample
     worst, _, _ = _max_ratio(ratio, sp, np.random.default_rng([seed, 13, subsystem]),
                              samples, starts)
     scale = AUTO_MARGIN * max(1.0, worst)
-    return RhoFunction("norm2-polynomial", subsystem, tuple(float(v) * scale for v in coeffs), n)
+    return RhoFunction("norm-polynomial", subsystem, tuple(float(v) * scale for v in coeffs), n)

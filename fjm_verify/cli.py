@@ -105,6 +105,10 @@ def _progress(quiet: bool) -> _Progress:
               help="Seed of every random draw [default: the spec's verification.seed].")
 @click.option("--quick", is_flag=True,
               help="Reduced sample counts (for CI); recorded in the certificate and its verdict.")
+@click.option("--simulate/--no-simulate", "simulate", default=True, show_default=True,
+              help="Run the worst-case simulation search, the monitors and the comparison "
+                   "with feedback linearisation (check 'simulation-uub'); --no-simulate leaves "
+                   "the certificate analytic only and says so.")
 @click.option("--format", "formats", type=click.Choice(["json", "html", "pdf"]), multiple=True,
               default=("json", "html", "pdf"), show_default=True,
               help="Certificate formats to write (repeat the option for several).")
@@ -121,7 +125,7 @@ def _progress(quiet: bool) -> _Progress:
                                  "$GITHUB_STEP_SUMMARY when set).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
 def verify_cmd(spec_paths: tuple[Path, ...], out_dir: Path | None, seed: int | None,
-               quick: bool, formats: tuple[str, ...], baseline: Path | None,
+               quick: bool, simulate: bool, formats: tuple[str, ...], baseline: Path | None,
                max_regression: float, junit_path: Path | None, summary_path: Path | None,
                quiet: bool) -> None:
     """Verify each SPEC: constants, checks, certificate; print a table of every check.
@@ -138,7 +142,8 @@ def verify_cmd(spec_paths: tuple[Path, ...], out_dir: Path | None, seed: int | N
         several = len(spec_paths) > 1
         opts = _Outputs(None if several else out_dir, out_dir if several else None, formats,
                         baseline, max_regression, junit_path, summary_path)
-        codes.append(_run_guarded(lambda p=spec_path, o=opts: _verify(p, o, seed, quick, say)))
+        codes.append(_run_guarded(
+            lambda p=spec_path, o=opts: _verify(p, o, seed, quick, simulate, say)))
     sys.exit(max(codes))
 
 
@@ -163,7 +168,8 @@ def _write_text(path: Path, text: str) -> None:
         raise OutputError(f"{path}: cannot write: {exc.strerror}") from None
 
 
-def _verify(spec_path: Path, o: _Outputs, seed: int | None, quick: bool, say: Any) -> int:
+def _verify(spec_path: Path, o: _Outputs, seed: int | None, quick: bool, simulate: bool,
+            say: Any) -> int:
     from . import gate
     from .pipeline import RunOptions, verify
     from .report import github, junit, markdown
@@ -179,7 +185,8 @@ def _verify(spec_path: Path, o: _Outputs, seed: int | None, quick: bool, say: An
         gate.check_baseline(old, spec.name, str(o.baseline))
     command = "fjm-verify " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:
-        cert = verify(spec, RunOptions(seed=seed, quick=quick, command=command), progress=say)
+        cert = verify(spec, RunOptions(seed=seed, quick=quick, command=command,
+                                         simulate=simulate), progress=say)
     finally:
         say.done()
     if o.out_dir is not None:

@@ -15,6 +15,7 @@ Shapes: q, dq, theta, dtheta are (B, n); every returned array has a leading batc
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -61,7 +62,7 @@ class RhoFunction:
         z1 = np.atleast_2d(z1)
         if self.kind == "expression":
             env = self._env(z1, z2)
-            e = expr.parse(str(self.data))
+            e = _parsed(str(self.data))
             return np.broadcast_to(np.asarray(e(env), dtype=float), z1.shape[:1]).copy()
         if self.subsystem == 1 or z2 is None:
             r2 = np.einsum("bi,bi->b", z1, z1)
@@ -128,6 +129,13 @@ def unit_vector_sin(mu: Array, rho: Array, eps: float) -> Array:
     x = mu / eps
     inside = np.abs(x) <= 1.0
     return -np.where(inside, np.sin(0.5 * np.pi * np.clip(x, -1.0, 1.0)), np.sign(x)) * rho[:, None]
+
+
+@functools.lru_cache(maxsize=64)
+def _parsed(text: str) -> expr.Expression:
+    """A bounding function's expression, parsed once (it is evaluated in every right-hand
+    side call of a simulation)."""
+    return expr.parse(text)
 
 
 def unit_vector_linear(mu: Array, rho: Array, eps: float) -> Array:

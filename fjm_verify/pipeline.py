@@ -48,9 +48,10 @@ class RunOptions:
     """Reduced sample counts for CI (recorded in the certificate)."""
     command: str = "fjm-verify"
     """The command line, for the provenance."""
-    simulate: bool = False
-    """Run the worst-case simulation and the comparison with feedback linearisation (issue 4;
-    off until the simulation stage meets its time budget on the example specs)."""
+    simulate: bool = True
+    """Run the worst-case simulation, the monitors and the comparison with feedback
+    linearisation (check 'simulation-uub'); False leaves the certificate analytic only and
+    says so."""
 
 
 @dataclass(frozen=True)
@@ -373,6 +374,8 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     else:
         reason = ("every assumption and condition holds for the controller as specified "
                   "(sampled constants and bounding functions: estimates, see coverage)")
+    if not options.simulate:
+        reason += " [simulation not run (--no-simulate): the guarantee was not tested]"
     if options.quick:
         reason = "[quick run: reduced samples] " + reason
     return Certificate(
@@ -456,18 +459,30 @@ def _simulation(spec: RobotSpec, model: Any, ctrl: RobustController,
         gamma3=float(result.condition.gamma3), eps_bar=float(result.eps_bar), c1=c1, c2=c2,
         z_radius=float(spec.doc.controller.region.operating.z_radius),
         source="lyapunov stage, controller as specified (young-46)")
-    base = sim.SearchBudget()
-    budget = dataclasses.replace(base, time_limit=None, confirm_time_limit=1e9)
+    budget = sim.SearchBudget(time_limit=None, confirm_time_limit=None)
+    total = int(spec.doc.verification.samples.scenarios)
     if options.quick:
-        budget = dataclasses.replace(budget, vertex_cap=16, initial_vertex_cap=4, piecewise=8,
-                                     smooth=8, population=8, generations=1)
+        budget = dataclasses.replace(budget, vertex_cap=16, initial_vertex_cap=4,
+                                     population=8, generations=1, max_steps=600,
+                                     confirm_rtol=0.0)
+        total = max(8, total // 8)
+    budget = budget.sized(spec, total)
     found = sim.search(spec, ctrl, guarantee, model=model, budget=budget, seed=seed,
                        progress=say)
     comparison = None
-    try:
-        comparison = sim.compare_with_baseline(spec, ctrl, model=model, progress=say)
-    except FjmError as exc:
-        say(f"comparison with feedback linearisation skipped: {exc}")
+    unresolved = sum(v for k, v in found.statuses.items() if k in sim.UNRESOLVED_STATUSES)
+    if unresolved:
+        say(f"comparison with feedback linearisation skipped: {unresolved} search scenario(s) "
+            "could not be resolved within the step budget")
+    else:
+        try:
+            tol = (1e-3, 1e-5) if options.quick else (1e-4, 1e-6)
+            opts = sim.IntegratorOptions(rtol=tol[0], atol=tol[1],
+                                         max_steps=8 * budget.max_steps)
+            comparison = sim.compare_with_baseline(spec, ctrl, model=model, options=opts,
+                                                   progress=say)
+        except FjmError as exc:
+            say(f"comparison with feedback linearisation skipped: {exc}")
     section = _drop_timing(sim.simulation_section(found, comparison))
     figs = _drop_timing(sim.figures(found, comparison))
     c = sim.uub_check(found)

@@ -90,10 +90,17 @@ controller:
     expression: >-
       sqrt((t11 + t21*e1**2 + t31*de1**2 + t41*e2**2 + t51*de2**2)**2
       + (t12 + t22*e1**2 + t32*de1**2 + t42*e2**2 + t52*de2**2)**2)
-  rho2: auto                      # the paper does not state rho2
+  # The paper does not state rho2. 'auto' (a bound over the whole operating ball ||z|| <= 10)
+  # comes out near 500 + 1e7 ||z||^4: at the initial states it asks for motor torques of
+  # 1e9-1e10 and a boundary layer no integrator (ours or scipy's Radau) resolves, nor any
+  # digital controller. The constant 60 is the choice of `trajectory_rho2` (docs/simulation.md):
+  # it dominates ||h2||/(1 + lambda_E2) along the simulated motion (largest seen: about 8),
+  # NOT over the operating set, so the check bounding-rho2 fails, and says by how much.
+  rho2: {norm_polynomial: [60.0]}
   region:
     # The paper does not state the initial state; the arm starts at rest anywhere within
-    # 0.5 rad of the upright position, springs relaxed.
+    # 0.5 rad of the upright position, springs holding gravity (nominal model,
+    # K̄⁻¹Ḡ(q), as every initial set: docs/spec-format.md).
     initial:
       q_error: [0.5, 0.5]
       dq: [0.0, 0.0]

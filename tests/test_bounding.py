@@ -52,7 +52,7 @@ def test_auto_rho1_and_rho2_pass_their_checks(link_spec, link_model):
     rho1, chk1 = bounding.bound_rho1(link_spec, make, 0.7, samples=800, starts=2, seed=0,
                                      given=None)
     assert chk1.source == "auto" and chk1.holds and 0 < chk1.ratio <= 1
-    assert rho1.kind == "norm2-polynomial" and all(c >= 0 for c in rho1.data)
+    assert rho1.kind == "norm-polynomial" and all(c >= 0 for c in rho1.data)
     rho2, chk2 = bounding.bound_rho2(link_spec, make(rho1), 1.0, samples=400, starts=1,
                                      seed=0, given=None)
     assert chk2.holds and chk2.samples == 400

@@ -197,6 +197,19 @@ def test_simulate_trajectories_fields(seed: RobotSpec, model: Any, robust: Any) 
     np.testing.assert_allclose(tr.u[:, k], u, rtol=1e-12)
 
 
+def test_public_name_fjm_verify_simulate_is_the_function(seed: RobotSpec, model: Any,
+                                                         robust: Any) -> None:
+    import fjm_verify
+
+    sc = _scenarios(seed, 2)
+    opts = IntegratorOptions(rtol=1e-4, atol=1e-6)
+    a = fjm_verify.simulate(seed, sc, robust, model=model, horizon=0.2, outputs=5, options=opts)
+    b = simulate(seed, sc, robust, model=model, horizon=0.2, outputs=5, options=opts)
+    np.testing.assert_array_equal(a.q, b.q)
+    assert a.status == ("ok", "ok")
+    assert fjm_verify.simulate.Scenarios is type(sc)
+
+
 def test_nominal_model_information_differs_from_measured(seed: RobotSpec, model: Any,
                                                          robust: Any) -> None:
     """Pitfall 3: with the nominal-model estimate of q̈ the controller computes something else
@@ -238,6 +251,7 @@ def test_divergence_and_nan_are_reported_per_scenario(seed: RobotSpec, model: An
     box = param_box(seed)
     ini = initial_box(seed)
     x0 = ini.state(np.array([[0.5, 0.5, 0, 0, 0, 0, 0, 0]] * 3))
+    x0[:, 4:6] = x0[:, 0:2]         # springs relaxed: the arm sags, the NaN law trips
     sc = Scenarios(x0, sg.concat([sg.constant(box, box.midpoint[None])] * 3), ("t",) * 3)
     tr = simulate(seed, sc, [_Unstable(), _NaNBeyond(), robust], assign=[0, 1, 2],
                   model=model, horizon=3.0, outputs=31,
@@ -331,7 +345,11 @@ def test_initial_box_round_trip(seed: RobotSpec) -> None:
     np.testing.assert_allclose(ini.unit(ini.state(u)), u, atol=1e-12)
     x = ini.state(u)
     assert np.all(np.abs(x[:, :2] - seed.setpoint) <= 0.5 + 1e-12)
-    np.testing.assert_allclose(x[:, 4:6], x[:, :2])         # springs relaxed, at rest
+    # at rest, springs holding gravity in the nominal model (as the analysis's initial set)
+    from fjm_verify.control import static_deflection
+    static = static_deflection(build_model(seed), x[:, :2], None)
+    assert np.abs(static).max() > 0.1
+    np.testing.assert_allclose(x[:, 4:6], x[:, :2] + static, atol=1e-12)
     verts, complete = ini.vertices(16, rng)
     assert complete and verts.shape == (4, 8)
 

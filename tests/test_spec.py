@@ -270,7 +270,7 @@ def test_injection_is_rejected_and_nothing_runs(
         ("variation: 1 + 0.2*sin(t)", f'variation: "{PAYLOAD}"'),
         ("  l1: 1.0\n", f'  l1: "{PAYLOAD}"\n'),
         ("setpoint: [pi, 0.0]", f'setpoint: [pi, "{PAYLOAD}"]'),
-        ("rho2: auto", f'rho2: {{expression: "{PAYLOAD}"}}'),
+        ("rho2: {norm_polynomial: [60.0]}", f'rho2: {{expression: "{PAYLOAD}"}}'),
     ],
     ids=["variation", "constant", "setpoint", "rho"],
 )

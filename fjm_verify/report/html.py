@@ -501,6 +501,22 @@ def _bounding(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
+def _signal_text(sig: Any) -> str:
+    """One parameter signal of a scenario (search.py's description) as text."""
+    if not isinstance(sig, Mapping) or len(sig) != 1:
+        return num(sig) if not isinstance(sig, Mapping) else _assignments(sig)
+    kind, data = next(iter(sig.items()))
+    if kind == "constant":
+        return f"constant {num(data)}"
+    if kind == "piecewise" and isinstance(data, Mapping):
+        levels = " → ".join(num(v) for v in data.get("levels", []))
+        starts = ", ".join(num(v) for v in data.get("ramp_start", []))
+        return f"piecewise {levels} (ramps from t = {starts} s, at the rate bound)"
+    if isinstance(data, Mapping):
+        return f"{kind}: {_assignments(data)}"
+    return f"{kind}: {num(data) if not isinstance(data, Sequence) else _vector(data)}"
+
+
 def tree(value: Any, depth: int = 0) -> dict[str, Any]:
     """A nested value as a display tree: {'kind': 'scalar'|'list'|'map', ...}.
 
@@ -532,7 +548,9 @@ def _simulation(cert: Mapping[str, Any]) -> dict[str, Any] | None:
         rows.append(Row("scenarios simulated", num(sim.get("scenarios"))))
     methods = sim.get("methods")
     if isinstance(methods, Mapping):
-        rows.append(Row("scenarios by method", _assignments(methods, 6)))
+        counts = {k: (v.get("count") if isinstance(v, Mapping) else v)
+                  for k, v in methods.items()}
+        rows.append(Row("scenarios by method", _assignments(counts, 6)))
     elif isinstance(methods, Sequence) and not isinstance(methods, str):
         rows.append(Row("methods", ", ".join(str(m) for m in methods)))
     for key, label in (("ratio_to_d_z", "worst max ‖z(t)‖ after T_z / d̄_z (must be ≤ 1)"),
@@ -542,10 +560,48 @@ def _simulation(cert: Mapping[str, Any]) -> dict[str, Any] | None:
             rows.append(Row(label, num(worst.get(key))))
     if worst.get("sigma") is not None:
         sigma = worst["sigma"]
-        rows.append(Row("worst scenario σ", _assignments(sigma) if isinstance(sigma, Mapping)
-                        else str(sigma)))
-    if worst.get("x0") is not None:
-        rows.append(Row("worst scenario x0", _vector(worst["x0"])))
+        rows.append(Row("worst scenario σ(t)", "; ".join(
+            f"{k}: {_signal_text(v)}" for k, v in sigma.items())
+            if isinstance(sigma, Mapping) else str(sigma)))
+    x0 = worst.get("x0")
+    if isinstance(x0, Mapping):
+        rows.append(Row("worst scenario x0", ", ".join(
+            f"{k} = {_vector(v) if isinstance(v, Sequence) else num(v)}"
+            for k, v in x0.items())))
+    for key, label in (("observed_ultimate_bound", "observed ultimate bound (largest tail "
+                        "‖z‖; a sampled value, a lower estimate)"),
+                       ("conservatism_ratio", "conservatism: observed bound / d̄_z")):
+        if key in sim:
+            rows.append(Row(label, num(sim.get(key))))
+    statuses = sim.get("statuses")
+    if isinstance(statuses, Mapping):
+        rows.append(Row("integration statuses", _assignments(statuses)))
+    mons = _section(sim, "monitors").get("monitors")
+    if isinstance(mons, Mapping):
+        for name, m in mons.items():
+            if isinstance(m, Mapping):
+                state = "holds" if m.get("holds") else (
+                    f"FAILS ({num(m.get('violations'))} of {num(m.get('points'))} points)")
+                rows.append(Row(f"monitor {name}: {m.get('inequality', '')}",
+                                f"{state}; {m.get('note', '')}"))
+    base = sim.get("baseline")
+    if isinstance(base, Mapping):
+        for who in ("robust", "baseline"):
+            perf = base.get(who)
+            if isinstance(perf, Mapping):
+                rows.append(Row(f"§V comparison, {perf.get('label', who)}",
+                                f"steady-state error {num(perf.get('steady_state_error'))} rad, "
+                                f"settling time {num(perf.get('settling_time'))} s, peak torque "
+                                f"{num(perf.get('peak_torque'))}"))
+        if base.get("verdict"):
+            rows.append(Row("§V comparison: does the paper's claim reproduce?",
+                            str(base.get("verdict"))))
+        if isinstance(base.get("assumptions"), Sequence):
+            rows.append(Row("§V comparison: assumptions chosen here",
+                            "; ".join(str(a) for a in base["assumptions"])))
+    uub = sim.get("uub")
+    if isinstance(uub, Mapping) and uub.get("reason"):
+        rows.append(Row("simulation-uub", str(uub.get("reason"))))
     return {"rows": rows, "tree": tree(sim)}
 
 

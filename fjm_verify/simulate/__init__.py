@@ -16,6 +16,10 @@ See docs/simulation.md.
 
 from __future__ import annotations
 
+import sys
+import types
+from typing import Any
+
 from .closedloop import ClosedLoop, error_coordinates, lyapunov_value
 from .compare import (
     Comparison,
@@ -44,7 +48,14 @@ from .monitors import (
     lyapunov_derivative,
     monitor,
 )
-from .search import SearchBudget, SearchResult, WorstCase, measure, search
+from .search import (
+    UNRESOLVED_STATUSES,
+    SearchBudget,
+    SearchResult,
+    WorstCase,
+    measure,
+    search,
+)
 from .section import figures, simulation_section, uub_check
 from .signals import ParamBox, SignalBank, param_box
 
@@ -55,5 +66,16 @@ __all__ = [
     "Trajectories", "WorstCase", "combine", "compare_with_baseline", "error_coordinates",
     "initial_box", "integrate", "lyapunov_value", "measure", "monitor", "output_times",
     "param_box", "search", "settle_metrics", "simulate", "simulation_section", "uub_check",
-    "figures", "lyapunov_derivative", "Rho2Choice", "trajectory_rho2",
+    "figures", "lyapunov_derivative", "Rho2Choice", "trajectory_rho2", "UNRESOLVED_STATUSES",
 ]
+
+
+class _CallableModule(types.ModuleType):
+    """``fjm_verify.simulate(spec, scenarios, controller, ...)`` is :func:`simulate`: the
+    package is callable, so the public name is both the function and its namespace."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Trajectories:
+        return simulate(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

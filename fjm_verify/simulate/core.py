@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control import RobustController
+from ..control import RobustController, static_deflection
 from ..model import build_model
 from ..spec import RobotSpec
 from . import signals as sg
@@ -37,13 +37,20 @@ class InitialBox:
     """The spec's initial set: half-widths around the setpoint at rest.
 
     A point is written as u in [-1, 1]^{4n}: q = q_d + u_e w_e, q̇ = u_v w_v,
-    θ = q + u_δ w_δ (spring deflection), θ̇ = u_ω w_ω.
+    θ = q + K̄⁻¹Ḡ(q) + u_δ w_δ (spring deflection beyond the static one), θ̇ = u_ω w_ω.
     """
 
     qd: Array
     """Setpoint (n,)."""
     half: Array
     """Half-widths (4n,): q_error, dq, deflection, dtheta."""
+    model: Any = field(default=None, compare=False, repr=False)
+    """The dynamics whose nominal K̄⁻¹Ḡ(q) pre-deflects the springs (None: relaxed springs)."""
+
+    def _static(self, q: Array) -> Array:
+        if self.model is None:
+            return np.zeros_like(q)
+        return static_deflection(self.model, q, None)
 
     @property
     def n(self) -> int:
@@ -61,7 +68,7 @@ class InitialBox:
         x = np.zeros_like(w)
         x[:, :n] = self.qd + w[:, :n]
         x[:, n:2 * n] = w[:, n:2 * n]
-        x[:, 2 * n:3 * n] = x[:, :n] + w[:, 2 * n:3 * n]
+        x[:, 2 * n:3 * n] = x[:, :n] + self._static(x[:, :n]) + w[:, 2 * n:3 * n]
         x[:, 3 * n:] = w[:, 3 * n:]
         return x
 
@@ -69,7 +76,8 @@ class InitialBox:
         """Inverse of :meth:`state` on the free components (0 elsewhere)."""
         n = self.n
         x = np.atleast_2d(x)
-        w = np.concatenate([x[:, :n] - self.qd, x[:, n:2 * n], x[:, 2 * n:3 * n] - x[:, :n],
+        w = np.concatenate([x[:, :n] - self.qd, x[:, n:2 * n],
+                            x[:, 2 * n:3 * n] - x[:, :n] - self._static(x[:, :n]),
                             x[:, 3 * n:]], axis=1)
         return np.where(self.free, w / np.where(self.free, self.half, 1.0), 0.0)
 
@@ -104,14 +112,20 @@ class InitialBox:
                 "dtheta": [float(v) for v in x[3 * n:]]}
 
 
-def initial_box(spec: RobotSpec) -> InitialBox:
-    """The initial set of ``spec`` (controller.region.initial; missing widths are 0)."""
+def initial_box(spec: RobotSpec, model: Any = None) -> InitialBox:
+    """The initial set of ``spec`` (controller.region.initial; missing widths are 0).
+
+    As in the analysis (:func:`~fjm_verify.control.initial_states`), the springs start
+    pre-deflected by K̄⁻¹Ḡ(q) of the nominal model (``model``; None: built from the spec), and
+    the deflection half-width is around that.
+    """
     n = spec.n
     ini = spec.doc.controller.region.initial
     parts = [ini.q_error, ini.dq, ini.deflection, ini.dtheta]
     half = np.concatenate([np.zeros(n) if p is None else np.asarray(p, dtype=float)
                            for p in parts])
-    return InitialBox(qd=np.asarray(spec.setpoint, dtype=float), half=half)
+    mdl = model if model is not None else build_model(spec)
+    return InitialBox(qd=np.asarray(spec.setpoint, dtype=float), half=half, model=mdl)
 
 
 # --------------------------------------------------------------------------------------------

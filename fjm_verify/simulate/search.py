@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -50,6 +50,10 @@ DIVERGED_SCORE = 1e6
 FAILURE_STATUSES = ("diverged", "non-finite")
 #: Worst trajectories kept (||z||, V) for the certificate's figures.
 CASES = 6
+#: Scenarios simulated first, alone: if one cannot be resolved, the search stops there.
+PILOT = 4
+#: Statuses of a trajectory the integrator could not resolve (not a failure of the loop).
+UNRESOLVED_STATUSES = ("step-underflow", "max-steps", "time-limit")
 #: Crossover probability of the differential evolution.
 DE_CR = 0.7
 
@@ -80,10 +84,33 @@ class SearchBudget:
     """Absolute tolerance of the search integrations."""
     confirm_rtol: float = 1e-4
     """Relative tolerance of the confirmation runs of the worst scenarios (0: none)."""
-    confirm_time_limit: float = 15.0
-    """Wall-clock limit [s] of the confirmation run."""
-    time_limit: float | None = 40.0
-    """Wall-clock budget [s] of the whole search; the optimiser stops early to respect it."""
+    max_steps: int = 1000
+    """Attempted steps per scenario (search and confirmation runs); a scenario that needs
+    more ends as ``max-steps`` (unresolved). A count, not a clock: the result does not depend
+    on the machine."""
+    confirm_time_limit: float | None = None
+    """Wall-clock limit [s] of the confirmation run (None: none; a limit makes the result
+    depend on the machine's speed)."""
+    time_limit: float | None = None
+    """Wall-clock budget [s] of the whole search; the optimiser stops early to respect it
+    (None: none, the default, for reproducible certificates)."""
+
+    def sized(self, spec: RobotSpec, total: int) -> SearchBudget:
+        """This budget with the random-signal counts (piecewise, smooth) set so that the
+        search simulates about ``total`` scenarios on ``spec`` (at least 4 of each)."""
+        box = sg.param_box(spec)
+        ini = initial_box(spec)
+        pv = min(2 ** int(box.free.sum()), max(2, self.vertex_cap))
+        iv = min(2 ** int(ini.free.sum()), max(1, self.initial_vertex_cap))
+        fixed = min(self.vertex_cap, pv * iv)
+        if any(v is not None for v in box.variation):
+            fixed += min(iv, self.initial_vertex_cap)
+        if self.generations > 0 and self.population >= 4:
+            # the first population holds up to population // 4 vertex scenarios already
+            fixed += (self.population * (self.generations + 1)
+                      - min(self.vertex_cap, pv * iv, self.population // 4))
+        rest = max(8, total - fixed)
+        return replace(self, piecewise=(rest + 1) // 2, smooth=rest // 2)
 
     @property
     def planned(self) -> int:
@@ -519,7 +546,7 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
 
     def run(sc: Scenarios, label: str) -> Measure:
         lim = remaining()
-        o = IntegratorOptions(rtol=bud.rtol, atol=bud.atol,
+        o = IntegratorOptions(rtol=bud.rtol, atol=bud.atol, max_steps=bud.max_steps,
                               time_limit=None if lim is None else max(lim, 1.0))
         tr = run_batch(spec, sc, ctrl, model=mdl, options=o, outputs=bud.outputs,
                        progress=say)
@@ -540,7 +567,27 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
     batch1 = combine([first, layout.scenarios(pop_x)]) if n_random else first
     say(f"search: {batch1.count} scenarios (vertices, variation, random signals, optimiser "
         f"start), horizon {horizon:g} s")
-    m1 = run(batch1, "first batch")
+    # a pilot of the first scenarios: a closed loop too stiff to resolve within the step
+    # budget would otherwise spend the whole budget on every scenario of the batch
+    n_pilot = min(PILOT, batch1.count)
+    m_pilot = run(batch1.take(np.arange(n_pilot)), f"pilot ({n_pilot} scenarios)")
+    unresolved = [st for st in acc.batches[0][1].status if st in UNRESOLVED_STATUSES]
+    stopped = ""
+    if unresolved:
+        stopped = (f"the pilot's {len(unresolved)} of {n_pilot} scenarios ended as "
+                   f"{', '.join(sorted(set(unresolved)))} within {bud.max_steps} steps: the "
+                   "closed loop is too stiff to resolve, so the search stopped after the pilot")
+        say(f"search: {stopped}")
+        m1 = m_pilot
+        use_de = False
+        for name in methods:
+            methods[name]["count"] = int(np.sum(np.array(first.method[:n_pilot]) == name)) \
+                if name in set(first.method) else 0
+    elif n_pilot < batch1.count:
+        m_rest = run(batch1.take(np.arange(n_pilot, batch1.count)), "first batch")
+        m1 = _concat_measures(m_pilot, m_rest)
+    else:
+        m1 = m_pilot
     info = acc.batches[0][1].integrator
 
     # ---- optimiser: differential evolution, best/1/bin with dither, deferred updating -----
@@ -580,7 +627,8 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
                                    "; stopped early by the time budget"),
         }
     else:
-        methods["optimiser"] = {"count": 0, "note": "disabled by the budget or nothing to vary"}
+        methods["optimiser"] = {"count": 0, "note": stopped or
+                                "disabled by the budget or nothing to vary"}
 
     # ---- summary ---------------------------------------------------------------------------
     scores = acc.cat("score")
@@ -598,7 +646,7 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
     picks = [i_w] if i_p == i_w else [i_w, i_p]
     located = [acc.locate(i) for i in picks]
     confirmed: list[dict[str, Any] | None] = [None] * len(picks)
-    if bud.confirm_rtol:
+    if bud.confirm_rtol and not stopped:
         say(f"search: confirming the worst scenario(s) at rtol {bud.confirm_rtol:g}")
         both = combine([sc.take([k]) for sc, k, _ in located])
         confirmed = list(_confirm(spec, ctrl, mdl, both, guarantee, bud))
@@ -659,6 +707,12 @@ def _de_trials(rng: np.random.Generator, x: Array, f: Array) -> Array:
     return np.clip(np.where(cross, mutant, x), 0.0, 1.0)
 
 
+def _concat_measures(a: Measure, b: Measure) -> Measure:
+    """Two batches' measures as one (same t_ref)."""
+    return Measure(a.t_ref, a.rule, *(np.concatenate([getattr(a, k), getattr(b, k)])
+                                      for k in ("after", "ratio", "peak", "t_entry", "score")))
+
+
 def _latin(rng: np.random.Generator, count: int, dim: int) -> Array:
     """A Latin-hypercube sample of ``count`` points in [0, 1]^dim."""
     cells = np.argsort(rng.random((count, dim)), axis=0)
@@ -669,7 +723,7 @@ def _confirm(spec: RobotSpec, ctrl: RobustController, model: Any, sc: Scenarios,
              guarantee: Guarantee, bud: SearchBudget) -> list[dict[str, Any]]:
     """The measure of a few scenarios re-simulated (in one batch) at tight tolerance."""
     opts = IntegratorOptions(rtol=bud.confirm_rtol, atol=bud.confirm_rtol * 1e-2,
-                             time_limit=bud.confirm_time_limit)
+                             max_steps=4 * bud.max_steps, time_limit=bud.confirm_time_limit)
     tr = run_batch(spec, sc, ctrl, model=model, options=opts, outputs=bud.outputs)
     m = measure(tr, guarantee)
     return [{"rtol": bud.confirm_rtol, "status": tr.status[i],
@@ -688,9 +742,13 @@ def _uub(g: Guarantee, counts: Mapping[str, int], total: int, ratio: Array, t_en
     not_ok = total - counts.get("ok", 0)
     if not_ok:
         bad = ", ".join(f"{k}: {v}" for k, v in sorted(counts.items()) if k != "ok")
-        hint = (" (step-underflow: the closed loop is too stiff to resolve, e.g. a boundary "
-                "layer far thinner than the motion; docs/simulation.md section 3)"
-                if counts.get("step-underflow") else "")
+        hint = ""
+        if counts.get("step-underflow") or counts.get("max-steps"):
+            hint = (" (step-underflow / max-steps: the closed loop is too stiff or too fast "
+                    "to resolve within the step budget, typically a boundary layer whose gain "
+                    "rho2^2/eps2 is far above the motion's bandwidth; a digital controller "
+                    "could not realise it either: raise eps2 or use a smaller rho2, see "
+                    "docs/simulation.md)")
         return False, (f"{not_ok} of {total} scenarios did not complete ({bad}); a diverged "
                        f"or unresolved trajectory cannot be shown to stay in the ball{hint}")
     out = int(np.sum(ratio > 1.0))

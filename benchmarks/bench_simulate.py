@@ -1,0 +1,223 @@
+"""Benchmark of the simulate stage: batched ROS34PW2 against a per-scenario solve_ivp loop.
+
+Prints, for specs/seed_2link.yaml (and specs/puma560.yaml unless --skip-puma):
+
+* the wall time of one batched integration of N scenarios (default 256, the spec's horizon
+  for the seed) and of a per-scenario ``scipy.integrate.solve_ivp`` loop (LSODA, the fastest
+  solve_ivp method on these stiff loops: Radau and BDF were 20-100x slower in trials) on the
+  SAME right-hand side at the SAME rtol/atol, and the ratio;
+* the accuracy each reaches, against a tight LSODA reference on a few scenarios;
+* the peak memory of the batched run (tracemalloc peak of a second run, and the process's
+  maximum resident set size);
+* for the seed, the wall time of the default worst-case search and of the comparison with
+  feedback linearisation (what ``fjm-verify specs/seed_2link.yaml`` spends in this stage).
+
+The design simulated is the spec's gains with P1, P2 from the Lyapunov equations (Q = I),
+the seed's rho1 (65)-(67) and the spec's constant rho2 = 60 (--rho2 R to try another
+constant; 1000 makes a stiff high-gain robust term, closed-loop eigenvalues up to ~3e4 rad/s). The PUMA 560 spec has rho 'auto'; it is run
+with constant rho1 = 1, rho2 = 10 (illustrative) and a short horizon (--puma-horizon): its
+robust-only design with eps = 1 chatters (boundary layers ~1e-8 rad thick in link-error
+units), so every scenario needs ~1e4 steps per 0.1 s with any integrator. When --loop /
+--puma-loop is smaller than N, the loop time is extrapolated from that many scenarios, and
+the output says so.
+
+Figures only; nothing is asserted. Run: ``python benchmarks/bench_simulate.py [--scenarios N]
+[--loop K] [--rho2 R] [--skip-puma] [--puma-horizon T] [--puma-loop K] [--skip-search]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import resource
+import sys
+import time
+import tracemalloc
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy
+import scipy.linalg
+from scipy.integrate import solve_ivp
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from fjm_verify import load_spec  # noqa: E402
+from fjm_verify.control import RhoFunction, build_controller, rho_from_spec  # noqa: E402
+from fjm_verify.model import build_model  # noqa: E402
+from fjm_verify.simulate import (  # noqa: E402
+    ClosedLoop,
+    Guarantee,
+    IntegratorOptions,
+    Scenarios,
+    compare_with_baseline,
+    initial_box,
+    param_box,
+    search,
+    simulate,
+    trajectory_rho2,
+)
+from fjm_verify.simulate import signals as sg  # noqa: E402
+from fjm_verify.spec import RobotSpec  # noqa: E402
+
+
+def _lyap(lpos: list[float], lvel: list[float]) -> np.ndarray:
+    n = len(lpos)
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(lpos), -np.diag(lvel)]])
+    return scipy.linalg.solve_continuous_lyapunov(a.T, -np.eye(2 * n))
+
+
+def _design(spec: RobotSpec, model: Any, rho1: float | None, rho2: float | None) -> Any:
+    ctl = spec.doc.controller
+    r1 = rho_from_spec(spec, 1) if rho1 is None else RhoFunction(
+        "norm2-polynomial", 1, (rho1,), spec.n)
+    r2 = rho_from_spec(spec, 2) if rho2 is None else RhoFunction(
+        "norm2-polynomial", 2, (rho2,), spec.n)
+    assert r1 is not None and r2 is not None, "the spec's rho is 'auto': give a constant"
+    return build_controller(spec, model, _lyap(ctl.L11, ctl.L21), _lyap(ctl.L12, ctl.L22), r1,
+                            r2)
+
+
+def _scenarios(spec: RobotSpec, count: int, horizon: float, seed: int) -> Scenarios:
+    rng = np.random.default_rng(seed)
+    box = param_box(spec)
+    ini = initial_box(spec)
+    half = count // 2
+    bank = sg.concat([sg.piecewise(box, half, horizon, rng), sg.smooth(box, count - half, rng)])
+    return Scenarios(ini.state(ini.random(count, rng)), bank,
+                     ("piecewise",) * half + ("smooth",) * (count - half))
+
+
+def _loop(loop: ClosedLoop, sc: Scenarios, which: np.ndarray, t_out: np.ndarray, rtol: float,
+          atol: float) -> tuple[float, dict[int, np.ndarray], int]:
+    """solve_ivp(LSODA) scenario by scenario; (wall, states by scenario, failures)."""
+    out: dict[int, np.ndarray] = {}
+    fails = 0
+    start = time.perf_counter()
+    for i in which:          # the per-scenario loop IS what is being measured
+        idx = np.array([i])
+
+        def f(t: float, x: np.ndarray, idx: np.ndarray = idx) -> np.ndarray:
+            return loop.rhs(np.array([t]), x[None], idx)[0]
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = solve_ivp(f, (t_out[0], t_out[-1]), sc.x0[i], method="LSODA", rtol=rtol,
+                            atol=atol, t_eval=t_out)
+        if res.success:
+            out[int(i)] = res.y.T
+        else:
+            fails += 1
+    return time.perf_counter() - start, out, fails
+
+
+def _bench(label: str, spec: RobotSpec, ctrl: Any, model: Any, count: int, horizon: float,
+           loop_count: int, ref_count: int, rtol: float, atol: float, outputs: int) -> None:
+    n = spec.n
+    print(f"\n{label}: n = {n}, state dimension {4 * n}, {count} scenarios of {horizon:g} s, "
+          f"rtol {rtol:g}, atol {atol:g}, {outputs} output points")
+    sc = _scenarios(spec, count, horizon, seed=11)
+    opts = IntegratorOptions(rtol=rtol, atol=atol)
+    t0 = time.perf_counter()
+    tr = simulate(spec, sc, ctrl, model=model, options=opts, horizon=horizon, outputs=outputs)
+    wall = time.perf_counter() - t0
+    info = tr.integrator
+    statuses = {s: tr.status.count(s) for s in set(tr.status)}
+    print(f"  batched ROS34PW2      {wall:8.2f} s  (integration {info.wall:.2f} s, "
+          f"{info.iterations} lock-step iterations, {info.rhs_rows} rhs rows, "
+          f"median {int(np.median(tr.steps))} steps + {int(np.median(tr.rejected))} rejected "
+          f"per scenario; {statuses})")
+    tracemalloc.start()
+    simulate(spec, sc, ctrl, model=model, options=opts, horizon=horizon, outputs=outputs)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(f"  peak memory           {peak / 2**20:8.1f} MiB traced (numpy buffers included); "
+          f"process max RSS {rss:.0f} MiB")
+    loop = ClosedLoop(model, (ctrl,), sc.signals, spec.doc.controller.link_acceleration)
+    k = min(loop_count, count)
+    which = np.linspace(0, count - 1, k).round().astype(int)
+    lwall, states, fails = _loop(loop, sc, which, tr.t, rtol, atol)
+    total = lwall * count / k
+    tag = "measured" if k == count else f"extrapolated from {k} scenarios"
+    print(f"  solve_ivp loop (LSODA) {total:8.1f} s  ({tag}: {lwall / k:.3f} s per scenario, "
+          f"{fails} failed)")
+    print(f"  speed-up              {total / wall:8.1f} x  (batched wall vs loop wall)")
+    # accuracy against a tight reference
+    r = min(ref_count, k)
+    ref_which = which[np.linspace(0, k - 1, r).round().astype(int)]
+    _, ref, _ = _loop(loop, sc, ref_which, tr.t, 1e-8, 1e-10)
+    eb = el = 0.0
+    for i, y in ref.items():
+        eb = max(eb, float(np.nanmax(np.abs(tr.state()[i] - y))))
+        if i in states:
+            el = max(el, float(np.nanmax(np.abs(states[i] - y))))
+    print(f"  accuracy vs LSODA(rtol 1e-8) on {len(ref)} scenarios: max state error batched "
+          f"{eb:.2e}, loop {el:.2e}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenarios", type=int, default=256)
+    parser.add_argument("--loop", type=int, default=256,
+                        help="scenarios run through the solve_ivp loop (extrapolated if < N)")
+    parser.add_argument("--rho2", type=float, default=None,
+                        help="constant rho2 for the seed [default: the spec's, 60]")
+    parser.add_argument("--rtol", type=float, default=1e-3)
+    parser.add_argument("--atol", type=float, default=1e-5)
+    parser.add_argument("--outputs", type=int, default=101)
+    parser.add_argument("--skip-puma", action="store_true")
+    parser.add_argument("--puma-horizon", type=float, default=0.02)
+    parser.add_argument("--puma-loop", type=int, default=2)
+    parser.add_argument("--skip-search", action="store_true")
+    args = parser.parse_args()
+    print(f"fjm-verify simulate benchmark; python {platform.python_version()}, numpy "
+          f"{np.__version__}, scipy {scipy.__version__}, {os.cpu_count()} CPU(s), "
+          f"{platform.machine()}")
+
+    seed = load_spec(ROOT / "specs" / "seed_2link.yaml")
+    sm = build_model(seed)
+    sctrl = _design(seed, sm, None, args.rho2)
+    r2txt = "the spec's 60" if args.rho2 is None else f"{args.rho2:g}"
+    _bench(f"specs/seed_2link.yaml (rho2 = {r2txt})", seed, sctrl, sm, args.scenarios,
+           float(seed.doc.verification.horizon), args.loop, 4, args.rtol, args.atol,
+           args.outputs)
+
+    if not args.skip_search:
+        g = Guarantee(d_z=float("inf"), T_z=float("inf"), c1=-1.0, c2=0.5, z_radius=10.0)
+        t0 = time.perf_counter()
+        res = search(seed, sctrl, g, model=sm)
+        t1 = time.perf_counter()
+        counts = ", ".join(f"{k} {v['count']}" for k, v in res.methods.items())
+        print(f"\ndefault worst-case search on the seed (rho2 = {r2txt}): {res.scenarios} "
+              f"scenarios in {t1 - t0:.1f} s ({counts})")
+
+        def make(r: float) -> Any:
+            return _design(seed, sm, None, r)
+
+        t2 = time.perf_counter()
+        choice = trajectory_rho2(seed, make, 0.5, model=sm)
+        t3 = time.perf_counter()
+        cmp = compare_with_baseline(seed, make(choice.rho2), model=sm)
+        t4 = time.perf_counter()
+        print(f"trajectory-consistent rho2 = {choice.rho2:.4g} in {t3 - t2:.1f} s; comparison "
+              f"with feedback linearisation in {t4 - t3:.1f} s")
+        print(f"  steady-state error robust {cmp.robust.steady_state_error:.4g} rad, baseline "
+              f"{cmp.baseline.steady_state_error:.4g} rad; settling robust "
+              f"{cmp.robust.settling_time:.4g} s, baseline {cmp.baseline.settling_time:.4g} s")
+
+    if not args.skip_puma:
+        puma = load_spec(ROOT / "specs" / "puma560.yaml")
+        pm = build_model(puma)
+        pctrl = _design(puma, pm, 1.0, 10.0)
+        _bench("specs/puma560.yaml (rho1 = 1, rho2 = 10, short horizon)", puma, pctrl, pm,
+               args.scenarios, args.puma_horizon, args.puma_loop, 1, args.rtol, args.atol,
+               args.outputs)
+
+
+if __name__ == "__main__":
+    main()
