@@ -14,12 +14,12 @@ Prints, for specs/seed_2link.yaml (and specs/puma560.yaml unless --skip-puma):
 
 The design simulated is the spec's gains with P1, P2 from the Lyapunov equations (Q = I),
 the seed's rho1 (65)-(67) and the spec's constant rho2 = 60 (--rho2 R to try another
-constant; 1000 makes a stiff high-gain robust term, closed-loop eigenvalues up to ~3e4 rad/s). The PUMA 560 spec has rho 'auto'; it is run
-with constant rho1 = 1, rho2 = 10 (illustrative) and a short horizon (--puma-horizon): its
-robust-only design with eps = 1 chatters (boundary layers ~1e-8 rad thick in link-error
-units), so every scenario needs ~1e4 steps per 0.1 s with any integrator. When --loop /
---puma-loop is smaller than N, the loop time is extrapolated from that many scenarios, and
-the output says so.
+constant; 1000 makes a stiff high-gain robust term, closed-loop eigenvalues up to ~3e4
+rad/s). The PUMA 560 spec has rho 'auto'; it is run with constant rho1 = 1, rho2 = 10
+(illustrative) and a short horizon (--puma-horizon): its robust-only design with eps = 1
+chatters (boundary layers ~1e-8 rad thick in link-error units), so every scenario needs ~1e4
+steps per 0.1 s with any integrator. When --loop / --puma-loop is smaller than N, the loop
+time is extrapolated from that many scenarios, and the output says so.
 
 Figures only; nothing is asserted. Run: ``python benchmarks/bench_simulate.py [--scenarios N]
 [--loop K] [--rho2 R] [--skip-puma] [--puma-horizon T] [--puma-loop K] [--skip-search]``.

@@ -11,7 +11,12 @@
 #     nominal model, so the robust terms bound only the residual and z = 0 is (nearly) the
 #     equilibrium (the robust-only structure leaves a large offset in Z3 = theta - u1);
 #   - the guaranteed ball must stay inside the operating set on which rho1, rho2 were
-#     verified, which bounds the initial set.
+#     verified, which bounds the initial set;
+#   - eps1 = 1, eps2 = 2 (not thinner): the boundary-layer gain rho2^2/eps2 sets the fastest
+#     closed-loop mode. With eps1 = 0.5, eps2 = 0.2 the analysis certified too, but the loop
+#     was so stiff that no simulation resolved it within the step budget (and no digital
+#     controller could realise it); the wider layers cost a larger ball, so the operating
+#     set grows to ||z|| <= 12 to contain it.
 format: fjm-verify/spec/1
 name: single_link_ct
 description: >
@@ -43,8 +48,8 @@ controller:
   L21: [2.0]
   L12: [25.0]
   L22: [10.0]
-  eps1: 0.5
-  eps2: 0.2
+  eps1: 1.0
+  eps2: 2.0
   Q1: identity
   Q2: [8.0, 8.0]                    # lam_min(Q2) = 8 > rho_k^2 / lam_min(Q1)
   setpoint: [0.5]                   # 0.5 rad from hanging
@@ -57,7 +62,7 @@ controller:
       deflection: [0.0]
       dtheta: [0.0]
     operating:
-      z_radius: 10.0
+      z_radius: 12.0
 
 verification:
   seed: 1

@@ -136,6 +136,8 @@ EVIDENCE = {
     "estimate": "estimate: sampled or sampled then locally optimised; a sampled maximum can "
                 "only underestimate the true maximum (a minimum, overestimate)",
     "derived": "computed exactly from constants that are themselves estimates",
+    "simulated": "found by simulating sampled scenarios: it can refute the guarantee, never "
+                 "prove it",
     "not run": "not evaluated (a prerequisite failed)",
 }
 
@@ -145,6 +147,8 @@ def evidence(method: Any, estimate: Any = None, rests_on_estimates: bool = True)
     m = str(method or "").lower()
     if m.startswith("not run") or m == "skipped":
         return "not run"
+    if m == "simulated":
+        return "simulated"
     if estimate is True and ("sampled" in m or "optimised" in m or "optimized" in m):
         return "estimate"
     if m == "rigorous" or estimate is False:
@@ -634,7 +638,8 @@ def _solver_rows(cert: Mapping[str, Any]) -> list[dict[str, str]]:
 def _decision(cert: Mapping[str, Any], checks: list[dict[str, Any]]) -> dict[str, Any]:
     certified = cert.get("verdict") == "certified"
     failing = [c["id"] for c in checks if not c["holds"]]
-    estimates = [c["id"] for c in checks if c["evidence"] in ("estimate", "derived")]
+    estimates = [c["id"] for c in checks
+                 if c["evidence"] in ("estimate", "derived", "simulated")]
     if certified:
         line = (f"All {len(checks)} checks hold. The controller as specified meets the "
                 "assumptions and conditions of the guarantee over the region covered below.")
