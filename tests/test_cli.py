@@ -53,6 +53,37 @@ def test_seed_is_not_certified_and_says_why(seed_run):
     assert cert["repairs"]
 
 
+def test_default_run_simulates_and_reports_the_search(seed_run):
+    """The simulation stage is part of the default run: section, check, figures."""
+    _, out = seed_run
+    cert = json.loads((out / "certificate.json").read_text())
+    sim = cert["simulation"]
+    for key in ("scenarios", "integrator", "methods", "worst", "baseline", "monitors"):
+        assert key in sim
+    assert {"sigma", "x0", "max_z_after_T_z", "ratio_to_d_z", "t_entry"} <= set(sim["worst"])
+    counted = sum(m["count"] for m in sim["methods"].values())
+    assert sim["scenarios"] == counted >= 32
+    assert sim["statuses"] == {"ok": sim["scenarios"]}
+    assert sim["integrator"]["options"]["time_limit"] is None       # no clock in the result
+    check = next(c for c in cert["checks"] if c["id"] == "simulation-uub")
+    # the seed has no finite guarantee (condition (54) fails): there is no ball to test
+    assert check["holds"] is False and "no finite ultimate bound" in check["message"]
+    assert sim["baseline"]["reproduces"] is False and "NOT reproduce" in sim["baseline"]["verdict"]
+    for fig in ("comparison", "worst_z", "V", "violation"):
+        assert fig in cert["figures"]
+    assert "wall_s" not in json.dumps(sim)
+
+
+def test_no_simulate_leaves_the_certificate_analytic(tmp_path):
+    result = _run([SEED, "--quick", "--quiet", "--no-simulate", "--format", "json", "--out",
+                   tmp_path])
+    assert result.exit_code == 1
+    cert = json.loads((tmp_path / "certificate.json").read_text())
+    assert "simulation" not in cert
+    assert all(c["id"] != "simulation-uub" for c in cert["checks"])
+    assert "simulation not run" in cert["reason"]
+
+
 def test_same_spec_and_seed_give_the_same_certificate(seed_run, tmp_path):
     _, out = seed_run
     again = _run([SEED, "--quick", "--quiet", "--out", tmp_path])

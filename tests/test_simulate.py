@@ -509,3 +509,29 @@ def test_default_search_on_the_seed(seed: RobotSpec, model: Any) -> None:
     assert all(res.methods[k]["count"] > 0 for k in ("vertex", "spec-variation", "piecewise",
                                                      "smooth", "optimiser"))
     assert res.statuses == {"ok": res.scenarios}
+
+
+def test_unresolvable_loop_stops_after_the_pilot(short_setup: tuple[RobotSpec, Any, Any]
+                                                 ) -> None:
+    """A closed loop that needs more steps than the budget: the search simulates only the
+    pilot, says why, and simulation-uub cannot hold; the budget is a count, not a clock."""
+    spec, mdl, ctrl = short_setup
+    budget = SearchBudget(**(TINY.as_dict() | {"max_steps": 3, "confirm_rtol": 1e-4}))
+    g = Guarantee(**(GUARANTEE.__dict__ | {"d_z": 50.0}))
+    res = search(spec, ctrl, g, model=mdl, budget=budget, seed=1)
+    assert res.scenarios == 4
+    assert dict(res.statuses) == {"max-steps": 4}
+    assert res.methods["optimiser"]["count"] == 0
+    assert "pilot" in res.methods["optimiser"]["note"]
+    assert sum(m["count"] for m in res.methods.values()) == 4
+    assert not res.uub_holds and "max-steps" in res.uub_reason
+    assert res.worst.confirmed is None
+    json.dumps(simulation_section(res), allow_nan=False)
+
+
+def test_budget_sized_to_the_spec_count(seed: RobotSpec) -> None:
+    b = SearchBudget().sized(seed, 256)
+    # seed: 64 vertex pairs + 4 spec-variation + 24 random optimiser members + 2 x 32
+    # generations leave 100 for the random signals
+    assert (b.piecewise, b.smooth) == (50, 50)
+    assert b.time_limit is None and b.confirm_time_limit is None
