@@ -158,6 +158,18 @@ def _bench(label: str, spec: RobotSpec, ctrl: Any, model: Any, count: int, horiz
             el = max(el, float(np.nanmax(np.abs(states[i] - y))))
     print(f"  accuracy vs LSODA(rtol 1e-8) on {len(ref)} scenarios: max state error batched "
           f"{eb:.2e}, loop {el:.2e}")
+    # the same tolerance is not the same accuracy: tighten the batched run until its error
+    # is no larger than the loop's, and time it again
+    for shrink in (4.0, 16.0, 64.0):
+        o2 = IntegratorOptions(rtol=rtol / shrink, atol=atol / shrink)
+        t0 = time.perf_counter()
+        tr2 = simulate(spec, sc, ctrl, model=model, options=o2, horizon=horizon, outputs=outputs)
+        w2 = time.perf_counter() - t0
+        e2 = max(float(np.nanmax(np.abs(tr2.state()[i] - y))) for i, y in ref.items())
+        print(f"  batched at rtol {rtol / shrink:.3g}: {w2:8.2f} s, max state error {e2:.2e}; "
+              f"speed-up at this accuracy {total / w2:.1f} x")
+        if e2 <= el:
+            break
 
 
 def main() -> None:

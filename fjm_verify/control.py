@@ -259,11 +259,11 @@ class RobustController:
         in the computed-torque structure, through ü1 in h̄2.
         """
         z1 = self.z1(q, dq)
-        z2 = self.z2(q, dq, theta, dtheta, ddq)
+        u1 = self.u1(q, dq)
+        u1d = self.u1_dot(q, dq, ddq)
+        z2 = np.concatenate([theta - u1, dtheta - u1d], -1)       # (11), as z2()
         v = self.u_robust(z1, z2)
         if self.structure == "computed-torque+robust":
-            u1 = self.u1(q, dq)
-            u1d = self.u1_dot(q, dq, ddq)
             s = Subsystem2State(q, dq, theta, dtheta, ddq, np.zeros_like(q), u1, u1d,
                                 np.zeros_like(q))
             v = v - h2_nominal(self, s, z2)

@@ -483,7 +483,25 @@ def _simulation(spec: RobotSpec, model: Any, ctrl: RobustController,
                                                    progress=say)
         except FjmError as exc:
             say(f"comparison with feedback linearisation skipped: {exc}")
+    variants = []
+    if comparison is not None and ctrl.structure == "robust-only":
+        # the paper's title scheme: the same design plus the nominal compensation
+        variant = dataclasses.replace(ctrl, structure="computed-torque+robust")
+        say("comparison: the same design with the computed-torque structure")
+        try:
+            opts = sim.IntegratorOptions(rtol=1e-3, atol=1e-5, max_steps=8 * budget.max_steps)
+            cmp2 = sim.compare_with_baseline(
+                spec, variant, model=model, options=opts, progress=say,
+                assumptions=["a VARIANT, not the design under test and not certified: the "
+                             "spec's gains, P1, P2, rho1 and rho2 with the computed-torque "
+                             "structure (u1 and u add -h1bar, -h2bar of the nominal model), "
+                             "the scheme of the paper's title; integrated at rtol 1e-3"])
+            variants.append({"structure": "computed-torque+robust", **cmp2.as_dict()})
+        except FjmError as exc:
+            say(f"computed-torque variant of the comparison skipped: {exc}")
     section = _drop_timing(sim.simulation_section(found, comparison))
+    if variants:
+        section["baseline_variants"] = _drop_timing(variants)
     figs = _drop_timing(sim.figures(found, comparison))
     c = sim.uub_check(found)
     check = Check(c["id"], c["title"], c["equation"], c["holds"], c["value"], c["limit"],

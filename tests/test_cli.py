@@ -69,6 +69,10 @@ def test_default_run_simulates_and_reports_the_search(seed_run):
     # the seed has no finite guarantee (condition (54) fails): there is no ball to test
     assert check["holds"] is False and "no finite ultimate bound" in check["message"]
     assert sim["baseline"]["reproduces"] is False and "NOT reproduce" in sim["baseline"]["verdict"]
+    # the computed-torque variant of the same design does reproduce section V's claim
+    (var,) = sim["baseline_variants"]
+    assert var["structure"] == "computed-torque+robust" and var["reproduces"] is True
+    assert var["robust"]["steady_state_error"] < var["baseline"]["steady_state_error"]
     for fig in ("comparison", "worst_z", "V", "violation"):
         assert fig in cert["figures"]
     assert "wall_s" not in json.dumps(sim)

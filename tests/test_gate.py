@@ -12,44 +12,13 @@ import math
 from typing import Any
 
 import pytest
+from certs import check as _check
+from certs import make_cert
+from certs import set_margin as _set_margin
 
 from fjm_verify import gate
 from fjm_verify.errors import EXIT_INVALID, FjmError, UsageError
 from fjm_verify.gate import BaselineError, compare, exit_code, load_certificate
-
-
-def _check(cid: str, value: float, limit: float, relation: str = "<", eq: str = "(18)") -> dict:
-    margin = limit - value if relation in ("<", "<=") else value - limit
-    return {
-        "id": cid, "title": cid.replace("-", " ").title(), "equation": eq,
-        "holds": margin > 0, "value": value, "limit": limit, "relation": relation,
-        "margin": margin, "method": "sampled", "message": f"{cid}: value {value} vs {limit}",
-    }
-
-
-def make_cert(**over: Any) -> dict[str, Any]:
-    """A certified certificate: margins 0.5 / 1.0 / 2.0, d_z = 0.2, R_z = 0.1, ratio 0.5."""
-    cert: dict[str, Any] = {
-        "schema": "fjm-verify/certificate/1",
-        "verdict": "certified",
-        "reason": "all assumptions and condition (54) hold",
-        "quick": False,
-        "spec": {"path": "specs/arm.yaml", "name": "arm", "sha256": "a" * 64},
-        "constants": {"alpha": {"value": 0.3, "method": "sampled", "estimate": True,
-                                "witness": {}, "samples": 1000, "seed": 7}},
-        "checks": [
-            _check("assumption-2", 0.5, 1.0, "<", "(18)"),      # margin 0.5
-            _check("assumption-3", 0.0, -1.0, ">", "(33)"),     # margin 1.0
-            _check("assumption-4", 2.3, 0.3, ">", "(38)"),      # margin 2.0
-        ],
-        "lyapunov": {"R_z": 0.1, "d_z": 0.2, "T_z": 5.0},
-        "simulation": {"worst": {"ratio_to_d_z": 0.5}},
-        "repairs": [],
-        "provenance": {"version": "0.1.0", "seed": 7, "python": "3.11", "packages": {},
-                       "timestamp": "2024-01-01T00:00:00+00:00", "command": "fjm-verify"},
-    }
-    cert.update(over)
-    return cert
 
 
 @pytest.fixture
@@ -57,11 +26,6 @@ def base() -> dict[str, Any]:
     return make_cert()
 
 
-def _set_margin(cert: dict, cid: str, margin: float) -> None:
-    for c in cert["checks"]:
-        if c["id"] == cid:
-            c["margin"] = margin
-            c["holds"] = margin > 0
 
 
 def _metrics(changes) -> set[str]:

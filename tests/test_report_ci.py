@@ -14,51 +14,11 @@ from typing import Any
 
 import pytest
 import yaml
+from certs import make_cert
+from certs import set_margin as _set_margin
 
 from fjm_verify.gate import compare
 from fjm_verify.report import github, junit, markdown
-
-# A small certificate, built here rather than imported from test_gate.py: tests/ is not a
-# package. The numbers are arbitrary test inputs.
-
-
-def _check(cid: str, value: float, limit: float, relation: str, eq: str) -> dict[str, Any]:
-    margin = limit - value if relation in ("<", "<=") else value - limit
-    return {
-        "id": cid, "title": cid.replace("-", " ").title(), "equation": eq,
-        "holds": margin > 0, "value": value, "limit": limit, "relation": relation,
-        "margin": margin, "method": "sampled", "message": f"{cid}: value {value} vs {limit}",
-    }
-
-
-def make_cert(**over: Any) -> dict[str, Any]:
-    """A certified certificate: margins 0.5 / 1.0 / 2.0, d_z = 0.2, R_z = 0.1, ratio 0.5."""
-    cert: dict[str, Any] = {
-        "schema": "fjm-verify/certificate/1",
-        "verdict": "certified",
-        "reason": "all assumptions and condition (54) hold",
-        "quick": False,
-        "spec": {"path": "specs/arm.yaml", "name": "arm", "sha256": "a" * 64},
-        "constants": {},
-        "checks": [
-            _check("assumption-2", 0.5, 1.0, "<", "(18)"),
-            _check("assumption-3", 0.0, -1.0, ">", "(33)"),
-            _check("assumption-4", 2.3, 0.3, ">", "(38)"),
-        ],
-        "lyapunov": {"R_z": 0.1, "d_z": 0.2, "T_z": 5.0},
-        "simulation": {"worst": {"ratio_to_d_z": 0.5}},
-        "repairs": [],
-        "provenance": {"version": "0.1.0", "seed": 7, "timestamp": "2024-01-01T00:00:00+00:00"},
-    }
-    cert.update(over)
-    return cert
-
-
-def _set_margin(cert: dict[str, Any], cid: str, margin: float) -> None:
-    for c in cert["checks"]:
-        if c["id"] == cid:
-            c["margin"] = margin
-            c["holds"] = margin > 0
 
 
 @pytest.fixture

@@ -603,6 +603,10 @@ def _simulation(cert: Mapping[str, Any]) -> dict[str, Any] | None:
         if isinstance(base.get("assumptions"), Sequence):
             rows.append(Row("§V comparison: assumptions chosen here",
                             "; ".join(str(a) for a in base["assumptions"])))
+    for var in sim.get("baseline_variants") or []:
+        if isinstance(var, Mapping) and var.get("verdict"):
+            rows.append(Row(f"§V comparison, variant {var.get('structure', '')} (not the "
+                            "design under test)", str(var.get("verdict"))))
     uub = sim.get("uub")
     if isinstance(uub, Mapping) and uub.get("reason"):
         rows.append(Row("simulation-uub", str(uub.get("reason"))))
