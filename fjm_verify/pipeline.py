@@ -490,12 +490,15 @@ def _simulation(spec: RobotSpec, model: Any, ctrl: RobustController,
         say("comparison: the same design with the computed-torque structure")
         try:
             opts = sim.IntegratorOptions(rtol=1e-3, atol=1e-5, max_steps=8 * budget.max_steps)
+            corners, _ = sim.initial_box(spec, model).vertices(4, np.random.default_rng(0))
             cmp2 = sim.compare_with_baseline(
                 spec, variant, model=model, options=opts, progress=say,
+                initial=corners[[0, -1]] if corners.shape[0] > 1 else corners,
                 assumptions=["a VARIANT, not the design under test and not certified: the "
                              "spec's gains, P1, P2, rho1 and rho2 with the computed-torque "
                              "structure (u1 and u add -h1bar, -h2bar of the nominal model), "
-                             "the scheme of the paper's title; integrated at rtol 1e-3"])
+                             "the scheme of the paper's title; from the first and last vertex "
+                             "of the initial set, integrated at rtol 1e-3"])
             variants.append({"structure": "computed-torque+robust", **cmp2.as_dict()})
         except FjmError as exc:
             say(f"computed-torque variant of the comparison skipped: {exc}")
