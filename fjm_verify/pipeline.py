@@ -479,8 +479,12 @@ def _simulation(spec: RobotSpec, model: Any, ctrl: RobustController,
             tol = (1e-3, 1e-5) if options.quick else (1e-4, 1e-6)
             opts = sim.IntegratorOptions(rtol=tol[0], atol=tol[1],
                                          max_steps=8 * budget.max_steps)
-            comparison = sim.compare_with_baseline(spec, ctrl, model=model, options=opts,
-                                                   progress=say)
+            src = {1: _rho_source(spec, 1), 2: _rho_source(spec, 2)}
+            comparison = sim.compare_with_baseline(
+                spec, ctrl, model=model, options=opts, progress=say,
+                assumptions=[f"rho1 = {ctrl.rho1.describe()} ({src[1]}), rho2 = "
+                             f"{ctrl.rho2.describe()} ({src[2]}); the paper states rho1 (65)-(67) "
+                             "but not rho2"])
         except FjmError as exc:
             say(f"comparison with feedback linearisation skipped: {exc}")
     variants = []
@@ -493,7 +497,7 @@ def _simulation(spec: RobotSpec, model: Any, ctrl: RobustController,
             corners, _ = sim.initial_box(spec, model).vertices(4, np.random.default_rng(0))
             cmp2 = sim.compare_with_baseline(
                 spec, variant, model=model, options=opts, progress=say,
-                initial=corners[[0, -1]] if corners.shape[0] > 1 else corners,
+                initial=(corners[[0, -1]] if corners.shape[0] > 1 else corners).tolist(),
                 assumptions=["a VARIANT, not the design under test and not certified: the "
                              "spec's gains, P1, P2, rho1 and rho2 with the computed-torque "
                              "structure (u1 and u add -h1bar, -h2bar of the nominal model), "
@@ -510,6 +514,13 @@ def _simulation(spec: RobotSpec, model: Any, ctrl: RobustController,
     check = Check(c["id"], c["title"], c["equation"], c["holds"], c["value"], c["limit"],
                   c["relation"], c["method"], c["message"])
     return section, figs, check
+
+
+def _rho_source(spec: RobotSpec, i: int) -> str:
+    """Where bounding function ``i`` of the run came from, in words."""
+    given = getattr(spec.doc.controller, f"rho{i}")
+    return "fitted by the tool over the operating set ('auto')" if given == "auto" else \
+        "as the spec gives it"
 
 
 def _uniform_bound(result: lyap.LyapunovResult, z0: np.ndarray) -> tuple[float, str]:
