@@ -162,6 +162,7 @@ def test_diff_of_identical_certificates_passes_gate_but_keeps_verdict(seed_run):
 def test_reports_folder_default(tmp_path, monkeypatch):
     shutil.copy(SEED, tmp_path / "s.yaml")
     monkeypatch.chdir(tmp_path)
-    result = CliRunner().invoke(main, ["s.yaml", "--quick", "-q"])
+    # where the files go does not depend on the simulation; skip it to keep the suite fast
+    result = CliRunner().invoke(main, ["s.yaml", "--quick", "-q", "--no-simulate"])
     assert result.exit_code == 1
     assert (tmp_path / "reports" / "seed_2link" / "certificate.json").exists()
