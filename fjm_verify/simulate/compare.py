@@ -28,6 +28,7 @@ from ..spec import RobotSpec
 from . import signals as sg
 from .closedloop import error_coordinates
 from .core import Scenarios, Trajectories, combine, initial_box, settle_metrics, simulate
+from .core import json_number as _num
 from .integrator import IntegratorOptions
 
 Array = NDArray[np.float64]
@@ -79,14 +80,6 @@ class ControllerPerformance:
                 "settling_band": [_num(v) for v in self.bands],
                 "peak_torque": _num(self.peak_torque), "rms_torque": _num(self.rms_torque),
                 "wall_s": self.wall}
-
-
-def _num(v: Any) -> Any:
-    if isinstance(v, float | np.floating):
-        v = float(v)
-        return v if math.isfinite(v) else (None if math.isnan(v) else
-                                           ("inf" if v > 0 else "-inf"))
-    return v
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,15 @@ POST_CHUNK = 16384
 DEFAULT_OUTPUTS = 201
 
 
+def json_number(v: Any) -> Any:
+    """A float for the certificate: finite as is, NaN as None, ±inf as "inf"/"-inf"."""
+    if isinstance(v, float | np.floating):
+        v = float(v)
+        return v if math.isfinite(v) else (None if math.isnan(v) else
+                                           ("inf" if v > 0 else "-inf"))
+    return v
+
+
 # --------------------------------------------------------------------------------------------
 # Initial states
 # --------------------------------------------------------------------------------------------

@@ -37,6 +37,7 @@ from ..control import RobustController
 from ..spec import RobotSpec
 from . import signals as sg
 from .core import InitialBox, IntegratorInfo, Scenarios, Trajectories, combine, initial_box
+from .core import json_number as _num
 from .core import simulate as run_batch
 from .integrator import IntegratorOptions
 from .monitors import Guarantee, MonitorReport, MonitorResult, monitor
@@ -215,14 +216,6 @@ class WorstCase:
                 "ratio_to_d_z": _num(self.ratio_to_d_z), "t_entry": _num(self.t_entry),
                 "peak_z": _num(self.peak_z),
                 "confirmed": None if self.confirmed is None else dict(self.confirmed)}
-
-
-def _num(v: Any) -> Any:
-    if isinstance(v, float | np.floating):
-        v = float(v)
-        return v if math.isfinite(v) else (None if math.isnan(v) else
-                                           ("inf" if v > 0 else "-inf"))
-    return v
 
 
 @dataclass(frozen=True)
