@@ -502,10 +502,11 @@ def test_search_finds_the_violation_of_a_small_d_z(short_setup: tuple[RobotSpec,
 
 @pytest.mark.slow
 def test_default_search_on_the_seed(seed: RobotSpec, model: Any) -> None:
-    """The default budget: at least 256 scenarios, every method used, all complete."""
-    ctrl = _controller(seed, model, 1000.0)
-    res = search(seed, ctrl, GUARANTEE, model=model)
-    assert res.scenarios >= 256
+    """The default budget sized as the pipeline sizes it: 256 scenarios, every method used,
+    all complete within the step budget (rho2 = 60, the spec's)."""
+    ctrl = _controller(seed, model, 60.0)
+    res = search(seed, ctrl, GUARANTEE, model=model, budget=SearchBudget().sized(seed, 256))
+    assert res.scenarios == 256
     assert all(res.methods[k]["count"] > 0 for k in ("vertex", "spec-variation", "piecewise",
                                                      "smooth", "optimiser"))
     assert res.statuses == {"ok": res.scenarios}
@@ -535,3 +536,21 @@ def test_budget_sized_to_the_spec_count(seed: RobotSpec) -> None:
     # generations leave 100 for the random signals
     assert (b.piecewise, b.smooth) == (50, 50)
     assert b.time_limit is None and b.confirm_time_limit is None
+
+
+@pytest.mark.slow
+def test_single_link_ct_is_certified_with_its_simulation(tmp_path: Path) -> None:
+    """The full default run on the certified example: every check holds, simulation-uub
+    included, and the search tried the full budget."""
+    from click.testing import CliRunner
+
+    from fjm_verify.cli import main
+
+    spec = Path(__file__).resolve().parent.parent / "specs" / "single_link_ct.yaml"
+    result = CliRunner().invoke(main, [str(spec), "-q", "--format", "json", "--out",
+                                       str(tmp_path)], catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    cert = json.loads((tmp_path / "certificate.json").read_text())
+    uub = next(c for c in cert["checks"] if c["id"] == "simulation-uub")
+    assert uub["holds"] and 0 < uub["value"] < 1
+    assert cert["simulation"]["scenarios"] >= 200
