@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from fjm_verify import load_spec
 from fjm_verify.baseline import build_baseline, default_poles, gains_from_poles
 from fjm_verify.control import RhoFunction, build_controller, rho_from_spec
 from fjm_verify.errors import ModelError
@@ -28,16 +27,6 @@ from fjm_verify.spec import RobotSpec, load_spec_text
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED = ROOT / "specs" / "seed_2link.yaml"
-
-
-@pytest.fixture(scope="module")
-def seed() -> RobotSpec:
-    return load_spec(SEED)
-
-
-@pytest.fixture(scope="module")
-def model(seed: RobotSpec) -> Any:
-    return build_model(seed)
 
 
 def test_gains_from_poles() -> None:
@@ -53,73 +42,73 @@ def test_gains_from_poles() -> None:
         gains_from_poles([[-1, -1, -1]])
 
 
-def test_default_poles_are_those_of_the_robust_design(seed: RobotSpec) -> None:
+def test_default_poles_are_those_of_the_robust_design(seed_spec: RobotSpec) -> None:
     """(s^2 + 2s + 1)^2 for the seed's L11 = L12 = 1, L21 = L22 = 2."""
-    np.testing.assert_allclose(default_poles(seed), -np.ones((2, 4)), atol=1e-6)
+    np.testing.assert_allclose(default_poles(seed_spec), -np.ones((2, 4)), atol=1e-6)
 
 
-def _nominal_run(spec: RobotSpec, model: Any, x0: np.ndarray, horizon: float,
+def _nominal_run(spec: RobotSpec, seed_model: Any, x0: np.ndarray, horizon: float,
                  poles: Any = None, rtol: float = 1e-7) -> tuple[Any, Any]:
-    fl = build_baseline(spec, model, poles=poles)
+    fl = build_baseline(spec, seed_model, poles=poles)
     box = sg.param_box(spec)
     bank = sg.constant(box, np.repeat(box.nominal[None], x0.shape[0], 0), clip=False)
     sc = Scenarios(x0, bank, ("nominal",) * x0.shape[0])
-    tr = simulate(spec, sc, fl, model=model, horizon=horizon, outputs=11,
+    tr = simulate(spec, sc, fl, model=seed_model, horizon=horizon, outputs=11,
                   options=IntegratorOptions(rtol=rtol, atol=rtol * 1e-2))
     return fl, tr
 
 
 @pytest.mark.parametrize("poles", [None, [[-2.0, -1.5, -1 + 1j, -1 - 1j]] * 2])
-def test_exact_on_the_nominal_plant(seed: RobotSpec, model: Any, poles: Any) -> None:
+def test_exact_on_the_nominal_plant(seed_spec: RobotSpec, seed_model: Any, poles: Any) -> None:
     """Zero uncertainty (true parameters = the nominal ones, biased nominal included): each
     joint's error follows the designed linear dynamics to integration accuracy."""
-    n = seed.n
+    n = seed_spec.n
     x0 = np.zeros((2, 4 * n))
-    x0[:, :n] = seed.setpoint + np.array([[-0.5, 0.3], [0.2, -0.4]])
+    x0[:, :n] = seed_spec.setpoint + np.array([[-0.5, 0.3], [0.2, -0.4]])
     x0[:, n:2 * n] = [[0.1, -0.2], [0.0, 0.3]]
     x0[:, 2 * n:3 * n] = x0[:, :n] + [[0.05, -0.02], [0.0, 0.01]]
-    fl, tr = _nominal_run(seed, model, x0, 1.0, poles)
+    fl, tr = _nominal_run(seed_spec, seed_model, x0, 1.0, poles)
     assert tr.status == ("ok", "ok")
-    n = seed.n
+    n = seed_spec.n
     acc, jerk, _ = fl.derivatives(x0[:, :n], x0[:, n:2 * n], x0[:, 2 * n:3 * n], x0[:, 3 * n:])
     for s in range(2):
         for i in range(n):
             k = fl.gains[i]
             a = np.array([[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], -k])
-            e0 = np.array([x0[s, i] - seed.setpoint[i], x0[s, n + i], acc[s, i], jerk[s, i]])
+            e0 = np.array([x0[s, i] - seed_spec.setpoint[i], x0[s, n + i], acc[s, i], jerk[s, i]])
             lin = np.array([(scipy.linalg.expm(a * t) @ e0)[0] for t in tr.t])
-            err = tr.q[s, :, i] - seed.setpoint[i]
+            err = tr.q[s, :, i] - seed_spec.setpoint[i]
             np.testing.assert_allclose(err, lin, rtol=0, atol=1e-6)
 
 
-def test_not_exact_under_uncertainty(seed: RobotSpec, model: Any) -> None:
+def test_not_exact_under_uncertainty(seed_spec: RobotSpec, seed_model: Any) -> None:
     """With the true (biased-away) parameters the linear dynamics are no longer exact."""
-    n = seed.n
+    n = seed_spec.n
     x0 = np.zeros((1, 4 * n))
-    x0[:, :n] = seed.setpoint + np.array([-0.5, 0.3])
+    x0[:, :n] = seed_spec.setpoint + np.array([-0.5, 0.3])
     x0[:, 2 * n:3 * n] = x0[:, :n]
-    fl = build_baseline(seed, model)
-    box = sg.param_box(seed)
+    fl = build_baseline(seed_spec, seed_model)
+    box = sg.param_box(seed_spec)
     sc = Scenarios(x0, sg.constant(box, box.upper[None]), ("upper",))
-    tr = simulate(seed, sc, fl, model=model, horizon=1.0, outputs=11,
+    tr = simulate(seed_spec, sc, fl, model=seed_model, horizon=1.0, outputs=11,
                   options=IntegratorOptions(rtol=1e-5, atol=1e-7))
-    _, ref = _nominal_run(seed, model, x0, 1.0, rtol=1e-5)
+    _, ref = _nominal_run(seed_spec, seed_model, x0, 1.0, rtol=1e-5)
     assert np.abs(tr.q[0] - ref.q[0]).max() > 1e-3
 
 
-def test_baseline_uses_only_the_nominal_model(seed: RobotSpec, model: Any) -> None:
+def test_baseline_uses_only_the_nominal_model(seed_spec: RobotSpec, seed_model: Any) -> None:
     """The torque does not depend on a measured acceleration (it is ignored)."""
-    fl = build_baseline(seed, model)
+    fl = build_baseline(seed_spec, seed_model)
     rng = np.random.default_rng(0)
     q, dq, th, dth = (rng.standard_normal((3, 2)) for _ in range(4))
     u1 = fl.u(q, dq, th, dth, rng.standard_normal((3, 2)))
     u2 = fl.u(q, dq, th, dth, None)
     np.testing.assert_array_equal(u1, u2)
-    alt = build_baseline(seed, model, nominal={"links[0].joint.stiffness": 1.0})
+    alt = build_baseline(seed_spec, seed_model, nominal={"links[0].joint.stiffness": 1.0})
     assert alt.kbar[0] == 1.0 and np.abs(alt.u(q, dq, th, dth) - u1).max() > 1e-6
 
 
-def test_seed_comparison_structure(seed: RobotSpec) -> None:
+def test_seed_comparison_structure(seed_spec: RobotSpec) -> None:
     """Short horizon, one initial state: the comparison's numbers and figure layout."""
     text = SEED.read_text().replace("horizon: 20.0", "horizon: 2.0")
     spec = load_spec_text(text, "seed_short.yaml")

@@ -19,7 +19,6 @@ import pytest
 import scipy.linalg
 from scipy.integrate import solve_ivp
 
-from fjm_verify import load_spec
 from fjm_verify.baseline import build_baseline
 from fjm_verify.control import RhoFunction, build_controller, rho_from_spec
 from fjm_verify.model import build_model
@@ -67,30 +66,20 @@ def _short(horizon: float) -> RobotSpec:
     return load_spec_text(text, "seed_short.yaml")
 
 
-@pytest.fixture(scope="module")
-def seed() -> RobotSpec:
-    return load_spec(SEED)
-
-
-@pytest.fixture(scope="module")
-def model(seed: RobotSpec) -> Any:
-    return build_model(seed)
-
-
-def _controller(spec: RobotSpec, model: Any, rho2: float) -> Any:
+def _controller(spec: RobotSpec, seed_model: Any, rho2: float) -> Any:
     ctl = spec.doc.controller
-    return build_controller(spec, model, _lyap(ctl.L11, ctl.L21), _lyap(ctl.L12, ctl.L22),
+    return build_controller(spec, seed_model, _lyap(ctl.L11, ctl.L21), _lyap(ctl.L12, ctl.L22),
                             rho_from_spec(spec, 1),
                             RhoFunction("norm2-polynomial", 2, (rho2,), spec.n))
 
 
 @pytest.fixture(scope="module")
-def robust(seed: RobotSpec, model: Any) -> Any:
-    return _controller(seed, model, 30.0)
+def robust(seed_spec: RobotSpec, seed_model: Any) -> Any:
+    return _controller(seed_spec, seed_model, 30.0)
 
 
-def _scenarios(spec: RobotSpec, count: int, seed: int = 0) -> Scenarios:
-    rng = np.random.default_rng(seed)
+def _scenarios(spec: RobotSpec, count: int, seed_spec: int = 0) -> Scenarios:
+    rng = np.random.default_rng(seed_spec)
     box = param_box(spec)
     ini = initial_box(spec)
     h = float(spec.doc.verification.horizon)
@@ -151,7 +140,7 @@ def test_integrator_on_stiff_van_der_pol_matches_radau() -> None:
     assert res.steps[2] < res.steps[0]
 
 
-def test_integrator_matches_solve_ivp_on_the_seed(seed: RobotSpec, model: Any,
+def test_integrator_matches_solve_ivp_on_the_seed(seed_spec: RobotSpec, seed_model: Any,
                                                   robust: Any) -> None:
     """The seed's closed loop (robust-only controller, time-varying σ): state error <= 1e-6
     against solve_ivp (LSODA) at rtol 1e-10, two scenarios batched.
@@ -159,8 +148,8 @@ def test_integrator_matches_solve_ivp_on_the_seed(seed: RobotSpec, model: Any,
     (Tolerances much below 1e-9 are not meaningful here: u̇1 is a central difference in the
     control stage, whose rounding noise, about 1e-10 relative, then dominates the local
     error of any integrator.)"""
-    sc = _scenarios(seed, 2)
-    loop = ClosedLoop(model, (robust,), sc.signals, "measured")
+    sc = _scenarios(seed_spec, 2)
+    loop = ClosedLoop(seed_model, (robust,), sc.signals, "measured")
     t_out = np.linspace(0.0, 0.3, 4)
     res = integrate(loop.rhs, sc.x0, t_out, IntegratorOptions(rtol=1e-7, atol=1e-9))
     assert res.status_names == ["ok", "ok"]
@@ -174,18 +163,18 @@ def test_integrator_matches_solve_ivp_on_the_seed(seed: RobotSpec, model: Any,
         assert err <= 1e-6, f"scenario {i}: max state error {err:.3g}"
 
 
-def test_simulate_trajectories_fields(seed: RobotSpec, model: Any, robust: Any) -> None:
-    sc = _scenarios(seed, 3)
-    tr = simulate(seed, sc, robust, model=model, horizon=0.5, outputs=11,
+def test_simulate_trajectories_fields(seed_spec: RobotSpec, seed_model: Any, robust: Any) -> None:
+    sc = _scenarios(seed_spec, 3)
+    tr = simulate(seed_spec, sc, robust, model=seed_model, horizon=0.5, outputs=11,
                   options=IntegratorOptions(rtol=1e-4, atol=1e-6))
-    n = seed.n
+    n = seed_spec.n
     assert tr.status == ("ok",) * 3
     assert tr.q.shape == (3, 11, n) and tr.u.shape == (3, 11, n)
     assert tr.z is not None and tr.z.shape == (3, 11, 4 * n)
     assert tr.V is not None and np.all(tr.V > 0)
     np.testing.assert_allclose(tr.q[:, 0], sc.x0[:, :n])
     # z1 = (q - q_d, dq) exactly
-    np.testing.assert_allclose(tr.z[..., :n], tr.q - seed.setpoint, atol=1e-14)
+    np.testing.assert_allclose(tr.z[..., :n], tr.q - seed_spec.setpoint, atol=1e-14)
     # V = z1'P1z1 + z2'P2z2
     z1, z2 = tr.z[..., :2 * n], tr.z[..., 2 * n:]
     v = (np.einsum("sti,ij,stj->st", z1, robust.P1, z1)
@@ -197,28 +186,29 @@ def test_simulate_trajectories_fields(seed: RobotSpec, model: Any, robust: Any) 
     np.testing.assert_allclose(tr.u[:, k], u, rtol=1e-12)
 
 
-def test_public_name_fjm_verify_simulate_is_the_function(seed: RobotSpec, model: Any,
+def test_public_name_fjm_verify_simulate_is_the_function(seed_spec: RobotSpec, seed_model: Any,
                                                          robust: Any) -> None:
     import fjm_verify
 
-    sc = _scenarios(seed, 2)
+    sc = _scenarios(seed_spec, 2)
     opts = IntegratorOptions(rtol=1e-4, atol=1e-6)
-    a = fjm_verify.simulate(seed, sc, robust, model=model, horizon=0.2, outputs=5, options=opts)
-    b = simulate(seed, sc, robust, model=model, horizon=0.2, outputs=5, options=opts)
+    a = fjm_verify.simulate(seed_spec, sc, robust, model=seed_model, horizon=0.2, outputs=5,
+                            options=opts)
+    b = simulate(seed_spec, sc, robust, model=seed_model, horizon=0.2, outputs=5, options=opts)
     np.testing.assert_array_equal(a.q, b.q)
     assert a.status == ("ok", "ok")
     assert fjm_verify.simulate.Scenarios is type(sc)
 
 
-def test_nominal_model_information_differs_from_measured(seed: RobotSpec, model: Any,
+def test_nominal_model_information_differs_from_measured(seed_spec: RobotSpec, seed_model: Any,
                                                          robust: Any) -> None:
     """Pitfall 3: with the nominal-model estimate of q̈ the controller computes something else
     (the seed's nominal model is biased), so the trajectories differ."""
-    sc = _scenarios(seed, 1)
+    sc = _scenarios(seed_spec, 1)
     opts = IntegratorOptions(rtol=1e-5, atol=1e-7)
-    a = simulate(seed, sc, robust, model=model, horizon=0.5, outputs=6, options=opts,
+    a = simulate(seed_spec, sc, robust, model=seed_model, horizon=0.5, outputs=6, options=opts,
                  information="measured")
-    b = simulate(seed, sc, robust, model=model, horizon=0.5, outputs=6, options=opts,
+    b = simulate(seed_spec, sc, robust, model=seed_model, horizon=0.5, outputs=6, options=opts,
                  information="nominal-model")
     assert a.information == "measured" and b.information == "nominal-model"
     assert np.abs(a.theta[0, -1] - b.theta[0, -1]).max() > 1e-4
@@ -244,17 +234,17 @@ class _NaNBeyond:
         return out
 
 
-def test_divergence_and_nan_are_reported_per_scenario(seed: RobotSpec, model: Any,
+def test_divergence_and_nan_are_reported_per_scenario(seed_spec: RobotSpec, seed_model: Any,
                                                       robust: Any) -> None:
     """One batch: a diverging loop, a NaN-producing one and the robust controller; each ends
     with its own status, the healthy one completes, nothing raises."""
-    box = param_box(seed)
-    ini = initial_box(seed)
+    box = param_box(seed_spec)
+    ini = initial_box(seed_spec)
     x0 = ini.state(np.array([[0.5, 0.5, 0, 0, 0, 0, 0, 0]] * 3))
     x0[:, 4:6] = x0[:, 0:2]         # springs relaxed: the arm sags, the NaN law trips
     sc = Scenarios(x0, sg.concat([sg.constant(box, box.midpoint[None])] * 3), ("t",) * 3)
-    tr = simulate(seed, sc, [_Unstable(), _NaNBeyond(), robust], assign=[0, 1, 2],
-                  model=model, horizon=3.0, outputs=31,
+    tr = simulate(seed_spec, sc, [_Unstable(), _NaNBeyond(), robust], assign=[0, 1, 2],
+                  model=seed_model, horizon=3.0, outputs=31,
                   options=IntegratorOptions(rtol=1e-4, atol=1e-6, divergence_limit=1e3))
     assert tr.status[0] == "diverged"
     assert tr.status[1] in ("non-finite", "step-underflow")
@@ -264,14 +254,15 @@ def test_divergence_and_nan_are_reported_per_scenario(seed: RobotSpec, model: An
     assert tr.controllers == ("feedback-linearisation",) * 2 + ("robust",)
 
 
-def test_mixed_batch_equals_separate_runs(seed: RobotSpec, model: Any, robust: Any) -> None:
+def test_mixed_batch_equals_separate_runs(seed_spec: RobotSpec, seed_model: Any, robust: Any
+                                          ) -> None:
     """Per-scenario steps: sharing a batch with another controller changes nothing."""
-    sc = _scenarios(seed, 2)
-    fl = build_baseline(seed, model)
+    sc = _scenarios(seed_spec, 2)
+    fl = build_baseline(seed_spec, seed_model)
     opts = IntegratorOptions(rtol=1e-5, atol=1e-7)
-    alone = simulate(seed, sc, robust, model=model, horizon=0.5, outputs=6, options=opts)
-    mixed = simulate(seed, combine([sc, sc]), [robust, fl], assign=[0, 0, 1, 1], model=model,
-                     horizon=0.5, outputs=6, options=opts)
+    alone = simulate(seed_spec, sc, robust, model=seed_model, horizon=0.5, outputs=6, options=opts)
+    mixed = simulate(seed_spec, combine([sc, sc]), [robust, fl], assign=[0, 0, 1, 1],
+                     model=seed_model, horizon=0.5, outputs=6, options=opts)
     np.testing.assert_allclose(mixed.state()[:2], alone.state(), rtol=0, atol=1e-12)
     assert np.abs(mixed.q[2:, -1] - alone.q[:, -1]).max() > 1e-6
 
@@ -297,8 +288,8 @@ def _check_bank(bank: sg.SignalBank, horizon: float) -> None:
         np.testing.assert_allclose(r, fd, rtol=0, atol=1e-6 * max(1.0, box.rate.max()))
 
 
-def test_generated_signals_respect_range_and_rate(seed: RobotSpec) -> None:
-    box = param_box(seed)
+def test_generated_signals_respect_range_and_rate(seed_spec: RobotSpec) -> None:
+    box = param_box(seed_spec)
     rng = np.random.default_rng(3)
     h = 20.0
     assert box.rate.max() == pytest.approx(0.2)
@@ -310,9 +301,9 @@ def test_generated_signals_respect_range_and_rate(seed: RobotSpec) -> None:
     _check_bank(sg.piecewise_from_unit(box, u, h, 3), h)
 
 
-def test_piecewise_signals_reach_their_levels(seed: RobotSpec) -> None:
+def test_piecewise_signals_reach_their_levels(seed_spec: RobotSpec) -> None:
     """A level change ramps at exactly the rate bound and then holds the new level."""
-    box = param_box(seed)
+    box = param_box(seed_spec)
     u = np.zeros((1, box.size, 2))
     u[0, :, 1] = 1.0                                       # min -> max at t = 10 s
     bank = sg.piecewise_from_unit(box, u, 20.0, 1)
@@ -327,8 +318,8 @@ def test_piecewise_signals_reach_their_levels(seed: RobotSpec) -> None:
     assert r.max() == pytest.approx(rate, rel=1e-5)
 
 
-def test_vertices_cap(seed: RobotSpec) -> None:
-    box = param_box(seed)
+def test_vertices_cap(seed_spec: RobotSpec) -> None:
+    box = param_box(seed_spec)
     rng = np.random.default_rng(0)
     v, complete = sg.vertices(box, 64, rng)
     assert complete and v.shape[0] == 2 ** int(box.free.sum()) == 16
@@ -338,16 +329,16 @@ def test_vertices_cap(seed: RobotSpec) -> None:
     assert np.all((v2 == box.lower) | (v2 == box.upper))
 
 
-def test_initial_box_round_trip(seed: RobotSpec) -> None:
-    ini = initial_box(seed)
+def test_initial_box_round_trip(seed_spec: RobotSpec) -> None:
+    ini = initial_box(seed_spec)
     rng = np.random.default_rng(1)
     u = ini.random(5, rng)
     np.testing.assert_allclose(ini.unit(ini.state(u)), u, atol=1e-12)
     x = ini.state(u)
-    assert np.all(np.abs(x[:, :2] - seed.setpoint) <= 0.5 + 1e-12)
+    assert np.all(np.abs(x[:, :2] - seed_spec.setpoint) <= 0.5 + 1e-12)
     # at rest, springs holding gravity in the nominal model (as the analysis's initial set)
     from fjm_verify.control import static_deflection
-    static = static_deflection(build_model(seed), x[:, :2], None)
+    static = static_deflection(build_model(seed_spec), x[:, :2], None)
     assert np.abs(static).max() > 0.1
     np.testing.assert_allclose(x[:, 4:6], x[:, :2] + static, atol=1e-12)
     verts, complete = ini.vertices(16, rng)
@@ -370,12 +361,12 @@ def test_settle_metrics_on_an_exponential() -> None:
 # --------------------------------------------------------------------------------------------
 
 
-def test_lyapunov_derivative_matches_the_slope_of_v(seed: RobotSpec, model: Any,
+def test_lyapunov_derivative_matches_the_slope_of_v(seed_spec: RobotSpec, seed_model: Any,
                                                     robust: Any) -> None:
-    sc = _scenarios(seed, 2)
-    tr = simulate(seed, sc, robust, model=model, horizon=0.5, outputs=201,
+    sc = _scenarios(seed_spec, 2)
+    tr = simulate(seed_spec, sc, robust, model=seed_model, horizon=0.5, outputs=201,
                   options=IntegratorOptions(rtol=1e-7, atol=1e-9))
-    vdot = lyapunov_derivative(tr, robust, model)
+    vdot = lyapunov_derivative(tr, robust, seed_model)
     assert tr.V is not None
     v, dt = tr.V, tr.t[1] - tr.t[0]
     fd = (-v[:, 4:] + 8 * v[:, 3:-1] - 8 * v[:, 1:-3] + v[:, :-4]) / (12 * dt)  # 4th order
@@ -383,21 +374,21 @@ def test_lyapunov_derivative_matches_the_slope_of_v(seed: RobotSpec, model: Any,
     np.testing.assert_allclose(vdot[:, 2:-2][:, 20:], fd[:, 20:], rtol=0, atol=1e-3 * scale)
 
 
-def test_monitor_catches_a_too_small_rho2(seed: RobotSpec, model: Any) -> None:
+def test_monitor_catches_a_too_small_rho2(seed_spec: RobotSpec, seed_model: Any) -> None:
     """||h2|| is of order 1-10 on the seed: rho2 = 0.01 cannot dominate it, rho2 = 1e3 does."""
-    sc = _scenarios(seed, 2)
+    sc = _scenarios(seed_spec, 2)
     opts = IntegratorOptions(rtol=1e-4, atol=1e-6)
-    small = _controller(seed, model, 0.01)
-    tr = simulate(seed, sc, small, model=model, horizon=0.5, outputs=11, options=opts)
-    rep = monitor(tr, small, GUARANTEE, model=model)
+    small = _controller(seed_spec, seed_model, 0.01)
+    tr = simulate(seed_spec, sc, small, model=seed_model, horizon=0.5, outputs=11, options=opts)
+    rep = monitor(tr, small, GUARANTEE, model=seed_model)
     h2 = rep.get("h2-bound")
     assert not h2.holds and h2.violations > 0 and h2.first is not None
     assert h2.first.value > h2.first.bound
-    assert 0.0 <= h2.first.t <= 0.5 and len(h2.first.state["q"]) == seed.n
-    assert set(h2.first.sigma) == set(param_box(seed).names)
-    big = _controller(seed, model, 1e3)
-    tr2 = simulate(seed, sc, big, model=model, horizon=0.5, outputs=11, options=opts)
-    rep2 = monitor(tr2, big, GUARANTEE, model=model)
+    assert 0.0 <= h2.first.t <= 0.5 and len(h2.first.state["q"]) == seed_spec.n
+    assert set(h2.first.sigma) == set(param_box(seed_spec).names)
+    big = _controller(seed_spec, seed_model, 1e3)
+    tr2 = simulate(seed_spec, sc, big, model=seed_model, horizon=0.5, outputs=11, options=opts)
+    rep2 = monitor(tr2, big, GUARANTEE, model=seed_model)
     assert rep2.get("h2-bound").holds
     assert rep2.get("h2-bound").worst_ratio < 1.0
     # Assumption 2 fails on the seed (c1 < 0): the h1 monitor cannot hold, and says why
@@ -407,16 +398,16 @@ def test_monitor_catches_a_too_small_rho2(seed: RobotSpec, model: Any) -> None:
     json.dumps(rep.as_dict(), allow_nan=False)
 
 
-def test_monitor_operating_set(seed: RobotSpec, model: Any, robust: Any) -> None:
-    sc = _scenarios(seed, 1)
-    tr = simulate(seed, sc, robust, model=model, horizon=0.3, outputs=4,
+def test_monitor_operating_set(seed_spec: RobotSpec, seed_model: Any, robust: Any) -> None:
+    sc = _scenarios(seed_spec, 1)
+    tr = simulate(seed_spec, sc, robust, model=seed_model, horizon=0.3, outputs=4,
                   options=IntegratorOptions(rtol=1e-4, atol=1e-6))
     zmax = float(np.nanmax(tr.znorm))
     tight = Guarantee(d_z=1.0, T_z=0.0, c1=1.0, c2=1.0, z_radius=0.5 * zmax)
-    rep = monitor(tr, robust, tight, model=model)
+    rep = monitor(tr, robust, tight, model=seed_model)
     assert not rep.get("operating-set").holds
     loose = Guarantee(d_z=1.0, T_z=0.0, c1=1.0, c2=1.0, z_radius=2.0 * zmax)
-    assert monitor(tr, robust, loose, model=model).get("operating-set").holds
+    assert monitor(tr, robust, loose, model=seed_model).get("operating-set").holds
 
 
 # --------------------------------------------------------------------------------------------
@@ -501,11 +492,12 @@ def test_search_finds_the_violation_of_a_small_d_z(short_setup: tuple[RobotSpec,
 
 
 @pytest.mark.slow
-def test_default_search_on_the_seed(seed: RobotSpec, model: Any) -> None:
+def test_default_search_on_the_seed(seed_spec: RobotSpec, seed_model: Any) -> None:
     """The default budget sized as the pipeline sizes it: 256 scenarios, every method used,
     all complete within the step budget (rho2 = 60, the spec's)."""
-    ctrl = _controller(seed, model, 60.0)
-    res = search(seed, ctrl, GUARANTEE, model=model, budget=SearchBudget().sized(seed, 256))
+    ctrl = _controller(seed_spec, seed_model, 60.0)
+    res = search(seed_spec, ctrl, GUARANTEE, model=seed_model,
+                 budget=SearchBudget().sized(seed_spec, 256))
     assert res.scenarios == 256
     assert all(res.methods[k]["count"] > 0 for k in ("vertex", "spec-variation", "piecewise",
                                                      "smooth", "optimiser"))
@@ -530,8 +522,8 @@ def test_unresolvable_loop_stops_after_the_pilot(short_setup: tuple[RobotSpec, A
     json.dumps(simulation_section(res), allow_nan=False)
 
 
-def test_budget_sized_to_the_spec_count(seed: RobotSpec) -> None:
-    b = SearchBudget().sized(seed, 256)
+def test_budget_sized_to_the_spec_count(seed_spec: RobotSpec) -> None:
+    b = SearchBudget().sized(seed_spec, 256)
     # seed: 64 vertex pairs + 4 spec-variation + 24 random optimiser members + 2 x 32
     # generations leave 100 for the random signals
     assert (b.piecewise, b.smooth) == (50, 50)
