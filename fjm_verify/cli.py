@@ -6,12 +6,19 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import math
 import os
 import shlex
 import shutil
+import signal
 import sys
+import tempfile
+import threading
 import time
+import traceback
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,6 +32,8 @@ from .errors import (
     EXIT_INVALID,
     EXIT_NOT_CERTIFIED,
     FjmError,
+    SpecError,
+    UsageError,
 )
 
 EXIT_CODES_HELP = f"""
@@ -33,7 +42,8 @@ Exit codes:
   {EXIT_CERTIFIED}  certified: every assumption and condition holds
   {EXIT_NOT_CERTIFIED}  not certified: a check fails (the report says why and what would repair it)
   {EXIT_INVALID}  invalid spec or usage (every problem is listed, with file, line and field)
-  {EXIT_INCOMPLETE}  could not complete (e.g. a solver failed or its answer did not re-check)
+  {EXIT_INCOMPLETE}  could not complete: a solver failed or its answer did not re-check, the run
+     was interrupted (Ctrl-C, SIGTERM), or an internal error (a bug; --debug shows it)
 """
 
 
@@ -71,8 +81,13 @@ class _Progress:
         self.live = not quiet and progress_enabled(sys.stderr)
         self.start = time.perf_counter()
         self.drawn = False
+        self.stage = "start"
+        """The stage of the last message (its text before ':'), named by an internal error."""
 
     def __call__(self, msg: str) -> None:
+        head, sep, _ = msg.partition(":")
+        if sep and len(head) <= 40:
+            self.stage = head
         if self.quiet:
             return
         if self.live:
@@ -95,13 +110,17 @@ def _progress(quiet: bool) -> _Progress:
     return _Progress(quiet)
 
 
+_DEBUG_HELP = ("On an internal error (a bug, exit 3), print the Python traceback as well as "
+               "the one-line message.")
+
+
 @main.command("verify", epilog=EXIT_CODES_HELP)
 @click.argument("spec_paths", metavar="SPEC...", nargs=-1, required=True,
                 type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Folder for the certificate [default: reports/<spec name>/; with several "
                    "specs, DIR/<spec name>/].")
-@click.option("--seed", type=click.IntRange(min=0), default=None,
+@click.option("--seed", type=click.IntRange(min=0, max=2**63 - 1), default=None,
               help="Seed of every random draw [default: the spec's verification.seed].")
 @click.option("--quick", is_flag=True,
               help="Reduced sample counts (for CI); recorded in the certificate and its verdict.")
@@ -111,7 +130,8 @@ def _progress(quiet: bool) -> _Progress:
                    "the certificate analytic only and says so.")
 @click.option("--format", "formats", type=click.Choice(["json", "html", "pdf"]), multiple=True,
               default=("json", "html", "pdf"), show_default=True,
-              help="Certificate formats to write (repeat the option for several).")
+              help="Certificate formats to write (repeat the option for several); formats of "
+                   "an earlier run in the folder that this run does not write are removed.")
 @click.option("--baseline", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="A previous certificate.json of the same spec: exit 1 when the guarantee "
                    "regressed beyond --max-regression.")
@@ -124,33 +144,28 @@ def _progress(quiet: bool) -> _Progress:
               default=None, help="Write a markdown summary (also appended to "
                                  "$GITHUB_STEP_SUMMARY when set).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
+@click.option("--debug", is_flag=True, help=_DEBUG_HELP)
 def verify_cmd(spec_paths: tuple[Path, ...], out_dir: Path | None, seed: int | None,
                quick: bool, simulate: bool, formats: tuple[str, ...], baseline: Path | None,
                max_regression: float, junit_path: Path | None, summary_path: Path | None,
-               quiet: bool) -> None:
+               quiet: bool, debug: bool) -> None:
     """Verify each SPEC: constants, checks, certificate; print a table of every check.
 
-    With several specs the exit code is the worst of them.
+    Every input is checked before any work starts: the specs, the output folders and files
+    (created and written to once), the baseline and the option values. With several specs
+    the exit code is the worst of them.
     """
     say = _progress(quiet)
-    if len(spec_paths) > 1 and (baseline or junit_path or summary_path):
-        click.echo("fjm-verify: error: --baseline, --junit and --summary take a single SPEC",
-                   err=True)
-        sys.exit(EXIT_INVALID)
-    codes = []
-    for spec_path in spec_paths:
-        several = len(spec_paths) > 1
-        opts = _Outputs(None if several else out_dir, out_dir if several else None, formats,
-                        baseline, max_regression, junit_path, summary_path)
-        codes.append(_run_guarded(
-            lambda p=spec_path, o=opts: _verify(p, o, seed, quick, simulate, say)))
-    sys.exit(max(codes))
+    formats = tuple(dict.fromkeys(formats))
+    opts = _Outputs(out_dir, formats, baseline, max_regression, junit_path, summary_path)
+    with _signals_as_interrupts():
+        sys.exit(_run_guarded(lambda: _verify_all(spec_paths, opts, seed, quick, simulate,
+                                                  say, debug), say, debug))
 
 
 @dataclass(frozen=True)
 class _Outputs:
     out_dir: Path | None
-    parent_dir: Path | None
     formats: tuple[str, ...]
     baseline: Path | None
     max_regression: float
@@ -158,60 +173,161 @@ class _Outputs:
     summary_path: Path | None
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled as an interrupt: exit 3, no half-written certificate."""
+
+
+@contextlib.contextmanager
+def _signals_as_interrupts() -> Iterator[None]:
+    """Turn SIGTERM into :class:`Terminated` while the block runs (SIGINT already raises
+    KeyboardInterrupt), so that both stop the run the same way."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def on_term(signum: int, frame: Any) -> None:
+        raise Terminated()
+
+    old = signal.signal(signal.SIGTERM, on_term)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _probe_folder(path: Path, option: str) -> None:
+    """Create ``path`` and write (then remove) a file in it, or raise UsageError."""
+    try:
+        if path.exists() and not path.is_dir():
+            raise UsageError(f"{option} {path}: exists and is not a folder")
+        path.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix=".fjm-verify-probe-", dir=path)
+        os.close(fd)
+        os.unlink(name)
+    except OSError as exc:
+        raise UsageError(f"{option} {path}: cannot write there: {exc.strerror or exc}") \
+            from None
+
+
+def _probe_file(path: Path, option: str) -> None:
+    """Check that the file ``path`` can be written (its folder is probed), or raise."""
+    if path.is_dir():
+        raise UsageError(f"{option} {path}: is a folder, expected a file path")
+    try:
+        _probe_folder(path.parent, option)
+    except UsageError as exc:
+        raise UsageError(f"{option} {path}: cannot be written ({exc})") from None
+
+
+def _out_folder(spec: Any, o: _Outputs, several: bool) -> Path:
+    if o.out_dir is not None and not several:
+        return o.out_dir
+    return (o.out_dir or Path("reports")) / spec.name
+
+
+def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, quick: bool,
+                simulate: bool, say: _Progress, debug: bool) -> int:
+    """Check every input, then verify each spec in turn."""
+    from . import gate
+    from .spec import load_spec
+
+    say.stage = "command line"
+    several = len(spec_paths) > 1
+    if several and (o.baseline or o.junit_path or o.summary_path):
+        raise UsageError("--baseline, --junit and --summary take a single SPEC")
+    if not math.isfinite(o.max_regression):
+        raise UsageError(f"--max-regression: expected a finite percentage, got "
+                         f"{o.max_regression}")
+    say.stage = "spec"
+    specs, errors = [], []
+    for path in spec_paths:
+        try:
+            specs.append(load_spec(path))
+        except SpecError as problem:
+            errors.append(problem)
+    if errors:
+        for failure in errors:
+            click.echo(f"fjm-verify: error: {failure}", err=True)
+        return EXIT_INVALID
+    say.stage = "outputs"
+    folders = [_out_folder(spec, o, several) for spec in specs]
+    seen: dict[Path, Any] = {}
+    for spec, folder in zip(specs, folders, strict=True):
+        key = Path(os.path.abspath(folder))
+        if key in seen:
+            raise UsageError(f"{seen[key].path} and {spec.path} are both named "
+                             f"{spec.name!r}: their certificates would overwrite each other in "
+                             f"{folder}; rename one (its 'name' field) or verify them apart")
+        seen[key] = spec
+    for folder in folders:
+        _probe_folder(folder, "--out")
+    for target, option in ((o.junit_path, "--junit"), (o.summary_path, "--summary")):
+        if target is not None:
+            _probe_file(target, option)
+    old = None
+    if o.baseline is not None:
+        say.stage = "baseline"
+        old = gate.load_certificate(o.baseline)
+        gate.check_baseline(old, specs[0].name, str(o.baseline))
+    codes = []
+    for spec, folder in zip(specs, folders, strict=True):
+        codes.append(_run_guarded(
+            lambda s=spec, f=folder: _verify(s, f, o, old, seed, quick, simulate, say),
+            say, debug, reraise_interrupt=True))
+    return max(codes)
+
+
 def _write_text(path: Path, text: str) -> None:
     from .report.github import OutputError
 
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text, encoding="utf-8")
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(path)
     except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
         raise OutputError(f"{path}: cannot write: {exc.strerror}") from None
 
 
-def _verify(spec_path: Path, o: _Outputs, seed: int | None, quick: bool, simulate: bool,
-            say: Any) -> int:
+def _verify(spec: Any, out: Path, o: _Outputs, old: Any, seed: int | None, quick: bool,
+            simulate: bool, say: _Progress) -> int:
     from . import gate
     from .pipeline import RunOptions, verify
-    from .report import github, junit, markdown
-    from .report.certificate import to_jsonable, write_json
+    from .report import bundle, github, junit, markdown
+    from .report.certificate import dumps, to_jsonable
     from .report.github import colour_enabled
     from .report.table import render_table
-    from .spec import load_spec
 
-    spec = load_spec(spec_path)
-    old = None
-    if o.baseline is not None:
-        old = gate.load_certificate(o.baseline)
-        gate.check_baseline(old, spec.name, str(o.baseline))
     command = "fjm-verify " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:
         cert = verify(spec, RunOptions(seed=seed, quick=quick, command=command,
                                          simulate=simulate), progress=say)
     finally:
         say.done()
-    if o.out_dir is not None:
-        out = o.out_dir
-    else:
-        out = (o.parent_dir or Path("reports")) / spec.name
     data = to_jsonable(cert.as_dict())
-    # JSON first, always: a report that fails to render loses no work.
-    written = [write_json(cert, out / "certificate.json")]
+    # every format is rendered in memory first; the set is written all at once, or not at all
+    files = {bundle.FILES["json"]: dumps(cert).encode("utf-8")}
     if {"html", "pdf"} & set(o.formats):
-        from .report.html import render_html, write_html
+        from .report.html import render_html
 
         say("report: drawing figures")
         html = render_html(data)
         if "html" in o.formats:
-            written.append(write_html(data, out / "certificate.html", html=html))
+            files[bundle.FILES["html"]] = html.encode("utf-8")
         if "pdf" in o.formats:
-            from .report.pdf import write_pdf
+            from .report.pdf import render_pdf
 
             say("report: laying out the PDF")
-            written.append(write_pdf(data, out / "certificate.pdf", html=html, progress=say))
-        say.done()
+            files[bundle.FILES["pdf"]] = render_pdf(data, html=html, progress=say)
+    say("report: writing the certificate set")
+    written = bundle.write_set(out, files, data["spec"], int(data["provenance"]["seed"]),
+                               say=say)
+    say.done()
     path = written[0]
     click.echo(render_table(cert, colour=colour_enabled(sys.stdout)))
-    for item in written:
+    for item in written[:-1]:
         click.echo(f"certificate: {item}")
     decision = None
     if old is not None:
@@ -226,7 +342,7 @@ def _verify(spec_path: Path, o: _Outputs, seed: int | None, quick: bool, simulat
         _write_text(o.summary_path, md)
     github.append_step_summary(md)
     if os.environ.get("GITHUB_ACTIONS") == "true":
-        for line in github.error_annotations(data, spec_path.as_posix(), decision):
+        for line in github.error_annotations(data, Path(spec.path).as_posix(), decision):
             click.echo(line)
     return gate.exit_code(data["verdict"], decision)
 
@@ -236,34 +352,65 @@ def _verify(spec_path: Path, o: _Outputs, seed: int | None, quick: bool, simulat
 @click.argument("new", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--max-regression", "max_regression", type=click.FloatRange(min=0.0),
               default=0.0, show_default=True, help="Tolerated regression in percent.")
-def diff_cmd(old: Path, new: Path, max_regression: float) -> None:
+@click.option("--debug", is_flag=True, help=_DEBUG_HELP)
+def diff_cmd(old: Path, new: Path, max_regression: float, debug: bool) -> None:
     """Compare two certificates of the same spec; print a markdown table.
 
     Exit 1 when NEW is not certified or regressed relative to OLD.
     """
+    say = _progress(True)
 
     def run() -> int:
         from . import gate
         from .report import markdown
 
+        if not math.isfinite(max_regression):
+            raise UsageError(f"--max-regression: expected a finite percentage, got "
+                             f"{max_regression}")
+        say.stage = "reading the certificates"
         a = gate.load_certificate(old)
         b = gate.load_certificate(new)
+        say.stage = "comparing"
         decision = gate.compare(a, b, max_regression, old_label=str(old), new_label=str(new))
         click.echo(markdown.diff_table(decision))
         return gate.exit_code(b["verdict"], decision)
 
-    sys.exit(_run_guarded(run))
+    with _signals_as_interrupts():
+        sys.exit(_run_guarded(run, say, debug))
 
 
-def _run_guarded(fn: Any) -> int:
-    """Run ``fn``; a FjmError becomes one message on stderr and its exit code."""
+def _run_guarded(fn: Any, say: _Progress, debug: bool, reraise_interrupt: bool = False) -> int:
+    """Run ``fn``; every way it can end becomes one message on stderr and an exit code.
+
+    A FjmError: its message and code. An interrupt (Ctrl-C, SIGTERM): exit 3, and nothing of
+    the run is written (the certificate set is swapped in only when complete). Any other
+    exception is a bug in the tool, never a verdict: exit 3, one line naming the stage, and
+    the traceback with --debug.
+    """
     try:
         return int(fn())
     except FjmError as exc:
+        say.done()
         click.echo(f"fjm-verify: error: {exc}", err=True)
         return exc.exit_code
-    except KeyboardInterrupt:
-        click.echo("fjm-verify: interrupted", err=True)
+    except KeyboardInterrupt as exc:
+        if reraise_interrupt:
+            raise
+        say.done()
+        what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+        click.echo(f"fjm-verify: {what}: nothing of this run was written; an earlier "
+                   "certificate set in the output folder is unchanged", err=True)
+        return EXIT_INCOMPLETE
+    except Exception as exc:  # noqa: BLE001 - the last line of defence: a bug, not a verdict
+        say.done()
+        if debug:
+            traceback.print_exc(file=sys.stderr)
+        text = str(exc).splitlines()[0] if str(exc) else ""
+        click.echo(f"fjm-verify: internal error in stage '{say.stage}': "
+                   f"{type(exc).__name__}{': ' + text[:300] if text else ''} (a bug in "
+                   "fjm-verify, not a verdict on the design; "
+                   + ("traceback above)" if debug else "--debug prints the traceback)"),
+                   err=True)
         return EXIT_INCOMPLETE
 
 

@@ -157,7 +157,12 @@ def _compile(
         value = node.value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ExpressionError(f"only real numbers are allowed as literals, got {value!r}")
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:
+            digits = int(abs(int(value)).bit_length() * math.log10(2)) + 1
+            raise ExpressionError(f"an integer literal of about {digits} digits is beyond the "
+                                  "range of floating point (about 1.8e308)") from None
         if not math.isfinite(number):
             raise ExpressionError(f"number {value!r} is not finite")
         return lambda env: number

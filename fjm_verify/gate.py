@@ -24,11 +24,13 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+from . import limits
 from .errors import EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, UsageError
 
 #: The certificate schema this version of the gate reads.
@@ -132,28 +134,74 @@ def load_certificate(path: str | Path) -> dict[str, Any]:
         or not a JSON object.
     """
     p = Path(path)
+    raw = limits.read_limited(p, limits.MAX_CERTIFICATE_BYTES, "certificate",
+                              lambda msg: BaselineError(f"{p}: {msg}"))
     try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise BaselineError(f"{p}: certificate not found") from None
-    except IsADirectoryError:
-        raise BaselineError(f"{p}: expected a certificate.json file, got a directory") from None
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise BaselineError(f"{p}: not a certificate: not UTF-8 text ({exc.reason})") from None
-    except OSError as exc:
-        raise BaselineError(f"{p}: cannot read the certificate: {exc.strerror}") from None
+    depth = _json_depth(text)
+    if depth > limits.MAX_CERTIFICATE_DEPTH:
+        raise BaselineError(f"{p}: not a certificate: JSON nested {depth} levels deep, more "
+                            f"than the limit of {limits.MAX_CERTIFICATE_DEPTH}")
     try:
-        data = json.loads(text)
+        data = json.loads(text, parse_int=_json_int, parse_constant=_json_constant)
     except json.JSONDecodeError as exc:
         raise BaselineError(
             f"{p}: not a certificate: invalid JSON at line {exc.lineno}, column {exc.colno}: "
             f"{exc.msg}"
         ) from None
+    except (ValueError, RecursionError) as exc:
+        raise BaselineError(f"{p}: not a certificate: {exc}") from None
     if not isinstance(data, dict):
         raise BaselineError(
             f"{p}: not a certificate: expected a JSON object, got {type(data).__name__}"
         )
+    bad = _first_non_finite(data)
+    if bad is not None:
+        raise BaselineError(f"{p}: not a certificate: {bad} is a number beyond the range of "
+                            "floating point")
     return data
+
+
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+_JSON_BRACKET = re.compile(r"[\[\]{}]")
+
+
+def _json_depth(text: str) -> int:
+    """Deepest bracket nesting of a JSON text (strings skipped), without recursion."""
+    depth = deepest = 0
+    for m in _JSON_BRACKET.finditer(_JSON_STRING.sub("", text)):
+        if m.group() in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        else:
+            depth -= 1
+    return deepest
+
+
+def _first_non_finite(tree: Any) -> str | None:
+    """The path of the first number in ``tree`` that is not finite (1e999 parses as inf)."""
+    stack: list[tuple[str, Any]] = [("", tree)]
+    while stack:
+        where, v = stack.pop()
+        if isinstance(v, float) and not math.isfinite(v):
+            return where or "(top level)"
+        if isinstance(v, dict):
+            stack.extend((f"{where}.{k}" if where else str(k), x) for k, x in v.items())
+        elif isinstance(v, list):
+            stack.extend((f"{where}[{i}]", x) for i, x in enumerate(v))
+    return None
+
+
+def _json_int(text: str) -> int | float:
+    """A JSON integer; one of more than 18 digits becomes a float (inf beyond its range,
+    which the checks then refuse), never a huge integer that overflows later arithmetic."""
+    return int(text) if len(text) <= 18 else float(text)
+
+
+def _json_constant(name: str) -> float:
+    raise ValueError(f"{name} is not JSON (a certificate writes non-finite numbers as null)")
 
 
 def validate_certificate(cert: Mapping[str, Any], label: str = "certificate") -> None:

@@ -45,18 +45,16 @@ from pydantic import (
     model_validator,
 )
 
-from . import expr
+from . import expr, limits
 from .errors import ExpressionError, SpecError
 
 FORMAT = "fjm-verify/spec/1"
 
-#: Instants at which a time variation is checked against its range and rate bound.
-_T_CHECK_POINTS = 4001
-
-#: Bounds on the YAML document: far above any real spec, low enough that an alias bomb or a
-#: pathological nesting is refused quickly instead of exhausting memory or the stack.
-_MAX_YAML_NODES = 50_000
-_MAX_YAML_DEPTH = 64
+#: Bounds on the YAML document (fjm_verify.limits): far above any real spec, low enough that
+#: an alias bomb or a pathological nesting is refused quickly instead of exhausting memory or
+#: the stack.
+_MAX_YAML_NODES = limits.MAX_YAML_NODES
+_MAX_YAML_DEPTH = limits.MAX_YAML_DEPTH
 
 Loc = tuple[str | int, ...]
 
@@ -270,19 +268,52 @@ def _param_issues(p: Param, info: ValidationInfo, sign: str | None) -> list[tupl
     return items
 
 
+def variation_instants(horizon: float) -> np.ndarray:
+    """Instants at which a time variation is checked on [0, horizon] (both ends included).
+
+    At least :data:`~fjm_verify.limits.VARIATION_MIN_POINTS`, and
+    :data:`~fjm_verify.limits.VARIATION_DENSITY` per second over the whole horizon. The
+    interior instants are jittered (a fixed seed) by up to a third of the spacing, so that a
+    variation whose period divides the spacing cannot hide its range or its slope.
+    """
+    horizon = max(float(horizon), 1e-9)
+    count = int(min(limits.VARIATION_MAX_POINTS,
+                    max(limits.VARIATION_MIN_POINTS,
+                        math.ceil(limits.VARIATION_DENSITY * horizon) + 1)))
+    t = np.linspace(0.0, horizon, count)
+    step = horizon / (count - 1)
+    jitter = np.random.default_rng(20261215).random(count - 2) - 0.5
+    t[1:-1] += jitter * (2.0 / 3.0) * step
+    return t
+
+
+#: Step [s] of the central difference that estimates a variation's slope at each instant.
+_SLOPE_STEP = 1e-6
+
+
 def _check_variation(p: Param, info: ValidationInfo) -> list[str]:
-    """Sample the variation on [0, horizon] against [min, max] and the rate bound."""
+    """Check the variation on [0, horizon] against [min, max] and the rate bound.
+
+    The slope is estimated twice, both lower estimates of the largest |dσ/dt|: the difference
+    quotient between neighbouring instants, and a central difference at every instant (which
+    a fast oscillation cannot alias away, as it can the first).
+    """
     ctx = _context(info)
     consts: Mapping[str, float] = ctx.get("constants", {})
     horizon = float(ctx.get("horizon", 20.0))
     e, msg = _expression(p.variation or "", frozenset({"t"}), ctx, "a variation")
     if e is None:
         return [msg] if msg else []
-    t = np.linspace(0.0, max(horizon, 1e-9), _T_CHECK_POINTS)
-    values = np.broadcast_to(_evaluate(e, {"t": t, **consts}), t.shape)
+    t = variation_instants(horizon)
+
+    def at(times: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(_evaluate(e, {"t": times, **consts}), times.shape)
+
+    values = at(t)
     text = _short(p.variation, 40)
     if not np.all(np.isfinite(values)):
-        return [f"{text} is not finite on [0, {horizon:g}] s"]
+        bad = float(t[int(np.flatnonzero(~np.isfinite(values))[0])])
+        return [f"{text} is not finite on [0, {horizon:g}] s (at t = {bad:.6g} s)"]
     out = []
     tol = 1e-9 * max(1.0, abs(p.max), abs(p.min))
     if values.min() < p.min - tol or values.max() > p.max + tol:
@@ -291,10 +322,16 @@ def _check_variation(p: Param, info: ValidationInfo) -> list[str]:
             f"[0, {horizon:g}] s, outside [min, max] = [{p.min:g}, {p.max:g}]"
         )
     if p.rate is not None:
-        slope = float(np.abs(np.gradient(values, t)).max())
+        with np.errstate(all="ignore"):
+            quotient = np.abs(np.diff(values) / np.diff(t))
+            central = np.abs(at(t + _SLOPE_STEP) - at(t - _SLOPE_STEP)) / (2 * _SLOPE_STEP)
+        slopes = np.concatenate([quotient, np.where(np.isfinite(central), central, np.inf)])
+        k = int(np.argmax(slopes))
+        slope = float(slopes[k])
         if slope > p.rate * (1 + 1e-3) + tol:
-            out.append(f"{text} changes at up to {slope:.6g} per second, faster than rate "
-                       f"{p.rate:g}")
+            where = float(t[k] if k < quotient.size else t[k - quotient.size])
+            out.append(f"{text} changes at up to {slope:.6g} per second (near t = "
+                       f"{where:.6g} s), faster than rate {p.rate:g}")
     return out
 
 
@@ -437,10 +474,17 @@ class Joint(_Model):
         if convention == "dh":
             raise ValueError("'axis' belongs to convention 'origin-axis', but robot.convention "
                              "is 'dh' (the axis of joint i is z_{i-1})")
-        length = math.sqrt(sum(c * c for c in v))
-        if not length > 1e-12:
-            raise ValueError(f"expected a non-zero vector, got {v}")
-        return [c / length for c in v]
+        # scale first: [0, 0, 1e308] squared overflows, [0, 0, 1e-200] underflows to zero
+        scale = max(abs(c) for c in v)
+        unit = [c / scale for c in v] if scale > 0 else v
+        length = scale * math.sqrt(sum(c * c for c in unit)) if scale > 0 else 0.0
+        if not (math.isfinite(length) and length > 1e-12):
+            raise ValueError(f"expected a non-zero vector (length > 1e-12), got {v}")
+        norm = math.sqrt(sum(c * c for c in unit))
+        axis = [c / norm for c in unit]
+        if not all(math.isfinite(c) for c in axis):
+            raise ValueError(f"expected a vector that normalises to a finite unit axis, got {v}")
+        return axis
 
     @field_validator("range")
     @classmethod
@@ -819,7 +863,8 @@ class Verification(_Model):
 
     seed: int = Field(default=0, ge=0, description="Seed of every random draw.")
     samples: Samples = Field(default_factory=Samples, description="Sample counts.")
-    horizon: float = Field(default=20.0, gt=0, description="Simulated time [s].")
+    horizon: float = Field(default=20.0, gt=0, le=limits.MAX_HORIZON,
+                           description="Simulated time [s] (at most 1e4, docs/limits.md).")
 
 
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
@@ -943,7 +988,16 @@ LineMap = dict[Loc, int]
 
 class _SpecLoader(yaml.SafeLoader):
     """SafeLoader that also reads YAML 1.2 floats without a dot or exponent sign (``1e-3``,
-    ``2E5``), which YAML 1.1 would leave as strings."""
+    ``2E5``), which YAML 1.1 would leave as strings, and that counts the nodes it composes,
+    refusing a document of more than :data:`_MAX_YAML_NODES` before it is built whole."""
+
+    composed = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        self.composed += 1
+        if self.composed > _MAX_YAML_NODES:
+            raise _TooLarge(f"more than {_MAX_YAML_NODES} YAML nodes")
+        return super().compose_node(parent, index)
 
 
 _SpecLoader.add_implicit_resolver(
@@ -985,7 +1039,8 @@ class _Reader:
         self.lines.setdefault(loc, line)
         self.nodes += 1
         if self.nodes > _MAX_YAML_NODES:
-            raise _TooLarge(f"more than {_MAX_YAML_NODES} YAML nodes (aliases expanding?)")
+            raise _TooLarge(f"more than {_MAX_YAML_NODES} YAML values once aliases are "
+                            "expanded (every use of an alias counts)")
         if len(loc) > _MAX_YAML_DEPTH:
             self.fail(line, loc, f"nested deeper than {_MAX_YAML_DEPTH} levels")
             return None
@@ -999,8 +1054,11 @@ class _Reader:
                 return None
             try:
                 return construct(node)
-            except (yaml.YAMLError, ValueError) as exc:
-                self.fail(line, loc, f"cannot read {node.value!r} as {_tag_text(node.tag)}: {exc}")
+            except Exception as exc:  # noqa: BLE001 - PyYAML raises KeyError, IndexError, ...
+                detail = str(exc) if isinstance(exc, (yaml.YAMLError, ValueError)) else \
+                    "not a valid value of that type"
+                self.fail(line, loc, f"cannot read {_short(node.value, 40)} as "
+                          f"{_tag_text(node.tag)}: {detail}")
                 return None
         self.active.add(id(node))
         try:
@@ -1059,7 +1117,11 @@ def _check_depth(text: str, path: str) -> None:
 def _compose(text: str, path: str) -> tuple[Any, LineMap]:
     try:
         _check_depth(text, path)
-        node = yaml.compose(text, Loader=_SpecLoader)
+        loader = _SpecLoader(text)
+        try:
+            node = loader.get_single_node()
+        finally:
+            loader.dispose()
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
         where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else path
@@ -1069,13 +1131,17 @@ def _compose(text: str, path: str) -> tuple[Any, LineMap]:
         raise SpecError(path, [f"{where}: YAML syntax error: {detail}"]) from None
     except RecursionError:
         raise SpecError(path, [f"{path}: YAML nested too deeply to read"]) from None
+    except _TooLarge as exc:
+        raise SpecError(path, [f"{path}: the spec is too large: {exc} (docs/limits.md)"]) \
+            from None
     if node is None:
         raise SpecError(path, [f"{path}: the file is empty"])
     reader = _Reader(path)
     try:
         data = reader.read(node, (), node.start_mark.line + 1)
     except _TooLarge as exc:
-        raise SpecError(path, [f"{path}: the spec is too large: {exc}"]) from None
+        raise SpecError(path, [f"{path}: the spec is too large: {exc} (docs/limits.md)"]) \
+            from None
     if reader.problems:
         raise SpecError(path, [text for _, text in sorted(reader.problems, key=lambda p: p[0])])
     return data, reader.lines
@@ -1305,10 +1371,8 @@ def load_spec(path: str | Path) -> RobotSpec:
         With every problem found, each naming the file, line and field.
     """
     path = str(path)
-    try:
-        raw_bytes = Path(path).read_bytes()
-    except OSError as exc:
-        raise SpecError(path, [f"{path}: cannot read the spec: {exc.strerror or exc}"]) from None
+    raw_bytes = limits.read_limited(path, limits.MAX_SPEC_BYTES, "spec",
+                             lambda msg: SpecError(path, [f"{path}: {msg}"]))
     try:
         text = raw_bytes.decode("utf-8-sig")
     except UnicodeDecodeError:
@@ -1319,6 +1383,9 @@ def load_spec(path: str | Path) -> RobotSpec:
 
 def load_spec_text(text: str, path: str = "<string>") -> RobotSpec:
     """Validate a spec given as YAML text (for tests and tools); ``sha256`` hashes its UTF-8."""
+    if len(text) > limits.MAX_SPEC_BYTES:
+        raise SpecError(path, [f"{path}: the spec is more than the limit of "
+                               f"{limits.MAX_SPEC_BYTES} bytes (docs/limits.md)"])
     data, lines = _compose(text, path)
     return _validate(data, lines, path, hashlib.sha256(text.encode()).hexdigest())
 
@@ -1332,13 +1399,18 @@ def _validate(data: Any, lines: LineMap, path: str, sha: str) -> RobotSpec:
     robot = data.get("robot")
     robot = robot if isinstance(robot, Mapping) else {}
     links = robot.get("links")
+    if isinstance(links, list) and len(links) > limits.MAX_LINKS:
+        line = _line_of(("robot", "links"), lines) or 1
+        raise SpecError(path, [f"{path}:{line}: robot.links: {len(links)} links, more than the "
+                               f"limit of {limits.MAX_LINKS} (docs/limits.md)"])
     n = len(links) if isinstance(links, list) and links else None
     convention = robot.get("convention")
     horizon = 20.0
     ver = data.get("verification")
     if isinstance(ver, Mapping):
         h = ver.get("horizon")
-        if isinstance(h, (int, float)) and not isinstance(h, bool) and 0 < h < 1e12:
+        if (isinstance(h, (int, float)) and not isinstance(h, bool)
+                and 0 < h <= limits.MAX_HORIZON):
             horizon = float(h)
     controller = data.get("controller")
     controller_keys = frozenset(controller) if isinstance(controller, Mapping) else None
