@@ -221,6 +221,86 @@ def w2_norm(ctrl: RobustController, z: Array, params: Mapping[str, Array],
 
 Ratio = Callable[[Array], Array]
 
+#: A bounding function that a local maximisation drives past this factor of its largest
+#: sampled value is taken to have a pole (or a spike that no sample resolves) on the set.
+POLE_FACTOR = 100.0
+
+
+def dominance(w: Array, c: float, rho: Array) -> Array:
+    """||w|| / (c |ρ|): the controller uses |ρ| (u1 (23) and u (36) are odd in ρ), so that
+    is what has to dominate; 0 where ||w|| = 0, +inf where ρ = 0 < ||w||."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.asarray(w, dtype=float) / (c * np.abs(np.asarray(rho, dtype=float)))
+    return np.where(np.asarray(w) == 0, 0.0, r)
+
+#: Iterations of that maximisation (ρ is cheap next to ||w||; a pole is approached slowly).
+POLE_ITERS = 200
+
+
+@dataclass(frozen=True)
+class RhoSoundness:
+    """Whether a bounding function is finite and positive on the set it is checked on."""
+
+    holds: bool
+    low: float
+    """Smallest value found (sampled, then locally minimised)."""
+    high: float
+    """Largest value found (sampled, then locally maximised)."""
+    witness: Mapping[str, Any]
+    """Where it fails (empty when it holds)."""
+    message: str
+
+
+def rho_soundness(name: str, rho_of: Ratio, sp: _Space, rng: np.random.Generator,
+                  samples: int, starts: int) -> RhoSoundness:
+    """Check ρ finite and > 0 over the set, with the evidence of the dominance check.
+
+    Sampled on ``samples`` fresh points, then a local minimisation of ρ from the lowest
+    samples (a sign change hides between samples) and a local maximisation from the highest
+    (a pole does too: ρ growing past :data:`POLE_FACTOR` times its sampled maximum counts as
+    one). ``rho_of`` maps rows (z, σ, σ̇) to ρ.
+    """
+    x = _draw(rng, sp, samples)
+    v = np.asarray(rho_of(x), dtype=float)
+    bad = ~np.isfinite(v) | (v <= 0)
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        what = "not finite" if not np.isfinite(v[i]) else f"{v[i]:.6g}, not positive"
+        return RhoSoundness(False, float(np.nanmin(np.where(np.isfinite(v), v, np.nan)))
+                            if np.isfinite(v).any() else math.nan, float(np.nanmax(v)),
+                            _witness(sp, x[i], 0),
+                            f"{name} must be finite and positive on the whole set (it bounds "
+                            f"a norm), but it is {what} at a sampled point (witness)")
+    low_s, high_s = float(v.min()), float(v.max())
+    lo = np.concatenate([-sp.radius * np.ones(sp.dim_z), sp.lower, -sp.rate_max])
+    hi = np.concatenate([sp.radius * np.ones(sp.dim_z), sp.upper, sp.rate_max])
+    k = max(starts, 1)
+    low, high = low_s, high_s
+    if starts > 0:
+        order = np.argsort(v, kind="stable")
+        nv, nx = maximise_batch(lambda y: -np.asarray(rho_of(_project(sp, y))), x[order[:k]],
+                                lo, hi)
+        j = int(np.argmax(nv))
+        if np.isfinite(nv[j]) and -nv[j] <= 0:
+            return RhoSoundness(False, float(-nv[j]), high_s, _witness(sp, _project(
+                sp, nx[j][None, :])[0], 0), f"{name} must be positive on the whole set (it "
+                f"bounds a norm), but a local minimisation finds {name} = {-nv[j]:.6g} "
+                "(witness)")
+        low = min(low, float(-nv[j])) if np.isfinite(nv[j]) else low
+        pv, px = maximise_batch(lambda y: np.asarray(rho_of(_project(sp, y))),
+                                x[order[::-1][:k]], lo, hi, iters=POLE_ITERS)
+        j = int(np.argmax(pv))
+        if np.isfinite(pv[j]) and pv[j] > POLE_FACTOR * high_s:
+            return RhoSoundness(False, low, float(pv[j]), _witness(sp, _project(
+                sp, px[j][None, :])[0], 0), f"{name} has a pole or a spike on the set: a "
+                f"local maximisation drives it to {pv[j]:.6g}, over {POLE_FACTOR:g} times its "
+                f"largest sampled value {high_s:.6g} (witness); the theorem needs a continuous "
+                f"{name}")
+        high = max(high, float(pv[j])) if np.isfinite(pv[j]) else high
+    return RhoSoundness(True, low, high, {},
+                        f"{name} is finite and positive where checked: between {low:.6g} and "
+                        f"{high:.6g} over {samples} samples and local search")
+
 
 def _max_ratio(ratio: Ratio, sp: _Space, rng: np.random.Generator, samples: int, starts: int,
                chunk: int = 10000) -> tuple[float, Array, bool]:
@@ -232,9 +312,10 @@ def _max_ratio(ratio: Ratio, sp: _Space, rng: np.random.Generator, samples: int,
         m = min(chunk, samples - done)
         x = _draw(rng, sp, m)
         v = ratio(x)
-        if not np.all(np.isfinite(v)):
-            bad = int(np.flatnonzero(~np.isfinite(v))[0])
-            raise BoundsError(f"bounding function check: not finite at {_witness(sp, x[bad], 0)}")
+        if np.any(np.isnan(v)):
+            bad = int(np.flatnonzero(np.isnan(v))[0])
+            raise BoundsError("bounding function check: the uncertainty ||w|| is not finite at "
+                              f"{_witness(sp, x[bad], 0)}")
         order = np.argsort(-v, kind="stable")[: max(starts, 1)]
         tops.extend((float(v[i]), x[i]) for i in order)
         done += m
@@ -296,7 +377,7 @@ def _fit_norm_poly(r: Array, target: Array) -> Array:
 
 def _check(name: str, rho: RhoFunction, source: str, factor: float, ratio: Ratio,
            sp: _Space, *, samples: int, starts: int, seed: int, n: int,
-           region: str) -> BoundCheck:
+           region: str, rho_of: Ratio | None = None) -> BoundCheck:
     rng = np.random.default_rng([seed, 7, 1 if name == "rho1" else 2])
     if factor <= 0:
         msg = (f"{name} cannot satisfy its condition: the factor "
@@ -304,6 +385,13 @@ def _check(name: str, rho: RhoFunction, source: str, factor: float, ratio: Ratio
                "is not positive (an assumption fails)")
         return BoundCheck(name, rho.as_dict(), source, factor, math.inf, False, {}, 0, seed,
                           "not run", region, msg)
+    if rho_of is not None:
+        sound = rho_soundness(name, rho_of, sp, np.random.default_rng([seed, 7, 9]), samples,
+                              starts)
+        if not sound.holds:
+            return BoundCheck(name, rho.as_dict(), source, factor, math.inf, False,
+                              dict(sound.witness), samples, seed, "sampled", region,
+                              sound.message + "; the dominance check is not run")
     value, x, polished = _max_ratio(ratio, sp, rng, samples, starts)
     holds = value <= 1.0
     msg = (f"max ||w||/(c {name}) = {value:.6g} over {samples} samples"
@@ -338,10 +426,13 @@ def bound_rho1(spec: RobotSpec, ctrl_factory: Callable[[RhoFunction], RobustCont
     c = factor
 
     def ratio_of(r: RhoFunction) -> Ratio:
-        return lambda x: wnorm(x) / (c * r(x[:, : sp.dim_z]))
+        return lambda x: dominance(wnorm(x), c, r(x[:, : sp.dim_z]))
+
+    def values_of(r: RhoFunction) -> Ratio:
+        return lambda x: r(x[:, : sp.dim_z])
 
     return _verify_rounds("rho1", rho, source, factor, ratio_of, sp, samples=samples,
-                          starts=starts, seed=seed, n=n, region=region)
+                          starts=starts, seed=seed, n=n, region=region, values_of=values_of)
 
 
 def bound_rho2(spec: RobotSpec, ctrl: RobustController, factor: float, *, samples: int,
@@ -364,12 +455,14 @@ def bound_rho2(spec: RobotSpec, ctrl: RobustController, factor: float, *, sample
         rho, source = given, "spec"
     n2 = 2 * n
 
+    def values_of(r: RhoFunction) -> Ratio:
+        return lambda x: r(x[:, : sp.dim_z][:, :n2], x[:, : sp.dim_z][:, n2:])
+
     def ratio_of(r: RhoFunction) -> Ratio:
-        return lambda x: wnorm(x) / (factor * r(x[:, : sp.dim_z][:, :n2],
-                                                x[:, : sp.dim_z][:, n2:]))
+        return lambda x: dominance(wnorm(x), factor, values_of(r)(x))
 
     return _verify_rounds("rho2", rho, source, factor, ratio_of, sp, samples=samples,
-                          starts=starts, seed=seed, n=n, region=region)
+                          starts=starts, seed=seed, n=n, region=region, values_of=values_of)
 
 
 #: Rounds of re-inflation an 'auto' bound gets when a fresh verification set still finds a
@@ -379,14 +472,16 @@ AUTO_ROUNDS = 3
 
 def _verify_rounds(name: str, rho: RhoFunction, source: str, factor: float,
                    ratio_of: Callable[[RhoFunction], Ratio], sp: _Space, *, samples: int,
-                   starts: int, seed: int, n: int, region: str
+                   starts: int, seed: int, n: int, region: str,
+                   values_of: Callable[[RhoFunction], Ratio] | None = None
                    ) -> tuple[RhoFunction, BoundCheck]:
     """Verify ``rho`` on fresh samples; an 'auto' rho that fails is inflated and re-verified
     on new samples, at most :data:`AUTO_ROUNDS` times. A spec's rho is verified once."""
     rounds = AUTO_ROUNDS if source == "auto" else 1
     for k in range(rounds):
         chk = _check(name, rho, source, factor, ratio_of(rho), sp, samples=samples,
-                     starts=starts, seed=seed + 1000 * (k + 1), n=n, region=region)
+                     starts=starts, seed=seed + 1000 * (k + 1), n=n, region=region,
+                     rho_of=None if values_of is None else values_of(rho))
         if chk.holds or k == rounds - 1 or not math.isfinite(chk.ratio):
             break
         rho = RhoFunction(rho.kind, rho.subsystem,
@@ -413,8 +508,8 @@ def _fit(sp: _Space, wnorm: Ratio, subsystem: int, n: int, factor: float, sample
     def ratio(x: Array) -> Array:
         zz = x[:, : sp.dim_z]
         if subsystem == 1:
-            return wnorm(x) / (c * rho(zz))
-        return wnorm(x) / (c * rho(zz[:, : 2 * n], zz[:, 2 * n:]))
+            return dominance(wnorm(x), c, rho(zz))
+        return dominance(wnorm(x), c, rho(zz[:, : 2 * n], zz[:, 2 * n:]))
 
     worst, _, _ = _max_ratio(ratio, sp, np.random.default_rng([seed, 13, subsystem]),
                              samples, starts)

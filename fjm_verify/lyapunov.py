@@ -281,6 +281,13 @@ class Gains:
         """A2 of (30), checked Hurwitz."""
         return closed_loop_matrix(self.L12, self.L22, "A2", ("L12", "L22"))
 
+    def slowest_time_constant(self) -> float:
+        """1 / min |Re λ| over the eigenvalues of A1 and A2 [s]: the slowest mode of the
+        nominal closed loop, which a simulation has to outlast to have exercised it."""
+        lam = np.concatenate([np.linalg.eigvals(self.A1()), np.linalg.eigvals(self.A2())])
+        slowest = float(np.min(np.abs(lam.real)))
+        return 1.0 / slowest if slowest > 0 else math.inf
+
     def to_dict(self) -> dict[str, list[float]]:
         """Plain lists, for the certificate."""
         return {f: list(getattr(self, f)) for f in ("L11", "L21", "L12", "L22")}

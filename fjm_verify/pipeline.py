@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from . import __version__, limits
 from . import lyapunov as lyap
 from .bounding import BoundCheck, bound_rho1, bound_rho2
 from .bounds import Constants, compute_constants, configuration_set, rho_k, suggest_nominal
@@ -108,8 +108,29 @@ def assumption_checks(spec: RobotSpec, c: Constants) -> list[Check]:
     ]
 
 
-def coverage(spec: RobotSpec, c: Constants) -> dict[str, Any]:
-    """What region the certificate covers, and how each part was established."""
+def coverage(spec: RobotSpec, c: Constants, bounding_samples: int | None = None
+             ) -> dict[str, Any]:
+    """What region the certificate covers, and how each part was established.
+
+    ``scenario_bound`` states what a clean sample shows (shared/PROOF.md, the scenario
+    approach): with N independent samples none of which violates a check, the violating set
+    has probability at most eps = ln(1/beta)/N under the sampling distribution, with
+    confidence 1 - beta. It is a statement about that distribution, not about the worst case.
+    """
+    scenario: dict[str, Any] = {
+        "beta": limits.SCENARIO_BETA,
+        "constants": {"samples": c.alpha.samples,
+                      "eps": limits.scenario_eps(c.alpha.samples),
+                      "distribution": "q uniform in the configuration set, sigma half uniform "
+                                      "in its box, half at its vertices"},
+    }
+    if bounding_samples is not None:
+        scenario["bounding"] = {
+            "samples": bounding_samples, "eps": limits.scenario_eps(bounding_samples),
+            "distribution": "z in the operating ball (a quarter each uniform in volume, "
+                            "uniform in radius, on the sphere and within 5 % of the centre), "
+                            "sigma and its rate half uniform, half at vertices; fresh samples, "
+                            "not those of an 'auto' fit"}
     box = {
         p.name: {"nominal": p.param.nominal, "min": p.param.min, "max": p.param.max,
                  "time_varying": p.param.is_time_varying, "rate": p.param.rate,
@@ -131,6 +152,7 @@ def coverage(spec: RobotSpec, c: Constants) -> dict[str, Any]:
             "alpha, rho_E1 and max ||D^-1 K|| are sampled/optimised extremes over the "
             "configuration set and the parameter box: estimates, not rigorous bounds",
         ],
+        "scenario_bound": scenario,
     }
 
 
@@ -351,7 +373,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     # ---- simulation: try to break the guarantee ----------------------------------------------
     if options.simulate:
         sim_section, sim_figures, sim_check = _simulation(
-            spec, model, ctrl, result, c1, c2, holds54, options, b.seed, say)
+            spec, model, ctrl, result, gains, c1, c2, holds54, options, b.seed, say)
         sections["simulation"] = sim_section
         sections["figures"].update(sim_figures)
         checks.append(sim_check)
@@ -367,6 +389,13 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         "beta_DinvK": constants.beta.as_dict(),
         "d_known": constants.d_known,
     }
+    floors = {"assumption-2": (b.constants, limits.MIN_SAMPLES_CONSTANTS, "samples per constant"),
+              "assumption-4": (b.constants, limits.MIN_SAMPLES_CONSTANTS, "samples per constant"),
+              "condition-54": (b.constants, limits.MIN_SAMPLES_CONSTANTS,
+                               "samples per constant (rho_k rests on max ||D^-1 K||)"),
+              "bounding-rho1": (chk1.samples, limits.MIN_SAMPLES_BOUNDING, "samples of rho1"),
+              "bounding-rho2": (chk2.samples, limits.MIN_SAMPLES_BOUNDING, "samples of rho2")}
+    checks = [evidence_floor(c, *floors[c.id]) if c.id in floors else c for c in checks]
     failed = [c for c in checks if not c.holds]
     verdict = "certified" if not failed else "not-certified"
     if failed:
@@ -386,7 +415,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         checks=checks,
         provenance=provenance(version=__version__, seed=b.seed, command=options.command),
         quick=options.quick,
-        coverage=coverage(spec, constants),
+        coverage=coverage(spec, constants, chk1.samples),
         sections=sections,
         repairs=repairs,
     )
@@ -442,8 +471,8 @@ def _quiet_numpy() -> Iterator[None]:
 
 
 def _simulation(spec: RobotSpec, model: Any, ctrl: RobustController,
-                result: lyap.LyapunovResult, c1: float, c2: float, holds54: bool,
-                options: RunOptions, seed: int, say: Progress
+                result: lyap.LyapunovResult, gains: lyap.Gains, c1: float, c2: float,
+                holds54: bool, options: RunOptions, seed: int, say: Progress
                 ) -> tuple[dict[str, Any], dict[str, Any], Check]:
     """Worst-case search, monitors and the section V comparison (fjm_verify.simulate).
 
@@ -458,7 +487,8 @@ def _simulation(spec: RobotSpec, model: Any, ctrl: RobustController,
         gamma1=float(result.gamma1), gamma2=float(result.gamma2),
         gamma3=float(result.condition.gamma3), eps_bar=float(result.eps_bar), c1=c1, c2=c2,
         z_radius=float(spec.doc.controller.region.operating.z_radius),
-        source="lyapunov stage, controller as specified (young-46)")
+        source="lyapunov stage, controller as specified (young-46)",
+        time_constant=gains.slowest_time_constant())
     budget = sim.SearchBudget(time_limit=None, confirm_time_limit=None)
     total = int(spec.doc.verification.samples.scenarios)
     if options.quick:
@@ -542,6 +572,19 @@ def _uniform_bound(result: lyap.LyapunovResult, z0: np.ndarray) -> tuple[float, 
         if joint < best:
             best, how = joint, "joint certificate: V(t) <= max(V0, eps_bar/kappa)"
     return best, how + f", V0 = {v0:.6g} (max over the initial-box vertices)"
+
+
+def evidence_floor(check: Check, count: int, minimum: int, what: str) -> Check:
+    """``check``, failed when it rests on fewer samples than ``minimum`` (docs/limits.md).
+
+    A sampled check that holds on a handful of samples shows nothing: with N clean samples
+    the violating set is only bounded by eps = ln(1/beta)/N in probability.
+    """
+    if count >= minimum or not check.holds:
+        return check
+    return dataclasses.replace(check, holds=False, message=(
+        f"too few samples to hold: {count} {what}, fewer than the minimum {minimum} "
+        f"(docs/limits.md; raise verification.samples); what was found: {check.message}"))
 
 
 def _bounding_check(cid: str, eq: str, chk: BoundCheck) -> Check:

@@ -91,7 +91,10 @@ def _context(info: ValidationInfo) -> Mapping[str, Any]:
 
 
 def _short(value: Any, limit: int = 60) -> str:
-    text = repr(value)
+    try:
+        text = repr(value)
+    except ValueError:  # an integer past Python's 4300-digit limit on int-to-str conversion
+        text = f"<an integer of about {int(abs(value).bit_length() * math.log10(2)) + 1} digits>"
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
@@ -1241,6 +1244,9 @@ def _describe(err: Mapping[str, Any]) -> str:
 
 
 def _num(value: Any) -> str:
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**300:
+        digits = int(abs(value).bit_length() * math.log10(2)) + 1
+        return f"an integer of about {digits} digits"
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return f"{value:g}"
     return _short(value)

@@ -81,3 +81,48 @@ def test_nonpositive_factor_fails_without_running(link_spec, link_model):
     _, chk = bounding.bound_rho1(link_spec, make, -0.5, samples=100, starts=0, seed=0,
                                  given=control.RhoFunction("norm-polynomial", 1, (100.0,), 1))
     assert not chk.holds and chk.samples == 0 and "not positive" in chk.message
+
+
+# --------------------------------------------------------------------------------------------
+# The verdict is sound against the spec's own rho (issue 14)
+# --------------------------------------------------------------------------------------------
+
+
+def _expression(text, n=1):
+    return control.RhoFunction("expression", 1, text, n)
+
+
+def test_rho_negative_on_part_of_the_set_fails_with_its_witness(link_spec, link_model):
+    # positive at the loader's probe points (every error variable 0 or +-0.5), negative for
+    # |e1| > 1.5; with rho as signed the ratio there is negative and "passed"
+    make = _factory(link_spec, link_model)
+    rho = _expression("50 - 10*e1**4")
+    _, chk = bounding.bound_rho1(link_spec, make, 0.7, samples=1000, starts=2, seed=0,
+                                 given=rho)
+    assert not chk.holds and "not positive" in chk.message
+    z = np.array([chk.witness["z"]])
+    assert rho(z)[0] <= 0  # the witness is where rho is not positive
+
+
+def test_rho_with_a_pole_in_the_set_fails(link_spec, link_model):
+    make = _factory(link_spec, link_model)
+    rho = _expression("50 + 1/abs(e1 - 0.3)")
+    _, chk = bounding.bound_rho1(link_spec, make, 0.7, samples=1000, starts=2, seed=0,
+                                 given=rho)
+    assert not chk.holds and "pole" in chk.message
+    assert abs(chk.witness["z"][0] - 0.3) < 1e-2
+
+
+def test_dominance_uses_the_magnitude_the_controller_uses():
+    w = np.array([1.0, 1.0, 0.0, 2.0])
+    rho = np.array([-2.0, 2.0, 0.0, 0.0])
+    r = bounding.dominance(w, 0.5, rho)
+    assert r.tolist() == [1.0, 1.0, 0.0, np.inf]
+
+
+def test_a_positive_smooth_rho_passes_the_soundness_check(link_spec):
+    sp = bounding._space(link_spec, 2, with_rates=False)
+    rho = _expression("1 + e1**2 + de1**2")
+    sound = bounding.rho_soundness("rho1", lambda x: rho(x[:, :2]), sp,
+                                   np.random.default_rng(0), 500, 2)
+    assert sound.holds and sound.low >= 1.0 and sound.high <= 1 + sp.radius**2 + 1e-9

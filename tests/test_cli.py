@@ -166,3 +166,140 @@ def test_reports_folder_default(tmp_path, monkeypatch):
     result = CliRunner().invoke(main, ["s.yaml", "--quick", "-q", "--no-simulate"])
     assert result.exit_code == 1
     assert (tmp_path / "reports" / "seed_2link" / "certificate.json").exists()
+
+
+# --------------------------------------------------------------------------------------------
+# Exit codes that mean one thing each; every input checked before the work (issue 14)
+# --------------------------------------------------------------------------------------------
+
+LINK_CT = ROOT / "specs" / "single_link_ct.yaml"
+
+
+def _fake_certificate(spec):
+    from fjm_verify.report.certificate import Certificate, Check, provenance
+
+    return Certificate(
+        verdict="certified", reason="stand-in certificate of a CLI test",
+        spec={"path": spec.path, "name": spec.name, "sha256": spec.sha256}, constants={},
+        checks=[Check("assumption-3", "stand-in", "(33)", True, 0.0, -1.0, ">", "exact", "ok")],
+        provenance=provenance(version="test", seed=1, command="fjm-verify"))
+
+
+@pytest.fixture
+def fake_verify(monkeypatch):
+    """Replace the pipeline by a stand-in that records its calls (the CLI is under test)."""
+    import fjm_verify.pipeline as pipeline
+
+    calls = []
+
+    def verify(spec, options, progress=None):
+        calls.append(spec.name)
+        if progress:
+            progress("lyapunov: stand-in stage")
+        return _fake_certificate(spec)
+
+    monkeypatch.setattr(pipeline, "verify", verify)
+    return calls
+
+
+def _invoke(args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def test_an_internal_error_is_exit_3_naming_the_stage(monkeypatch, tmp_path):
+    import fjm_verify.pipeline as pipeline
+
+    def broken(spec, options, progress=None):
+        progress("rho1: fitting")
+        raise ZeroDivisionError("float division by zero")
+
+    monkeypatch.setattr(pipeline, "verify", broken)
+    result = _invoke([LINK_CT, "--out", tmp_path, "-q"])
+    assert result.exit_code == 3
+    assert "internal error in stage 'rho1': ZeroDivisionError: float division by zero" in \
+        result.output
+    assert "Traceback" not in result.output
+    debug = _invoke([LINK_CT, "--out", tmp_path, "-q", "--debug"])
+    assert debug.exit_code == 3 and "Traceback" in debug.output
+
+
+@pytest.mark.parametrize("extra", [
+    ["--out", "{file}/sub"],
+    ["--summary", "{file}/s.md"],
+    ["--junit", "{file}/j.xml"],
+    ["--max-regression", "nan"],
+    ["--baseline", "{deep}"],
+])
+def test_unusable_options_are_exit_2_before_any_work(fake_verify, tmp_path, extra):
+    regular = tmp_path / "a-file"
+    regular.write_text("x")
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 5000)
+    args = [a.format(file=regular, deep=deep) for a in extra]
+    result = _invoke([LINK_CT, "-q", *(["--out", tmp_path / "o"] if "--out" not in args else []),
+                      *args])
+    assert result.exit_code == 2, result.output
+    assert extra[0] in result.output or "not a certificate" in result.output
+    assert fake_verify == []  # refused before the verification started
+    assert "Traceback" not in result.output
+
+
+def test_two_specs_of_one_name_into_one_folder_is_exit_2(fake_verify, tmp_path):
+    twin = tmp_path / "twin.yaml"
+    twin.write_text(LINK_CT.read_text())
+    result = _invoke([LINK_CT, twin, "--out", tmp_path / "o", "-q"])
+    assert result.exit_code == 2 and "both named 'single_link_ct'" in result.output
+    assert fake_verify == []
+
+
+def test_one_bad_spec_among_several_stops_before_any_work(fake_verify, tmp_path):
+    bad = INVALID / "yaml_tag_bool.yaml"
+    result = _invoke([LINK_CT, bad, "--out", tmp_path / "o", "-q"])
+    assert result.exit_code == 2 and "yaml_tag_bool.yaml" in result.output
+    assert fake_verify == []
+
+
+def test_nan_tolerance_of_diff_is_exit_2(seed_run):
+    _, out = seed_run
+    cert = out / "certificate.json"
+    result = _invoke(["diff", cert, cert, "--max-regression", "nan"])
+    assert result.exit_code == 2 and "--max-regression" in result.output
+
+
+def test_a_set_of_formats_replaces_the_earlier_set_whole(fake_verify, tmp_path):
+    from fjm_verify.report import bundle
+
+    out = tmp_path / "o"
+    out.mkdir()
+    for name in ("certificate.json", "certificate.html", "certificate.pdf"):
+        (out / name).write_text("an earlier run")
+    result = _invoke([LINK_CT, "--out", out, "--format", "json", "-q"])
+    assert result.exit_code == 0, result.output
+    assert not (out / "certificate.html").exists() and not (out / "certificate.pdf").exists()
+    man = bundle.check_set(out)
+    assert man["formats"] == ["json"] and man["spec"]["name"] == "single_link_ct"
+    assert sorted(p.name for p in out.iterdir()) == ["certificate.json", "manifest.json"]
+
+
+@pytest.mark.parametrize("signal_name", ["SIGINT", "SIGTERM"])
+def test_an_interrupt_while_rendering_leaves_the_earlier_set_intact(fake_verify, monkeypatch,
+                                                                   tmp_path, signal_name):
+    import os
+    import signal
+
+    import fjm_verify.report.html as html
+
+    out = tmp_path / "o"
+    first = _invoke([LINK_CT, "--out", out, "--format", "json", "-q"])
+    assert first.exit_code == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def interrupted(cert):
+        os.kill(os.getpid(), getattr(signal, signal_name))
+        raise AssertionError("the signal did not stop the run")
+
+    monkeypatch.setattr(html, "render_html", interrupted)
+    result = _invoke([LINK_CT, "--out", out, "--format", "json", "--format", "html", "-q"])
+    assert result.exit_code == 3, result.output
+    assert ("terminated" if signal_name == "SIGTERM" else "interrupted") in result.output
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before

@@ -479,6 +479,20 @@ def test_uub_fails_without_a_finite_bound(short_setup: tuple[RobotSpec, Any, Any
     assert res.methods["optimiser"]["count"] == 0
 
 
+def test_a_horizon_that_does_not_outlast_the_loop_cannot_hold(
+        short_setup: tuple[RobotSpec, Any, Any]) -> None:
+    spec, mdl, ctrl = short_setup  # horizon 1 s
+    g = Guarantee(**(GUARANTEE.__dict__ | {"d_z": 50.0, "c1": 1.0, "time_constant": 1.0}))
+    budget = SearchBudget(**(TINY.as_dict() | {"generations": 0}))
+    res = search(spec, ctrl, g, model=mdl, budget=budget, seed=1)
+    assert not res.uub_holds and "shorter than 3 times" in res.uub_reason
+    assert "at least 3 s" in res.uub_reason
+    # what was simulated is on record
+    sec = simulation_section(res)
+    assert sec["horizon"] == 1.0 and sec["integrated"] == res.statuses.get("ok", 0)
+    assert sec["steps"]["accepted"] >= sec["steps"]["fewest_per_scenario"] * res.scenarios > 0
+
+
 def test_search_finds_the_violation_of_a_small_d_z(short_setup: tuple[RobotSpec, Any, Any]
                                                    ) -> None:
     """With d_z far below the trajectories' size the check must fail on the ball itself."""

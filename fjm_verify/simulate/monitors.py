@@ -63,11 +63,16 @@ class Guarantee:
     """Radius of the operating set ||z|| <= z_radius."""
     source: str = "given"
     """Where the numbers come from (e.g. 'lyapunov stage, young-46')."""
+    time_constant: float = 0.0
+    """Slowest closed-loop time constant of the nominal design [s]
+    (:meth:`~fjm_verify.lyapunov.Gains.slowest_time_constant`); the horizon must cover
+    :data:`~fjm_verify.limits.MIN_HORIZON_TIME_CONSTANTS` of them for 'simulation-uub' to
+    hold (0: no requirement)."""
 
     def as_dict(self) -> dict[str, Any]:
         return {k: _num(getattr(self, k)) for k in
                 ("d_z", "T_z", "R_z", "gamma1", "gamma2", "gamma3", "eps_bar", "c1", "c2",
-                  "z_radius")} | {
+                  "z_radius", "time_constant")} | {
                     "source": self.source}
 
 

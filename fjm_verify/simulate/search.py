@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import limits
 from ..control import RobustController
 from ..spec import RobotSpec
 from . import signals as sg
@@ -225,6 +226,13 @@ class SearchResult:
 
     scenarios: int
     """Scenarios simulated."""
+    horizon: float
+    """Simulated time of every scenario [s] (the spec's verification.horizon)."""
+    integrated: int
+    """Scenarios integrated to the end of the horizon (status 'ok')."""
+    steps: Mapping[str, int]
+    """Integrator steps over the search: accepted and rejected in total, and the fewest and
+    most accepted steps of one scenario."""
     methods: Mapping[str, Mapping[str, Any]]
     """Per method: how many scenarios, and notes (vertex caps, generations run)."""
     integrator: IntegratorInfo
@@ -273,6 +281,9 @@ class SearchResult:
     def as_dict(self) -> dict[str, Any]:
         return {
             "scenarios": self.scenarios,
+            "horizon": self.horizon,
+            "integrated": self.integrated,
+            "steps": dict(self.steps),
             "methods": {k: dict(v) for k, v in self.methods.items()},
             "integrator": self.integrator.as_dict(),
             "guarantee": self.guarantee.as_dict(),
@@ -662,7 +673,12 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
     for s in statuses:
         counts[s] = counts.get(s, 0) + 1
     mon = merge_monitors(acc.monitors)
-    holds, reason = _uub(guarantee, counts, total, ratio, t_entry, t_ref, mon, worst)
+    accepted = np.concatenate([tr.steps for _, tr, _ in acc.batches])
+    rejected = np.concatenate([tr.rejected for _, tr, _ in acc.batches])
+    steps = {"accepted": int(accepted.sum()), "rejected": int(rejected.sum()),
+             "fewest_per_scenario": int(accepted.min()) if accepted.size else 0,
+             "most_per_scenario": int(accepted.max()) if accepted.size else 0}
+    holds, reason = _uub(guarantee, counts, total, ratio, t_entry, t_ref, mon, worst, horizon)
     order = [int(i) for i in np.argsort(-scores, kind="stable")[:CASES]]
     if i_p not in order:
         order.append(i_p)
@@ -674,7 +690,8 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
         cases.append({"label": f"{sc.method[k]} #{i}", "scenario": i, "method": sc.method[k],
                       "z_norm": zn[k].copy(), "V": tr.V[k].copy()})
     return SearchResult(
-        scenarios=total, methods=methods, integrator=info, guarantee=guarantee, t_ref=t_ref,
+        scenarios=total, horizon=horizon, integrated=counts.get("ok", 0), steps=steps,
+        methods=methods, integrator=info, guarantee=guarantee, t_ref=t_ref,
         t_ref_rule=rule, worst=worst, worst_peak=worst_peak, observed_bound=observed,
         conservatism=conservatism, t_entry_max=t_entry_max, statuses=counts, monitors=mon,
         uub_holds=holds, uub_reason=reason, seed=sd, budget=bud,
@@ -727,11 +744,19 @@ def _confirm(spec: RobotSpec, ctrl: RobustController, model: Any, sc: Scenarios,
 
 
 def _uub(g: Guarantee, counts: Mapping[str, int], total: int, ratio: Array, t_entry: Array,
-         t_ref: float, mon: MonitorReport, worst: WorstCase) -> tuple[bool, str]:
+         t_ref: float, mon: MonitorReport, worst: WorstCase, horizon: float
+         ) -> tuple[bool, str]:
     """The check 'simulation-uub' and its reason."""
     if not math.isfinite(g.d_z):
         return False, ("no finite ultimate bound d_z is certified, so there is no ball to "
                        "check the trajectories against")
+    need = limits.MIN_HORIZON_TIME_CONSTANTS * g.time_constant
+    if not horizon >= need:
+        return False, (f"the simulated horizon {horizon:g} s is shorter than "
+                       f"{limits.MIN_HORIZON_TIME_CONSTANTS:g} times the slowest closed-loop "
+                       f"time constant of the nominal design ({g.time_constant:.4g} s): the "
+                       "simulation has not exercised the closed loop; raise "
+                       f"verification.horizon to at least {need:.4g} s (docs/limits.md)")
     not_ok = total - counts.get("ok", 0)
     if not_ok:
         bad = ", ".join(f"{k}: {v}" for k, v in sorted(counts.items()) if k != "ok")
@@ -744,6 +769,10 @@ def _uub(g: Guarantee, counts: Mapping[str, int], total: int, ratio: Array, t_en
                     "docs/simulation.md)")
         return False, (f"{not_ok} of {total} scenarios did not complete ({bad}); a diverged "
                        f"or unresolved trajectory cannot be shown to stay in the ball{hint}")
+    if total < limits.MIN_SCENARIOS:
+        return False, (f"only {total} scenario(s) simulated, fewer than the "
+                       f"{limits.MIN_SCENARIOS} this check needs to hold; raise "
+                       "verification.samples.scenarios (docs/limits.md)")
     out = int(np.sum(ratio > 1.0))
     if out:
         return False, (f"{out} of {total} trajectories exceed d_z = {g.d_z:.6g} after "
@@ -754,6 +783,6 @@ def _uub(g: Guarantee, counts: Mapping[str, int], total: int, ratio: Array, t_en
         return False, ("every trajectory stays within d_z after T_z, but monitor(s) "
                        f"{', '.join(failed)} fail, so the premises of Theorem 1 do not hold "
                        "along the simulated motion")
-    return True, (f"all {total} trajectories stay within d_z = {g.d_z:.6g} after "
-                  f"t = {t_ref:.4g} s (largest ratio {np.nanmax(ratio):.4g}) and every "
-                  "monitor holds")
+    return True, (f"all {total} trajectories, each integrated over the whole horizon of "
+                  f"{horizon:g} s, stay within d_z = {g.d_z:.6g} after t = {t_ref:.4g} s "
+                  f"(largest ratio {np.nanmax(ratio):.4g}) and every monitor holds")

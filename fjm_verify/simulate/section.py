@@ -34,6 +34,9 @@ def simulation_section(result: SearchResult, comparison: Comparison | None = Non
     worst |= {k: v for k, v in d["worst"].items() if k not in worst}
     out: dict[str, Any] = {
         "scenarios": d["scenarios"],
+        "horizon": d["horizon"],
+        "integrated": d["integrated"],
+        "steps": d["steps"],
         "integrator": d["integrator"],
         "methods": d["methods"],
         "worst": worst,

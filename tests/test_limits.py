@@ -1,0 +1,129 @@
+"""Every documented limit refuses its input before the work (docs/limits.md), and the
+evidence minimums below which a sampled check cannot hold."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fjm_verify import limits
+from fjm_verify.errors import SpecError
+from fjm_verify.gate import BaselineError, load_certificate
+from fjm_verify.spec import load_spec, load_spec_text, variation_instants
+
+ROOT = Path(__file__).resolve().parent.parent
+MINIMAL = ROOT / "tests" / "data" / "valid" / "minimal_1link.yaml"
+
+
+def test_a_spec_over_the_size_limit_is_refused_unread(tmp_path):
+    big = tmp_path / "big.yaml"
+    with open(big, "wb") as fh:  # sparse: the size is there, the bytes are not written
+        fh.truncate(limits.MAX_SPEC_BYTES + 1)
+    with pytest.raises(SpecError, match=f"more than the limit of {limits.MAX_SPEC_BYTES}"):
+        load_spec(big)
+
+
+def test_a_spec_text_over_the_size_limit_is_refused():
+    with pytest.raises(SpecError, match="more than the limit"):
+        load_spec_text("#" * (limits.MAX_SPEC_BYTES + 1))
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="POSIX FIFOs")
+def test_a_fifo_is_refused_without_waiting_for_a_writer(tmp_path):
+    fifo = tmp_path / "spec.yaml"
+    os.mkfifo(fifo)
+    # in a child process: a regression would block on open() forever
+    code = ("import sys\nfrom fjm_verify.spec import load_spec\nfrom fjm_verify.errors import "
+            "SpecError\ntry:\n    load_spec(sys.argv[1])\nexcept SpecError as e:\n"
+            "    print(e)\n")
+    out = subprocess.run([sys.executable, "-c", code, str(fifo)], capture_output=True,
+                         text=True, timeout=60)
+    assert "special file" in out.stdout
+
+
+@pytest.mark.skipif(not Path("/dev/zero").exists(), reason="needs /dev/zero")
+def test_a_device_is_refused():
+    with pytest.raises(SpecError, match="special file"):
+        load_spec("/dev/zero")
+
+
+def test_the_node_limit_applies_while_composing():
+    text = "format: fjm-verify/spec/1\nx: [" + ", ".join(["0"] * (limits.MAX_YAML_NODES + 10)) \
+        + "]\n"
+    with pytest.raises(SpecError, match=f"more than {limits.MAX_YAML_NODES} YAML nodes"):
+        load_spec_text(text)
+
+
+def test_an_alias_bomb_is_refused():
+    lines = ["a0: &a0 [0, 0, 0, 0, 0, 0, 0, 0, 0, 0]"]
+    for i in range(1, 9):
+        lines.append(f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]")
+    with pytest.raises(SpecError, match="once aliases are expanded"):
+        load_spec_text("\n".join(lines) + "\n")
+
+
+def test_an_axis_of_huge_components_normalises_to_its_direction():
+    text = MINIMAL.read_text().replace("convention: dh", "convention: origin-axis").replace(
+        "dh: {a: 0.5}", "axis: [0.0, 0.0, 1.0e308]")
+    spec = load_spec_text(text)
+    assert spec.doc.robot.links[0].joint.axis == [0.0, 0.0, 1.0]
+
+
+@pytest.mark.parametrize("horizon", [1e-3, 20.0, 9999.0])
+def test_variation_instants_cover_the_whole_horizon_densely(horizon):
+    t = variation_instants(horizon)
+    assert t[0] == 0.0 and t[-1] == horizon
+    assert np.all(np.diff(t) > 0)
+    assert t.size >= min(limits.VARIATION_MAX_POINTS,
+                         max(limits.VARIATION_MIN_POINTS, limits.VARIATION_DENSITY * horizon))
+
+
+def test_a_variation_out_of_range_late_in_a_long_horizon_is_caught():
+    text = MINIMAL.read_text().replace(
+        "      mass: 1.0",
+        '      mass: {nominal: 1.0, min: 0.8, max: 1.2, variation: "1 + 0.3*tanh(t - 4000)", '
+        "rate: 0.5}") + "verification: {horizon: 5000}\n"
+    with pytest.raises(SpecError, match="outside"):
+        load_spec_text(text)
+
+
+def test_scenario_eps_matches_the_scenario_bound():
+    # (1 - eps)^N <= beta for eps = ln(1/beta)/N (shared/PROOF.md)
+    for n in (limits.MIN_SAMPLES_CONSTANTS, 20000):
+        eps = limits.scenario_eps(n)
+        assert (1 - eps) ** n <= limits.SCENARIO_BETA
+    assert limits.scenario_eps(limits.MIN_SAMPLES_BOUNDING) <= limits.SCENARIO_EPS_MAX
+    assert math.isinf(limits.scenario_eps(0))
+
+
+@pytest.mark.parametrize(("content", "pattern"), [
+    ("[" * (limits.MAX_CERTIFICATE_DEPTH + 1) + "]" * (limits.MAX_CERTIFICATE_DEPTH + 1),
+     "nested"),
+    ('{"a": 1' + "0" * 5000 + "}", "beyond the range"),
+    ('{"a": 1e999}', "beyond the range"),
+    ('{"a": NaN}', "NaN is not JSON"),
+    ('{"a": "[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[["}',
+     "the certificate is of schema|schema"),
+])
+def test_hostile_certificates_are_refused_as_input_errors(tmp_path, content, pattern):
+    p = tmp_path / "c.json"
+    p.write_text(content)
+    if pattern.startswith("the certificate"):  # brackets inside a string are not nesting
+        assert isinstance(load_certificate(p), dict)
+        return
+    with pytest.raises(BaselineError, match=pattern):
+        load_certificate(p)
+
+
+def test_a_certificate_over_the_size_limit_is_refused_unread(tmp_path):
+    big = tmp_path / "c.json"
+    with open(big, "wb") as fh:
+        fh.truncate(limits.MAX_CERTIFICATE_BYTES + 1)
+    with pytest.raises(BaselineError, match="more than the limit"):
+        load_certificate(big)

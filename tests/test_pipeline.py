@@ -1,0 +1,38 @@
+"""The pipeline's own rules: the evidence a sampled check needs before it can hold."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fjm_verify import limits
+from fjm_verify.pipeline import RunOptions, evidence_floor, verify
+from fjm_verify.report.certificate import Check
+from fjm_verify.spec import load_spec_text
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _check(holds: bool = True) -> Check:
+    return Check("assumption-4", "alpha > 0", "(38)", holds, 0.3, 0.0, ">", "sampled", "found")
+
+
+def test_a_check_on_too_few_samples_cannot_hold():
+    low = evidence_floor(_check(), 10, limits.MIN_SAMPLES_CONSTANTS, "samples per constant")
+    assert not low.holds and "too few samples" in low.message and "found" in low.message
+    assert evidence_floor(_check(), limits.MIN_SAMPLES_CONSTANTS, limits.MIN_SAMPLES_CONSTANTS,
+                          "samples") == _check()
+    failing = _check(holds=False)
+    assert evidence_floor(failing, 10, 1000, "samples") == failing
+
+
+def test_ten_samples_do_not_certify_what_twenty_thousand_do():
+    text = (ROOT / "specs" / "single_link_ct.yaml").read_text().replace(
+        "  horizon: 10.0", "  horizon: 10.0\n  samples: {constants: 10, bounding: 10}")
+    spec = load_spec_text(text, "few.yaml")
+    cert = verify(spec, RunOptions(simulate=False))
+    assert cert.verdict == "not-certified"
+    failed = {c.id for c in cert.checks if not c.holds}
+    assert {"assumption-2", "assumption-4", "bounding-rho1", "bounding-rho2"} <= failed
+    assert "too few samples" in cert.reason
+    bound = cert.coverage["scenario_bound"]
+    assert bound["constants"]["samples"] == 10 and bound["constants"]["eps"] > 1
