@@ -999,7 +999,8 @@ class _SpecLoader(yaml.SafeLoader):
     def compose_node(self, parent: Any, index: Any) -> Any:
         self.composed += 1
         if self.composed > _MAX_YAML_NODES:
-            raise _TooLarge(f"more than {_MAX_YAML_NODES} YAML nodes")
+            raise _TooLarge(f"more than {_MAX_YAML_NODES} YAML nodes (a spec of the most "
+                            f"links allowed, {limits.MAX_LINKS}, needs a few thousand)")
         return super().compose_node(parent, index)
 
 
