@@ -224,6 +224,8 @@ Ratio = Callable[[Array], Array]
 #: A bounding function that a local maximisation drives past this factor of its largest
 #: sampled value is taken to have a pole (or a spike that no sample resolves) on the set.
 POLE_FACTOR = 100.0
+#: Iterations of that maximisation (ρ is cheap next to ||w||; a pole is approached slowly).
+POLE_ITERS = 200
 
 
 def dominance(w: Array, c: float, rho: Array) -> Array:
@@ -233,13 +235,10 @@ def dominance(w: Array, c: float, rho: Array) -> Array:
         r = np.asarray(w, dtype=float) / (c * np.abs(np.asarray(rho, dtype=float)))
     return np.where(np.asarray(w) == 0, 0.0, r)
 
-#: Iterations of that maximisation (ρ is cheap next to ||w||; a pole is approached slowly).
-POLE_ITERS = 200
-
 
 @dataclass(frozen=True)
 class RhoSoundness:
-    """Whether a bounding function is finite and positive on the set it is checked on."""
+    """Whether a bounding function is finite and >= 0 on the set it is checked on."""
 
     holds: bool
     low: float
@@ -253,24 +252,25 @@ class RhoSoundness:
 
 def rho_soundness(name: str, rho_of: Ratio, sp: _Space, rng: np.random.Generator,
                   samples: int, starts: int) -> RhoSoundness:
-    """Check ρ finite and > 0 over the set, with the evidence of the dominance check.
+    """Check ρ finite and >= 0 over the set, with the evidence of the dominance check.
 
     Sampled on ``samples`` fresh points, then a local minimisation of ρ from the lowest
     samples (a sign change hides between samples) and a local maximisation from the highest
     (a pole does too: ρ growing past :data:`POLE_FACTOR` times its sampled maximum counts as
-    one). ``rho_of`` maps rows (z, σ, σ̇) to ρ.
+    one). ``rho_of`` maps rows (z, σ, σ̇) to ρ. ρ = 0 is allowed (an exactly known model has
+    nothing to dominate); where ||w|| > 0 there the dominance ratio is infinite and fails.
     """
     x = _draw(rng, sp, samples)
     v = np.asarray(rho_of(x), dtype=float)
-    bad = ~np.isfinite(v) | (v <= 0)
+    bad = ~np.isfinite(v) | (v < 0)
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])
-        what = "not finite" if not np.isfinite(v[i]) else f"{v[i]:.6g}, not positive"
+        what = "not finite" if not np.isfinite(v[i]) else f"negative ({v[i]:.6g})"
         return RhoSoundness(False, float(np.nanmin(np.where(np.isfinite(v), v, np.nan)))
                             if np.isfinite(v).any() else math.nan, float(np.nanmax(v)),
                             _witness(sp, x[i], 0),
-                            f"{name} must be finite and positive on the whole set (it bounds "
-                            f"a norm), but it is {what} at a sampled point (witness)")
+                            f"{name} must be finite and >= 0 on the whole set (it bounds a "
+                            f"norm), but it is {what} at a sampled point (witness)")
     low_s, high_s = float(v.min()), float(v.max())
     lo = np.concatenate([-sp.radius * np.ones(sp.dim_z), sp.lower, -sp.rate_max])
     hi = np.concatenate([sp.radius * np.ones(sp.dim_z), sp.upper, sp.rate_max])
@@ -281,9 +281,9 @@ def rho_soundness(name: str, rho_of: Ratio, sp: _Space, rng: np.random.Generator
         nv, nx = maximise_batch(lambda y: -np.asarray(rho_of(_project(sp, y))), x[order[:k]],
                                 lo, hi)
         j = int(np.argmax(nv))
-        if np.isfinite(nv[j]) and -nv[j] <= 0:
+        if np.isfinite(nv[j]) and -nv[j] < 0:
             return RhoSoundness(False, float(-nv[j]), high_s, _witness(sp, _project(
-                sp, nx[j][None, :])[0], 0), f"{name} must be positive on the whole set (it "
+                sp, nx[j][None, :])[0], 0), f"{name} must be >= 0 on the whole set (it "
                 f"bounds a norm), but a local minimisation finds {name} = {-nv[j]:.6g} "
                 "(witness)")
         low = min(low, float(-nv[j])) if np.isfinite(nv[j]) else low
@@ -298,7 +298,7 @@ def rho_soundness(name: str, rho_of: Ratio, sp: _Space, rng: np.random.Generator
                 f"{name}")
         high = max(high, float(pv[j])) if np.isfinite(pv[j]) else high
     return RhoSoundness(True, low, high, {},
-                        f"{name} is finite and positive where checked: between {low:.6g} and "
+                        f"{name} is finite and >= 0 where checked: between {low:.6g} and "
                         f"{high:.6g} over {samples} samples and local search")
 
 

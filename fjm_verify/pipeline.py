@@ -64,11 +64,13 @@ class Budget:
 
 
 def budget(spec: RobotSpec, options: RunOptions) -> Budget:
-    """Sample counts from the spec, reduced tenfold (at least 500) under --quick."""
+    """Sample counts from the spec, reduced tenfold under --quick, but never below the
+    evidence minimum (docs/limits.md) nor above the spec's own count."""
     s = spec.doc.verification.samples
     seed = spec.doc.verification.seed if options.seed is None else options.seed
     if options.quick:
-        return Budget(constants=max(500, s.constants // 10),
+        return Budget(constants=min(s.constants,
+                                    max(limits.MIN_SAMPLES_CONSTANTS, s.constants // 10)),
                       optimizer_starts=min(2, s.optimizer_starts), seed=seed)
     return Budget(constants=s.constants, optimizer_starts=s.optimizer_starts, seed=seed)
 
@@ -258,7 +260,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     given1, given2 = rho_from_spec(spec, 1), rho_from_spec(spec, 2)
     samples_b = spec.doc.verification.samples.bounding
     if options.quick:
-        samples_b = max(500, samples_b // 10)
+        samples_b = min(samples_b, max(limits.MIN_SAMPLES_BOUNDING, samples_b // 10))
     placeholder = RhoFunction("norm2-polynomial", 2, (1.0,), n)
 
     def make_ctrl(r1: RhoFunction, r2: RhoFunction = placeholder) -> RobustController:
@@ -495,7 +497,7 @@ def _simulation(spec: RobotSpec, model: Any, ctrl: RobustController,
         budget = dataclasses.replace(budget, vertex_cap=16, initial_vertex_cap=4,
                                      population=8, generations=1, max_steps=600,
                                      confirm_rtol=0.0)
-        total = max(8, total // 8)
+        total = min(total, max(limits.MIN_SCENARIOS, total // 8))
     budget = budget.sized(spec, total)
     found = sim.search(spec, ctrl, guarantee, model=model, budget=budget, seed=seed,
                        progress=say)

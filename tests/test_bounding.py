@@ -99,9 +99,9 @@ def test_rho_negative_on_part_of_the_set_fails_with_its_witness(link_spec, link_
     rho = _expression("50 - 10*e1**4")
     _, chk = bounding.bound_rho1(link_spec, make, 0.7, samples=1000, starts=2, seed=0,
                                  given=rho)
-    assert not chk.holds and "not positive" in chk.message
+    assert not chk.holds and "negative" in chk.message
     z = np.array([chk.witness["z"]])
-    assert rho(z)[0] <= 0  # the witness is where rho is not positive
+    assert rho(z)[0] < 0  # the witness is where rho is negative
 
 
 def test_rho_with_a_pole_in_the_set_fails(link_spec, link_model):
@@ -118,6 +118,14 @@ def test_dominance_uses_the_magnitude_the_controller_uses():
     rho = np.array([-2.0, 2.0, 0.0, 0.0])
     r = bounding.dominance(w, 0.5, rho)
     assert r.tolist() == [1.0, 1.0, 0.0, np.inf]
+
+
+def test_a_zero_rho_is_sound_and_fails_only_where_there_is_something_to_dominate(link_spec):
+    sp = bounding._space(link_spec, 2, with_rates=False)
+    zero = bounding.rho_soundness("rho1", lambda x: np.zeros(x.shape[0]), sp,
+                                  np.random.default_rng(0), 200, 1)
+    assert zero.holds
+    assert bounding.dominance(np.array([0.0, 1e-12]), 1.0, np.zeros(2)).tolist() == [0.0, np.inf]
 
 
 def test_a_positive_smooth_rho_passes_the_soundness_check(link_spec):
