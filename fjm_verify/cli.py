@@ -261,7 +261,10 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
         seen[key] = spec
     for folder in folders:
         _probe_folder(folder, "--out")
-    for target, option in ((o.junit_path, "--junit"), (o.summary_path, "--summary")):
+    step_summary = os.environ.get("GITHUB_STEP_SUMMARY", "")
+    for target, option in ((o.junit_path, "--junit"), (o.summary_path, "--summary"),
+                           (Path(step_summary) if step_summary else None,
+                            "$GITHUB_STEP_SUMMARY")):
         if target is not None:
             _probe_file(target, option)
     old = None
@@ -329,6 +332,7 @@ def _verify(spec: Any, out: Path, o: _Outputs, old: Any, seed: int | None, quick
     click.echo(render_table(cert, colour=colour_enabled(sys.stdout)))
     for item in written[:-1]:
         click.echo(f"certificate: {item}")
+    click.echo(f"manifest: {written[-1]} (the SHA-256 of every file of this run)")
     decision = None
     if old is not None:
         decision = gate.compare(old, data, o.max_regression, old_label=str(o.baseline),
@@ -398,8 +402,9 @@ def _run_guarded(fn: Any, say: _Progress, debug: bool, reraise_interrupt: bool =
             raise
         say.done()
         what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
-        click.echo(f"fjm-verify: {what}: nothing of this run was written; an earlier "
-                   "certificate set in the output folder is unchanged", err=True)
+        click.echo(f"fjm-verify: {what}: no certificate set was left half-written (an "
+                   "unfinished one is never swapped in; the earlier set stays as it was)",
+                   err=True)
         return EXIT_INCOMPLETE
     except Exception as exc:  # noqa: BLE001 - the last line of defence: a bug, not a verdict
         say.done()

@@ -542,6 +542,24 @@ def tree(value: Any, depth: int = 0) -> dict[str, Any]:
     return {"kind": "scalar", "text": num(value)}
 
 
+def _scenario_bound_lines(coverage: Mapping[str, Any]) -> list[str]:
+    """What a clean sample shows, one line per sampled family (docs/limits.md)."""
+    bound = coverage.get("scenario_bound")
+    if not isinstance(bound, Mapping):
+        return []
+    out = []
+    for key, what in (("constants", "the assumption constants"),
+                      ("bounding", "the bounding functions")):
+        part = bound.get(key)
+        if isinstance(part, Mapping):
+            out.append(f"{what}: a check that holds on its {num(part.get('samples'))} "
+                       f"samples leaves, with confidence 1 − {num(bound.get('beta'))}, a "
+                       f"violating set of probability at most {num(part.get('eps'))} under the "
+                       f"sampling distribution ({part.get('distribution', '')}): not a "
+                       "worst-case bound")
+    return out
+
+
 def _simulation(cert: Mapping[str, Any]) -> dict[str, Any] | None:
     sim = cert.get("simulation")
     if not isinstance(sim, Mapping):
@@ -550,6 +568,15 @@ def _simulation(cert: Mapping[str, Any]) -> dict[str, Any] | None:
     rows = []
     if sim.get("scenarios") is not None:
         rows.append(Row("scenarios simulated", num(sim.get("scenarios"))))
+    if sim.get("horizon") is not None:
+        rows.append(Row("horizon [s] (scenarios integrated to its end)",
+                        f"{num(sim.get('horizon'))} ({num(sim.get('integrated'))})"))
+    steps = sim.get("steps")
+    if isinstance(steps, Mapping):
+        rows.append(Row("integrator steps (accepted, rejected; fewest–most per scenario)",
+                        f"{num(steps.get('accepted'))}, {num(steps.get('rejected'))}; "
+                        f"{num(steps.get('fewest_per_scenario'))}–"
+                        f"{num(steps.get('most_per_scenario'))}"))
     methods = sim.get("methods")
     if isinstance(methods, Mapping):
         counts = {k: (v.get("count") if isinstance(v, Mapping) else v)
@@ -716,7 +743,8 @@ def build_view(cert: Mapping[str, Any]) -> dict[str, Any]:
         "initial_set": _initial_rows(coverage),
         "operating_set": (_assignments(coverage.get("operating_set"), 6)
                           if isinstance(coverage.get("operating_set"), Mapping) else ""),
-        "sampled_not_proven": [str(s) for s in coverage.get("sampled_not_proven") or []],
+        "sampled_not_proven": [str(s) for s in coverage.get("sampled_not_proven") or []]
+        + _scenario_bound_lines(coverage),
         "designs": _designs(cert),
         "bounding": _bounding(cert),
         "simulation": _simulation(cert),
