@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linprog
 
+from . import interval, limits
 from .control import (
     RhoFunction,
     RobustController,
@@ -79,6 +80,9 @@ class BoundCheck:
     """The set the check covers."""
     message: str
     """What was found, in one sentence."""
+    soundness: Mapping[str, Any] | None = None
+    """Whether the bounding function itself is finite and >= 0 on the set
+    (:class:`RhoSoundness`); None when the check did not run."""
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -87,6 +91,7 @@ class BoundCheck:
             "witness": dict(self.witness), "samples": self.samples, "seed": self.seed,
             "method": self.method, "estimate": True, "region": self.region,
             "message": self.message,
+            "soundness": None if self.soundness is None else dict(self.soundness),
         }
 
 
@@ -241,65 +246,133 @@ class RhoSoundness:
     """Whether a bounding function is finite and >= 0 on the set it is checked on."""
 
     holds: bool
+    status: str
+    """'proven' (interval arithmetic over the whole set), 'refuted' (a point where ρ < 0 or is
+    not finite) or 'undecided' (neither: the check cannot hold)."""
     low: float
-    """Smallest value found (sampled, then locally minimised)."""
+    """Proven lower bound ('proven'); else the smallest value found."""
     high: float
-    """Largest value found (sampled, then locally maximised)."""
+    """Proven upper bound ('proven'); else the largest value found."""
+    boxes: int
+    """Boxes of the interval branch and bound."""
     witness: Mapping[str, Any]
     """Where it fails (empty when it holds)."""
     message: str
 
+    def as_dict(self) -> dict[str, Any]:
+        return {"holds": self.holds, "status": self.status, "lower": self.low,
+                "upper": self.high, "boxes": self.boxes,
+                "method": "interval arithmetic (outward rounded), branch and bound over "
+                          "boxes covering the operating ball; samples and local search "
+                          "for a counterexample",
+                "message": self.message}
 
-def rho_soundness(name: str, rho_of: Ratio, sp: _Space, rng: np.random.Generator,
+
+#: Budget of the interval branch and bound that proves a bounding function finite and >= 0.
+PROOF_BOXES = 20000
+
+
+def rho_soundness(name: str, rho: RhoFunction, sp: _Space, rng: np.random.Generator,
                   samples: int, starts: int) -> RhoSoundness:
-    """Check ρ finite and >= 0 over the set, with the evidence of the dominance check.
+    """Prove ρ finite and >= 0 over the operating ball, or find where it is not.
 
-    Sampled on ``samples`` fresh points, then a local minimisation of ρ from the lowest
-    samples (a sign change hides between samples) and a local maximisation from the highest
-    (a pole does too: ρ growing past :data:`POLE_FACTOR` times its sampled maximum counts as
-    one). ``rho_of`` maps rows (z, σ, σ̇) to ρ. ρ = 0 is allowed (an exactly known model has
+    The proof: interval enclosures of ρ (:meth:`RhoFunction.enclose`) on boxes that cover the
+    ball ||z|| <= radius, split where they cannot decide (:func:`~fjm_verify.interval.
+    branch_and_bound_lower`, at most :data:`PROOF_BOXES` boxes). The counterexample hunt:
+    the box centres, ``samples`` fresh samples, a local minimisation of ρ from the lowest (a
+    sign change) and a maximisation from the highest (a pole: ρ driven past
+    :data:`POLE_FACTOR` times its sampled maximum). A ρ neither proven nor refuted is
+    'undecided', and the check cannot hold: the certificate does not rest on a bounding
+    function it could not show to be one. ρ = 0 is allowed (an exactly known model has
     nothing to dominate); where ||w|| > 0 there the dominance ratio is infinite and fails.
     """
+    d = sp.dim_z
+    n = d // 2 if rho.subsystem == 1 else d // 4
+    radius = sp.radius
+
+    def at(z: Array) -> Array:
+        z = np.atleast_2d(z)
+        return np.asarray(rho(z[:, : 2 * n], z[:, 2 * n:] if d > 2 * n else None),
+                          dtype=float)
+
+    def witness(z: Array) -> dict[str, Any]:
+        return {"z": [float(v) for v in z]}
+
+    def fail(status: str, low: float, high: float, boxes: int, z: Array | None, what: str
+             ) -> RhoSoundness:
+        return RhoSoundness(False, status, low, high, boxes,
+                            {} if z is None else witness(z), what)
+
+    # 1. samples (with sigma, as the dominance check draws them; rho depends on z only)
     x = _draw(rng, sp, samples)
-    v = np.asarray(rho_of(x), dtype=float)
+    v = at(x[:, :d])
     bad = ~np.isfinite(v) | (v < 0)
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])
         what = "not finite" if not np.isfinite(v[i]) else f"negative ({v[i]:.6g})"
-        return RhoSoundness(False, float(np.nanmin(np.where(np.isfinite(v), v, np.nan)))
-                            if np.isfinite(v).any() else math.nan, float(np.nanmax(v)),
-                            _witness(sp, x[i], 0),
-                            f"{name} must be finite and >= 0 on the whole set (it bounds a "
-                            f"norm), but it is {what} at a sampled point (witness)")
-    low_s, high_s = float(v.min()), float(v.max())
-    lo = np.concatenate([-sp.radius * np.ones(sp.dim_z), sp.lower, -sp.rate_max])
-    hi = np.concatenate([sp.radius * np.ones(sp.dim_z), sp.upper, sp.rate_max])
+        return fail("refuted", math.nan, math.nan, 0, x[i, :d],
+                    f"{name} must be finite and >= 0 on the whole operating set (it bounds a "
+                    f"norm), but it is {what} at a sampled point (witness)")
+    high_s = float(v.max())
+    if high_s > limits.MAX_RHO:
+        i = int(np.argmax(v))
+        return fail("refuted", float(v.min()), high_s, 0, x[i, :d],
+                    f"{name} reaches {high_s:.6g} on the operating set (witness), beyond the "
+                    f"limit {limits.MAX_RHO:g} (docs/limits.md): no actuator realises it and "
+                    "floating point loses the derivatives of u1")
+
+    # 2. the proof, which also hunts at the box centres
+    def inside(lo: Array, hi: Array) -> Array:
+        near = np.where((lo <= 0) & (hi >= 0), 0.0, np.minimum(np.abs(lo), np.abs(hi)))
+        return np.sqrt(np.sum(near**2, axis=1)) <= radius
+
+    def contains(z: Array) -> Array:
+        return np.sqrt(np.sum(z**2, axis=1)) <= radius
+
+    proof = interval.branch_and_bound_lower(
+        rho.enclose, at, -radius * np.ones(d), radius * np.ones(d), inside, contains,
+        max_boxes=PROOF_BOXES)
+    if proof.status == "proven" and proof.upper > limits.MAX_RHO:
+        proof = interval.Proof("undecided", proof.lower, proof.upper, proof.boxes, None,
+                               math.nan)
+    if proof.status == "proven":
+        return RhoSoundness(True, "proven", proof.lower, proof.upper, proof.boxes, {},
+                            f"{name} is proven finite and >= 0 on the whole operating set: "
+                            f"between {proof.lower:.6g} and {proof.upper:.6g} (interval "
+                            f"arithmetic, {proof.boxes} boxes)")
+    if proof.status == "refuted":
+        assert proof.witness is not None
+        return fail("refuted", math.nan, math.nan, proof.boxes, proof.witness,
+                    f"{name} must be finite and >= 0 on the whole operating set (it bounds a "
+                    f"norm), but it is {proof.value:.6g} at the witness (found by interval "
+                    "branch and bound)")
+
+    # 3. undecided: look for a counterexample locally before giving up
+    lo = np.concatenate([-radius * np.ones(d), sp.lower, -sp.rate_max])
+    hi = np.concatenate([radius * np.ones(d), sp.upper, sp.rate_max])
     k = max(starts, 1)
-    low, high = low_s, high_s
-    if starts > 0:
-        order = np.argsort(v, kind="stable")
-        nv, nx = maximise_batch(lambda y: -np.asarray(rho_of(_project(sp, y))), x[order[:k]],
-                                lo, hi)
-        j = int(np.argmax(nv))
-        if np.isfinite(nv[j]) and -nv[j] < 0:
-            return RhoSoundness(False, float(-nv[j]), high_s, _witness(sp, _project(
-                sp, nx[j][None, :])[0], 0), f"{name} must be >= 0 on the whole set (it "
-                f"bounds a norm), but a local minimisation finds {name} = {-nv[j]:.6g} "
-                "(witness)")
-        low = min(low, float(-nv[j])) if np.isfinite(nv[j]) else low
-        pv, px = maximise_batch(lambda y: np.asarray(rho_of(_project(sp, y))),
-                                x[order[::-1][:k]], lo, hi, iters=POLE_ITERS)
-        j = int(np.argmax(pv))
-        if np.isfinite(pv[j]) and pv[j] > POLE_FACTOR * high_s:
-            return RhoSoundness(False, low, float(pv[j]), _witness(sp, _project(
-                sp, px[j][None, :])[0], 0), f"{name} has a pole or a spike on the set: a "
-                f"local maximisation drives it to {pv[j]:.6g}, over {POLE_FACTOR:g} times its "
-                f"largest sampled value {high_s:.6g} (witness); the theorem needs a continuous "
-                f"{name}")
-        high = max(high, float(pv[j])) if np.isfinite(pv[j]) else high
-    return RhoSoundness(True, low, high, {},
-                        f"{name} is finite and >= 0 where checked: between {low:.6g} and "
-                        f"{high:.6g} over {samples} samples and local search")
+    order = np.argsort(v, kind="stable")
+    nv, nx = maximise_batch(lambda y: -at(_project(sp, y)[:, :d]), x[order[:k]], lo, hi)
+    j = int(np.argmax(nv))
+    if np.isfinite(nv[j]) and -nv[j] < 0:
+        return fail("refuted", float(-nv[j]), high_s, proof.boxes, _project(
+            sp, nx[j][None, :])[0, :d], f"{name} must be >= 0 on the whole operating set (it "
+            f"bounds a norm), but a local minimisation finds {name} = {-nv[j]:.6g} (witness)")
+    pv, px = maximise_batch(lambda y: at(_project(sp, y)[:, :d]), x[order[::-1][:k]], lo, hi,
+                            iters=POLE_ITERS)
+    j = int(np.argmax(pv))
+    if np.isfinite(pv[j]) and pv[j] > POLE_FACTOR * high_s:
+        return fail("refuted", math.nan, float(pv[j]), proof.boxes, _project(
+            sp, px[j][None, :])[0, :d], f"{name} has a pole or a spike on the operating set: "
+            f"a local maximisation drives it to {pv[j]:.6g}, over {POLE_FACTOR:g} times its "
+            f"largest sampled value {high_s:.6g} (witness); the theorem needs a continuous "
+            f"{name}")
+    return fail("undecided", math.nan, math.nan, proof.boxes, None,
+                f"{name} could not be shown finite and >= 0 on the whole operating set: "
+                f"interval arithmetic did not decide within {proof.boxes} boxes and no "
+                f"counterexample was found ({samples} samples, local search); write it so "
+                "that each term is evidently >= 0 and finite (norms, squares, abs, sqrt of "
+                "such, positive constants), or as a norm_polynomial")
 
 
 def _max_ratio(ratio: Ratio, sp: _Space, rng: np.random.Generator, samples: int, starts: int,
@@ -377,7 +450,7 @@ def _fit_norm_poly(r: Array, target: Array) -> Array:
 
 def _check(name: str, rho: RhoFunction, source: str, factor: float, ratio: Ratio,
            sp: _Space, *, samples: int, starts: int, seed: int, n: int,
-           region: str, rho_of: Ratio | None = None) -> BoundCheck:
+           region: str) -> BoundCheck:
     rng = np.random.default_rng([seed, 7, 1 if name == "rho1" else 2])
     if factor <= 0:
         msg = (f"{name} cannot satisfy its condition: the factor "
@@ -385,13 +458,12 @@ def _check(name: str, rho: RhoFunction, source: str, factor: float, ratio: Ratio
                "is not positive (an assumption fails)")
         return BoundCheck(name, rho.as_dict(), source, factor, math.inf, False, {}, 0, seed,
                           "not run", region, msg)
-    if rho_of is not None:
-        sound = rho_soundness(name, rho_of, sp, np.random.default_rng([seed, 7, 9]), samples,
-                              starts)
-        if not sound.holds:
-            return BoundCheck(name, rho.as_dict(), source, factor, math.inf, False,
-                              dict(sound.witness), samples, seed, "sampled", region,
-                              sound.message + "; the dominance check is not run")
+    sound = rho_soundness(name, rho, sp, np.random.default_rng([seed, 7, 9]), samples, starts)
+    if not sound.holds:
+        return BoundCheck(name, rho.as_dict(), source, factor, math.inf, False,
+                          dict(sound.witness), samples, seed, "not run", region,
+                          sound.message + "; the dominance check is not run",
+                          sound.as_dict())
     value, x, polished = _max_ratio(ratio, sp, rng, samples, starts)
     holds = value <= 1.0
     msg = (f"max ||w||/(c {name}) = {value:.6g} over {samples} samples"
@@ -399,7 +471,17 @@ def _check(name: str, rho: RhoFunction, source: str, factor: float, ratio: Ratio
            + (" <= 1: the bound holds where sampled" if holds
               else f" > 1: {name} is too small at the witness"))
     return BoundCheck(name, rho.as_dict(), source, factor, value, holds, _witness(sp, x, n),
-                      samples, seed, "optimised" if polished else "sampled", region, msg)
+                      samples, seed, "optimised" if polished else "sampled", region, msg,
+                      sound.as_dict())
+
+
+def not_run(cause: BoundCheck, name: str, rho: RhoFunction, factor: float) -> BoundCheck:
+    """The check of ``name``, not run because the bounding function of ``cause`` is not one
+    (u1 is built from rho1: where rho1 is undefined, so are u1, z2 and h2)."""
+    return BoundCheck(name, rho.as_dict(), "spec" if rho.kind == "expression" else "auto",
+                      factor, math.inf, False, {}, 0, cause.seed, "not run", cause.region,
+                      f"{name} is not verified: {cause.name} is not a bounding function on the "
+                      f"operating set ({cause.message})")
 
 
 def bound_rho1(spec: RobotSpec, ctrl_factory: Callable[[RhoFunction], RobustController],
@@ -428,11 +510,8 @@ def bound_rho1(spec: RobotSpec, ctrl_factory: Callable[[RhoFunction], RobustCont
     def ratio_of(r: RhoFunction) -> Ratio:
         return lambda x: dominance(wnorm(x), c, r(x[:, : sp.dim_z]))
 
-    def values_of(r: RhoFunction) -> Ratio:
-        return lambda x: r(x[:, : sp.dim_z])
-
     return _verify_rounds("rho1", rho, source, factor, ratio_of, sp, samples=samples,
-                          starts=starts, seed=seed, n=n, region=region, values_of=values_of)
+                          starts=starts, seed=seed, n=n, region=region)
 
 
 def bound_rho2(spec: RobotSpec, ctrl: RobustController, factor: float, *, samples: int,
@@ -455,14 +534,12 @@ def bound_rho2(spec: RobotSpec, ctrl: RobustController, factor: float, *, sample
         rho, source = given, "spec"
     n2 = 2 * n
 
-    def values_of(r: RhoFunction) -> Ratio:
-        return lambda x: r(x[:, : sp.dim_z][:, :n2], x[:, : sp.dim_z][:, n2:])
-
     def ratio_of(r: RhoFunction) -> Ratio:
-        return lambda x: dominance(wnorm(x), factor, values_of(r)(x))
+        return lambda x: dominance(wnorm(x), factor, r(x[:, : sp.dim_z][:, :n2],
+                                                       x[:, : sp.dim_z][:, n2:]))
 
     return _verify_rounds("rho2", rho, source, factor, ratio_of, sp, samples=samples,
-                          starts=starts, seed=seed, n=n, region=region, values_of=values_of)
+                          starts=starts, seed=seed, n=n, region=region)
 
 
 #: Rounds of re-inflation an 'auto' bound gets when a fresh verification set still finds a
@@ -472,16 +549,14 @@ AUTO_ROUNDS = 3
 
 def _verify_rounds(name: str, rho: RhoFunction, source: str, factor: float,
                    ratio_of: Callable[[RhoFunction], Ratio], sp: _Space, *, samples: int,
-                   starts: int, seed: int, n: int, region: str,
-                   values_of: Callable[[RhoFunction], Ratio] | None = None
+                   starts: int, seed: int, n: int, region: str
                    ) -> tuple[RhoFunction, BoundCheck]:
     """Verify ``rho`` on fresh samples; an 'auto' rho that fails is inflated and re-verified
     on new samples, at most :data:`AUTO_ROUNDS` times. A spec's rho is verified once."""
     rounds = AUTO_ROUNDS if source == "auto" else 1
     for k in range(rounds):
         chk = _check(name, rho, source, factor, ratio_of(rho), sp, samples=samples,
-                     starts=starts, seed=seed + 1000 * (k + 1), n=n, region=region,
-                     rho_of=None if values_of is None else values_of(rho))
+                     starts=starts, seed=seed + 1000 * (k + 1), n=n, region=region)
         if chk.holds or k == rounds - 1 or not math.isfinite(chk.ratio):
             break
         rho = RhoFunction(rho.kind, rho.subsystem,
@@ -490,7 +565,8 @@ def _verify_rounds(name: str, rho: RhoFunction, source: str, factor: float,
     if source == "auto" and k > 0:
         chk = BoundCheck(chk.name, rho.as_dict(), chk.source, chk.factor, chk.ratio, chk.holds,
                          chk.witness, chk.samples, chk.seed, chk.method, chk.region,
-                         chk.message + f" (after {k} re-inflation(s) on fresh samples)")
+                         chk.message + f" (after {k} re-inflation(s) on fresh samples)",
+                         chk.soundness)
     return rho, chk
 
 

@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import os
@@ -18,6 +19,7 @@ import tempfile
 import threading
 import time
 import traceback
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -110,14 +112,24 @@ def _progress(quiet: bool) -> _Progress:
     return _Progress(quiet)
 
 
+class _PathArg(click.Path):
+    """click.Path that refuses an empty string (which would silently mean '.')."""
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None
+                ) -> Any:
+        if isinstance(value, str) and not value.strip():
+            self.fail("expected a path, got an empty string", param, ctx)
+        return super().convert(value, param, ctx)
+
+
 _DEBUG_HELP = ("On an internal error (a bug, exit 3), print the Python traceback as well as "
                "the one-line message.")
 
 
 @main.command("verify", epilog=EXIT_CODES_HELP)
 @click.argument("spec_paths", metavar="SPEC...", nargs=-1, required=True,
-                type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+                type=_PathArg(dir_okay=False, path_type=Path))
+@click.option("--out", "out_dir", type=_PathArg(file_okay=False, path_type=Path), default=None,
               help="Folder for the certificate [default: reports/<spec name>/; with several "
                    "specs, DIR/<spec name>/].")
 @click.option("--seed", type=click.IntRange(min=0, max=2**63 - 1), default=None,
@@ -132,15 +144,15 @@ _DEBUG_HELP = ("On an internal error (a bug, exit 3), print the Python traceback
               default=("json", "html", "pdf"), show_default=True,
               help="Certificate formats to write (repeat the option for several); formats of "
                    "an earlier run in the folder that this run does not write are removed.")
-@click.option("--baseline", type=click.Path(dir_okay=False, path_type=Path), default=None,
+@click.option("--baseline", type=_PathArg(dir_okay=False, path_type=Path), default=None,
               help="A previous certificate.json of the same spec: exit 1 when the guarantee "
                    "regressed beyond --max-regression.")
 @click.option("--max-regression", "max_regression", type=click.FloatRange(min=0.0),
               default=0.0, show_default=True,
               help="Tolerated regression in percent (flipped checks always count).")
-@click.option("--junit", "junit_path", type=click.Path(dir_okay=False, path_type=Path),
+@click.option("--junit", "junit_path", type=_PathArg(dir_okay=False, path_type=Path),
               default=None, help="Write JUnit XML, one testcase per check.")
-@click.option("--summary", "summary_path", type=click.Path(dir_okay=False, path_type=Path),
+@click.option("--summary", "summary_path", type=_PathArg(dir_okay=False, path_type=Path),
               default=None, help="Write a markdown summary (also appended to "
                                  "$GITHUB_STEP_SUMMARY when set).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
@@ -156,6 +168,8 @@ def verify_cmd(spec_paths: tuple[Path, ...], out_dir: Path | None, seed: int | N
     the exit code is the worst of them.
     """
     say = _progress(quiet)
+    if not debug:  # numpy's overflow warnings on hostile inputs: the checks say what matters
+        warnings.filterwarnings("ignore", category=RuntimeWarning)
     formats = tuple(dict.fromkeys(formats))
     opts = _Outputs(out_dir, formats, baseline, max_regression, junit_path, summary_path)
     with _signals_as_interrupts():
@@ -209,14 +223,24 @@ def _probe_folder(path: Path, option: str) -> None:
             from None
 
 
-def _probe_file(path: Path, option: str) -> None:
-    """Check that the file ``path`` can be written (its folder is probed), or raise."""
-    if path.is_dir():
+def _probe_file(path: Path, option: str) -> Path:
+    """Check that the file ``path`` can be written (its folder is probed), or raise.
+
+    Returns the path with symbolic links resolved: the file is replaced atomically there, so
+    a link stays a link. Anything but a regular file (a device such as /dev/null, a FIFO, a
+    folder) is refused: an atomic replace would put a regular file in its place.
+    """
+    real = Path(os.path.realpath(path))
+    if real.is_dir():
         raise UsageError(f"{option} {path}: is a folder, expected a file path")
+    if real.exists() and not real.is_file():
+        raise UsageError(f"{option} {path}: exists and is not a regular file (a device, FIFO "
+                         "or socket); it is not written")
     try:
-        _probe_folder(path.parent, option)
+        _probe_folder(real.parent, option)
     except UsageError as exc:
         raise UsageError(f"{option} {path}: cannot be written ({exc})") from None
+    return real
 
 
 def _out_folder(spec: Any, o: _Outputs, several: bool) -> Path:
@@ -229,6 +253,7 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
                 simulate: bool, say: _Progress, debug: bool) -> int:
     """Check every input, then verify each spec in turn."""
     from . import gate
+    from .report import bundle
     from .spec import load_spec
 
     say.stage = "command line"
@@ -259,19 +284,31 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
                              f"{spec.name!r}: their certificates would overwrite each other in "
                              f"{folder}; rename one (its 'name' field) or verify them apart")
         seen[key] = spec
-    for folder in folders:
-        _probe_folder(folder, "--out")
-    step_summary = os.environ.get("GITHUB_STEP_SUMMARY", "")
-    for target, option in ((o.junit_path, "--junit"), (o.summary_path, "--summary"),
-                           (Path(step_summary) if step_summary else None,
-                            "$GITHUB_STEP_SUMMARY")):
-        if target is not None:
-            _probe_file(target, option)
     old = None
     if o.baseline is not None:
         say.stage = "baseline"
         old = gate.load_certificate(o.baseline)
         gate.check_baseline(old, specs[0].name, str(o.baseline))
+    taken = {Path(os.path.realpath(folder)) / name: f"the certificate set in {folder}"
+             for folder in folders for name in (*bundle.FILES.values(), bundle.MANIFEST)}
+    step_summary = os.environ.get("GITHUB_STEP_SUMMARY", "")
+    resolved: dict[str, Path | None] = {}
+    for target, option in ((o.junit_path, "--junit"), (o.summary_path, "--summary"),
+                           (Path(step_summary) if step_summary else None,
+                            "$GITHUB_STEP_SUMMARY")):
+        if target is None:
+            continue
+        real = _probe_file(target, option)
+        if real in taken:
+            raise UsageError(f"{option} {target}: is a file of {taken[real]}; write it "
+                             "elsewhere")
+        taken[real] = option
+        resolved[option] = real
+    o = dataclasses.replace(o, junit_path=resolved.get("--junit"),
+                            summary_path=resolved.get("--summary"))
+    # last, as it creates the folders: a refused option above leaves nothing behind
+    for folder in folders:
+        _probe_folder(folder, "--out")
     codes = []
     for spec, folder in zip(specs, folders, strict=True):
         codes.append(_run_guarded(
@@ -352,8 +389,8 @@ def _verify(spec: Any, out: Path, o: _Outputs, old: Any, seed: int | None, quick
 
 
 @main.command("diff", epilog=EXIT_CODES_HELP)
-@click.argument("old", type=click.Path(dir_okay=False, path_type=Path))
-@click.argument("new", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("old", type=_PathArg(dir_okay=False, path_type=Path))
+@click.argument("new", type=_PathArg(dir_okay=False, path_type=Path))
 @click.option("--max-regression", "max_regression", type=click.FloatRange(min=0.0),
               default=0.0, show_default=True, help="Tolerated regression in percent.")
 @click.option("--debug", is_flag=True, help=_DEBUG_HELP)
@@ -395,7 +432,9 @@ def _run_guarded(fn: Any, say: _Progress, debug: bool, reraise_interrupt: bool =
         return int(fn())
     except FjmError as exc:
         say.done()
-        click.echo(f"fjm-verify: error: {exc}", err=True)
+        where = (f" in stage '{say.stage}'" if exc.exit_code == EXIT_INCOMPLETE
+                 and say.stage not in ("start", "spec", "outputs", "command line") else "")
+        click.echo(f"fjm-verify: error{where}: {exc}", err=True)
         return exc.exit_code
     except KeyboardInterrupt as exc:
         if reraise_interrupt:

@@ -92,6 +92,46 @@ class RhoFunction:
             env["znorm"] = r1
         return env
 
+    def enclose(self, lo: Array, hi: Array) -> tuple[Array, Array]:
+        """An interval enclosure of ρ over boxes [lo, hi] (B, d) of z1 (d = 2n) or of
+        z = (z1, z2) (d = 4n), sound in floating point (:mod:`fjm_verify.interval`)."""
+        from . import interval
+
+        n = self.n
+        d = lo.shape[1]
+
+        def norm(a: Array, b: Array) -> tuple[Array, Array]:
+            near = np.where((a <= 0) & (b >= 0), 0.0, np.minimum(np.abs(a), np.abs(b)))
+            far = np.maximum(np.abs(a), np.abs(b))
+            return interval._nonneg(interval._out(np.sqrt(np.sum(near**2, axis=1)),
+                                                  np.sqrt(np.sum(far**2, axis=1))))
+
+        r1 = norm(lo[:, : 2 * n], hi[:, : 2 * n])
+        r = r1 if d == 2 * n else norm(lo, hi)
+        if self.kind != "expression":
+            coeffs = np.asarray(self.data, dtype=float)
+            if np.any(coeffs < 0):
+                return interval._whole(lo[:, 0])
+            base = r if self.subsystem == 2 else r1
+            if self.kind == "norm2-polynomial":
+                base = interval._nonneg(interval._out(base[0] ** 2, base[1] ** 2))
+            with np.errstate(over="ignore"):
+                return interval._nonneg(interval._out(
+                    np.polynomial.polynomial.polyval(base[0], coeffs),
+                    np.polynomial.polynomial.polyval(base[1], coeffs)))
+        env: dict[str, Any] = dict(self.constants)
+        for i in range(n):
+            env[f"e{i + 1}"] = (lo[:, i], hi[:, i])
+            env[f"de{i + 1}"] = (lo[:, n + i], hi[:, n + i])
+        env["z1norm"] = r1
+        env["znorm"] = r
+        if d > 2 * n:
+            for i in range(n):
+                env[f"s{i + 1}"] = (lo[:, 2 * n + i], hi[:, 2 * n + i])
+                env[f"ds{i + 1}"] = (lo[:, 3 * n + i], hi[:, 3 * n + i])
+            env["z2norm"] = norm(lo[:, 2 * n:], hi[:, 2 * n:])
+        return interval.enclose(str(self.data), env, lo.shape[0])
+
     def describe(self) -> str:
         if self.kind == "expression":
             return f"expression: {self.data}"

@@ -145,7 +145,8 @@ def load_certificate(path: str | Path) -> dict[str, Any]:
         raise BaselineError(f"{p}: not a certificate: JSON nested {depth} levels deep, more "
                             f"than the limit of {limits.MAX_CERTIFICATE_DEPTH}")
     try:
-        data = json.loads(text, parse_int=_json_int, parse_constant=_json_constant)
+        data = json.loads(text, parse_int=_json_int, parse_constant=_json_constant,
+                          object_pairs_hook=_json_object)
     except json.JSONDecodeError as exc:
         raise BaselineError(
             f"{p}: not a certificate: invalid JSON at line {exc.lineno}, column {exc.colno}: "
@@ -200,6 +201,15 @@ def _json_int(text: str) -> int | float:
     return int(text) if len(text) <= 18 else float(text)
 
 
+def _json_object(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"the key {key!r} appears twice in one object")
+        out[key] = value
+    return out
+
+
 def _json_constant(name: str) -> float:
     raise ValueError(f"{name} is not JSON (a certificate writes non-finite numbers as null)")
 
@@ -250,8 +260,43 @@ def validate_certificate(cert: Mapping[str, Any], label: str = "certificate") ->
             if chk["id"] in seen:
                 problems.append(f"checks[{i}].id: {chk['id']!r} appears twice")
             seen.add(chk["id"])
+            for key in ("value", "limit", "margin"):
+                if key in chk and not _number_or_null(chk[key]):
+                    problems.append(f"checks[{i}].{key} ({chk['id']}): expected a number or "
+                                    f"null, got {_short_json(chk[key])}")
+    for section, keys in (("lyapunov", ("d_z", "R_z", "T_z")), ("simulation", ())):
+        if section in cert and not isinstance(cert[section], Mapping):
+            problems.append(f"{section}: expected an object, got {_short_json(cert[section])}")
+            continue
+        part = cert.get(section) or {}
+        for key in keys:
+            if key in part and not _number_or_null(part[key], nonneg=True):
+                problems.append(f"{section}.{key}: expected a number >= 0 or null, got "
+                                f"{_short_json(part[key])}")
+    worst = (cert.get("simulation") or {}).get("worst") if isinstance(
+        cert.get("simulation"), Mapping) else None
+    if worst is not None:
+        if not isinstance(worst, Mapping):
+            problems.append(f"simulation.worst: expected an object, got {_short_json(worst)}")
+        elif "ratio_to_d_z" in worst and not _number_or_null(worst["ratio_to_d_z"],
+                                                               nonneg=True):
+            problems.append("simulation.worst.ratio_to_d_z: expected a number >= 0 or null, "
+                            f"got {_short_json(worst['ratio_to_d_z'])}")
     if problems:
         raise BaselineError(f"{label}: malformed certificate: " + "; ".join(problems))
+
+
+def _number_or_null(v: Any, nonneg: bool = False) -> bool:
+    if v is None:
+        return True
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        return False
+    return not (nonneg and v < 0)
+
+
+def _short_json(v: Any) -> str:
+    text = json.dumps(v)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def check_baseline(old: Mapping[str, Any], spec_name: str, label: str = "baseline") -> None:

@@ -52,6 +52,30 @@ VARIATION_MIN_POINTS = 4001
 VARIATION_DENSITY = 200.0
 VARIATION_MAX_POINTS = 2_000_001
 
+#: Largest magnitude of any number in a spec (SI units): 10^12 is beyond every physical
+#: quantity of an arm (stiffnesses reach 10^7 N m/rad) and keeps products of a few of them
+#: far from overflow.
+MAX_MAGNITUDE = 1.0e12
+
+#: Smallest value of a quantity that must be positive (masses, stiffnesses, rotor inertias,
+#: gains, boundary layers, the operating radius): a subnormal 5e-324 passes "> 0" and then
+#: breaks every division.
+MIN_POSITIVE = 1.0e-12
+
+#: A symmetric positive definite matrix of a spec (P1, P2, Q1, Q2) whose smallest eigenvalue is
+#: at most this times its largest is refused: cond > 1e12 leaves about four digits of the
+#: Lyapunov quantities computed from it.
+MAX_CONDITION_EPS = 1.0e-12
+
+#: Largest value a bounding function may take on the operating set [N m]: beyond it no
+#: actuator realises the control and floating point loses the derivatives of u1.
+MAX_RHO = 1.0e15
+
+#: Most samples per constant or bounding function, local optimisations, and scenarios.
+MAX_SAMPLES = 10_000_000
+MAX_OPTIMIZER_STARTS = 1000
+MAX_SCENARIOS = 100_000
+
 # ---- evidence minimums ------------------------------------------------------------------------
 
 #: Confidence parameter beta of the scenario bound (shared/PROOF.md): with N independent

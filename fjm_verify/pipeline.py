@@ -20,7 +20,7 @@ import numpy as np
 
 from . import __version__, limits
 from . import lyapunov as lyap
-from .bounding import BoundCheck, bound_rho1, bound_rho2
+from .bounding import BoundCheck, bound_rho1, bound_rho2, not_run
 from .bounds import Constants, compute_constants, configuration_set, rho_k, suggest_nominal
 from .control import (
     RhoFunction,
@@ -269,10 +269,16 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     say(f"rho1: {'fitting and ' if given1 is None else ''}verifying over {samples_b} samples")
     rho1, chk1 = bound_rho1(spec, make_ctrl, c1, samples=samples_b, starts=b.optimizer_starts,
                             seed=b.seed, given=given1)
-    say(f"rho2: {'fitting and ' if given2 is None else ''}verifying over {samples_b} samples "
-        "(h2 with the second derivative of u1)")
-    rho2, chk2 = bound_rho2(spec, make_ctrl(rho1), c2, samples=samples_b,
-                            starts=b.optimizer_starts, seed=b.seed, given=given2)
+    if chk1.soundness is not None and not chk1.soundness.get("holds"):
+        # u1 is built from rho1: where rho1 is undefined, so are u1, z2 and h2
+        say("rho2: not verified (rho1 is not a bounding function on the operating set)")
+        rho2 = given2 or RhoFunction("norm-polynomial", 2, (1.0,), n)
+        chk2 = not_run(chk1, "rho2", rho2, c2)
+    else:
+        say(f"rho2: {'fitting and ' if given2 is None else ''}verifying over {samples_b} "
+            "samples (h2 with the second derivative of u1)")
+        rho2, chk2 = bound_rho2(spec, make_ctrl(rho1), c2, samples=samples_b,
+                                starts=b.optimizer_starts, seed=b.seed, given=given2)
     ctrl = make_ctrl(rho1, rho2)
     sections["bounding"] = {"structure": ctl.structure, "rho1": chk1.as_dict(),
                             "rho2": chk2.as_dict()}

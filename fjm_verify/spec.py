@@ -294,6 +294,64 @@ def variation_instants(horizon: float) -> np.ndarray:
 _SLOPE_STEP = 1e-6
 
 
+#: Budget of the interval search for what hides between the instants of a variation check.
+_HUNT_BOXES = 200_000
+
+
+def _variation_hunt(text: str, consts: Mapping[str, float], t: np.ndarray, low: float,
+                    high: float, rate: float | None, tol: float) -> str | None:
+    """Look between the instants for a jump, a pole or an excursion that sampling missed.
+
+    Interval enclosures (:mod:`fjm_verify.interval`) on the intervals between neighbouring
+    instants; one whose enclosure leaves [min, max], or is wider than ``rate`` times its
+    length, is bisected, down to 1e-9 of the horizon, where its end values are compared:
+    a difference quotient above the rate, a value outside [min, max] or not finite is a real
+    violation (the mean value theorem). Nothing is claimed when the search ends undecided
+    (the dependency problem of intervals, or the budget): the sampled check stands.
+    """
+    from . import interval
+
+    a, b = t[:-1].copy(), t[1:].copy()
+    floor = 1e-9 * max(1.0, float(t[-1]))
+    evaluated = 0
+    expression = expr.parse(text)
+
+    def at(times: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(_evaluate(expression, {"t": times, **consts}), times.shape)
+
+    while a.size and evaluated < _HUNT_BOXES:
+        lo, hi = interval.enclose(text, {"t": (a, b), **consts}, a.size)
+        evaluated += a.size
+        ok = (lo >= low - tol) & (hi <= high + tol)
+        if rate is not None:
+            ok &= (hi - lo) <= rate * (b - a) * (1 + 1e-3) + tol
+        a, b = a[~ok], b[~ok]
+        small = (b - a) <= floor
+        if np.any(small):
+            fa, fb = at(a[small]), at(b[small])
+            with np.errstate(all="ignore"):
+                slope = np.abs(fb - fa) / (b[small] - a[small])
+            where = a[small]
+            for f in (fa, fb):
+                bad = ~np.isfinite(f)
+                if np.any(bad):
+                    return f"is not finite near t = {float(where[bad][0]):.9g} s"
+                bad = (f < low - tol) | (f > high + tol)
+                if np.any(bad):
+                    return (f"leaves [min, max] = [{low:g}, {high:g}] near t = "
+                            f"{float(where[bad][0]):.9g} s (it is {float(f[bad][0]):.6g} there)")
+            if rate is not None:
+                bad = slope > rate * (1 + 1e-3) + tol
+                if np.any(bad):
+                    return (f"changes at {float(slope[bad][0]):.6g} per second near t = "
+                            f"{float(where[bad][0]):.9g} s (a jump between the checked "
+                            f"instants), faster than rate {rate:g}")
+            a, b = a[~small], b[~small]
+        mid = 0.5 * (a + b)
+        a, b = np.concatenate([a, mid]), np.concatenate([mid, b])
+    return None
+
+
 def _check_variation(p: Param, info: ValidationInfo) -> list[str]:
     """Check the variation on [0, horizon] against [min, max] and the rate bound.
 
@@ -324,6 +382,10 @@ def _check_variation(p: Param, info: ValidationInfo) -> list[str]:
             f"{text} takes values in [{values.min():.6g}, {values.max():.6g}] on "
             f"[0, {horizon:g}] s, outside [min, max] = [{p.min:g}, {p.max:g}]"
         )
+    if not out:
+        hidden = _variation_hunt(p.variation or "", consts, t, p.min, p.max, p.rate, tol)
+        if hidden:
+            return [f"{text} {hidden}"]
     if p.rate is not None:
         with np.errstate(all="ignore"):
             quotient = np.abs(np.diff(values) / np.diff(t))
@@ -797,14 +859,22 @@ class Controller(_Model):
             a = np.array(v, dtype=float)
             if not np.allclose(a, a.T, rtol=1e-10, atol=1e-12):
                 raise ValueError("expected a symmetric matrix")
-            if np.linalg.eigvalsh(a).min() <= 0:
-                raise ValueError("expected a positive definite matrix (smallest eigenvalue "
-                                 f"{np.linalg.eigvalsh(a).min():.6g})")
+            lam = np.linalg.eigvalsh(a)
+            if lam.min() <= limits.MAX_CONDITION_EPS * lam.max():
+                raise ValueError("expected a positive definite matrix whose smallest eigenvalue "
+                                 f"is above {limits.MAX_CONDITION_EPS:g} times its largest (got "
+                                 f"{lam.min():.6g} and {lam.max():.6g}): closer to singular, no "
+                                 "answer computed from it keeps its precision")
         else:
             if len(v) != m:
                 raise ValueError(f"expected {m} diagonal entries (2n = {m}), got {len(v)}")
             _raise([((i,), f"expected a diagonal entry > 0, got {d:g}")
                     for i, d in enumerate(v) if d <= 0])
+            if min(v) <= limits.MAX_CONDITION_EPS * max(v):
+                raise ValueError(f"expected diagonal entries whose smallest is above "
+                                 f"{limits.MAX_CONDITION_EPS:g} times the largest (got "
+                                 f"{min(v):.6g} and {max(v):.6g}): closer to singular, no "
+                                 "answer computed from it keeps its precision")
         return v
 
     @field_validator("setpoint")
@@ -851,14 +921,18 @@ class Controller(_Model):
 
 
 class Samples(_Model):
-    """Sample counts of the sampled estimates."""
+    """Sample counts of the sampled estimates (upper limits: docs/limits.md)."""
 
-    constants: int = Field(default=20000, ge=10, description="Samples of (q, sigma) per constant.")
+    constants: int = Field(default=20000, ge=10, le=limits.MAX_SAMPLES,
+                           description="Samples of (q, sigma) per constant.")
     optimizer_starts: int = Field(
-        default=8, ge=0, description="Local optimisations started from the worst samples."
+        default=8, ge=0, le=limits.MAX_OPTIMIZER_STARTS,
+        description="Local optimisations started from the worst samples."
     )
-    bounding: int = Field(default=20000, ge=10, description="Samples for rho1, rho2 checks.")
-    scenarios: int = Field(default=256, ge=1, description="Simulated worst-case scenarios.")
+    bounding: int = Field(default=20000, ge=10, le=limits.MAX_SAMPLES,
+                          description="Samples for rho1, rho2 checks.")
+    scenarios: int = Field(default=256, ge=1, le=limits.MAX_SCENARIOS,
+                           description="Simulated worst-case scenarios.")
 
 
 class Verification(_Model):
@@ -1053,6 +1127,10 @@ class _Reader:
             return None
         if isinstance(node, yaml.ScalarNode):
             construct = _SCALAR_TAGS.get(node.tag)
+            if node.tag in (_CORE + "int", _CORE + "float") and ":" in str(node.value):
+                self.fail(line, loc, f"{_short(node.value, 40)} is a YAML 1.1 base-60 number; "
+                          "write the value in decimal (or quote it if it is text)")
+                return None
             if construct is None:
                 self.fail(line, loc, f"YAML tag {_tag_text(node.tag)!r} is not allowed")
                 return None
@@ -1397,11 +1475,44 @@ def load_spec_text(text: str, path: str = "<string>") -> RobotSpec:
     return _validate(data, lines, path, hashlib.sha256(text.encode()).hexdigest())
 
 
+#: Fields whose numbers must be positive: below limits.MIN_POSITIVE they are refused too.
+_POSITIVE_FIELDS = frozenset({"mass", "stiffness", "rotor_inertia", "L11", "L21", "L12", "L22",
+                              "eps1", "eps2", "z_radius", "horizon"})
+
+
+def _magnitude_problems(data: Any, lines: LineMap, path: str) -> list[tuple[int, str]]:
+    """Numbers beyond limits.MAX_MAGNITUDE anywhere, and positive quantities below
+    limits.MIN_POSITIVE (docs/limits.md); walked without recursion."""
+    out: list[tuple[int, str]] = []
+    stack: list[tuple[Loc, Any]] = [((), data)]
+    while stack:
+        loc, v = stack.pop()
+        if isinstance(v, Mapping):
+            stack.extend((loc + (k,), x) for k, x in v.items())
+        elif isinstance(v, list):
+            stack.extend((loc + (i,), x) for i, x in enumerate(v))
+        elif isinstance(v, (int, float)) and not isinstance(v, bool):
+            try:
+                size = abs(float(v))
+            except OverflowError:
+                size = math.inf
+            line = _line_of(loc, lines) or 0
+            where = f"{path}:{line}: {_fmt_loc(loc)}"
+            if size > limits.MAX_MAGNITUDE and math.isfinite(size):
+                out.append((line, f"{where}: {_num(v)} is beyond the largest magnitude "
+                            f"accepted, {limits.MAX_MAGNITUDE:g} (SI units; docs/limits.md)"))
+            elif 0 < size < limits.MIN_POSITIVE and any(
+                    part in _POSITIVE_FIELDS for part in loc if isinstance(part, str)):
+                out.append((line, f"{where}: {_num(v)} is below the smallest positive value "
+                            f"accepted, {limits.MIN_POSITIVE:g} (docs/limits.md)"))
+    return out
+
+
 def _validate(data: Any, lines: LineMap, path: str, sha: str) -> RobotSpec:
     if not isinstance(data, Mapping):
         raise SpecError(path, [f"{path}:1: the spec must be a mapping of fields, got "
                                f"{type(data).__name__}"])
-    problems: list[tuple[int, str]] = []
+    problems: list[tuple[int, str]] = list(_magnitude_problems(data, lines, path))
     consts, bad = _eval_constants(data.get("constants"), lines, path, problems)
     robot = data.get("robot")
     robot = robot if isinstance(robot, Mapping) else {}
@@ -1436,6 +1547,17 @@ def _validate(data: Any, lines: LineMap, path: str, sha: str) -> RobotSpec:
         [float(_evaluate(expr.parse(s), consts)) if isinstance(s, str) else float(s)
          for s in doc.controller.setpoint]
     )
+    outside = []
+    for i, (link, qd) in enumerate(zip(doc.robot.links, setpoint, strict=True)):
+        rng = link.joint.range
+        if rng is not None and not rng[0] <= qd <= rng[1]:
+            line = _line_of(("controller", "setpoint", i), lines) or 0
+            outside.append(f"{path}:{line}: controller.setpoint[{i}]: {qd:g} lies outside the "
+                           f"range [{rng[0]:g}, {rng[1]:g}] of joint {i + 1} "
+                           f"(robot.links[{i}].joint.range), the configuration set on which "
+                           "the constants are computed")
+    if outside:
+        raise SpecError(path, outside)
     return RobotSpec(
         path=path,
         sha256=sha,

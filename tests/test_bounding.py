@@ -122,15 +122,34 @@ def test_dominance_uses_the_magnitude_the_controller_uses():
 
 def test_a_zero_rho_is_sound_and_fails_only_where_there_is_something_to_dominate(link_spec):
     sp = bounding._space(link_spec, 2, with_rates=False)
-    zero = bounding.rho_soundness("rho1", lambda x: np.zeros(x.shape[0]), sp,
-                                  np.random.default_rng(0), 200, 1)
-    assert zero.holds
+    zero = control.RhoFunction("norm-polynomial", 1, (0.0,), 1)
+    sound = bounding.rho_soundness("rho1", zero, sp, np.random.default_rng(0), 200, 1)
+    assert sound.holds and sound.status == "proven" and sound.low == sound.high == 0.0
     assert bounding.dominance(np.array([0.0, 1e-12]), 1.0, np.zeros(2)).tolist() == [0.0, np.inf]
 
 
-def test_a_positive_smooth_rho_passes_the_soundness_check(link_spec):
+def test_a_positive_smooth_rho_is_proven_positive(link_spec):
     sp = bounding._space(link_spec, 2, with_rates=False)
     rho = _expression("1 + e1**2 + de1**2")
-    sound = bounding.rho_soundness("rho1", lambda x: rho(x[:, :2]), sp,
-                                   np.random.default_rng(0), 500, 2)
-    assert sound.holds and sound.low >= 1.0 and sound.high <= 1 + sp.radius**2 + 1e-9
+    sound = bounding.rho_soundness("rho1", rho, sp, np.random.default_rng(0), 500, 2)
+    assert sound.holds and sound.status == "proven"
+    assert 0.99 <= sound.low <= 1.0 and sound.high >= 1 + sp.radius**2
+
+
+@pytest.mark.parametrize("text", [
+    # a narrow dip far below zero that no sample or gradient finds (radius about 2e-3)
+    "0.76 + 0.86*z1norm - 100*exp(-((e1-3)**2 + de1**2)*1000000)",
+    # negative on a strip of width 1e-5
+    "(0.76 + 0.86*z1norm)*(1 - 2*max(0, sign(e1 - 3))*max(0, sign(3.00001 - e1)))",
+    # slowly growing poles
+    "0.76 + 0.86*z1norm + 0.01*abs(log(abs(e1 - 3)))",
+    "0.76 + 0.86*z1norm + 0.01/abs(e1 - 3)**0.05",
+    # undefined (nan) beyond |e1| = 4 inside the ball of radius 5
+    "sqrt(16 - e1**2) + 1",
+])
+def test_adversarial_rho_is_never_taken_for_a_bounding_function(link_spec, text):
+    sp = bounding._space(link_spec, 2, with_rates=False)
+    assert sp.radius > 4
+    sound = bounding.rho_soundness("rho1", _expression(text), sp, np.random.default_rng(0),
+                                   1000, 2)
+    assert not sound.holds and sound.status in ("refuted", "undecided"), sound

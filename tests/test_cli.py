@@ -303,3 +303,36 @@ def test_an_interrupt_while_rendering_leaves_the_earlier_set_intact(fake_verify,
     assert result.exit_code == 3, result.output
     assert ("terminated" if signal_name == "SIGTERM" else "interrupted") in result.output
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+@pytest.mark.skipif(not Path("/dev/null").is_char_device(), reason="needs /dev/null")
+def test_a_device_as_summary_or_junit_is_refused_and_left_alone(fake_verify, tmp_path):
+    for option in ("--summary", "--junit"):
+        result = _invoke([LINK_CT, "--out", tmp_path / "o", option, "/dev/null", "-q"])
+        assert result.exit_code == 2 and "not a regular file" in result.output
+        assert Path("/dev/null").is_char_device()
+    assert fake_verify == []
+
+
+def test_summary_through_a_symlink_writes_its_target(fake_verify, tmp_path):
+    target = tmp_path / "target.md"
+    link = tmp_path / "link.md"
+    link.symlink_to(target)
+    result = _invoke([LINK_CT, "--out", tmp_path / "o", "--format", "json", "--summary", link,
+                      "-q"])
+    assert result.exit_code == 0, result.output
+    assert link.is_symlink() and target.read_text().startswith("#")
+
+
+@pytest.mark.parametrize("name", ["certificate.json", "manifest.json"])
+def test_summary_onto_the_certificate_set_is_refused(fake_verify, tmp_path, name):
+    out = tmp_path / "o"
+    result = _invoke([LINK_CT, "--out", out, "--summary", out / name, "-q"])
+    assert result.exit_code == 2 and "certificate set" in result.output
+    assert fake_verify == []
+
+
+def test_an_empty_path_is_a_usage_error(fake_verify):
+    result = _invoke([LINK_CT, "--out", "", "-q"])
+    assert result.exit_code == 2 and "empty string" in result.output
+    assert fake_verify == []

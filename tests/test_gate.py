@@ -322,3 +322,31 @@ def test_check_baseline_before_the_run(base):
         gate.check_baseline(base, "other", "old.json")
     with pytest.raises(BaselineError, match="schema"):
         gate.check_baseline(make_cert(schema="x"), "arm")
+
+
+@pytest.mark.parametrize("edit", [
+    lambda c: [chk.update(margin="x") for chk in c["checks"]],
+    lambda c: c["checks"][0].update(value="abc"),
+    lambda c: c["checks"][0].update(limit=[1]),
+    lambda c: c.update(lyapunov=[]),
+    lambda c: c.update(lyapunov="x"),
+    lambda c: c["lyapunov"].update(d_z="huge"),
+    lambda c: c["lyapunov"].update(d_z=-5),
+    lambda c: c["simulation"]["worst"].update(ratio_to_d_z="x"),
+    lambda c: c.update(simulation=[1]),
+])
+def test_hand_edited_certificates_are_malformed_not_compared(base, edit):
+    bad = copy.deepcopy(base)
+    edit(bad)
+    for old, new in ((base, bad), (bad, base)):
+        with pytest.raises(BaselineError, match="malformed certificate"):
+            compare(old, new)
+
+
+def test_a_duplicate_key_in_a_certificate_is_refused(tmp_path, base):
+    text = json.dumps(base)
+    p = tmp_path / "c.json"
+    p.write_text(text.replace('"verdict": "certified"',
+                              '"verdict": "certified", "verdict": "not-certified"', 1))
+    with pytest.raises(BaselineError, match="appears twice"):
+        load_certificate(p)

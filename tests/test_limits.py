@@ -68,11 +68,12 @@ def test_an_alias_bomb_is_refused():
         load_spec_text("\n".join(lines) + "\n")
 
 
-def test_an_axis_of_huge_components_normalises_to_its_direction():
-    text = MINIMAL.read_text().replace("convention: dh", "convention: origin-axis").replace(
-        "dh: {a: 0.5}", "axis: [0.0, 0.0, 1.0e308]")
-    spec = load_spec_text(text)
+def test_an_axis_normalises_to_its_direction_and_a_huge_one_is_refused():
+    text = MINIMAL.read_text().replace("convention: dh", "convention: origin-axis")
+    spec = load_spec_text(text.replace("dh: {a: 0.5}", "axis: [0.0, 0.0, 1.0e11]"))
     assert spec.doc.robot.links[0].joint.axis == [0.0, 0.0, 1.0]
+    with pytest.raises(SpecError, match="beyond the largest magnitude"):
+        load_spec_text(text.replace("dh: {a: 0.5}", "axis: [0.0, 0.0, 1.0e308]"))
 
 
 @pytest.mark.parametrize("horizon", [1e-3, 20.0, 9999.0])

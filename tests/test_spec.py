@@ -628,3 +628,14 @@ def test_docs_name_the_rho_variables_and_functions() -> None:
     for name in ["e1", "de1", "s1", "ds1", "z1norm", "z2norm", "znorm", "fjm-verify schema",
                  "biased", *expr.FUNCTIONS]:
         assert f"`{name}" in text, name
+
+
+def test_a_jump_or_pole_between_the_checked_instants_is_found(minimal_text: str) -> None:
+    # a pole 1e-7 s wide near t = 5: no instant of the grid lands on it
+    text = minimal_text.replace(
+        "      mass: 1.0",
+        '      mass: {nominal: 1.0, min: 0.8, max: 1.2, variation: "1 + 1e-12/(t - 5.0000001)", '
+        "rate: 100}")
+    problems = problems_of(text)
+    assert any("between the checked instants" in p or "not finite" in p for p in problems), \
+        problems

@@ -1,0 +1,324 @@
+"""Interval enclosures of whitelisted spec expressions, vectorised over many boxes.
+
+:func:`enclose` evaluates an expression of :mod:`fjm_verify.expr` on boxes: every variable is
+given as an interval ``(lo, hi)`` of arrays (one entry per box) and the result is an interval
+that contains the value of the expression at every point of every box (the natural interval
+extension: each operation on the intervals of its operands). Where the expression may be
+undefined or infinite on a box (a division by an interval containing 0, ``log`` or ``sqrt`` of
+an interval reaching below 0, a fractional power of a possibly negative base, ``tan`` across a
+pole) the enclosure is ``[-inf, inf]``: nothing is claimed there.
+
+Rounding: numpy rounds to nearest, and its transcendental functions are accurate to a few
+ulps; every result is widened outward by :data:`SLACK` relative (about 20 ulps) plus the
+smallest normal number, so that the enclosure also holds for the exact real values. A bound
+that is exactly 0 is kept (a sum or difference of floats that rounds to 0 is exactly 0; only
+a product that underflows can be off, by less than 1e-308), and the results of functions that
+are never negative (abs, sqrt, exp, even powers, norms) are clipped at 0.
+
+:func:`branch_and_bound_lower` uses the enclosures to prove ``f >= 0`` and finite over a set
+(a ball of states, as the bounding functions need), splitting the boxes where the enclosure
+cannot decide, and hunting a counterexample at the box centres meanwhile.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import expr
+
+Array = NDArray[np.float64]
+Interval = tuple[Array, Array]
+
+#: Relative outward widening of every computed bound (covers numpy's rounding).
+SLACK = 4.0e-15
+_TINY = np.finfo(float).tiny
+
+
+def _out(lo: Array, hi: Array) -> Interval:
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    lo = np.where(np.isnan(lo), -np.inf, lo - (np.abs(lo) * SLACK + np.where(lo != 0, _TINY, 0)))
+    hi = np.where(np.isnan(hi), np.inf, hi + (np.abs(hi) * SLACK + np.where(hi != 0, _TINY, 0)))
+    return lo, hi
+
+
+def _nonneg(a: Interval) -> Interval:
+    """Clip the lower bound of a function that is never negative at 0."""
+    return np.maximum(a[0], 0.0), a[1]
+
+
+def _whole(like: Array) -> Interval:
+    return np.full_like(like, -np.inf), np.full_like(like, np.inf)
+
+
+def _mul(a: Interval, b: Interval) -> Interval:
+    with np.errstate(invalid="ignore", over="ignore"):
+        p = np.stack([a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]])
+    # 0 * inf is nan: the product of a point 0 and an unbounded interval is 0
+    p = np.where(np.isnan(p), 0.0, p)
+    return _out(p.min(axis=0), p.max(axis=0))
+
+
+def _div(a: Interval, b: Interval) -> Interval:
+    zero = (b[0] <= 0) & (b[1] >= 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = (np.where(zero, 1.0, 1.0 / np.where(zero, 1.0, b[1])),
+               np.where(zero, 1.0, 1.0 / np.where(zero, 1.0, b[0])))
+    lo, hi = _mul(a, _out(*inv))
+    return np.where(zero, -np.inf, lo), np.where(zero, np.inf, hi)
+
+
+def _monotone(fn: Callable[[Array], Array], a: Interval) -> Interval:
+    with np.errstate(all="ignore"):
+        return _out(fn(a[0]), fn(a[1]))
+
+
+def _abs(a: Interval) -> Interval:
+    straddle = (a[0] < 0) & (a[1] > 0)
+    m = np.maximum(np.abs(a[0]), np.abs(a[1]))
+    return np.where(straddle, 0.0, np.minimum(np.abs(a[0]), np.abs(a[1]))), m
+
+
+def _sqrt(a: Interval) -> Interval:
+    lo, hi = _monotone(np.sqrt, (np.maximum(a[0], 0.0), np.maximum(a[1], 0.0)))
+    bad = a[0] < 0  # sqrt of a negative number is nan: undefined somewhere in the box
+    return np.where(bad, -np.inf, np.maximum(lo, 0.0)), np.where(bad, np.inf, hi)
+
+
+def _log(a: Interval) -> Interval:
+    lo, hi = _monotone(np.log, a)
+    bad = a[0] <= 0
+    return np.where(bad, -np.inf, lo), np.where(bad, np.inf, hi)
+
+
+def _sin(a: Interval) -> Interval:
+    """sin on an interval: the endpoint values, and ±1 where a crest lies inside."""
+    lo, hi = a
+    wide = ~(np.isfinite(lo) & np.isfinite(hi)) | (hi - lo >= 2 * math.pi)
+    with np.errstate(all="ignore"):
+        s0, s1 = np.sin(lo), np.sin(hi)
+        # crests at pi/2 + 2 k pi, troughs at -pi/2 + 2 k pi
+        k_max = np.ceil((lo - math.pi / 2) / (2 * math.pi))
+        k_min = np.ceil((lo + math.pi / 2) / (2 * math.pi))
+        has_max = math.pi / 2 + 2 * math.pi * k_max <= hi
+        has_min = -math.pi / 2 + 2 * math.pi * k_min <= hi
+    out_lo = np.where(has_min | wide, -1.0, np.minimum(s0, s1))
+    out_hi = np.where(has_max | wide, 1.0, np.maximum(s0, s1))
+    lo2, hi2 = _out(out_lo, out_hi)
+    return np.maximum(lo2, -1.0), np.minimum(hi2, 1.0)
+
+
+def _cos(a: Interval) -> Interval:
+    return _sin(_out(a[0] + math.pi / 2, a[1] + math.pi / 2))
+
+
+def _tan(a: Interval) -> Interval:
+    lo, hi = a
+    with np.errstate(all="ignore"):
+        k = np.ceil((lo - math.pi / 2) / math.pi)
+        pole = ~(np.isfinite(lo) & np.isfinite(hi)) | (math.pi / 2 + math.pi * k <= hi)
+    t_lo, t_hi = _monotone(np.tan, a)
+    return np.where(pole, -np.inf, t_lo), np.where(pole, np.inf, t_hi)
+
+
+def _pow(a: Interval, b: Interval) -> Interval:
+    """x ** y; exact cases for a constant integer exponent, exp(y log x) for x > 0."""
+    point = b[0] == b[1]
+    y = b[0]
+    integer = point & np.isfinite(y) & (np.round(y) == y)
+    out_lo, out_hi = _whole(a[0])
+    with np.errstate(all="ignore"):
+        # integer exponent k: |x|^k even, x^k odd (monotone); negative k through 1/x^|k|
+        k = np.where(integer, y, 0.0)
+        m_lo, m_hi = _abs(a)
+        even = integer & (np.mod(k, 2) == 0)
+        ak = np.abs(k)
+        e_lo, e_hi = _nonneg(_out(m_lo ** ak, m_hi ** ak))
+        o_lo, o_hi = _out(np.sign(a[0]) * np.abs(a[0]) ** ak, np.sign(a[1]) * np.abs(a[1]) ** ak)
+        i_lo = np.where(even, e_lo, o_lo)
+        i_hi = np.where(even, e_hi, o_hi)
+        neg = integer & (k < 0)
+        if np.any(neg):
+            r_lo, r_hi = _div((np.ones_like(i_lo), np.ones_like(i_hi)), (i_lo, i_hi))
+            i_lo = np.where(neg, r_lo, i_lo)
+            i_hi = np.where(neg, r_hi, i_hi)
+        zero_exp = integer & (k == 0)
+        i_lo = np.where(zero_exp, 1.0, i_lo)
+        i_hi = np.where(zero_exp, 1.0, i_hi)
+        out_lo = np.where(integer, i_lo, out_lo)
+        out_hi = np.where(integer, i_hi, out_hi)
+        # otherwise: defined for x > 0 only, exp(y log x)
+        pos = ~integer & (a[0] > 0)
+        if np.any(pos):
+            lg = _log(a)
+            g_lo, g_hi = _monotone(np.exp, _mul(b, lg))
+            out_lo = np.where(pos, g_lo, out_lo)
+            out_hi = np.where(pos, g_hi, out_hi)
+        # x >= 0 with a constant positive exponent: 0 ** y = 0, monotone increasing
+        nonneg = ~integer & ~pos & point & (y > 0) & (a[0] >= 0)
+        if np.any(nonneg):
+            n_lo, n_hi = _out(np.maximum(a[0], 0.0) ** y, a[1] ** y)
+            out_lo = np.where(nonneg, n_lo, out_lo)
+            out_hi = np.where(nonneg, n_hi, out_hi)
+    return out_lo, out_hi
+
+
+_FUNCTIONS: dict[str, Callable[..., Interval]] = {
+    "sin": _sin,
+    "cos": _cos,
+    "tan": _tan,
+    "exp": lambda a: _nonneg(_monotone(np.exp, a)),
+    "log": _log,
+    "sqrt": _sqrt,
+    "abs": _abs,
+    "tanh": lambda a: _monotone(np.tanh, a),
+    "atan": lambda a: _monotone(np.arctan, a),
+    "sign": lambda a: (np.sign(a[0]), np.sign(a[1])),
+    "min": lambda a, b: (np.minimum(a[0], b[0]), np.minimum(a[1], b[1])),
+    "max": lambda a, b: (np.maximum(a[0], b[0]), np.maximum(a[1], b[1])),
+}
+
+
+def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interval:
+    """An interval enclosure of expression ``text`` over ``size`` boxes.
+
+    Parameters
+    ----------
+    text
+        An expression that :func:`fjm_verify.expr.parse` accepts (it is parsed and checked by
+        that whitelist first; nothing is executed).
+    env
+        Every free name: an interval (lo, hi) of arrays of length ``size``, or a number.
+    size
+        The number of boxes.
+    """
+    expr.parse(text)  # the whitelist: anything outside it raises ExpressionError here
+    tree = ast.parse(text.strip(), mode="eval").body
+    ones = np.ones(size)
+
+    def point(v: float) -> Interval:
+        return _out(v * ones, v * ones) if not float(v).is_integer() else (v * ones, v * ones)
+
+    def walk(node: ast.AST) -> Interval:
+        if isinstance(node, ast.Constant):
+            assert isinstance(node.value, (int, float))  # the whitelist admits only numbers
+            return point(float(node.value))
+        if isinstance(node, ast.Name):
+            if node.id in expr.CONSTANTS:
+                return point(expr.CONSTANTS[node.id])
+            v = env[node.id]
+            if isinstance(v, tuple):
+                return np.asarray(v[0], dtype=float), np.asarray(v[1], dtype=float)
+            return point(float(v))
+        if isinstance(node, ast.UnaryOp):
+            a = walk(node.operand)
+            return (-a[1], -a[0]) if isinstance(node.op, ast.USub) else a
+        if isinstance(node, ast.BinOp):
+            a, b = walk(node.left), walk(node.right)
+            if isinstance(node.op, ast.Add):
+                return _out(a[0] + b[0], a[1] + b[1])
+            if isinstance(node.op, ast.Sub):
+                return _out(a[0] - b[1], a[1] - b[0])
+            if isinstance(node.op, ast.Mult):
+                return _mul(a, b)
+            if isinstance(node.op, ast.Div):
+                return _div(a, b)
+            return _pow(a, b)
+        assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+        return _FUNCTIONS[node.func.id](*(walk(arg) for arg in node.args))
+
+    with np.errstate(all="ignore"):
+        lo, hi = walk(tree)
+    lo = np.broadcast_to(np.asarray(lo, dtype=float), (size,)).copy()
+    hi = np.broadcast_to(np.asarray(hi, dtype=float), (size,)).copy()
+    return np.where(np.isnan(lo), -np.inf, lo), np.where(np.isnan(hi), np.inf, hi)
+
+
+@dataclass(frozen=True)
+class Proof:
+    """Outcome of :func:`branch_and_bound_lower`."""
+
+    status: str
+    """'proven' (f >= 0 and finite on the whole set), 'refuted' (a point of the set where
+    f < 0 or is not finite) or 'undecided' (neither within the budget)."""
+    lower: float
+    """A proven lower bound of f over the set ('proven'), else -inf."""
+    upper: float
+    """A proven upper bound of f over the set ('proven'), else inf."""
+    boxes: int
+    """Boxes evaluated."""
+    witness: Array | None
+    """The refuting point ('refuted')."""
+    value: float
+    """f at the witness (nan otherwise)."""
+
+
+def branch_and_bound_lower(enclosure: Callable[[Array, Array], Interval],
+                           value: Callable[[Array], Array], lower: Array, upper: Array,
+                           inside: Callable[[Array, Array], Array],
+                           contains: Callable[[Array], Array], *,
+                           max_boxes: int = 20000, max_active: int = 2048) -> Proof:
+    """Prove f >= 0 and finite on a set covered by the box [lower, upper], or refute it.
+
+    Parameters
+    ----------
+    enclosure
+        (box lows (B, d), box highs (B, d)) -> interval of f on each box.
+    value
+        Points (B, d) -> f (a counterexample must be a real value, not an enclosure).
+    lower, upper
+        The first box (d,).
+    inside
+        (lows, highs) -> whether each box meets the set (a box that does not is dropped).
+    contains
+        Points -> whether each lies in the set (a witness must).
+    max_boxes, max_active
+        Budget: boxes evaluated in all, and undecided boxes allowed in one round; past
+        either the answer is 'undecided'.
+    """
+    lo = np.asarray(lower, dtype=float)[None, :]
+    hi = np.asarray(upper, dtype=float)[None, :]
+    boxes = 0
+    proven_lo, proven_hi = math.inf, -math.inf
+    while lo.shape[0]:
+        keep = inside(lo, hi)
+        lo, hi = lo[keep], hi[keep]
+        if not lo.shape[0]:
+            break
+        f_lo, f_hi = enclosure(lo, hi)
+        boxes += lo.shape[0]
+        centre = 0.5 * (lo + hi)
+        fc = np.asarray(value(centre), dtype=float)
+        bad = (~np.isfinite(fc) | (fc < 0)) & contains(centre)
+        if np.any(bad):
+            i = int(np.flatnonzero(bad)[0])
+            return Proof("refuted", -math.inf, math.inf, boxes, centre[i], float(fc[i]))
+        done = (f_lo >= 0) & np.isfinite(f_hi)
+        if np.any(done):
+            proven_lo = min(proven_lo, float(f_lo[done].min()))
+            proven_hi = max(proven_hi, float(f_hi[done].max()))
+        lo, hi, f_lo = lo[~done], hi[~done], f_lo[~done]
+        if not lo.shape[0]:
+            break
+        if boxes + 2 * lo.shape[0] > max_boxes or lo.shape[0] > max_active:
+            return Proof("undecided", -math.inf, math.inf, boxes, None, math.nan)
+        # split each undecided box in two along its widest side
+        width = hi - lo
+        k = np.argmax(width, axis=1)
+        rows = np.arange(lo.shape[0])
+        mid = 0.5 * (lo[rows, k] + hi[rows, k])
+        hi_left = hi.copy()
+        hi_left[rows, k] = mid
+        lo_right = lo.copy()
+        lo_right[rows, k] = mid
+        lo = np.concatenate([lo, lo_right])
+        hi = np.concatenate([hi_left, hi])
+    if proven_lo == math.inf:  # every box was outside the set
+        proven_lo, proven_hi = 0.0, 0.0
+    return Proof("proven", proven_lo, proven_hi, boxes, None, math.nan)

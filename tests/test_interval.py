@@ -1,0 +1,93 @@
+"""Interval enclosures contain every value they enclose; the branch and bound proves, refutes
+or gives up honestly."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fjm_verify import expr, interval
+
+EXPRESSIONS = [
+    "x + y", "x - y", "x * y", "x / y", "x**2", "x**3", "x**-2", "y**0.5", "x**y",
+    "2**x", "sqrt(x)", "log(x)", "exp(x)", "abs(x)", "sin(x)", "cos(x)", "tan(x)",
+    "tanh(x)", "atan(x)", "sign(x)", "min(x, y)", "max(x, y)", "-x + 3*y", "x*x - 2*x*y",
+    "sqrt((1 + x**2)**2 + (2 - y)**2)", "exp(-(x - 1)**2 * 1e6)", "1/abs(x - 0.5)**0.05",
+    "sin(x)**2 + cos(x)**2", "log(abs(x)) * y", "(x - y)/(1 + x**2)", "sin(1000*x)",
+]
+
+
+@settings(max_examples=300, derandomize=True, deadline=None)
+@given(st.sampled_from(EXPRESSIONS),
+       st.floats(-20, 20), st.floats(0, 10), st.floats(-20, 20), st.floats(0, 10),
+       st.lists(st.tuples(st.floats(0, 1), st.floats(0, 1)), min_size=1, max_size=8))
+def test_an_enclosure_contains_every_value(text, x0, wx, y0, wy, points):
+    box = {"x": (np.array([x0]), np.array([x0 + wx])),
+           "y": (np.array([y0]), np.array([y0 + wy]))}
+    lo, hi = interval.enclose(text, box, 1)
+    e = expr.parse(text)
+    px = np.array([x0 + a * wx for a, _ in points])
+    py = np.array([y0 + b * wy for _, b in points])
+    values = np.broadcast_to(np.asarray(e({"x": px, "y": py}), dtype=float), px.shape)
+    for v in values:
+        if np.isfinite(v):
+            assert lo[0] <= v <= hi[0], (text, v, lo, hi)
+        else:  # undefined or infinite somewhere in the box: no finite claim
+            assert not (np.isfinite(lo[0]) and np.isfinite(hi[0])), (text, v, lo, hi)
+
+
+def test_enclosures_are_tight_where_the_expression_is_monotone():
+    box = {"x": (np.array([1.0]), np.array([2.0]))}
+    lo, hi = interval.enclose("exp(x) + x**2", box, 1)
+    assert lo[0] == pytest.approx(math.e + 1, rel=1e-13)
+    assert hi[0] == pytest.approx(math.exp(2) + 4, rel=1e-13)
+
+
+def test_a_pole_or_a_negative_root_has_no_finite_enclosure():
+    box = {"x": (np.array([-1.0]), np.array([1.0]))}
+    for text in ("1/x", "log(x)", "sqrt(x)", "x**0.5", "tan(x*2)"):
+        lo, hi = interval.enclose(text, box, 1)
+        assert not (np.isfinite(lo[0]) and np.isfinite(hi[0])), text
+
+
+def _ball_bnb(text, radius, dim=2):
+    names = ["x", "y", "w", "v"][:dim]
+    e = expr.parse(text)
+
+    def enc(lo, hi):
+        return interval.enclose(text, {n: (lo[:, k], hi[:, k]) for k, n in enumerate(names)},
+                                lo.shape[0])
+
+    def val(z):
+        return np.broadcast_to(np.asarray(e({n: z[:, k] for k, n in enumerate(names)}),
+                                          dtype=float), z.shape[:1])
+
+    def inside(lo, hi):
+        near = np.where((lo <= 0) & (hi >= 0), 0.0, np.minimum(abs(lo), abs(hi)))
+        return np.sqrt((near**2).sum(1)) <= radius
+
+    return interval.branch_and_bound_lower(enc, val, -radius * np.ones(dim),
+                                           radius * np.ones(dim), inside,
+                                           lambda z: np.sqrt((z**2).sum(1)) <= radius)
+
+
+def test_branch_and_bound_proves_refutes_or_gives_up():
+    assert _ball_bnb("1 + x**2 + y**2", 3.0).status == "proven"
+    # negative only in the corners of the box, outside the ball: proven on the ball
+    corner = _ball_bnb("10 - x**2 - y**2", 3.0)
+    assert corner.status == "proven" and corner.lower >= 0
+    dip = _ball_bnb("1 - 2*exp(-((x - 1)**2 + y**2)*1e6)", 3.0)
+    assert dip.status == "refuted" and dip.value < 0
+    assert math.hypot(dip.witness[0] - 1, dip.witness[1]) < 1e-3
+    # the dependency problem (x - x) with a narrow budget: no false proof, no false refutation
+    hard = interval.branch_and_bound_lower(
+        lambda lo, hi: interval.enclose("x - x + 1e-9", {"x": (lo[:, 0], hi[:, 0])},
+                                        lo.shape[0]),
+        lambda z: z[:, 0] - z[:, 0] + 1e-9, np.array([-1e6]), np.array([1e6]),
+        lambda lo, hi: np.ones(lo.shape[0], bool), lambda z: np.ones(z.shape[0], bool),
+        max_boxes=64)
+    assert hard.status in ("proven", "undecided")
