@@ -318,8 +318,9 @@ def rho_soundness(name: str, rho: RhoFunction, sp: _Space, rng: np.random.Genera
         i = int(np.argmax(v))
         return fail("refuted", float(v.min()), high_s, 0, x[i, :d],
                     f"{name} reaches {high_s:.6g} on the operating set (witness), beyond the "
-                    f"limit {limits.MAX_RHO:g} (docs/limits.md): no actuator realises it and "
-                    "floating point loses the derivatives of u1")
+                    f"limit {limits.MAX_RHO:g} (docs/limits.md): no actuator realises it"
+                    + (" and floating point loses the derivatives of u1" if rho.subsystem == 1
+                       else ""))
 
     # 2. the proof, which also hunts at the box centres
     def inside(lo: Array, hi: Array) -> Array:
@@ -475,10 +476,11 @@ def _check(name: str, rho: RhoFunction, source: str, factor: float, ratio: Ratio
                       sound.as_dict())
 
 
-def not_run(cause: BoundCheck, name: str, rho: RhoFunction, factor: float) -> BoundCheck:
+def not_run(cause: BoundCheck, name: str, rho: RhoFunction, factor: float, source: str
+            ) -> BoundCheck:
     """The check of ``name``, not run because the bounding function of ``cause`` is not one
     (u1 is built from rho1: where rho1 is undefined, so are u1, z2 and h2)."""
-    return BoundCheck(name, rho.as_dict(), "spec" if rho.kind == "expression" else "auto",
+    return BoundCheck(name, rho.as_dict(), source,
                       factor, math.inf, False, {}, 0, cause.seed, "not run", cause.region,
                       f"{name} is not verified: {cause.name} is not a bounding function on the "
                       f"operating set ({cause.message})")

@@ -111,7 +111,7 @@ class RhoFunction:
         if self.kind != "expression":
             coeffs = np.asarray(self.data, dtype=float)
             if np.any(coeffs < 0):
-                return interval._whole(lo[:, 0])
+                return interval._undefined(lo[:, 0])
             base = r if self.subsystem == 2 else r1
             if self.kind == "norm2-polynomial":
                 base = interval._nonneg(interval._out(base[0] ** 2, base[1] ** 2))

@@ -6,7 +6,10 @@ that contains the value of the expression at every point of every box (the natur
 extension: each operation on the intervals of its operands). Where the expression may be
 undefined or infinite on a box (a division by an interval containing 0, ``log`` or ``sqrt`` of
 an interval reaching below 0, a fractional power of a possibly negative base, ``tan`` across a
-pole) the enclosure is ``[-inf, inf]``: nothing is claimed there.
+pole, a periodic function of an unbounded argument) the bounds become NaN inside the
+computation, which every later operation propagates, and the enclosure returned is
+``[-inf, inf]``: nothing is claimed there. An infinite bound counts as attainable (a float
+overflows to inf), as numpy would compute it.
 
 Rounding: numpy rounds to nearest, and its transcendental functions are accurate to a few
 ulps; every result is widened outward by :data:`SLACK` relative (about 20 ulps) plus the
@@ -41,10 +44,11 @@ _TINY = np.finfo(float).tiny
 
 
 def _out(lo: Array, hi: Array) -> Interval:
+    """Widen outward for rounding; NaN (possibly undefined) stays NaN."""
     lo = np.asarray(lo, dtype=float)
     hi = np.asarray(hi, dtype=float)
-    lo = np.where(np.isnan(lo), -np.inf, lo - (np.abs(lo) * SLACK + np.where(lo != 0, _TINY, 0)))
-    hi = np.where(np.isnan(hi), np.inf, hi + (np.abs(hi) * SLACK + np.where(hi != 0, _TINY, 0)))
+    lo = lo - (np.abs(lo) * SLACK + np.where(lo != 0, _TINY, 0))
+    hi = hi + (np.abs(hi) * SLACK + np.where(hi != 0, _TINY, 0))
     return lo, hi
 
 
@@ -53,15 +57,17 @@ def _nonneg(a: Interval) -> Interval:
     return np.maximum(a[0], 0.0), a[1]
 
 
-def _whole(like: Array) -> Interval:
-    return np.full_like(like, -np.inf), np.full_like(like, np.inf)
+def _undefined(like: Array) -> Interval:
+    """Possibly undefined somewhere in the box (NaN bounds, which every later operation
+    propagates and :func:`enclose` turns into [-inf, inf]: no claim)."""
+    return np.full_like(like, np.nan), np.full_like(like, np.nan)
 
 
 def _mul(a: Interval, b: Interval) -> Interval:
     with np.errstate(invalid="ignore", over="ignore"):
         p = np.stack([a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]])
-    # 0 * inf is nan: the product of a point 0 and an unbounded interval is 0
-    p = np.where(np.isnan(p), 0.0, p)
+    # an infinite bound may be attained (a float overflows to inf), and 0 * inf is NaN in
+    # numpy as here: NaN propagates (np.min/np.max do)
     return _out(p.min(axis=0), p.max(axis=0))
 
 
@@ -71,7 +77,7 @@ def _div(a: Interval, b: Interval) -> Interval:
         inv = (np.where(zero, 1.0, 1.0 / np.where(zero, 1.0, b[1])),
                np.where(zero, 1.0, 1.0 / np.where(zero, 1.0, b[0])))
     lo, hi = _mul(a, _out(*inv))
-    return np.where(zero, -np.inf, lo), np.where(zero, np.inf, hi)
+    return np.where(zero, np.nan, lo), np.where(zero, np.nan, hi)
 
 
 def _monotone(fn: Callable[[Array], Array], a: Interval) -> Interval:
@@ -88,19 +94,20 @@ def _abs(a: Interval) -> Interval:
 def _sqrt(a: Interval) -> Interval:
     lo, hi = _monotone(np.sqrt, (np.maximum(a[0], 0.0), np.maximum(a[1], 0.0)))
     bad = a[0] < 0  # sqrt of a negative number is nan: undefined somewhere in the box
-    return np.where(bad, -np.inf, np.maximum(lo, 0.0)), np.where(bad, np.inf, hi)
+    return np.where(bad, np.nan, np.maximum(lo, 0.0)), np.where(bad, np.nan, hi)
 
 
 def _log(a: Interval) -> Interval:
     lo, hi = _monotone(np.log, a)
-    bad = a[0] <= 0
-    return np.where(bad, -np.inf, lo), np.where(bad, np.inf, hi)
+    bad = ~(a[0] > 0)  # log(0) = -inf, log(< 0) = nan; NaN input stays NaN
+    return np.where(bad, np.nan, lo), np.where(bad, np.nan, hi)
 
 
 def _sin(a: Interval) -> Interval:
     """sin on an interval: the endpoint values, and ±1 where a crest lies inside."""
     lo, hi = a
-    wide = ~(np.isfinite(lo) & np.isfinite(hi)) | (hi - lo >= 2 * math.pi)
+    unbounded = ~(np.isfinite(lo) & np.isfinite(hi))  # sin(inf) is nan
+    wide = hi - lo >= 2 * math.pi
     with np.errstate(all="ignore"):
         s0, s1 = np.sin(lo), np.sin(hi)
         # crests at pi/2 + 2 k pi, troughs at -pi/2 + 2 k pi
@@ -111,7 +118,8 @@ def _sin(a: Interval) -> Interval:
     out_lo = np.where(has_min | wide, -1.0, np.minimum(s0, s1))
     out_hi = np.where(has_max | wide, 1.0, np.maximum(s0, s1))
     lo2, hi2 = _out(out_lo, out_hi)
-    return np.maximum(lo2, -1.0), np.minimum(hi2, 1.0)
+    return (np.where(unbounded, np.nan, np.maximum(lo2, -1.0)),
+            np.where(unbounded, np.nan, np.minimum(hi2, 1.0)))
 
 
 def _cos(a: Interval) -> Interval:
@@ -124,7 +132,7 @@ def _tan(a: Interval) -> Interval:
         k = np.ceil((lo - math.pi / 2) / math.pi)
         pole = ~(np.isfinite(lo) & np.isfinite(hi)) | (math.pi / 2 + math.pi * k <= hi)
     t_lo, t_hi = _monotone(np.tan, a)
-    return np.where(pole, -np.inf, t_lo), np.where(pole, np.inf, t_hi)
+    return np.where(pole, np.nan, t_lo), np.where(pole, np.nan, t_hi)
 
 
 def _pow(a: Interval, b: Interval) -> Interval:
@@ -132,7 +140,7 @@ def _pow(a: Interval, b: Interval) -> Interval:
     point = b[0] == b[1]
     y = b[0]
     integer = point & np.isfinite(y) & (np.round(y) == y)
-    out_lo, out_hi = _whole(a[0])
+    out_lo, out_hi = _undefined(a[0])
     with np.errstate(all="ignore"):
         # integer exponent k: |x|^k even, x^k odd (monotone); negative k through 1/x^|k|
         k = np.where(integer, y, 0.0)

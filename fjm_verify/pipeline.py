@@ -273,7 +273,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         # u1 is built from rho1: where rho1 is undefined, so are u1, z2 and h2
         say("rho2: not verified (rho1 is not a bounding function on the operating set)")
         rho2 = given2 or RhoFunction("norm-polynomial", 2, (1.0,), n)
-        chk2 = not_run(chk1, "rho2", rho2, c2)
+        chk2 = not_run(chk1, "rho2", rho2, c2, "auto" if given2 is None else "spec")
     else:
         say(f"rho2: {'fitting and ' if given2 is None else ''}verifying over {samples_b} "
             "samples (h2 with the second derivative of u1)")
@@ -364,7 +364,17 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
                 f"the spec's) satisfy it with gamma3 = {synth.gamma3:.6g}, d_z = "
                 f"{synth.d_z:.6g}; use Q1, Q2 of the 'synthesis' section")
     for chk in (chk1, chk2):
-        if not chk.holds and chk.factor > 0 and chk.source == "auto":
+        sound = chk.soundness
+        if not chk.holds and sound is not None and not sound.get("holds"):
+            repairs.append(f"{chk.name}: {sound.get('message')}; " + (
+                "the uncertainty it has to dominate is that large on the operating set: "
+                "shrink controller.region.operating.z_radius or the parameter ranges"
+                if chk.source == "auto" else
+                "rewrite it so that it is evidently finite and >= 0 (docs/limits.md)"))
+        elif chk.method == "not run" and chk.samples == 0 and chk.factor > 0:
+            repairs.append(f"{chk.name}: repair rho1 first (u1 is built from it), then "
+                           "re-verify")
+        elif not chk.holds and chk.factor > 0 and chk.source == "auto":
             repairs.append(f"{chk.name}: the 'auto' fit still falls short by {chk.ratio:.4g}x "
                            "on fresh samples; give it explicitly (scaled up) or raise "
                            "verification.samples.bounding")

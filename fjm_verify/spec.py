@@ -903,6 +903,10 @@ class Controller(_Model):
         e, msg = _expression(v.expression, variables, ctx, which)
         if msg:
             raise _Issues([(("expression",), msg)])
+        if re.search(r"\bsign\s*\(", v.expression):
+            raise _Issues([(("expression",), f"{which} must be continuous (the theorem's "
+                            "bounding functions are; sign() jumps): use abs(), a norm or a "
+                            "smooth saturation such as tanh()")])
         if e is not None:
             # A bounding function bounds a norm: finite and >= 0. Probe it at the origin and
             # at two symmetric points.

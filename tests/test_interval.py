@@ -91,3 +91,37 @@ def test_branch_and_bound_proves_refutes_or_gives_up():
         lambda lo, hi: np.ones(lo.shape[0], bool), lambda z: np.ones(z.shape[0], bool),
         max_boxes=64)
     assert hard.status in ("proven", "undecided")
+
+
+def _tree(depth: int) -> st.SearchStrategy[str]:
+    leaf = st.one_of(st.sampled_from(["x", "y", "pi", "0", "1", "2", "0.5", "3.7", "1e3",
+                                      "1e-3", "-2"]))
+    if depth == 0:
+        return leaf
+    sub = _tree(depth - 1)
+    return st.one_of(
+        leaf,
+        st.tuples(sub, st.sampled_from(["+", "-", "*", "/", "**"]), sub).map(
+            lambda t: f"({t[0]} {t[1]} {t[2]})"),
+        st.tuples(st.sampled_from(["sin", "cos", "tan", "exp", "log", "sqrt", "abs", "tanh",
+                                   "atan", "sign", "-"]), sub).map(lambda t: f"{t[0]}({t[1]})"),
+        st.tuples(st.sampled_from(["min", "max"]), sub, sub).map(
+            lambda t: f"{t[0]}({t[1]}, {t[2]})"),
+    )
+
+
+@settings(max_examples=400, derandomize=True, deadline=None)
+@given(_tree(3), st.floats(-5, 5), st.floats(0, 3), st.floats(-5, 5), st.floats(0, 3))
+def test_random_expressions_are_enclosed(text, x0, wx, y0, wy):
+    box = {"x": (np.array([x0]), np.array([x0 + wx])),
+           "y": (np.array([y0]), np.array([y0 + wy]))}
+    lo, hi = interval.enclose(text, box, 1)
+    e = expr.parse(text)
+    grid = np.linspace(0.0, 1.0, 7)
+    px, py = np.meshgrid(x0 + grid * wx, y0 + grid * wy)
+    values = np.broadcast_to(np.asarray(e({"x": px.ravel(), "y": py.ravel()}), dtype=float),
+                             px.ravel().shape)
+    finite = np.isfinite(values)
+    assert np.all((lo[0] <= values[finite]) & (values[finite] <= hi[0])), (text, lo, hi)
+    if not np.all(finite):
+        assert not (np.isfinite(lo[0]) and np.isfinite(hi[0])), (text, lo, hi)
