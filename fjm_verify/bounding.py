@@ -334,8 +334,10 @@ def rho_soundness(name: str, rho: RhoFunction, sp: _Space, rng: np.random.Genera
         rho.enclose, at, -radius * np.ones(d), radius * np.ones(d), inside, contains,
         max_boxes=PROOF_BOXES)
     if proof.status == "proven" and proof.upper > limits.MAX_RHO:
-        proof = interval.Proof("undecided", proof.lower, proof.upper, proof.boxes, None,
-                               math.nan)
+        return fail("undecided", proof.lower, proof.upper, proof.boxes, None,
+                    f"{name} is proven finite and >= 0, but only below {proof.upper:.6g}, "
+                    f"beyond the limit {limits.MAX_RHO:g} (docs/limits.md; the largest value "
+                    f"sampled is {high_s:.6g}): no actuator realises such a bound")
     if proof.status == "proven":
         return RhoSoundness(True, "proven", proof.lower, proof.upper, proof.boxes, {},
                             f"{name} is proven finite and >= 0 on the whole operating set: "

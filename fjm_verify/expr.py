@@ -246,3 +246,63 @@ def _compile_chain(
         return acc
 
     return evaluate
+
+
+_DERIVATIVES: dict[str, Callable[..., tuple[Any, Any]]] = {
+    "sin": lambda u, du: (np.sin(u), np.cos(u) * du),
+    "cos": lambda u, du: (np.cos(u), -np.sin(u) * du),
+    "tan": lambda u, du: (np.tan(u), du / np.cos(u) ** 2),
+    "exp": lambda u, du: (np.exp(u), np.exp(u) * du),
+    "log": lambda u, du: (np.log(u), du / u),
+    "sqrt": lambda u, du: (np.sqrt(u), du / (2 * np.sqrt(u))),
+    "abs": lambda u, du: (np.abs(u), np.sign(u) * du),
+    "tanh": lambda u, du: (np.tanh(u), (1 - np.tanh(u) ** 2) * du),
+    "atan": lambda u, du: (np.arctan(u), du / (1 + u**2)),
+    "sign": lambda u, du: (np.sign(u), 0 * du),
+    "min": lambda u, du, v, dv: (np.minimum(u, v), np.where(u <= v, du, dv)),
+    "max": lambda u, du, v, dv: (np.maximum(u, v), np.where(u >= v, du, dv)),
+}
+
+
+def slope(text: str, name: str, env: Mapping[str, Any]) -> Any:
+    """d(text)/d(name) at the points of ``env``, exactly (forward-mode differentiation of the
+    whitelisted syntax tree, evaluated with numpy; nothing is executed).
+
+    Where the expression is not differentiable (``abs`` at 0, ``min``/``max`` where the two
+    agree) one of the one-sided derivatives is returned; at a jump of ``sign`` the slope is
+    infinite but reported as 0, so a caller looking for steep changes also compares values.
+    """
+    parse(text)  # the whitelist first
+    tree = ast.parse(text.strip(), mode="eval").body
+
+    def walk(node: ast.AST) -> tuple[Any, Any]:
+        if isinstance(node, ast.Constant):
+            assert isinstance(node.value, (int, float))
+            return float(node.value), 0.0
+        if isinstance(node, ast.Name):
+            if node.id in CONSTANTS:
+                return CONSTANTS[node.id], 0.0
+            return env[node.id], (1.0 if node.id == name else 0.0)
+        if isinstance(node, ast.UnaryOp):
+            u, du = walk(node.operand)
+            return (np.negative(u), np.negative(du)) if isinstance(node.op, ast.USub) \
+                else (u, du)
+        if isinstance(node, ast.BinOp):
+            (u, du), (v, dv) = walk(node.left), walk(node.right)
+            if isinstance(node.op, ast.Add):
+                return u + v, du + dv
+            if isinstance(node.op, ast.Sub):
+                return u - v, du - dv
+            if isinstance(node.op, ast.Mult):
+                return u * v, du * v + u * dv
+            if isinstance(node.op, ast.Div):
+                return u / v, (du * v - u * dv) / v**2
+            p = np.power(u, v)
+            d = v * np.power(u, v - 1) * du
+            return p, d + np.where(np.asarray(dv) == 0, 0.0, p * np.log(u) * dv)
+        assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+        parts = [x for arg in node.args for x in walk(arg)]
+        return _DERIVATIVES[node.func.id](*parts)
+
+    with np.errstate(all="ignore"):
+        return walk(tree)[1]

@@ -242,6 +242,12 @@ def validate_certificate(cert: Mapping[str, Any], label: str = "certificate") ->
     spec = cert.get("spec")
     if not isinstance(spec, Mapping) or not isinstance(spec.get("name"), str):
         problems.append("spec.name: expected a string")
+    if isinstance(spec, Mapping) and "sha256" in spec and not (
+            isinstance(spec["sha256"], str) and re.fullmatch(r"[0-9a-f]{64}", spec["sha256"])):
+        problems.append(f"spec.sha256: expected 64 hexadecimal digits, got "
+                        f"{_short_json(spec['sha256'])}")
+    if "quick" in cert and not isinstance(cert["quick"], bool):
+        problems.append(f"quick: expected true or false, got {_short_json(cert['quick'])}")
     if cert.get("verdict") not in ("certified", "not-certified"):
         problems.append(
             f"verdict: expected 'certified' or 'not-certified', got {cert.get('verdict')!r}"
@@ -264,6 +270,12 @@ def validate_certificate(cert: Mapping[str, Any], label: str = "certificate") ->
                 if key in chk and not _number_or_null(chk[key]):
                     problems.append(f"checks[{i}].{key} ({chk['id']}): expected a number or "
                                     f"null, got {_short_json(chk[key])}")
+    if cert.get("verdict") == "certified" and isinstance(checks, Sequence):
+        failing = [c.get("id") for c in checks if isinstance(c, Mapping) and
+                   c.get("holds") is False]
+        if failing:
+            problems.append(f"verdict: 'certified' while check(s) {', '.join(map(str, failing))} "
+                            "fail: a certificate the tool did not write")
     for section, keys in (("lyapunov", ("d_z", "R_z", "T_z")), ("simulation", ())):
         if section in cert and not isinstance(cert[section], Mapping):
             problems.append(f"{section}: expected an object, got {_short_json(cert[section])}")

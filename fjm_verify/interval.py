@@ -123,7 +123,11 @@ def _sin(a: Interval) -> Interval:
 
 
 def _cos(a: Interval) -> Interval:
-    return _sin(_out(a[0] + math.pi / 2, a[1] + math.pi / 2))
+    # cos x = sin(x + pi/2); the shifted argument is widened by the rounding of the sum
+    # (absolute: near x = -pi/2 the sum is about 0 while its error is an ulp of pi/2)
+    err_lo = SLACK * (np.abs(a[0]) + math.pi)
+    err_hi = SLACK * (np.abs(a[1]) + math.pi)
+    return _sin((a[0] + math.pi / 2 - err_lo, a[1] + math.pi / 2 + err_hi))
 
 
 def _tan(a: Interval) -> Interval:
@@ -230,9 +234,16 @@ def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interv
         if isinstance(node, ast.BinOp):
             a, b = walk(node.left), walk(node.right)
             if isinstance(node.op, ast.Add):
-                return _out(a[0] + b[0], a[1] + b[1])
+                # inf + (-inf) is NaN in numpy: two bounds that may cancel claim nothing
+                clash = ((a[1] == np.inf) & (b[0] == -np.inf)) | \
+                    ((a[0] == -np.inf) & (b[1] == np.inf))
+                lo, hi = _out(a[0] + b[0], a[1] + b[1])
+                return np.where(clash, np.nan, lo), np.where(clash, np.nan, hi)
             if isinstance(node.op, ast.Sub):
-                return _out(a[0] - b[1], a[1] - b[0])
+                clash = ((a[1] == np.inf) & (b[1] == np.inf)) | \
+                    ((a[0] == -np.inf) & (b[0] == -np.inf))
+                lo, hi = _out(a[0] - b[1], a[1] - b[0])
+                return np.where(clash, np.nan, lo), np.where(clash, np.nan, hi)
             if isinstance(node.op, ast.Mult):
                 return _mul(a, b)
             if isinstance(node.op, ast.Div):

@@ -71,8 +71,10 @@ MAX_CONDITION_EPS = 1.0e-12
 #: actuator realises the control and floating point loses the derivatives of u1.
 MAX_RHO = 1.0e15
 
-#: Most samples per constant or bounding function, local optimisations, and scenarios.
-MAX_SAMPLES = 10_000_000
+#: Most samples per constant or bounding function (some stages hold all of them in memory at
+#: once: 10^6 samples of an 8-link arm stay within a few GB), local optimisations, and
+#: scenarios.
+MAX_SAMPLES = 1_000_000
 MAX_OPTIMIZER_STARTS = 1000
 MAX_SCENARIOS = 100_000
 

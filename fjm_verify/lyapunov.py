@@ -1247,8 +1247,8 @@ class LyapunovResult:
     @property
     def d_z(self) -> float:
         """d_z = R_z sqrt(gamma2 / gamma1) of (59) (young-46 at tau1)."""
-        if not self.condition.holds:
-            return math.inf
+        if not self.condition.holds or not self.gamma1 > 0:
+            return math.inf  # no bound: (54) fails, or P1/P2 are not numerically definite
         return self.R_z * math.sqrt(self.gamma2 / self.gamma1)
 
     @property

@@ -296,8 +296,13 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     sections["lyapunov"]["initial_state_of_r0"] = x0
     cond = result.condition
     verified = result.solver.verified
-    holds54 = bool(cond.holds and verified)
-    msg54 = cond.explanation + ("" if verified else "; the independent re-check failed")
+    definite = bool(min(np.linalg.eigvalsh(sol1.P).min(), np.linalg.eigvalsh(sol2.P).min()) > 0
+                    and result.gamma1 > 0)
+    holds54 = bool(cond.holds and verified and definite)
+    msg54 = cond.explanation + ("" if verified else "; the independent re-check failed") + (
+        "" if definite else f"; P1, P2 are not numerically positive definite (smallest "
+        f"eigenvalue {result.gamma1:.3g}, largest {result.gamma2:.3g}): the gains spread the "
+        "Lyapunov solution beyond floating point, so no bound rests on it")
     checks.append(Check("condition-54", "condition (54): gamma3 > 0 at the best tau1", "(54)",
                         holds54, float(cond.gamma3), 0.0, ">", "closed form + numpy re-check",
                         msg54))
@@ -329,16 +334,21 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         "not covering the controller"))
 
     # ---- synthesis under the spec's gain budget -------------------------------------------
-    say("synthesis: SDP (cvxpy + Clarabel) for P1, P2, tau1 under the spec's gain budget")
-    budget_p = lyap.GainBudget.from_design(sol1.P, sol2.P)
     synth: lyap.LyapunovResult | None = None
-    try:
-        with _quiet_numpy():
-            synth = lyap.synthesise(gains, coupling, layers, budget_p, r0=r0)
-        sections["synthesis"] = _drop_timing(synth.to_dict())
-    except FjmError as exc:
-        sections["synthesis"] = {"status": "failed", "message": str(exc)}
-    if True:  # the gain search is cheap next to the rest; always run it
+    if not definite:
+        why = ("not run: P1, P2 of the spec are not numerically positive definite, so they "
+               "give no gain budget")
+        sections["synthesis"] = {"status": "not run", "message": why}
+        sections["gain_search"] = {"status": "not run", "message": why}
+    else:
+        say("synthesis: SDP (cvxpy + Clarabel) for P1, P2, tau1 under the spec's gain budget")
+        budget_p = lyap.GainBudget.from_design(sol1.P, sol2.P)
+        try:
+            with _quiet_numpy():
+                synth = lyap.synthesise(gains, coupling, layers, budget_p, r0=r0)
+            sections["synthesis"] = _drop_timing(synth.to_dict())
+        except FjmError as exc:
+            sections["synthesis"] = {"status": "failed", "message": str(exc)}
         say("gain search: diagonal L11, L21, L12, L22 under the spec's pole budget")
         try:
             with _quiet_numpy():

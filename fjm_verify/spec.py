@@ -290,10 +290,6 @@ def variation_instants(horizon: float) -> np.ndarray:
     return t
 
 
-#: Step [s] of the central difference that estimates a variation's slope at each instant.
-_SLOPE_STEP = 1e-6
-
-
 #: Budget of the interval search for what hides between the instants of a variation check.
 _HUNT_BOXES = 200_000
 
@@ -355,9 +351,10 @@ def _variation_hunt(text: str, consts: Mapping[str, float], t: np.ndarray, low: 
 def _check_variation(p: Param, info: ValidationInfo) -> list[str]:
     """Check the variation on [0, horizon] against [min, max] and the rate bound.
 
-    The slope is estimated twice, both lower estimates of the largest |dσ/dt|: the difference
-    quotient between neighbouring instants, and a central difference at every instant (which
-    a fast oscillation cannot alias away, as it can the first).
+    The slope is taken twice, both lower estimates of the largest |dσ/dt|: the difference
+    quotient between neighbouring instants, and the exact derivative at every instant
+    (:func:`fjm_verify.expr.slope`), which a fast oscillation cannot alias away, as it can
+    the first.
     """
     ctx = _context(info)
     consts: Mapping[str, float] = ctx.get("constants", {})
@@ -389,8 +386,9 @@ def _check_variation(p: Param, info: ValidationInfo) -> list[str]:
     if p.rate is not None:
         with np.errstate(all="ignore"):
             quotient = np.abs(np.diff(values) / np.diff(t))
-            central = np.abs(at(t + _SLOPE_STEP) - at(t - _SLOPE_STEP)) / (2 * _SLOPE_STEP)
-        slopes = np.concatenate([quotient, np.where(np.isfinite(central), central, np.inf)])
+            exact = np.abs(np.broadcast_to(expr.slope(p.variation or "", "t",
+                                                      {"t": t, **consts}), t.shape))
+        slopes = np.concatenate([quotient, np.where(np.isfinite(exact), exact, np.inf)])
         k = int(np.argmax(slopes))
         slope = float(slopes[k])
         if slope > p.rate * (1 + 1e-3) + tol:

@@ -350,3 +350,15 @@ def test_a_duplicate_key_in_a_certificate_is_refused(tmp_path, base):
                               '"verdict": "certified", "verdict": "not-certified"', 1))
     with pytest.raises(BaselineError, match="appears twice"):
         load_certificate(p)
+
+
+@pytest.mark.parametrize(("edit", "pattern"), [
+    (lambda c: c["checks"].append(_check("zzz", 2.0, 1.0, "<")), "'certified' while"),
+    (lambda c: c["spec"].update(sha256="x"), "64 hexadecimal"),
+    (lambda c: c.update(quick="yes"), "quick"),
+])
+def test_certificates_the_tool_could_not_have_written_are_refused(base, edit, pattern):
+    bad = copy.deepcopy(base)
+    edit(bad)
+    with pytest.raises(BaselineError, match=pattern):
+        compare(base, bad)

@@ -125,3 +125,26 @@ def test_random_expressions_are_enclosed(text, x0, wx, y0, wy):
     assert np.all((lo[0] <= values[finite]) & (values[finite] <= hi[0])), (text, lo, hi)
     if not np.all(finite):
         assert not (np.isfinite(lo[0]) and np.isfinite(hi[0])), (text, lo, hi)
+
+
+def test_bounds_that_may_cancel_claim_nothing():
+    # inf - inf is NaN in numpy: an enclosure must not squeeze it into a finite range
+    box = {"V": (np.array([1.0]), np.array([np.inf]))}
+    for text in ("2 + tanh(V - V)", "1 + exp(-(V - V)**2)", "2 + atan(V + (-V))"):
+        lo, hi = interval.enclose(text, box, 1)
+        assert not (np.isfinite(lo[0]) and np.isfinite(hi[0])), text
+
+
+def test_cos_is_enclosed_near_its_zero():
+    box = {"x": (np.array([-2.2447]), np.array([-1.5775123892826646]))}
+    lo, hi = interval.enclose("cos(x)", box, 1)
+    assert lo[0] <= np.cos(-1.5775123892826646) <= hi[0]
+
+
+def test_slope_is_the_exact_derivative():
+    t = np.linspace(0.1, 3.0, 7)
+    text = "1 + 0.2*sin(3*t)**2 + t**t + abs(t - 0.5) + max(t, 0.3)/(1 + t) + sqrt(t)*log(t)"
+    e = expr.parse(text)
+    h = 1e-6
+    numeric = (np.asarray(e({"t": t + h})) - np.asarray(e({"t": t - h}))) / (2 * h)
+    assert np.allclose(expr.slope(text, "t", {"t": t}), numeric, rtol=1e-6, atol=1e-8)

@@ -36,3 +36,13 @@ def test_ten_samples_do_not_certify_what_twenty_thousand_do():
     assert "too few samples" in cert.reason
     bound = cert.coverage["scenario_bound"]
     assert bound["constants"]["samples"] == 10 and bound["constants"]["eps"] > 1
+
+
+def test_gains_beyond_floating_point_do_not_certify_nor_crash():
+    text = (ROOT / "specs" / "single_link_ct.yaml").read_text().replace(
+        "L12: [25.0]", "L12: [1.0e11]").replace(
+        "  horizon: 10.0", "  horizon: 10.0\n  samples: {constants: 1000, bounding: 1000}")
+    cert = verify(load_spec_text(text, "stiff.yaml"), RunOptions(simulate=False))
+    c54 = next(c for c in cert.checks if c.id == "condition-54")
+    assert not c54.holds and "not numerically positive definite" in c54.message
+    assert cert.sections["synthesis"]["status"] == "not run"

@@ -639,3 +639,13 @@ def test_a_jump_or_pole_between_the_checked_instants_is_found(minimal_text: str)
     problems = problems_of(text)
     assert any("between the checked instants" in p or "not finite" in p for p in problems), \
         problems
+
+
+def test_an_oscillation_that_aliases_every_fixed_step_is_caught(minimal_text: str) -> None:
+    # 5e7 periods per second: a multiple of 1/1e-6, so a central difference of step 1e-6 s
+    # reads zero; the exact derivative does not
+    text = minimal_text.replace(
+        "      mass: 1.0",
+        '      mass: {nominal: 1.0, min: 0.9, max: 1.1, variation: "1 + 0.05*sin(1e8*pi*t)", '
+        "rate: 150}")
+    assert any("faster than rate 150" in p for p in problems_of(text))

@@ -1,4 +1,4 @@
-# expect: verification.samples.constants: expected a number <= 1e+07, got 1e+11
+# expect: verification.samples.constants: expected a number <= 1e+06, got 1e+11
 # problems: 1
 # A sample count that would run for days (limits.MAX_SAMPLES).
 format: fjm-verify/spec/1
