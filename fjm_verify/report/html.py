@@ -132,7 +132,8 @@ def _section(cert: Mapping[str, Any], name: str) -> Mapping[str, Any]:
 
 #: Evidence classes shown next to each check and constant.
 EVIDENCE = {
-    "exact": "exact: closed form or a monotonicity argument over the whole box",
+    "exact": "exact: closed form, a monotonicity argument or interval arithmetic over the whole "
+             "box or set",
     "estimate": "estimate: sampled or sampled then locally optimised; a sampled maximum can "
                 "only underestimate the true maximum (a minimum, overestimate)",
     "derived": "computed exactly from constants that are themselves estimates",
@@ -477,6 +478,20 @@ def _designs(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
+def _soundness_rows(sound: Any) -> list[Row]:
+    """Whether ρ itself is finite and >= 0 on the operating set (docs/limits.md)."""
+    if not isinstance(sound, Mapping):
+        return []
+    status = str(sound.get("status", "?"))
+    ev = "exact" if status == "proven" else ""
+    text = {"proven": f"proven: ρ in [{num(sound.get('lower'))}, {num(sound.get('upper'))}] "
+                      f"({num(sound.get('boxes'))} interval boxes)",
+            "refuted": "REFUTED: see the witness", "undecided": "UNDECIDED: not proven"
+            }.get(status, status)
+    return [Row("ρ finite and ≥ 0 on the operating set", text,
+                str(sound.get("message") or ""), ev)]
+
+
 def _bounding(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
     out = []
     for key, sec in _section(cert, "bounding").items():
@@ -494,7 +509,8 @@ def _bounding(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
                 Row("bounding function", str(rho.get("text") or "—"),
                     f"source: {sec.get('source', '?')}; subsystem {rho.get('subsystem', '?')}"),
                 Row("division factor (1 − √n ρ_E1 or 1 + λ_E2)", num(sec.get("factor"))),
-                Row("max ‖h‖ / (factor · ρ), must be ≤ 1", ratio),
+                *_soundness_rows(sec.get("soundness")),
+                Row("max ‖w‖ / (factor · |ρ|), must be ≤ 1", ratio),
                 Row("region", str(sec.get("region") or "—")),
                 Row("method, samples, seed", f"{sec.get('method', '?')}, "
                     f"{num(sec.get('samples'))}, {num(sec.get('seed'))}", "", ev),
