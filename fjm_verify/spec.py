@@ -45,7 +45,7 @@ from pydantic import (
     model_validator,
 )
 
-from . import expr, limits
+from . import expr, limits, variation
 from .errors import ExpressionError, SpecError
 
 FORMAT = "fjm-verify/spec/1"
@@ -271,131 +271,16 @@ def _param_issues(p: Param, info: ValidationInfo, sign: str | None) -> list[tupl
     return items
 
 
-def variation_instants(horizon: float) -> np.ndarray:
-    """Instants at which a time variation is checked on [0, horizon] (both ends included).
-
-    At least :data:`~fjm_verify.limits.VARIATION_MIN_POINTS`, and
-    :data:`~fjm_verify.limits.VARIATION_DENSITY` per second over the whole horizon. The
-    interior instants are jittered (a fixed seed) by up to a third of the spacing, so that a
-    variation whose period divides the spacing cannot hide its range or its slope.
-    """
-    horizon = max(float(horizon), 1e-9)
-    count = int(min(limits.VARIATION_MAX_POINTS,
-                    max(limits.VARIATION_MIN_POINTS,
-                        math.ceil(limits.VARIATION_DENSITY * horizon) + 1)))
-    t = np.linspace(0.0, horizon, count)
-    step = horizon / (count - 1)
-    jitter = np.random.default_rng(20261215).random(count - 2) - 0.5
-    t[1:-1] += jitter * (2.0 / 3.0) * step
-    return t
-
-
-#: Budget of the interval search for what hides between the instants of a variation check.
-_HUNT_BOXES = 200_000
-
-
-def _variation_hunt(text: str, consts: Mapping[str, float], t: np.ndarray, low: float,
-                    high: float, rate: float | None, tol: float) -> str | None:
-    """Look between the instants for a jump, a pole or an excursion that sampling missed.
-
-    Interval enclosures (:mod:`fjm_verify.interval`) on the intervals between neighbouring
-    instants; one whose enclosure leaves [min, max], or is wider than ``rate`` times its
-    length, is bisected, down to 1e-9 of the horizon, where its end values are compared:
-    a difference quotient above the rate, a value outside [min, max] or not finite is a real
-    violation (the mean value theorem). Nothing is claimed when the search ends undecided
-    (the dependency problem of intervals, or the budget): the sampled check stands.
-    """
-    from . import interval
-
-    a, b = t[:-1].copy(), t[1:].copy()
-    floor = 1e-9 * max(1.0, float(t[-1]))
-    evaluated = 0
-    expression = expr.parse(text)
-
-    def at(times: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(_evaluate(expression, {"t": times, **consts}), times.shape)
-
-    while a.size and evaluated < _HUNT_BOXES:
-        lo, hi = interval.enclose(text, {"t": (a, b), **consts}, a.size)
-        evaluated += a.size
-        ok = (lo >= low - tol) & (hi <= high + tol)
-        if rate is not None:
-            ok &= (hi - lo) <= rate * (b - a) * (1 + 1e-3) + tol
-        a, b = a[~ok], b[~ok]
-        small = (b - a) <= floor
-        if np.any(small):
-            fa, fb = at(a[small]), at(b[small])
-            with np.errstate(all="ignore"):
-                slope = np.abs(fb - fa) / (b[small] - a[small])
-            where = a[small]
-            for f in (fa, fb):
-                bad = ~np.isfinite(f)
-                if np.any(bad):
-                    return f"is not finite near t = {float(where[bad][0]):.9g} s"
-                bad = (f < low - tol) | (f > high + tol)
-                if np.any(bad):
-                    return (f"leaves [min, max] = [{low:g}, {high:g}] near t = "
-                            f"{float(where[bad][0]):.9g} s (it is {float(f[bad][0]):.6g} there)")
-            if rate is not None:
-                bad = slope > rate * (1 + 1e-3) + tol
-                if np.any(bad):
-                    return (f"changes at {float(slope[bad][0]):.6g} per second near t = "
-                            f"{float(where[bad][0]):.9g} s (a jump between the checked "
-                            f"instants), faster than rate {rate:g}")
-            a, b = a[~small], b[~small]
-        mid = 0.5 * (a + b)
-        a, b = np.concatenate([a, mid]), np.concatenate([mid, b])
-    return None
-
-
 def _check_variation(p: Param, info: ValidationInfo) -> list[str]:
-    """Check the variation on [0, horizon] against [min, max] and the rate bound.
-
-    The slope is taken twice, both lower estimates of the largest |dσ/dt|: the difference
-    quotient between neighbouring instants, and the exact derivative at every instant
-    (:func:`fjm_verify.expr.slope`), which a fast oscillation cannot alias away, as it can
-    the first.
-    """
+    """The variation against [min, max] and the rate bound on [0, horizon]
+    (:func:`fjm_verify.variation.check`), once its names are known to be valid."""
     ctx = _context(info)
-    consts: Mapping[str, float] = ctx.get("constants", {})
-    horizon = float(ctx.get("horizon", 20.0))
     e, msg = _expression(p.variation or "", frozenset({"t"}), ctx, "a variation")
     if e is None:
         return [msg] if msg else []
-    t = variation_instants(horizon)
-
-    def at(times: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(_evaluate(e, {"t": times, **consts}), times.shape)
-
-    values = at(t)
-    text = _short(p.variation, 40)
-    if not np.all(np.isfinite(values)):
-        bad = float(t[int(np.flatnonzero(~np.isfinite(values))[0])])
-        return [f"{text} is not finite on [0, {horizon:g}] s (at t = {bad:.6g} s)"]
-    out = []
-    tol = 1e-9 * max(1.0, abs(p.max), abs(p.min))
-    if values.min() < p.min - tol or values.max() > p.max + tol:
-        out.append(
-            f"{text} takes values in [{values.min():.6g}, {values.max():.6g}] on "
-            f"[0, {horizon:g}] s, outside [min, max] = [{p.min:g}, {p.max:g}]"
-        )
-    if not out:
-        hidden = _variation_hunt(p.variation or "", consts, t, p.min, p.max, p.rate, tol)
-        if hidden:
-            return [f"{text} {hidden}"]
-    if p.rate is not None:
-        with np.errstate(all="ignore"):
-            quotient = np.abs(np.diff(values) / np.diff(t))
-            exact = np.abs(np.broadcast_to(expr.slope(p.variation or "", "t",
-                                                      {"t": t, **consts}), t.shape))
-        slopes = np.concatenate([quotient, np.where(np.isfinite(exact), exact, np.inf)])
-        k = int(np.argmax(slopes))
-        slope = float(slopes[k])
-        if slope > p.rate * (1 + 1e-3) + tol:
-            where = float(t[k] if k < quotient.size else t[k - quotient.size])
-            out.append(f"{text} changes at up to {slope:.6g} per second (near t = "
-                       f"{where:.6g} s), faster than rate {p.rate:g}")
-    return out
+    return variation.check(p.variation or "", ctx.get("constants", {}),
+                           float(ctx.get("horizon", 20.0)), p.min, p.max, p.rate,
+                           label=_short(p.variation, 40))
 
 
 def _finite_number(value: int | float) -> float:

@@ -15,7 +15,8 @@ import pytest
 from fjm_verify import limits
 from fjm_verify.errors import SpecError
 from fjm_verify.gate import BaselineError, load_certificate
-from fjm_verify.spec import load_spec, load_spec_text, variation_instants
+from fjm_verify.spec import load_spec, load_spec_text
+from fjm_verify.variation import instants as variation_instants
 
 ROOT = Path(__file__).resolve().parent.parent
 MINIMAL = ROOT / "tests" / "data" / "valid" / "minimal_1link.yaml"

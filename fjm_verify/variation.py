@@ -1,0 +1,149 @@
+"""Time variations of uncertain parameters: checked against their range and rate bound.
+
+A spec's ``variation`` (an expression in ``t``) is what the simulation plays back as the true
+parameter. It must stay within [min, max] and change no faster than ``rate`` over the whole
+horizon (docs/limits.md):
+
+- its values at dense, jittered instants (:func:`instants`) against [min, max];
+- its slope twice, both lower estimates of the largest |dσ/dt|: the difference quotient
+  between neighbouring instants, and the exact derivative at every instant
+  (:func:`fjm_verify.expr.slope`), which a fast oscillation cannot alias away;
+- between the instants, an interval search for poles, excursions and jumps (:func:`_hunt`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from . import expr, interval, limits
+
+#: Budget of the interval search for what hides between the instants.
+HUNT_BOXES = 200_000
+
+
+def instants(horizon: float) -> np.ndarray:
+    """Instants at which a time variation is checked on [0, horizon] (both ends included).
+
+    At least :data:`~fjm_verify.limits.VARIATION_MIN_POINTS`, and
+    :data:`~fjm_verify.limits.VARIATION_DENSITY` per second over the whole horizon. The
+    interior instants are jittered (a fixed seed) by up to a third of the spacing, so that a
+    variation whose period divides the spacing cannot hide its range or its slope.
+    """
+    horizon = max(float(horizon), 1e-9)
+    count = int(min(limits.VARIATION_MAX_POINTS,
+                    max(limits.VARIATION_MIN_POINTS,
+                        math.ceil(limits.VARIATION_DENSITY * horizon) + 1)))
+    t = np.linspace(0.0, horizon, count)
+    step = horizon / (count - 1)
+    jitter = np.random.default_rng(20261215).random(count - 2) - 0.5
+    t[1:-1] += jitter * (2.0 / 3.0) * step
+    return t
+
+
+def check(text: str, consts: Mapping[str, float], horizon: float, low: float, high: float,
+          rate: float | None, label: str) -> list[str]:
+    """Problems of variation ``text`` on [0, horizon] (empty when none is found).
+
+    Parameters
+    ----------
+    text
+        The expression in ``t`` (already parsed once by the spec's whitelist).
+    consts
+        The spec's constants.
+    horizon
+        The simulated horizon [s].
+    low, high, rate
+        The parameter's [min, max] and rate bound (None: no rate check).
+    label
+        How to name the variation in messages.
+    """
+    e = expr.parse(text)
+
+    def at(times: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(np.asarray(e({"t": times, **consts}), dtype=float), times.shape)
+
+    t = instants(horizon)
+    values = at(t)
+    if not np.all(np.isfinite(values)):
+        bad = float(t[int(np.flatnonzero(~np.isfinite(values))[0])])
+        return [f"{label} is not finite on [0, {horizon:g}] s (at t = {bad:.6g} s)"]
+    out = []
+    tol = 1e-9 * max(1.0, abs(high), abs(low))
+    if values.min() < low - tol or values.max() > high + tol:
+        out.append(
+            f"{label} takes values in [{values.min():.6g}, {values.max():.6g}] on "
+            f"[0, {horizon:g}] s, outside [min, max] = [{low:g}, {high:g}]"
+        )
+    if rate is not None:
+        with np.errstate(all="ignore"):
+            quotient = np.abs(np.diff(values) / np.diff(t))
+            exact = np.abs(np.broadcast_to(expr.slope(text, "t", {"t": t, **consts}),
+                                           t.shape))
+        slopes = np.concatenate([quotient, np.where(np.isfinite(exact), exact, np.inf)])
+        k = int(np.argmax(slopes))
+        slope = float(slopes[k])
+        if slope > rate * (1 + 1e-3) + tol:
+            where = float(t[k] if k < quotient.size else t[k - quotient.size])
+            out.append(f"{label} changes at up to {slope:.6g} per second (near t = "
+                       f"{where:.6g} s), faster than rate {rate:g}")
+    if not out:
+        hidden = _hunt(text, consts, t, low, high, rate, tol)
+        if hidden:
+            out.append(f"{label} {hidden}")
+    return out
+
+
+def _hunt(text: str, consts: Mapping[str, float], t: np.ndarray, low: float, high: float,
+          rate: float | None, tol: float) -> str | None:
+    """Look between the instants for a jump, a pole or an excursion that sampling missed.
+
+    Interval enclosures (:mod:`fjm_verify.interval`) on the intervals between neighbouring
+    instants; one whose enclosure leaves [min, max], or is wider than ``rate`` times its
+    length, is bisected, down to 1e-9 of the horizon, where its end values are compared:
+    a difference quotient above the rate, a value outside [min, max] or not finite is a real
+    violation (the mean value theorem). Nothing is claimed when the search ends undecided
+    (the dependency problem of intervals, or the budget): the sampled check stands.
+    """
+    a, b = t[:-1].copy(), t[1:].copy()
+    floor = 1e-9 * max(1.0, float(t[-1]))
+    evaluated = 0
+    expression = expr.parse(text)
+
+    def at(times: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(np.asarray(expression({"t": times, **consts}), dtype=float),
+                               times.shape)
+
+    while a.size and evaluated < HUNT_BOXES:
+        lo, hi = interval.enclose(text, {"t": (a, b), **consts}, a.size)
+        evaluated += a.size
+        ok = (lo >= low - tol) & (hi <= high + tol)
+        if rate is not None:
+            ok &= (hi - lo) <= rate * (b - a) * (1 + 1e-3) + tol
+        a, b = a[~ok], b[~ok]
+        small = (b - a) <= floor
+        if np.any(small):
+            fa, fb = at(a[small]), at(b[small])
+            with np.errstate(all="ignore"):
+                slope = np.abs(fb - fa) / (b[small] - a[small])
+            where = a[small]
+            for f in (fa, fb):
+                bad = ~np.isfinite(f)
+                if np.any(bad):
+                    return f"is not finite near t = {float(where[bad][0]):.9g} s"
+                bad = (f < low - tol) | (f > high + tol)
+                if np.any(bad):
+                    return (f"leaves [min, max] = [{low:g}, {high:g}] near t = "
+                            f"{float(where[bad][0]):.9g} s (it is {float(f[bad][0]):.6g} there)")
+            if rate is not None:
+                bad = slope > rate * (1 + 1e-3) + tol
+                if np.any(bad):
+                    return (f"changes at {float(slope[bad][0]):.6g} per second near t = "
+                            f"{float(where[bad][0]):.9g} s (a jump between the checked "
+                            f"instants), faster than rate {rate:g}")
+            a, b = a[~small], b[~small]
+        mid = 0.5 * (a + b)
+        a, b = np.concatenate([a, mid]), np.concatenate([mid, b])
+    return None
