@@ -85,11 +85,14 @@ class _Progress:
         self.drawn = False
         self.stage = "start"
         """The stage of the last message (its text before ':'), named by an internal error."""
+        self.seconds: dict[str, float] = {}
+        """Wall time per stage (--timings; never in the certificate)."""
+        self.since = self.start
 
     def __call__(self, msg: str) -> None:
         head, sep, _ = msg.partition(":")
         if sep and len(head) <= 40:
-            self.stage = head
+            self.enter(head)
         if self.quiet:
             return
         if self.live:
@@ -100,6 +103,23 @@ class _Progress:
             self.drawn = True
         else:
             click.echo(f"fjm-verify: {msg}", err=True)
+
+    def enter(self, stage: str) -> None:
+        """Start ``stage``, charging the time since the last change to the one before."""
+        now = time.perf_counter()
+        self.seconds[self.stage] = self.seconds.get(self.stage, 0.0) + now - self.since
+        self.stage, self.since = stage, now
+
+    def timings(self) -> str:
+        """The per-stage wall-time table (--timings), stages in the order first entered."""
+        self.enter(self.stage)
+        total = sum(self.seconds.values()) or 1.0
+        width = max([len(k) for k in self.seconds] + [5])
+        lines = [f"{'stage':<{width}}  {'seconds':>8}  {'share':>6}"]
+        lines += [f"{k:<{width}}  {v:8.2f}  {v / total:6.1%}" for k, v in self.seconds.items()
+                  if v >= 0.005]
+        lines.append(f"{'total':<{width}}  {total:8.2f}")
+        return "\n".join(lines)
 
     def done(self) -> None:
         if self.drawn:
@@ -157,10 +177,13 @@ _DEBUG_HELP = ("On an internal error (a bug, exit 3), print the Python traceback
                                  "$GITHUB_STEP_SUMMARY when set).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
 @click.option("--debug", is_flag=True, help=_DEBUG_HELP)
+@click.option("--timings", is_flag=True,
+              help="Print the wall time of every stage on stderr at the end (never written "
+                   "into the certificate, which stays deterministic).")
 def verify_cmd(spec_paths: tuple[Path, ...], out_dir: Path | None, seed: int | None,
                quick: bool, simulate: bool, formats: tuple[str, ...], baseline: Path | None,
                max_regression: float, junit_path: Path | None, summary_path: Path | None,
-               quiet: bool, debug: bool) -> None:
+               quiet: bool, debug: bool, timings: bool) -> None:
     """Verify each SPEC: constants, checks, certificate; print a table of every check.
 
     Every input is checked before any work starts: the specs, the output folders and files
@@ -173,8 +196,11 @@ def verify_cmd(spec_paths: tuple[Path, ...], out_dir: Path | None, seed: int | N
     formats = tuple(dict.fromkeys(formats))
     opts = _Outputs(out_dir, formats, baseline, max_regression, junit_path, summary_path)
     with _signals_as_interrupts():
-        sys.exit(_run_guarded(lambda: _verify_all(spec_paths, opts, seed, quick, simulate,
-                                                  say, debug), say, debug))
+        code = _run_guarded(lambda: _verify_all(spec_paths, opts, seed, quick, simulate,
+                                                say, debug), say, debug)
+    if timings:
+        click.echo(say.timings(), err=True)
+    sys.exit(code)
 
 
 @dataclass(frozen=True)
@@ -256,14 +282,14 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
     from .report import bundle
     from .spec import load_spec
 
-    say.stage = "command line"
+    say.enter("command line")
     several = len(spec_paths) > 1
     if several and (o.baseline or o.junit_path or o.summary_path):
         raise UsageError("--baseline, --junit and --summary take a single SPEC")
     if not math.isfinite(o.max_regression):
         raise UsageError(f"--max-regression: expected a finite percentage, got "
                          f"{o.max_regression}")
-    say.stage = "spec"
+    say.enter("spec")
     specs, errors = [], []
     for path in spec_paths:
         try:
@@ -274,7 +300,7 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
         for failure in errors:
             click.echo(f"fjm-verify: error: {failure}", err=True)
         return EXIT_INVALID
-    say.stage = "outputs"
+    say.enter("outputs")
     folders = [_out_folder(spec, o, several) for spec in specs]
     seen: dict[Path, Any] = {}
     for spec, folder in zip(specs, folders, strict=True):
@@ -286,7 +312,7 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
         seen[key] = spec
     old = None
     if o.baseline is not None:
-        say.stage = "baseline"
+        say.enter("baseline")
         old = gate.load_certificate(o.baseline)
         gate.check_baseline(old, specs[0].name, str(o.baseline))
     taken = {Path(os.path.realpath(folder)) / name: f"the certificate set in {folder}"
@@ -408,10 +434,10 @@ def diff_cmd(old: Path, new: Path, max_regression: float, debug: bool) -> None:
         if not math.isfinite(max_regression):
             raise UsageError(f"--max-regression: expected a finite percentage, got "
                              f"{max_regression}")
-        say.stage = "reading the certificates"
+        say.enter("reading the certificates")
         a = gate.load_certificate(old)
         b = gate.load_certificate(new)
-        say.stage = "comparing"
+        say.enter("comparing")
         decision = gate.compare(a, b, max_regression, old_label=str(old), new_label=str(new))
         click.echo(markdown.diff_table(decision))
         return gate.exit_code(b["verdict"], decision)

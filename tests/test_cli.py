@@ -336,3 +336,12 @@ def test_an_empty_path_is_a_usage_error(fake_verify):
     result = _invoke([LINK_CT, "--out", "", "-q"])
     assert result.exit_code == 2 and "empty string" in result.output
     assert fake_verify == []
+
+
+def test_timings_go_to_stderr_and_not_into_the_certificate(fake_verify, tmp_path):
+    out = tmp_path / "o"
+    result = _invoke([LINK_CT, "--out", out, "--format", "json", "-q", "--timings"])
+    assert result.exit_code == 0, result.output
+    table = result.stderr
+    assert table.splitlines()[-1].startswith("total") and "seconds" in table
+    assert "seconds" not in (out / "certificate.json").read_text()
