@@ -72,6 +72,11 @@ def main() -> None:
     """
 
 
+#: Progress prefixes of steps inside a stage (the integrator reports within the search and
+#: the comparison): they neither start a stage nor take its time.
+_SUBSTAGES = frozenset({"integrate"})
+
+
 class _Progress:
     """Progress on stderr: a redrawn status line on a terminal, plain lines otherwise
     (CI logs, pipes), nothing with --quiet."""
@@ -91,7 +96,7 @@ class _Progress:
 
     def __call__(self, msg: str) -> None:
         head, sep, _ = msg.partition(":")
-        if sep and len(head) <= 40:
+        if sep and len(head) <= 40 and head not in _SUBSTAGES:
             self.enter(head)
         if self.quiet:
             return
