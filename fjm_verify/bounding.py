@@ -323,11 +323,10 @@ def rho_soundness(name: str, rho: RhoFunction, sp: _Space, rng: np.random.Genera
                        else ""))
 
     # 2. the proof, which also hunts at the box centres
-    def inside(lo: Array, hi: Array) -> Array:
-        near = np.where((lo <= 0) & (hi >= 0), 0.0, np.minimum(np.abs(lo), np.abs(hi)))
-        return np.sqrt(np.sum(near**2, axis=1)) <= radius
+    def inside(lo: Array, hi: Array) -> NDArray[np.bool_]:
+        return interval.norm(lo, hi)[0] <= radius
 
-    def contains(z: Array) -> Array:
+    def contains(z: Array) -> NDArray[np.bool_]:
         return np.sqrt(np.sum(z**2, axis=1)) <= radius
 
     proof = interval.branch_and_bound_lower(

@@ -100,14 +100,8 @@ class RhoFunction:
         n = self.n
         d = lo.shape[1]
 
-        def norm(a: Array, b: Array) -> tuple[Array, Array]:
-            near = np.where((a <= 0) & (b >= 0), 0.0, np.minimum(np.abs(a), np.abs(b)))
-            far = np.maximum(np.abs(a), np.abs(b))
-            return interval._nonneg(interval._out(np.sqrt(np.sum(near**2, axis=1)),
-                                                  np.sqrt(np.sum(far**2, axis=1))))
-
-        r1 = norm(lo[:, : 2 * n], hi[:, : 2 * n])
-        r = r1 if d == 2 * n else norm(lo, hi)
+        r1 = interval.norm(lo[:, : 2 * n], hi[:, : 2 * n])
+        r = r1 if d == 2 * n else interval.norm(lo, hi)
         if self.kind != "expression":
             coeffs = np.asarray(self.data, dtype=float)
             if np.any(coeffs < 0):
@@ -129,7 +123,7 @@ class RhoFunction:
             for i in range(n):
                 env[f"s{i + 1}"] = (lo[:, 2 * n + i], hi[:, 2 * n + i])
                 env[f"ds{i + 1}"] = (lo[:, 3 * n + i], hi[:, 3 * n + i])
-            env["z2norm"] = norm(lo[:, 2 * n:], hi[:, 2 * n:])
+            env["z2norm"] = interval.norm(lo[:, 2 * n:], hi[:, 2 * n:])
         return interval.enclose(str(self.data), env, lo.shape[0])
 
     def describe(self) -> str:

@@ -91,6 +91,13 @@ def _abs(a: Interval) -> Interval:
     return np.where(straddle, 0.0, np.minimum(np.abs(a[0]), np.abs(a[1]))), m
 
 
+def norm(lo: Array, hi: Array) -> Interval:
+    """Enclosure of the Euclidean norm over boxes [lo, hi] (B, d): the distances from the
+    origin of the nearest and the farthest point of each box."""
+    near, far = _abs((lo, hi))
+    return _nonneg(_out(np.sqrt(np.sum(near**2, axis=1)), np.sqrt(np.sum(far**2, axis=1))))
+
+
 def _sqrt(a: Interval) -> Interval:
     lo, hi = _monotone(np.sqrt, (np.maximum(a[0], 0.0), np.maximum(a[1], 0.0)))
     bad = a[0] < 0  # sqrt of a negative number is nan: undefined somewhere in the box
@@ -280,8 +287,8 @@ class Proof:
 
 def branch_and_bound_lower(enclosure: Callable[[Array, Array], Interval],
                            value: Callable[[Array], Array], lower: Array, upper: Array,
-                           inside: Callable[[Array, Array], Array],
-                           contains: Callable[[Array], Array], *,
+                           inside: Callable[[Array, Array], NDArray[np.bool_]],
+                           contains: Callable[[Array], NDArray[np.bool_]], *,
                            max_boxes: int = 20000, max_active: int = 2048) -> Proof:
     """Prove f >= 0 and finite on a set covered by the box [lower, upper], or refute it.
 
