@@ -59,3 +59,10 @@ class BoundsError(FjmError):
 
 class SolverError(FjmError):
     """A numerical solver failed or returned an answer that did not survive the re-check."""
+
+
+class UndecidedError(FjmError):
+    """A decision rests on a number inside its round-off bound: in floating point it can be
+    claimed neither to hold nor to fail, so the run cannot complete (exit 3)."""
+
+    exit_code = EXIT_INCOMPLETE

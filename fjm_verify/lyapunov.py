@@ -27,6 +27,7 @@ import time
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from fractions import Fraction
 from typing import Any, Literal
 
 import numpy as np
@@ -35,7 +36,7 @@ import scipy.linalg
 import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import EXIT_INVALID, FjmError, SolverError
+from .errors import EXIT_INVALID, FjmError, SolverError, UndecidedError
 
 __all__ = [
     "LyapunovError",
@@ -52,6 +53,11 @@ __all__ = [
     "lyapunov_from_p",
     "Repair",
     "Condition54",
+    "Condition54Undecided",
+    "Decision",
+    "decide",
+    "lam_min_error",
+    "rho_k_error",
     "best_tau1",
     "condition_54",
     "UltimateBound",
@@ -551,33 +557,150 @@ def lyapunov_from_p(A: ArrayLike, P: ArrayLike, name: str = "1") -> LyapunovSolu
 # Condition (54)
 # --------------------------------------------------------------------------------------------
 
+#: Machine epsilon of float64.
+EPS = float(np.finfo(float).eps)
+#: lam_min(Q1), lam_min(Q2) and rho_k are results of floating-point computations, each known
+#: at best to a few units in its last place; the round-off bounds of (54) charge this many
+#: epsilons of every term that enters a difference, beyond the errors the caller states.
+ROUNDOFF_ULPS = 4.0
+#: Rounding of the closed form of lambda_min of a 2 x 2 matrix (:func:`_lam_min_2x2`), in
+#: epsilons of the result (about five unit round-offs, with room to spare).
+_LAM2_ULPS = 8.0
+#: Absolute floor of every round-off bound: a few subnormal steps (gradual underflow).
+_TINY = 8.0 * math.ulp(0.0)
+
+Decision = Literal["holds", "fails", "undecided"]
+"""A decision in floating point: holds, fails, or neither can be claimed."""
+
+
+def decide(value: float, roundoff: float) -> Decision:
+    """Whether ``value > 0`` can be claimed, given ``|value - exact| <= roundoff``.
+
+    Returns
+    -------
+    str
+        ``"holds"`` if ``value > roundoff``, ``"fails"`` if ``value < -roundoff`` (or
+        ``value <= 0`` with a zero bound), otherwise ``"undecided"`` (also for NaN).
+    """
+    if value > roundoff:
+        return "holds"
+    if value < -roundoff or (roundoff == 0.0 and value <= 0.0):
+        return "fails"
+    return "undecided"
+
+
+def lam_min_error(A: ArrayLike, P: ArrayLike, Q: ArrayLike, residual: float = 0.0) -> float:
+    """Bound on the error of lambda_min(Q) as computed by eigvalsh, as lambda_min of the Q
+    that P really certifies, -(A^T P + P A).
+
+    ``eigvalsh`` is backward stable: its eigenvalues are exact for Q + E with
+    ||E|| <= c m eps ||Q|| (m the dimension), so by Weyl |error| <= m eps ||Q||_F. Q itself
+    is either computed from P (two m-term matrix products, error <= 2 (m + 1) eps
+    ||A||_F ||P||_F entrywise in norm) or given, and then P solves the equation only up to
+    its residual (relative to 2 ||A||_F ||P||_F + ||Q||_F, :func:`lyapunov_residual`).
+
+    Parameters
+    ----------
+    A, P, Q
+        The Lyapunov triple.
+    residual
+        The relative residual of (A, P, Q); 0 when Q was computed from P here.
+    """
+    a, p, q = (np.asarray(x, dtype=float) for x in (A, P, Q))
+    m = q.shape[0]
+    nq = float(np.linalg.norm(q))
+    scale = 2.0 * float(np.linalg.norm(a)) * float(np.linalg.norm(p)) + nq
+    return float(m * EPS * nq + (max(float(residual), 0.0) + 2.0 * (m + 1) * EPS) * scale)
+
+
+def rho_k_error(rho_k: float, dim: int) -> float:
+    """Bound on the rounding error of rho_k = ||P1 S||_2 * c: the spectral norm comes from a
+    backward-stable SVD (relative error <= dim eps), then one multiplication."""
+    return float((dim + 2) * EPS * abs(rho_k))
+
+
+def _lam_min_2x2(a: float, b: float, c: float) -> float:
+    """lambda_min([[a, -c], [-c, b]]) for c >= 0, without cancellation.
+
+    ``mean - root`` (mean = (a + b)/2, root = hypot((a - b)/2, c)) cancels when a b is close
+    to c^2 and a, b > 0. The same number as (a b - c^2) / (mean + root) does not: the
+    numerator is evaluated exactly in rationals and rounded once, the denominator is a sum of
+    positive terms. For mean <= 0, mean - root is a sum of two non-positive terms. Either way
+    the result is within ``_LAM2_ULPS`` epsilons of its magnitude.
+    """
+    mean = (a + b) / 2.0
+    root = math.hypot((a - b) / 2.0, c)
+    if not (mean > 0 and math.isfinite(mean + root)):
+        return mean - root
+    num = Fraction(a) * Fraction(b) - Fraction(c) * Fraction(c)
+    return float(num / Fraction(mean + root))
+
+
+def _lam2_arith(value: float) -> float:
+    return _LAM2_ULPS * EPS * abs(value) + _TINY
+
+
+def _check_inputs(l1: float, l2: float, r: float) -> None:
+    if not all(math.isfinite(x) for x in (l1, l2, r)):
+        raise LyapunovError(
+            f"condition (54): lam_min(Q1), lam_min(Q2), rho_k must be finite, got {l1}, {l2}, "
+            f"{r}"
+        )
+    if r < 0:
+        raise LyapunovError(f"rho_k must be >= 0, got {r}")
+
 
 def best_tau1(lam_q1: float, lam_q2: float, rho_k: float) -> tuple[float, float]:
     """The tau1 > 0 that maximises gamma3 = min(lam_q1 - tau1 rho_k, lam_q2 - rho_k / tau1).
 
     The first term falls and the second rises with tau1, so the maximum of the minimum is
     where they are equal: rho_k tau^2 + (lam_q2 - lam_q1) tau - rho_k = 0. The optimal value
-    equals lambda_min([[lam_q1, -rho_k], [-rho_k, lam_q2]]) (see docs/lyapunov.md).
+    equals lambda_min([[lam_q1, -rho_k], [-rho_k, lam_q2]]) (see docs/lyapunov.md), computed
+    as (l1 l2 - rho_k^2) / (mean + root) with the numerator exact, so that it keeps its
+    relative accuracy however close l1 l2 is to rho_k^2.
 
     Returns
     -------
     (tau1, gamma3)
         gamma3 may be <= 0: then no tau1 satisfies (54). With rho_k = 0 any tau1 is optimal
-        and 1.0 is returned.
+        and 1.0 is returned. tau1 is the optimum rounded to a float; gamma3 is the value at
+        the exact optimum (both margins of (54) equal it there).
     """
     l1, l2, r = float(lam_q1), float(lam_q2), float(rho_k)
-    if r < 0:
-        raise LyapunovError(f"rho_k must be >= 0, got {r}")
+    _check_inputs(l1, l2, r)
     if r == 0.0:
         return 1.0, min(l1, l2)
     h = (l1 - l2) / 2.0
     root = math.hypot(h, r)
     # tau = (h + root) / r, written without cancellation for h < 0.
     tau = (h + root) / r if h >= 0 else r / (root - h)
-    mean = (l1 + l2) / 2.0
-    # gamma3 = mean - root, written as (l1 l2 - r^2)/(mean + root) when that avoids cancellation.
-    gamma3 = (l1 * l2 - r * r) / (mean + root) if mean + root > 0 else mean - root
-    return tau, gamma3
+    return tau, _lam_min_2x2(l1, l2, r)
+
+
+def _gamma3_best_bound(l1: float, l2: float, r: float, e1: float, e2: float,
+                       er: float) -> tuple[float, float]:
+    """gamma3 at the best tau1 and a bound on its error.
+
+    lambda_min([[l1, -r], [-r, l2]]) rises with l1 and l2 and falls with r >= 0 (Loewner
+    order), so with the inputs known to within e1, e2, er the exact value lies between the
+    closed form at (l1 - e1, l2 - e2, r + er) and at (l1 + e1, l2 + e2, r - er); each of the
+    three evaluations adds its own rounding.
+    """
+    g = _lam_min_2x2(l1, l2, r)
+    lo = _lam_min_2x2(l1 - e1, l2 - e2, r + er)
+    hi = _lam_min_2x2(l1 + e1, l2 + e2, max(r - er, 0.0))
+    bound = max(g - lo + _lam2_arith(lo), hi - g + _lam2_arith(hi), 0.0) + _lam2_arith(g)
+    return g, bound * (1.0 + 16.0 * EPS)
+
+
+def _apart(x: float, *others: float) -> str:
+    """``x`` with the fewest significant digits (at least 6) that tell it apart from each of
+    ``others`` it differs from, so that printed numbers never seem to contradict a claim."""
+    for digits in range(6, 18):
+        s = f"{x:.{digits}g}"
+        if all(s != f"{o:.{digits}g}" for o in others if o != x):
+            return s
+    return repr(x)
 
 
 @dataclass(frozen=True)
@@ -616,7 +739,11 @@ class Repair:
 
 @dataclass(frozen=True)
 class Condition54:
-    """Condition (54): lam_min(Q1) - tau1 rho_k > 0 and lam_min(Q2) - rho_k / tau1 > 0."""
+    """Condition (54): lam_min(Q1) - tau1 rho_k > 0 and lam_min(Q2) - rho_k / tau1 > 0.
+
+    Every margin carries a round-off bound and is decided in three ways (:func:`decide`): a
+    margin within its bound is ``undecided``, never ``holds``.
+    """
 
     lam_min_Q1: float
     """lambda_min(Q1)."""
@@ -625,11 +752,11 @@ class Condition54:
     rho_k: float
     """The coupling bound rho_k >= ||P1 B1|| used."""
     tau1: float
-    """The tau1 used (the optimal one unless given)."""
+    """The tau1 used (the optimal one unless given; then the optimum rounded to a float)."""
     tau1_rule: Literal["optimal", "given"]
     """Whether tau1 is the closed-form optimum or was given."""
     margin1: float
-    """lam_min(Q1) - tau1 rho_k."""
+    """lam_min(Q1) - tau1 rho_k (at the exact optimum both margins equal gamma3_best)."""
     margin2: float
     """lam_min(Q2) - rho_k / tau1."""
     gamma3: float
@@ -637,19 +764,73 @@ class Condition54:
     gamma3_best: float
     """The best gamma3 over all tau1 = lambda_min([[l1, -rho_k], [-rho_k, l2]])."""
     holds: bool
-    """Whether (54) holds at tau1."""
+    """Whether (54) holds at tau1: ``status == "holds"``."""
     failed: tuple[str, ...]
-    """Which inequalities fail, with the amount, empty when (54) holds."""
+    """Which inequalities fail beyond round-off, with the amount; empty when (54) holds."""
     explanation: str
     """A sentence a person can act on."""
     repair: Repair | None
     """What would repair it; None when (54) holds."""
+    status: Decision
+    """(54) at tau1: ``holds`` (both margins above their round-off bounds), ``fails`` (one
+    below minus its bound, or no tau1 at all satisfies (54)) or ``undecided``."""
+    status_best: Decision
+    """Whether some tau1 satisfies (54): gamma3_best decided against its round-off bound."""
+    margin1_roundoff: float
+    """Bound on |margin1 - exact margin1|."""
+    margin2_roundoff: float
+    """Bound on |margin2 - exact margin2|."""
+    gamma3_roundoff: float
+    """Bound on |gamma3 - exact gamma3|."""
+    gamma3_best_roundoff: float
+    """Bound on |gamma3_best - exact gamma3_best|."""
+    input_errors: tuple[float, float, float]
+    """The errors of lam_min(Q1), lam_min(Q2), rho_k stated by the caller (eigvalsh, the
+    Lyapunov residual, the norm), before the ``ROUNDOFF_ULPS`` of each."""
+    undecided: tuple[str, ...]
+    """Which inequalities are within their round-off bound, in words."""
+
+    @property
+    def roundoff(self) -> dict[str, float]:
+        """The round-off bounds by name, for the certificate."""
+        return {
+            "margin1": self.margin1_roundoff,
+            "margin2": self.margin2_roundoff,
+            "gamma3": self.gamma3_roundoff,
+            "gamma3_best": self.gamma3_best_roundoff,
+        }
+
+
+def _given_margins(l1: float, l2: float, r: float, tau: float, e1: float, e2: float,
+                   er: float) -> tuple[float, float, float, float]:
+    """Both margins of (54) at a given tau1, exactly rounded, and their bounds.
+
+    Each margin is affine in the inputs, so its exact range is its value plus or minus
+    e_i + (tau or 1/tau) er; the rational evaluation rounds once.
+    """
+    m1 = float(Fraction(l1) - Fraction(tau) * Fraction(r))
+    m2 = float(Fraction(l2) - Fraction(r) / Fraction(tau))
+    b1 = (e1 + tau * er + EPS * abs(m1)) * (1.0 + 8.0 * EPS) + _TINY
+    b2 = (e2 + er / tau + EPS * abs(m2)) * (1.0 + 8.0 * EPS) + _TINY
+    return m1, m2, b1, b2
 
 
 def condition_54(
-    lam_q1: float, lam_q2: float, rho_k: float, tau1: float | None = None
+    lam_q1: float,
+    lam_q2: float,
+    rho_k: float,
+    tau1: float | None = None,
+    *,
+    lam_err: tuple[float, float] = (0.0, 0.0),
+    rho_err: float = 0.0,
 ) -> Condition54:
     """Check condition (54) at the given tau1, or at the optimal one (closed form).
+
+    Each margin is computed in a form without cancellation (at the optimum both equal
+    gamma3_best, evaluated by :func:`_lam_min_2x2`; at a given tau1 they are evaluated in
+    rationals and rounded once) and carries a round-off bound: the stated input errors plus
+    ``ROUNDOFF_ULPS`` epsilons of every term that enters the difference. A margin within its
+    bound is undecided (docs/lyapunov.md, section 3).
 
     Parameters
     ----------
@@ -659,39 +840,65 @@ def condition_54(
         Coupling bound (47) or its tight form.
     tau1
         The Young-inequality weight of (46); None chooses the optimal one.
+    lam_err
+        Bounds on the errors of lam_q1, lam_q2 (e.g. :func:`lam_min_error`); 0 treats the
+        floats as exact up to their last places.
+    rho_err
+        Bound on the error of rho_k (e.g. :func:`rho_k_error`).
     """
     l1, l2, r = float(lam_q1), float(lam_q2), float(rho_k)
-    tau_opt, g_best = best_tau1(l1, l2, r)
+    errs = (float(lam_err[0]), float(lam_err[1]), float(rho_err))
+    if not all(e >= 0 and math.isfinite(e) for e in errs):
+        raise LyapunovError(f"condition (54): input errors must be finite and >= 0, got {errs}")
+    tau_opt, _ = best_tau1(l1, l2, r)
+    u = ROUNDOFF_ULPS * EPS
+    e1, e2, er = errs[0] + u * abs(l1), errs[1] + u * abs(l2), errs[2] + u * r
+    g_best, b_best = _gamma3_best_bound(l1, l2, r, e1, e2, er)
+    status_best = decide(g_best, b_best)
     if tau1 is None:
         tau, rule = tau_opt, "optimal"
+        if r > 0:
+            # At the exact optimum both margins equal gamma3_best; tau is its rounding.
+            m1 = m2 = g_best
+            b1 = b2 = b_best
+        else:
+            m1, m2, b1, b2 = _given_margins(l1, l2, r, tau, e1, e2, er)
     else:
-        if not tau1 > 0:
+        if not (tau1 > 0 and math.isfinite(tau1)):
             raise LyapunovError(f"tau1 must be > 0, got {tau1}")
         tau, rule = float(tau1), "given"
-    m1 = l1 - tau * r
-    m2 = l2 - r / tau
+        m1, m2, b1, b2 = _given_margins(l1, l2, r, tau, e1, e2, er)
     g3 = min(m1, m2)
-    holds = m1 > 0 and m2 > 0
-    failed: list[str] = []
-    if not m1 > 0:
-        failed.append(
-            f"lam_min(Q1) - tau1 rho_k = {l1:.6g} - {tau:.6g}*{r:.6g} = {m1:.6g} <= 0 "
-            f"(short by {-m1:.6g})"
-        )
-    if not m2 > 0:
-        failed.append(
-            f"lam_min(Q2) - rho_k/tau1 = {l2:.6g} - {r:.6g}/{tau:.6g} = {m2:.6g} <= 0 "
-            f"(short by {-m2:.6g})"
-        )
-    repair: Repair | None = None
-    if holds:
-        explanation = (
-            f"(54) holds with tau1 = {tau:.6g} ({rule}): gamma3 = {g3:.6g}"
-        )
+    lo, hi = min(m1 - b1, m2 - b2), min(m1 + b1, m2 + b2)
+    b3 = max(g3 - lo, hi - g3)
+    d1, d2 = decide(m1, b1), decide(m2, b2)
+    if d1 == d2 == "holds":
+        status: Decision = "holds"
+    elif "fails" in (d1, d2) or status_best == "fails":
+        # gamma3_best is the maximum over tau1: if it fails, every tau1 fails.
+        status = "fails"
     else:
-        feasible_somewhere = g_best > 0 and r > 0
-        interval = (r / l2, l1 / r) if feasible_somewhere else None
+        status = "undecided"
+    if rule == "optimal" and r == 0.0:
+        # Any tau1 is optimal: the best gamma3 is min(l1, l2), decided as the margins are.
+        g_best, b_best, status_best = g3, b3, status
+
+    terms = (
+        ("lam_min(Q1) - tau1 rho_k", f"{l1:.6g} - {tau:.6g}*{r:.6g}", m1, b1, d1),
+        ("lam_min(Q2) - rho_k/tau1", f"{l2:.6g} - {r:.6g}/{tau:.6g}", m2, b2, d2),
+    )
+    failed = tuple(
+        f"{name} = {expr} = {m:.6g} <= 0 (short by {-m:.6g}, round-off bound {b:.2g})"
+        for name, expr, m, b, d in terms if d == "fails"
+    )
+    undecided = tuple(
+        f"{name} = {expr} = {m:.6g} is within its round-off bound {b:.2g}"
+        for name, expr, m, b, d in terms if d == "undecided"
+    )
+    repair: Repair | None = None
+    if status != "holds":
         inf = math.inf
+        interval = (r / l2, l1 / r) if status_best == "holds" and r > 0 else None
         repair = Repair(
             rho_k_max=math.sqrt(max(l1, 0.0) * max(l2, 0.0)),
             lam_min_Q2_needed=r * r / l1 if l1 > 0 else inf,
@@ -700,17 +907,18 @@ def condition_54(
             Q1_scale_max=l1 * l2 / (r * r) if r > 0 else inf,
             tau1_interval=interval,
         )
-        if feasible_somewhere:
-            explanation = (
-                f"(54) fails at the given tau1 = {tau:.6g}: " + "; ".join(failed)
-                + f"; it holds for tau1 in ({r / l2:.6g}, {l1 / r:.6g}), best "
-                f"tau1 = {tau_opt:.6g} gives gamma3 = {g_best:.6g}"
-            )
-        else:
-            explanation = (
-                f"no tau1 > 0 satisfies (54): it needs lam_min(Q1) lam_min(Q2) > rho_k^2, "
-                f"but {l1:.6g} * {l2:.6g} = {l1 * l2:.6g} <= {r:.6g}^2 = {r * r:.6g}; "
-                f"at tau1 = {tau:.6g}: " + "; ".join(failed) + "; " + repair.describe()
+    explanation = _explain54(
+        l1, l2, r, tau, rule, tau_opt, g3, b3, g_best, b_best, status, status_best,
+        failed, undecided, repair,
+    )
+    if rule == "optimal" and status == "holds" and r > 0:
+        f1, f2, c1, c2 = _given_margins(l1, l2, r, tau, e1, e2, er)
+        if not decide(f1, c1) == decide(f2, c2) == "holds":
+            explanation += (
+                f"; at its float rounding tau1 = {tau!r} a margin is within its round-off "
+                f"bound (the optimum lies within round-off of an end of the interval "
+                f"({r / l2:.6g}, {l1 / r:.6g}) of tau1 for which (54) holds), so (54) is "
+                "claimed at the exact optimum"
             )
     return Condition54(
         lam_min_Q1=l1,
@@ -722,11 +930,85 @@ def condition_54(
         margin2=m2,
         gamma3=g3,
         gamma3_best=g_best,
-        holds=holds,
-        failed=tuple(failed),
+        holds=status == "holds",
+        failed=failed,
         explanation=explanation,
         repair=repair,
+        status=status,
+        status_best=status_best,
+        margin1_roundoff=b1,
+        margin2_roundoff=b2,
+        gamma3_roundoff=b3,
+        gamma3_best_roundoff=b_best,
+        input_errors=errs,
+        undecided=undecided,
     )
+
+
+def _explain54(
+    l1: float, l2: float, r: float, tau: float, rule: str, tau_opt: float, g3: float,
+    b3: float, g_best: float, b_best: float, status: Decision, status_best: Decision,
+    failed: tuple[str, ...], undecided: tuple[str, ...], repair: Repair | None,
+) -> str:
+    """The one sentence of :class:`Condition54`; every claim in it agrees with its status."""
+    if status == "holds":
+        return (f"(54) holds with tau1 = {tau:.6g} ({rule}): gamma3 = {g3:.6g} "
+                f"(round-off bound {b3:.2g})")
+    assert repair is not None
+    best = (f"the best tau1 = {tau_opt:.6g} gives gamma3 = {g_best:.6g} "
+            + (f"(round-off bound {b_best:.2g})" if status_best != "undecided"
+               else f"within its round-off bound {b_best:.2g}"))
+    if status_best == "fails":
+        if not (l1 > 0 and l2 > 0):
+            need = (f"it needs lam_min(Q1) > 0 and lam_min(Q2) > 0, got {l1:.6g} and "
+                    f"{l2:.6g}")
+        else:
+            p, s = l1 * l2, r * r
+            need = (f"it needs lam_min(Q1) lam_min(Q2) > rho_k^2, but {l1:.6g} * {l2:.6g} = "
+                    f"{_apart(p, s)} <= {r:.6g}^2 = {_apart(s, p)}")
+        return (f"no tau1 > 0 satisfies (54): {need} ({best}); at tau1 = {tau:.6g}: "
+                + "; ".join(failed + undecided) + "; " + repair.describe())
+    if rule == "optimal":
+        # status_best is "undecided" here (status == status_best for the optimal rule).
+        return (
+            f"(54) is undecided in floating point: at the optimal tau1 = {tau:.6g} both "
+            f"margins equal gamma3 = lambda_min([[l1, -rho_k], [-rho_k, l2]]) = {g_best:.6g}, "
+            f"which is within its round-off bound {b_best:.2g} (lam_min(Q1) = {l1:.6g}, "
+            f"lam_min(Q2) = {l2:.6g}, rho_k = {r:.6g}), so (54) can be claimed neither to "
+            f"hold nor to fail: the design sits on the boundary lam_min(Q1) lam_min(Q2) = "
+            f"rho_k^2 to within round-off; move it clear of it: " + repair.describe()
+        )
+    items = "; ".join(failed + undecided)
+    verb = "fails" if status == "fails" else "is undecided"
+    head = f"(54) {verb} at the given tau1 = "
+    if status_best == "holds":
+        lo, hi = r / l2, l1 / r
+        where = ("outside" if status == "fails" else
+                 "to within round-off at an end of")
+        return (
+            f"{head}{_apart(tau, lo, hi)}: {items}; the given tau1 is {where} the interval "
+            f"({_apart(lo, tau)}, {_apart(hi, tau)}) of tau1 for which (54) holds (away from "
+            f"its ends by more than round-off): {best}"
+        )
+    return (f"{head}{tau:.6g}: {items}; whether any tau1 satisfies (54) is undecided in "
+            f"floating point: {best}")
+
+
+class Condition54Undecided(UndecidedError):
+    """Condition (54) is within its round-off bound: it neither holds nor fails (exit 3).
+
+    Parameters
+    ----------
+    condition
+        The undecided condition; its explanation is the message.
+    what
+        Whose condition it is, for the message.
+    """
+
+    def __init__(self, condition: Condition54,
+                 what: str = "the controller as specified") -> None:
+        self.condition = condition
+        super().__init__(f"condition (54) for {what}: {condition.explanation}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -964,6 +1246,10 @@ class Recheck:
     """The two left-hand sides of (54) at the tau1 checked."""
     tau1: float
     """The tau1 at which (54) was checked."""
+    margins_roundoff: tuple[float, float]
+    """Round-off bounds of ``margins`` (:class:`Condition54`)."""
+    condition_status: Decision
+    """(54) recomputed: ``holds``, ``fails`` or ``undecided`` (a margin within its bound)."""
     claim_gap: float
     """Largest relative shortfall of a recomputed quantity below the solver's claim (0 if none)."""
 
@@ -991,8 +1277,10 @@ def recheck(
 
     Checks: P_i symmetric positive definite; Q_i = -(A_i^T P_i + P_i A_i) positive definite;
     the solver's own Q_i (if given) satisfies the Lyapunov equation with P_i; P_i re-solved
-    by scipy from that Q_i agrees; rho_k recomputed; both margins of (54) > 0 at tau1 (the
-    optimal one if None) when ``require_condition``; each claimed value (keys ``gamma1``,
+    by scipy from that Q_i agrees; rho_k recomputed; both margins of (54) above their
+    round-off bounds at tau1 (the optimal one if None; :func:`condition_54` with the errors
+    of :func:`lam_min_error` and :func:`rho_k_error`) when ``require_condition``: a margin
+    within its bound is not verified; each claimed value (keys ``gamma1``,
     ``gamma3``, ``kappa``, ``rho_k``; ``rho_k`` must not be exceeded, the others must be
     reached) reproduced to :data:`CLAIM_RTOL`.
 
@@ -1006,7 +1294,7 @@ def recheck(
     Ps = [np.asarray(P1, dtype=float), np.asarray(P2, dtype=float)]
     Qc = [None if Q1 is None else np.asarray(Q1, dtype=float),
           None if Q2 is None else np.asarray(Q2, dtype=float)]
-    min_p, min_q, res, gap, lam_q, eig_ps = [], [], [], [], [], []
+    min_p, min_q, res, gap, lam_q, eig_ps, lam_e = [], [], [], [], [], [], []
     for i in range(2):
         a, p = As[i], Ps[i]
         tag = str(i + 1)
@@ -1027,6 +1315,7 @@ def recheck(
         eq = np.linalg.eigvalsh(q)
         min_q.append(float(eq[0]))
         lam_q.append(float(eq[0]))
+        lam_e.append(lam_min_error(a, p, q))
         if not eq[0] > EIG_RTOL * abs(eq[-1]):
             problems.append(
                 f"Q{tag} = -(A{tag}^T P{tag} + P{tag} A{tag}) is not positive definite: "
@@ -1053,12 +1342,19 @@ def recheck(
         gap.append(g_i)
 
     rho = coupling.rho_k(Ps[0])
-    tau, g_best = best_tau1(lam_q[0], lam_q[1], rho) if tau1 is None else (float(tau1), 0.0)
-    m1 = lam_q[0] - tau * rho
-    m2 = lam_q[1] - rho / tau
-    if require_condition and not (m1 > 0 and m2 > 0):
+    cond = condition_54(lam_q[0], lam_q[1], rho, tau1, lam_err=(lam_e[0], lam_e[1]),
+                        rho_err=rho_k_error(rho, Ps[0].shape[0]))
+    m1, m2, tau = cond.margin1, cond.margin2, cond.tau1
+    b1, b2 = cond.margin1_roundoff, cond.margin2_roundoff
+    if require_condition and cond.status == "fails":
         problems.append(
             f"(54) does not hold when recomputed: margins {m1:.6g}, {m2:.6g} at tau1 = {tau:.6g}"
+        )
+    elif require_condition and cond.status == "undecided":
+        problems.append(
+            f"(54) is undecided when recomputed: margins {m1:.6g} (round-off bound {b1:.2g}), "
+            f"{m2:.6g} (round-off bound {b2:.2g}) at tau1 = {tau:.6g}; a margin within its "
+            "round-off bound is not verified"
         )
     claim_gap = 0.0
     if claimed:
@@ -1066,7 +1362,7 @@ def recheck(
         M = np.array([[lam_q[0], -rho], [-rho, lam_q[1]]])
         recomputed = {
             "gamma1": g1,
-            "gamma3": float(np.linalg.eigvalsh(M)[0]),
+            "gamma3": cond.gamma3_best,  # lambda_min(M) without cancellation
             "rho_k": rho,
         }
         s = 1.0 / np.sqrt(np.array([eig_ps[0][-1], eig_ps[1][-1]]))
@@ -1092,6 +1388,8 @@ def recheck(
         rho_k=rho,
         margins=(m1, m2),
         tau1=tau,
+        margins_roundoff=(b1, b2),
+        condition_status=cond.status,
         claim_gap=claim_gap,
     )
 
@@ -1287,11 +1585,16 @@ class LyapunovResult:
             "coupling": self.coupling.to_dict(),
             "condition_54": {
                 "holds": c.holds,
+                "status": c.status,
+                "status_best": c.status_best,
                 "lam_min_Q1": c.lam_min_Q1,
                 "lam_min_Q2": c.lam_min_Q2,
                 "margins": [c.margin1, c.margin2],
                 "gamma3_best": c.gamma3_best,
+                "roundoff": c.roundoff,
+                "input_errors": list(c.input_errors),
                 "failed": list(c.failed),
+                "undecided": list(c.undecided),
                 "explanation": c.explanation,
                 "repair": None if c.repair is None else {
                     "rho_k_max": _jsonable(c.repair.rho_k_max),
@@ -1329,6 +1632,8 @@ class LyapunovResult:
                 "residual": list(self.recheck.residual),
                 "resolve_gap": list(self.recheck.resolve_gap),
                 "margins": list(self.recheck.margins),
+                "margins_roundoff": list(self.recheck.margins_roundoff),
+                "condition_status": self.recheck.condition_status,
                 "claim_gap": self.recheck.claim_gap,
             },
             "curve": self.curve.to_dict(),
@@ -1376,14 +1681,21 @@ def _assemble(
     if not target_ratio > 1:
         raise LyapunovError(f"target_ratio must be > 1 (T_z diverges at d_z), got {target_ratio}")
     rho = coupling.rho_k(lyap1.P)
-    cond = condition_54(float(lyap1.eig_Q[0]), float(lyap2.eig_Q[0]), rho, tau1)
+    lam_err = tuple(lam_min_error(s.A, s.P, s.Q, s.residual) for s in (lyap1, lyap2))
+    cond = condition_54(float(lyap1.eig_Q[0]), float(lyap2.eig_Q[0]), rho, tau1,
+                        lam_err=(lam_err[0], lam_err[1]),
+                        rho_err=rho_k_error(rho, lyap1.P.shape[0]))
     ebar = layers.eps_bar(gains.n)
     young, joint = _ultimate_bounds(
         lyap1.eig_P, lyap2.eig_P, cond.lam_min_Q1, cond.lam_min_Q2, rho, cond.gamma3, ebar
     )
     if not cond.holds:
-        # At a given tau1 that fails, the young-46 certificate proves nothing.
+        # At a given tau1 that fails (or is undecided), the young-46 certificate proves nothing.
         young = replace(young, holds=False, V_inf=math.inf, d_z=math.inf)
+    if joint.holds and cond.status_best != "holds":
+        # The joint rate is positive iff M > 0, iff some tau1 satisfies (54): the same
+        # question, so it cannot be claimed when that one is not decided.
+        joint = replace(joint, holds=False, V_inf=math.inf, d_z=math.inf)
     if d_target is None:
         base = young.d_z if young.holds else joint.d_z
         d_t = target_ratio * base
