@@ -44,8 +44,9 @@ Exit codes:
   {EXIT_CERTIFIED}  certified: every assumption and condition holds
   {EXIT_NOT_CERTIFIED}  not certified: a check fails (the report says why and what would repair it)
   {EXIT_INVALID}  invalid spec or usage (every problem is listed, with file, line and field)
-  {EXIT_INCOMPLETE}  could not complete: a solver failed or its answer did not re-check, the run
-     was interrupted (Ctrl-C, SIGTERM), or an internal error (a bug; --debug shows it)
+  {EXIT_INCOMPLETE}  could not complete: a solver failed or its answer did not re-check, a condition
+     is inside its round-off bound (undecided), the run was interrupted (Ctrl-C, SIGTERM),
+     or an internal error (a bug; --debug shows it)
 """
 
 

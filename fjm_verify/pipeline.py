@@ -298,6 +298,8 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     verified = result.solver.verified
     definite = bool(min(np.linalg.eigvalsh(sol1.P).min(), np.linalg.eigvalsh(sol2.P).min()) > 0
                     and result.gamma1 > 0)
+    if cond.status == "undecided" and verified and definite:
+        raise lyap.Condition54Undecided(cond)  # neither certify nor fail on round-off: exit 3
     holds54 = bool(cond.holds and verified and definite)
     msg54 = cond.explanation + ("" if verified else "; the independent re-check failed") + (
         "" if definite else f"; P1, P2 are not numerically positive definite (smallest "

@@ -9,13 +9,17 @@ from __future__ import annotations
 import math
 from decimal import Decimal, localcontext
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import fjm_verify.lyapunov as lyap
+from fjm_verify.cli import main
+from fjm_verify.errors import EXIT_INCOMPLETE, UndecidedError
 from fjm_verify.lyapunov import (
     BoundaryLayers,
     CouplingBound,
@@ -299,3 +303,27 @@ def test_recheck_does_not_verify_a_margin_within_round_off():
     bad = recheck(SEED_GAINS.A1(), SEED_GAINS.A2(), base.P1, base.P2, HARD)
     assert bad.condition_status == "fails"
     assert any("(54) does not hold when recomputed" in p for p in bad.problems)
+
+
+def test_an_undecided_condition_is_exit_3_naming_the_stage(monkeypatch, tmp_path):
+    """The spec certifies (54) clearly; put its design on the boundary rho_k^2 = l1 l2 and
+    the run must end with exit 3 and one line naming the stage, neither certified nor
+    failed, with no certificate written."""
+    original = lyap.condition_54
+
+    def on_the_boundary(l1, l2, rho_k, tau1=None, **kw):
+        return original(l1, l2, math.sqrt(l1 * l2), tau1, **kw)
+
+    monkeypatch.setattr(lyap, "condition_54", on_the_boundary)
+    spec = str(Path(__file__).resolve().parent.parent / "specs" / "single_link_ct.yaml")
+    result = CliRunner().invoke(main, [spec, "--quick", "-q", "--no-simulate",
+                                       "--out", str(tmp_path)])
+    assert result.exit_code == EXIT_INCOMPLETE, result.output
+    lines = [ln for ln in result.output.splitlines() if ln.startswith("fjm-verify:")]
+    assert len(lines) == 1, result.output
+    assert lines[0].startswith("fjm-verify: error in stage 'lyapunov': condition (54) for "
+                               "the controller as specified: (54) is undecided")
+    assert "Traceback" not in result.output
+    assert not (tmp_path / "certificate.json").exists()
+    assert issubclass(lyap.Condition54Undecided, UndecidedError)
+    assert lyap.Condition54Undecided.exit_code == EXIT_INCOMPLETE
