@@ -11,6 +11,7 @@ maximum (a minimum an upper estimate); every such result says so (``estimate=Tru
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -19,6 +20,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from . import brackets as br
+from . import limits
 from .errors import BoundsError
 from .optimise import maximise_batch
 from .spec import RobotSpec
@@ -72,12 +75,34 @@ class ConstantEstimate:
     """The best value among the samples alone, before optimisation."""
     note: str = ""
     """What the value means, where it is not obvious."""
+    bound: br.Bracket | None = None
+    """The proven bracket (fjm_verify.brackets), None where no proof was attempted."""
+    max_condition: float = 1.0
+    """Largest condition number of D met where the value was computed (samples, boxes)."""
+
+    @property
+    def proven(self) -> bool:
+        """Whether the side of the constant that the checks need is proven (finite)."""
+        return self.bound is not None and self.bound.finite and \
+            self.max_condition <= limits.MAX_CONDITION_D
+
+    @property
+    def sound_max(self) -> float:
+        """The proven upper end when proven, else the (sampled) value."""
+        return self.bound.upper if self.proven and self.bound is not None else self.value
+
+    @property
+    def sound_min(self) -> float:
+        """The proven lower end when proven, else the (sampled) value."""
+        return self.bound.lower if self.proven and self.bound is not None else self.value
 
     def as_dict(self) -> dict[str, Any]:
         return {
             "value": self.value,
             "method": self.method,
             "estimate": self.estimate,
+            "bound": None if self.bound is None else self.bound.as_dict(),
+            "max_condition": self.max_condition,
             "witness": dict(self.witness),
             "samples": self.samples,
             "seed": self.seed,
@@ -340,11 +365,17 @@ def _diag_ratio_extreme(
             if best is None or (val > best[0] if maximise else val < best[0]):
                 best = (val, pname, v)
     assert best is not None
+    v = float(best[0])
+    widen = 4 * 2.0**-53 * abs(v)   # one or two roundings of the closed form
     return ConstantEstimate(
-        name=name, value=float(best[0]), method="rigorous", estimate=False,
+        name=name, value=v, method="rigorous", estimate=False,
         witness={"q": None, "sigma": {best[1]: best[2]},
                  "nominal": {best[1]: spec.parameter(best[1]).nominal}},
         samples=0, seed=seed, note=note,
+        bound=br.Bracket(lower=v - widen, upper=v + widen, method="closed form over the box "
+                         "(each entry is monotone in its parameter), widened by its rounding",
+                         boxes=0, gap=br.relative_gap(v + widen, v), target_gap=0.0,
+                         max_condition=1.0),
     )
 
 
@@ -355,6 +386,7 @@ def compute_constants(
     samples: int | None = None,
     starts: int | None = None,
     seed: int | None = None,
+    boxes: int | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> Constants:
     """Compute alpha, rho_E1 (both variants), lambda_E2 and the ingredients of rho_k.
@@ -365,6 +397,9 @@ def compute_constants(
         The validated spec and its dynamics (:func:`fjm_verify.build_model`).
     samples, starts, seed
         Override the spec's verification block.
+    boxes
+        Box budget per constant of the proof (fjm_verify.brackets); default the spec's
+        ``verification.brackets``; 0 skips it.
     progress
         Called with a short line before each long step.
     """
@@ -372,11 +407,18 @@ def compute_constants(
     samples = ver.samples.constants if samples is None else samples
     starts = ver.samples.optimizer_starts if starts is None else starts
     seed = ver.seed if seed is None else seed
+    boxes = ver.brackets.budget(spec.n) if boxes is None else boxes
+    gap = ver.brackets.gap
     say = progress or (lambda msg: None)
+    worst_cond = [1.0]
 
     def lam_min_d(q: NDArray[np.float64], params: Mapping[str, NDArray[np.float64]]
                   ) -> NDArray[np.float64]:
-        return np.linalg.eigvalsh(model.inertia(q, params))[..., 0]
+        ev = np.linalg.eigvalsh(model.inertia(q, params))
+        with np.errstate(all="ignore"):
+            cond = np.where(ev[..., 0] > 0, ev[..., -1] / ev[..., 0], np.inf)
+        worst_cond[0] = max(worst_cond[0], float(np.max(cond)))
+        return ev[..., 0]
 
     def d_inv_k(q: NDArray[np.float64], params: Mapping[str, NDArray[np.float64]]
                 ) -> NDArray[np.float64]:
@@ -415,28 +457,68 @@ def compute_constants(
         spec, _stiffness_names(spec), lambda k, kb: k, True, "k_max", seed,
         "exact: ||K|| = max_i K_i for diagonal K > 0",
     )
+    d_known = inertia_is_known(spec)
+    if boxes > 0:
+        say(f"alpha: proving the lower bound (branch and bound, at most {boxes} boxes)")
+        b_alpha = br.prove_alpha(spec, model, link_names, alpha.value, None, gap=gap,
+                                 max_boxes=boxes)
+        say(f"beta: proving the upper bound (at most {boxes} boxes)")
+        b_beta = br.prove_max("beta", spec, model, link_names, beta.value, gap=gap,
+                              max_boxes=boxes)
+        b_e1 = None
+        if not d_known:
+            say(f"rho_E1: proving the upper bound (at most {boxes} boxes)")
+            b_e1 = br.prove_max("rho_E1", spec, model, link_names, rho_e1.value, gap=gap,
+                                max_boxes=boxes)
+        cond = max([worst_cond[0]] + [b.max_condition for b in (b_alpha, b_beta, b_e1)
+                                      if b is not None])
+        alpha = _with_bracket(alpha, b_alpha, cond, b_alpha.upper)
+        beta = _with_bracket(beta, b_beta, cond, b_beta.lower)
+        rho_e1 = _with_bracket(rho_e1, b_e1, cond, b_e1.lower if b_e1 else rho_e1.value)
+    else:
+        alpha = dataclasses.replace(alpha, max_condition=worst_cond[0])
+        beta = dataclasses.replace(beta, max_condition=worst_cond[0])
+        rho_e1 = dataclasses.replace(rho_e1, max_condition=worst_cond[0])
     return Constants(
         alpha=alpha, rho_E1=rho_e1, rho_E1_known_D=rho_known, lambda_E2=lam_e2, k_max=k_max,
-        beta=beta, d_known=inertia_is_known(spec), configuration=configuration_set(spec),
+        beta=beta, d_known=d_known, configuration=configuration_set(spec),
         seed=seed,
     )
+
+
+def _with_bracket(c: ConstantEstimate, bracket: br.Bracket | None, cond: float,
+                  attained: float) -> ConstantEstimate:
+    """``c`` with its proven bracket; where the branch and bound found a more extreme
+    attained value than the samples, that value and its point become the estimate."""
+    if bracket is None:
+        return dataclasses.replace(c, max_condition=cond)
+    if bracket.witness is not None:
+        return dataclasses.replace(c, bound=bracket, max_condition=cond, value=attained,
+                                   witness=bracket.witness, method="branch and bound")
+    return dataclasses.replace(c, bound=bracket, max_condition=cond)
 
 
 def rho_k(constants: Constants, P1: NDArray[np.float64]) -> RhoK:
     """rho_k >= ||P1 B1|| with B1 = [0; D^-1 K] (46)-(47).
 
     Both valid bounds are computed: the paper's ||P1|| ||K|| / alpha (47) and the tighter
-    ||P1 [0; I]|| max ||D^-1 K||; the smaller is used. Both rest on sampled extremes.
+    ||P1 [0; I]|| max ||D^-1 K||; the smaller is used. Each takes the proven end of its
+    constants where they are proven (the lower bound of alpha, the upper bound of
+    max ||D^-1 K||), else their sampled estimates (then ``estimate`` is True).
     """
     n2 = P1.shape[0]
     n = n2 // 2
     lower_cols = P1[:, n:]
-    paper = float(np.linalg.norm(P1, 2) * constants.k_max.value / constants.alpha.value)
-    tight = float(np.linalg.norm(lower_cols, 2) * constants.beta.value)
-    if constants.alpha.value <= 0:
+    up = 1.0 + 64 * n2 * 2.0**-53   # LAPACK's 2-norm and one product, rounded up
+    alpha = constants.alpha.sound_min
+    paper = float(np.linalg.norm(P1, 2) * constants.k_max.sound_max / alpha) * up
+    tight = float(np.linalg.norm(lower_cols, 2) * constants.beta.sound_max) * up
+    if alpha <= 0:
         paper = math.inf
     form = "tight" if tight <= paper else "paper-47"
-    return RhoK(value=min(tight, paper), paper_47=paper, tight=tight, form=form, estimate=True)
+    proven = constants.beta.proven if form == "tight" else constants.alpha.proven
+    return RhoK(value=min(tight, paper), paper_47=paper, tight=tight, form=form,
+                estimate=not proven)
 
 
 @dataclass(frozen=True)

@@ -181,6 +181,11 @@ _DEBUG_HELP = ("On an internal error (a bug, exit 3), print the Python traceback
 @click.option("--summary", "summary_path", type=_PathArg(dir_okay=False, path_type=Path),
               default=None, help="Write a markdown summary (also appended to "
                                  "$GITHUB_STEP_SUMMARY when set).")
+@click.option("--require", type=click.Choice(["proven", "probabilistic", "estimate"]),
+              default="probabilistic", show_default=True,
+              help="The weakest evidence a certificate may rest on (docs/proof.md): with "
+                   "'proven' a check that holds only on samples makes the run NOT CERTIFIED "
+                   "(exit 1), with the reason.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
 @click.option("--debug", is_flag=True, help=_DEBUG_HELP)
 @click.option("--timings", is_flag=True,
@@ -189,7 +194,7 @@ _DEBUG_HELP = ("On an internal error (a bug, exit 3), print the Python traceback
 def verify_cmd(spec_paths: tuple[Path, ...], out_dir: Path | None, seed: int | None,
                quick: bool, simulate: bool, formats: tuple[str, ...], baseline: Path | None,
                max_regression: float, junit_path: Path | None, summary_path: Path | None,
-               quiet: bool, debug: bool, timings: bool) -> None:
+               require: str, quiet: bool, debug: bool, timings: bool) -> None:
     """Verify each SPEC: constants, checks, certificate; print a table of every check.
 
     Every input is checked before any work starts: the specs, the output folders and files
@@ -200,7 +205,8 @@ def verify_cmd(spec_paths: tuple[Path, ...], out_dir: Path | None, seed: int | N
     if not debug:  # numpy's overflow warnings on hostile inputs: the checks say what matters
         warnings.filterwarnings("ignore", category=RuntimeWarning)
     formats = tuple(dict.fromkeys(formats))
-    opts = _Outputs(out_dir, formats, baseline, max_regression, junit_path, summary_path)
+    opts = _Outputs(out_dir, formats, baseline, max_regression, junit_path, summary_path,
+                    require)
     with _signals_as_interrupts():
         code = _run_guarded(lambda: _verify_all(spec_paths, opts, seed, quick, simulate,
                                                 say, debug), say, debug)
@@ -217,6 +223,7 @@ class _Outputs:
     max_regression: float
     junit_path: Path | None
     summary_path: Path | None
+    require: str = "probabilistic"
 
 
 class Terminated(KeyboardInterrupt):
@@ -375,7 +382,7 @@ def _verify(spec: Any, out: Path, o: _Outputs, old: Any, seed: int | None, quick
     command = "fjm-verify " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:
         cert = verify(spec, RunOptions(seed=seed, quick=quick, command=command,
-                                         simulate=simulate), progress=say)
+                                         simulate=simulate, require=o.require), progress=say)
     finally:
         say.done()
     data = to_jsonable(cert.as_dict())

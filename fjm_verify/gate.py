@@ -33,8 +33,16 @@ from typing import Any, Literal
 from . import limits
 from .errors import EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, UsageError
 
-#: The certificate schema this version of the gate reads.
-SCHEMA = "fjm-verify/certificate/1"
+#: The certificate schema this version writes (report/certificate.py imports it).
+SCHEMA = "fjm-verify/certificate/2"
+
+#: Every schema the gate reads: version 1 has no evidence levels (its checks count as
+#: 'estimate'), version 2 adds them (docs/certificate.md).
+READABLE_SCHEMAS = ("fjm-verify/certificate/1", SCHEMA)
+
+#: Evidence levels, strongest first (docs/proof.md).
+EVIDENCE_LEVELS = ("proven", "probabilistic", "estimate")
+CHECK_EVIDENCE = (*EVIDENCE_LEVELS, "simulated", "not-run")
 
 #: Two values this close are the same number: floating-point noise (a different BLAS, another
 #: summation order) must not fail a merge. Relative and absolute parts, as in ``math.isclose``.
@@ -232,10 +240,11 @@ def validate_certificate(cert: Mapping[str, Any], label: str = "certificate") ->
     if not isinstance(cert, Mapping):
         raise BaselineError(f"{label}: expected a certificate object, got {type(cert).__name__}")
     schema = cert.get("schema")
-    if schema != SCHEMA:
-        got = "no schema field" if schema is None else f"schema {schema!r}"
+    if schema not in READABLE_SCHEMAS:
+        got = "no schema field" if schema is None else f"schema {_short_json(schema)}"
         raise BaselineError(
-            f"{label}: expected a certificate of schema {SCHEMA!r}, got {got}; "
+            f"{label}: expected a certificate of schema "
+            f"{' or '.join(repr(s) for s in READABLE_SCHEMAS)}, got {got}; "
             "regenerate it with this version of fjm-verify"
         )
     problems: list[str] = []
@@ -248,6 +257,9 @@ def validate_certificate(cert: Mapping[str, Any], label: str = "certificate") ->
                         f"{_short_json(spec['sha256'])}")
     if "quick" in cert and not isinstance(cert["quick"], bool):
         problems.append(f"quick: expected true or false, got {_short_json(cert['quick'])}")
+    if "evidence" in cert and cert["evidence"] not in (*EVIDENCE_LEVELS, None):
+        problems.append(f"evidence: expected one of {', '.join(EVIDENCE_LEVELS)} or null, got "
+                        f"{_short_json(cert['evidence'])}")
     if cert.get("verdict") not in ("certified", "not-certified"):
         problems.append(
             f"verdict: expected 'certified' or 'not-certified', got {cert.get('verdict')!r}"
@@ -266,6 +278,9 @@ def validate_certificate(cert: Mapping[str, Any], label: str = "certificate") ->
             if chk["id"] in seen:
                 problems.append(f"checks[{i}].id: {chk['id']!r} appears twice")
             seen.add(chk["id"])
+            if "evidence" in chk and chk["evidence"] not in CHECK_EVIDENCE:
+                problems.append(f"checks[{i}].evidence ({chk['id']}): expected one of "
+                                f"{', '.join(CHECK_EVIDENCE)}, got {_short_json(chk['evidence'])}")
             for key in ("value", "limit", "margin"):
                 if key in chk and not _number_or_null(chk[key]):
                     problems.append(f"checks[{i}].{key} ({chk['id']}): expected a number or "

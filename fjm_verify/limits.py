@@ -67,6 +67,16 @@ MIN_POSITIVE = 1.0e-12
 #: Lyapunov quantities computed from it.
 MAX_CONDITION_EPS = 1.0e-12
 
+#: Largest condition number of the inertia matrix D on which a constant may rest: beyond it a
+#: solve with D loses more than 12 of its 16 digits, so neither a sampled value of
+#: ||D^-1 K|| or ||E1|| nor a proven bound through D^-1 means anything (the constant is then
+#: not proven and the checks that rest on it say why).
+MAX_CONDITION_D = 1.0e12
+
+#: Most boxes the branch and bound of one constant may evaluate (fjm_verify.brackets); each box
+#: holds a few n x n matrices, so 10^6 boxes of a 7-link arm stay below a gigabyte.
+MAX_BRACKET_BOXES = 1_000_000
+
 #: Largest value a bounding function may take on the operating set [N m]: beyond it no
 #: actuator realises the control and floating point loses the derivatives of u1.
 MAX_RHO = 1.0e15

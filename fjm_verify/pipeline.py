@@ -52,6 +52,9 @@ class RunOptions:
     """Run the worst-case simulation, the monitors and the comparison with feedback
     linearisation (check 'simulation-uub'); False leaves the certificate analytic only and
     says so."""
+    require: str = "probabilistic"
+    """The weakest evidence a certificate may rest on: 'proven', 'probabilistic' or
+    'estimate' (docs/proof.md); below it the run is not certified."""
 
 
 @dataclass(frozen=True)
@@ -75,39 +78,112 @@ def budget(spec: RobotSpec, options: RunOptions) -> Budget:
     return Budget(constants=s.constants, optimizer_starts=s.optimizer_starts, seed=seed)
 
 
+#: Evidence levels, strongest first; 'simulated' and 'not-run' never set the verdict's level.
+EVIDENCE_RANK = {"proven": 0, "probabilistic": 1, "estimate": 2}
+
+
+def _sampled(samples: int) -> str:
+    return (f"probabilistic: {samples} samples, none beyond it, so the set beyond has "
+            f"probability <= eps = {limits.scenario_eps(samples):.2g} with confidence "
+            f"1 - {limits.SCENARIO_BETA:g}")
+
+
+def _near_singular(c: Constants) -> str | None:
+    cond = c.alpha.max_condition
+    if cond > limits.MAX_CONDITION_D:
+        return (f"D is near-singular on the configuration set (condition number up to "
+                f"{cond:.3g} > {limits.MAX_CONDITION_D:.0e}): a solve with D loses its "
+                "precision there, and no verdict rests on one (docs/limits.md)")
+    return None
+
+
+def rho_e1_used(c: Constants) -> float:
+    """The rho_E1 the checks use: its proven upper bound when proven, else the estimate."""
+    return c.rho_E1_applicable.sound_max
+
+
 def assumption_checks(spec: RobotSpec, c: Constants) -> list[Check]:
-    """Assumptions 2, 3 and 4 against their limits."""
+    """Assumptions 2, 3 and 4 against their limits, each with its evidence level.
+
+    A check holds as 'proven' when the proven end of its constant's bracket is within the
+    limit; it fails as 'proven' when the attained estimate is already beyond it; in between
+    (the bracket straddles the limit, or no proof) it rests on the samples: 'probabilistic'.
+    """
     n = spec.n
     rho = c.rho_E1_applicable
     limit2 = c.rho_E1_limit(n)
     variant = ("D known (Remark after (18)): E1 = Kbar^-1 dK, limit 1" if c.d_known
                else f"D uncertain: E1 = Kbar^-1 Dbar D^-1 K - I, limit 1/sqrt({n})")
-    holds2 = rho.value < limit2
-    if holds2:
-        msg2 = f"rho_E1 = {rho.value:.6g} < {limit2:.6g} ({variant})"
+    singular = None if c.d_known else _near_singular(c)
+    bracket = rho.bound
+    eps2 = eps4 = None
+    if singular is not None:
+        holds2, ev2, value2 = False, "proven", rho.value
+        msg2 = f"rho_E1 is not decided: {singular}"
+    elif rho.proven and rho.sound_max < limit2:
+        assert bracket is not None
+        holds2, ev2, value2 = True, "proven", rho.sound_max
+        msg2 = (f"rho_E1 <= {rho.sound_max:.6g} < {limit2:.6g} ({variant}); proven bound, "
+                f"{bracket.boxes} boxes, attained {rho.value:.6g}")
+    elif rho.value >= limit2:
+        holds2, ev2, value2 = False, "proven", rho.value
+        msg2 = (f"rho_E1 = {rho.value:.6g} is not below {limit2:.6g} ({variant}), attained "
+                "at the witness: the nominal model (Kbar, Dbar) is too far from the true one; "
+                "see repairs")
     else:
-        msg2 = (f"rho_E1 = {rho.value:.6g} is not below {limit2:.6g} ({variant}): the nominal "
-                "model (Kbar, Dbar) is too far from the true one; see repairs")
-    if rho.estimate:
-        msg2 += "; sampled maximum, a lower estimate of the true maximum"
+        holds2, ev2, value2 = True, "probabilistic", rho.value
+        eps2 = limits.scenario_eps(rho.samples)
+        why = ("no proof was run (verification.brackets.boxes: 0)" if bracket is None else
+               f"the proven bound {rho.sound_max:.6g} is not below the limit "
+               f"({bracket.note or 'gap ' + format(bracket.gap, '.3g')})")
+        msg2 = (f"rho_E1 = {rho.value:.6g} < {limit2:.6g} ({variant}) on the samples; {why}; "
+                + _sampled(rho.samples))
     lam = c.lambda_E2
     holds3 = lam.value > -1.0
     msg3 = (f"lambda_E2 = {lam.value:.6g} > -1 (E2 = Jbar J^-1 - I, exact over the box)"
             if holds3 else f"lambda_E2 = {lam.value:.6g} <= -1: the nominal rotor inertia is "
             "too small relative to the true one")
     a = c.alpha
-    holds4 = a.value > 0.0
-    msg4 = (f"alpha = {a.value:.6g} > 0 over {'; '.join(c.configuration.describe())}; sampled "
-            "minimum, an upper estimate of the true minimum" if holds4 else
-            f"alpha = {a.value:.6g}: D is not uniformly positive definite on the sampled set")
+    where = "; ".join(c.configuration.describe())
+    if a.proven and a.sound_min > 0.0:
+        holds4, ev4, value4 = True, "proven", a.sound_min
+        msg4 = (f"alpha >= {a.sound_min:.6g} > 0 over {where}; proven bound "
+                f"({a.bound.boxes if a.bound else 0} boxes), attained {a.value:.6g}")
+    elif a.value <= 0.0:
+        holds4, ev4, value4 = False, "proven", a.value
+        msg4 = f"alpha = {a.value:.6g}: D is not positive definite at the witness"
+    else:
+        holds4, ev4, value4 = True, "probabilistic", a.value
+        eps4 = limits.scenario_eps(a.samples)
+        msg4 = (f"alpha = {a.value:.6g} > 0 over {where} on the samples; the proven lower "
+                f"bound {a.sound_min:.6g} is not above 0"
+                + (f" ({a.bound.note})" if a.bound and a.bound.note else "") + "; "
+                + _sampled(a.samples))
     return [
         Check("assumption-2", "rho_E1 below its limit (Assumption 2)", "(18)", holds2,
-              rho.value, limit2, "<", rho.method, msg2),
+              value2, limit2, "<", rho.method, msg2, ev2, eps2),
         Check("assumption-3", "lambda_E2 above -1 (Assumption 3)", "(33)", holds3,
-              lam.value, -1.0, ">", lam.method, msg3),
+              lam.value, -1.0, ">", lam.method, msg3, "proven"),
         Check("assumption-4", "D(q, sigma) >= alpha I with alpha > 0 (Assumption 4)", "(38)",
-              holds4, a.value, 0.0, ">", a.method, msg4),
+              holds4, value4, 0.0, ">", a.method, msg4, ev4, eps4),
     ]
+
+
+def verdict_evidence(checks: list[Check]) -> tuple[str | None, str]:
+    """The weakest evidence among the checks that hold (the simulation excluded: it can
+    refute, never raise the level), and the verdict line's words for it."""
+    ranked = [c for c in checks if c.holds and c.evidence in EVIDENCE_RANK]
+    if not ranked:
+        return None, ""
+    worst = max(EVIDENCE_RANK[c.evidence] for c in ranked)
+    level = next(k for k, v in EVIDENCE_RANK.items() if v == worst)
+    weakest = [c for c in ranked if c.evidence == level]
+    if level == "proven":
+        return level, "proven"
+    eps = [c.eps for c in weakest if c.eps is not None]
+    stated = (f": eps = {max(eps):.2g}, beta = {limits.SCENARIO_BETA:g}"
+              if level == "probabilistic" and eps else "")
+    return level, f"{level}{stated} on {', '.join(c.id for c in weakest)}"
 
 
 def coverage(spec: RobotSpec, c: Constants, bounding_samples: int | None = None
@@ -150,12 +226,26 @@ def coverage(spec: RobotSpec, c: Constants, bounding_samples: int | None = None
         "parameters": box,
         "initial_set": region.initial.model_dump(),
         "operating_set": region.operating.model_dump(),
-        "sampled_not_proven": [
-            "alpha, rho_E1 and max ||D^-1 K|| are sampled/optimised extremes over the "
-            "configuration set and the parameter box: estimates, not rigorous bounds",
-        ],
+        "sampled_not_proven": _not_proven(c),
         "scenario_bound": scenario,
     }
+
+
+def _not_proven(c: Constants) -> list[str]:
+    """What of the constants rests on samples only (docs/proof.md)."""
+    out = []
+    for name, const, side in (("alpha", c.alpha, "lower"), ("max ||D^-1 K||", c.beta, "upper"),
+                              ("rho_E1", c.rho_E1, "upper")):
+        if name == "rho_E1" and c.d_known:
+            continue
+        if not const.proven:
+            out.append(f"{name}: no finite proven {side} bound"
+                       + (f" ({const.bound.note})" if const.bound and const.bound.note else
+                          " (verification.brackets.boxes: 0)" if const.bound is None else "")
+                       + "; the checks use the sampled estimate")
+    out.append("the dominance of rho1 and rho2 over the operating set: a clean sample of "
+               "fresh points (scenario_bound), not a proof")
+    return out
 
 
 def _matrix(raw: Any, n: int) -> np.ndarray | None:
@@ -187,26 +277,34 @@ def _drop_timing(tree: Any) -> Any:
     return tree
 
 
-def initial_radius(spec: RobotSpec, ctrl: RobustController, params: dict[str, float] | None
-                   ) -> tuple[float, list[float], np.ndarray]:
-    """max ||z(0)|| over the vertices of the initial box (and its centre), at rest otherwise.
+def initial_radius(spec: RobotSpec, ctrl: RobustController, params: dict[str, float] | None,
+                   *, seed: int = 0) -> tuple[float, list[float], np.ndarray]:
+    """max ||z(0)|| over the initial box: its vertices, its centre and uniform points.
 
     z(0) = (q0 - q_d, dq0, theta0 - u1, dtheta0 - du1/dt) with the true link acceleration,
     the springs pre-deflected to hold gravity (:func:`~fjm_verify.control.initial_states`).
-    ||z|| is convex in the box only where u1 is affine, so this is an estimate; it is exact
-    for a box that is a single point.
+    ||z|| is convex in the box only where u1 is affine, so the maximum is a sample maximum
+    (probabilistic, with limits.MIN_SAMPLES_BOUNDING uniform points besides the vertices); it
+    is exact for a box that is a single point. Returns the radius, the worst initial state
+    and every z(0) (one row per point).
     """
     n = spec.n
     init = spec.doc.controller.region.initial
     half = np.concatenate([np.asarray(getattr(init, f) or [0.0] * n, dtype=float)
                            for f in ("q_error", "dq", "deflection", "dtheta")])
     free = np.flatnonzero(half > 0)
-    if free.size > 12:  # at most 4096 vertices
-        free = free[:12]
-    corners = np.array(list(itertools.product((-1.0, 1.0), repeat=free.size))) \
-        if free.size else np.zeros((1, 0))
+    vert = free[:12]  # at most 4096 vertices
+    corners = np.array(list(itertools.product((-1.0, 1.0), repeat=vert.size))) \
+        if vert.size else np.zeros((1, 0))
     x = np.zeros((corners.shape[0] + 1, 4 * n))
-    x[1:, free] = corners * half[free]
+    x[1:, vert] = corners * half[vert]
+    if free.size:
+        rng = np.random.default_rng([seed, 7])
+        extra = np.zeros((limits.MIN_SAMPLES_BOUNDING, 4 * n))
+        extra[:, free] = (2 * rng.random((extra.shape[0], free.size)) - 1) * half[free]
+        x = np.concatenate([x, extra])
+    else:
+        x = x[:1]
     q, dq, theta, dtheta = initial_states(spec, ctrl.model, x)
     ddq = link_acceleration(ctrl.model, q, dq, theta, params)
     z = np.concatenate([ctrl.z1(q, dq), ctrl.z2(q, dq, theta, dtheta, ddq)], axis=1)
@@ -224,8 +322,9 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     ctl = spec.doc.controller
     say(f"model: building the dynamics of {n} links")
     model = build_model(spec)
-    constants = compute_constants(spec, model, samples=b.constants,
-                                  starts=b.optimizer_starts, seed=b.seed, progress=say)
+    constants = compute_constants(
+        spec, model, samples=b.constants, starts=b.optimizer_starts, seed=b.seed,
+        boxes=spec.doc.verification.brackets.budget(n, options.quick), progress=say)
     checks = assumption_checks(spec, constants)
     repairs: list[str] = []
     sections: dict[str, Any] = {}
@@ -247,15 +346,22 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     sol1 = _lyapunov(gains.A1(), q1, p1, "1")
     sol2 = _lyapunov(gains.A2(), q2, p2, "2")
     layers = lyap.BoundaryLayers(ctl.eps1, ctl.eps2, constants.lambda_E2.value)
-    est = f"sampled/optimised, {b.constants} points, seed {b.seed}"
-    coupling = lyap.CouplingBound("tight", k_max=constants.k_max.value,
-                                  alpha=constants.alpha.value, beta=constants.beta.value,
-                                  method=est)
     rk = rho_k(constants, sol1.P)
+    if constants.beta.proven:
+        est = (f"proven bound of max ||D^-1 K|| (branch and bound, "
+               f"{constants.beta.bound.boxes if constants.beta.bound else 0} boxes)")
+    else:
+        est = f"sampled/optimised, {b.constants} points, seed {b.seed}"
+    # the proven ends where proven; beta widened by the rounding of ||P1 [0; I]||
+    alpha_used = constants.alpha.sound_min if constants.alpha.sound_min > 0 else \
+        constants.alpha.value
+    coupling = lyap.CouplingBound(
+        "tight", k_max=constants.k_max.sound_max, alpha=alpha_used,
+        beta=constants.beta.sound_max * (1.0 + 128 * n * 2.0**-53), method=est)
 
     # ---- bounding functions (17)-(19), (32)-(34) ------------------------------------------
-    c1 = 1.0 - (constants.rho_E1_known_D.value if constants.d_known
-                else math.sqrt(n) * constants.rho_E1.value)
+    c1 = 1.0 - (constants.rho_E1_known_D.sound_max if constants.d_known
+                else math.sqrt(n) * rho_e1_used(constants))
     c2 = 1.0 + constants.lambda_E2.value
     given1, given2 = rho_from_spec(spec, 1), rho_from_spec(spec, 2)
     samples_b = spec.doc.verification.samples.bounding
@@ -284,7 +390,8 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
                             "rho2": chk2.as_dict()}
 
     # ---- condition (54) and the ultimate bound, as specified ------------------------------
-    r0, x0, z0 = initial_radius(spec, ctrl, None)
+    r0, x0, z0 = initial_radius(spec, ctrl, None, seed=b.seed)
+    r0_samples = z0.shape[0]
     say("lyapunov: condition (54) and the ultimate bound for the controller as specified")
     result = lyap.analyse(gains, coupling, layers, r0=r0,
                           Q1=sol1.Q if q1 is not None else None,
@@ -298,31 +405,42 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     verified = result.solver.verified
     definite = bool(min(np.linalg.eigvalsh(sol1.P).min(), np.linalg.eigvalsh(sol2.P).min()) > 0
                     and result.gamma1 > 0)
-    if cond.status == "undecided" and verified and definite:
-        raise lyap.Condition54Undecided(cond)  # neither certify nor fail on round-off: exit 3
-    holds54 = bool(cond.holds and verified and definite)
+    # a margin inside its round-off bound neither certifies nor fails: exit 3 unless another
+    # check already fails (then the verdict does not depend on it)
+    undecided54 = cond.status == "undecided" and verified and definite
+    singular = _near_singular(constants) if not rk.estimate or constants.beta.bound else None
+    holds54 = bool(cond.holds and verified and definite) and singular is None
     msg54 = cond.explanation + ("" if verified else "; the independent re-check failed") + (
         "" if definite else f"; P1, P2 are not numerically positive definite (smallest "
         f"eigenvalue {result.gamma1:.3g}, largest {result.gamma2:.3g}): the gains spread the "
-        "Lyapunov solution beyond floating point, so no bound rests on it")
+        "Lyapunov solution beyond floating point, so no bound rests on it") + (
+        f"; rho_k rests on max ||D^-1 K||, and {singular}" if singular else "")
+    ev54 = "proven" if not rk.estimate else "probabilistic"
     checks.append(Check("condition-54", "condition (54): gamma3 > 0 at the best tau1", "(54)",
                         holds54, float(cond.gamma3), 0.0, ">", "closed form + numpy re-check",
-                        msg54))
+                        msg54, ev54,
+                        limits.scenario_eps(constants.beta.samples)
+                        if holds54 and ev54 == "probabilistic" else None))
     checks.append(_bounding_check("bounding-rho1", "(17), (19)", chk1))
     checks.append(_bounding_check("bounding-rho2", "(32), (34)", chk2))
     z_op = float(ctl.region.operating.z_radius)
     d_all, how = _uniform_bound(result, z0) if holds54 else (math.inf, "")
     sections["lyapunov"]["uniform_bound"] = {"value": d_all if math.isfinite(d_all) else None,
                                              "rule": how, "r0": r0}
+    ev_r0 = "proven" if r0_samples == 1 else "probabilistic"
+    ev_op = max(ev_r0, ev54, key=lambda e: EVIDENCE_RANK[e])
     checks.append(Check(
         "operating-region", "the guaranteed ball stays inside the operating set", "(57)",
         d_all <= z_op, d_all if math.isfinite(d_all) else None, z_op, "<=",
-        "derived (V at the initial-box vertices: estimate)",
+        "derived: V0 over the initial box (its vertices, its centre and "
+        f"{limits.MIN_SAMPLES_BOUNDING} uniform points)" if r0_samples > 1 else
+        "derived: the initial set is one point",
         (f"||z(t)|| <= {d_all:.6g} for all t ({how}), "
          f"{'inside' if d_all <= z_op else 'outside'} the operating ball ||z|| <= {z_op:g} on "
          "which rho1, rho2 were verified") if holds54 else
         "no guaranteed bound (condition (54) fails), so the trajectories are not shown to stay "
-        "in the operating set"))
+        "in the operating set", ev_op,
+        limits.scenario_eps(r0_samples) if ev_op == "probabilistic" else None))
 
     measured = ctl.link_acceleration == "measured"
     checks.append(Check(
@@ -333,7 +451,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         "the controller estimates the link acceleration from its nominal model; the mismatch "
         "(du1/d(dq)) (q'' - estimate) enters subsystem 2 unmatched and Theorem 1 does not "
         "cover it: measure q'' (link_acceleration: measured) or treat this certificate as "
-        "not covering the controller"))
+        "not covering the controller", "proven"))
 
     # ---- synthesis under the spec's gain budget -------------------------------------------
     synth: lyap.LyapunovResult | None = None
@@ -425,14 +543,26 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
                                "samples per constant (rho_k rests on max ||D^-1 K||)"),
               "bounding-rho1": (chk1.samples, limits.MIN_SAMPLES_BOUNDING, "samples of rho1"),
               "bounding-rho2": (chk2.samples, limits.MIN_SAMPLES_BOUNDING, "samples of rho2")}
-    checks = [evidence_floor(c, *floors[c.id]) if c.id in floors else c for c in checks]
+    checks = [evidence_floor(c, *floors[c.id])
+              if c.id in floors and c.evidence != "proven" else c for c in checks]
     failed = [c for c in checks if not c.holds]
+    # operating-region fails with (54): it has no bound to check
+    if undecided54 and not [c for c in failed if c.id not in ("condition-54",
+                                                            "operating-region")]:
+        say("lyapunov: condition (54) is within its round-off bound")
+        raise lyap.Condition54Undecided(cond)  # the verdict would rest on round-off: exit 3
+    level, detail = verdict_evidence(checks)
     verdict = "certified" if not failed else "not-certified"
     if failed:
         reason = "fails: " + ", ".join(c.id for c in failed) + " - " + failed[0].message
+    elif level is not None and EVIDENCE_RANK[level] > EVIDENCE_RANK[options.require]:
+        verdict = "not-certified"
+        reason = (f"every check holds, but the evidence is {detail}, weaker than the required "
+                  f"'{options.require}' (--require); docs/proof.md says what each level means "
+                  "and how to raise it")
     else:
-        reason = ("every assumption and condition holds for the controller as specified "
-                  "(sampled constants and bounding functions: estimates, see coverage)")
+        reason = (f"every assumption and condition holds for the controller as specified "
+                  f"({detail})")
     if not options.simulate:
         reason += " [simulation not run (--no-simulate): the guarantee was not tested]"
     if options.quick:
@@ -440,6 +570,9 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     return Certificate(
         verdict=verdict,
         reason=reason,
+        evidence=level,
+        evidence_detail=detail,
+        required=options.require,
         spec={"path": spec.path, "name": spec.name, "sha256": spec.sha256},
         constants=const,
         checks=checks,
@@ -572,7 +705,7 @@ def _simulation(spec: RobotSpec, model: Any, ctrl: RobustController,
     figs = _drop_timing(sim.figures(found, comparison))
     c = sim.uub_check(found)
     check = Check(c["id"], c["title"], c["equation"], c["holds"], c["value"], c["limit"],
-                  c["relation"], c["method"], c["message"])
+                  c["relation"], c["method"], c["message"], "simulated")
     return section, figs, check
 
 
@@ -618,6 +751,12 @@ def evidence_floor(check: Check, count: int, minimum: int, what: str) -> Check:
 
 
 def _bounding_check(cid: str, eq: str, chk: BoundCheck) -> Check:
+    """A dominance check: a clean sample of fresh points of the operating set (its scenario
+    bound), or a sampled point where it fails."""
+    if chk.holds:
+        ev, eps = "probabilistic", limits.scenario_eps(chk.samples)
+    else:
+        ev, eps = ("not-run" if chk.method == "not run" else "estimate"), None
     return Check(cid, f"{chk.name} dominates the uncertainty ({chk.source})", eq, chk.holds,
                  chk.ratio if math.isfinite(chk.ratio) else None, 1.0, "<=", chk.method,
-                 chk.message)
+                 chk.message, ev, eps)

@@ -822,11 +822,31 @@ class Samples(_Model):
                            description="Simulated worst-case scenarios.")
 
 
+class Brackets(_Model):
+    """Budget of the branch and bound that proves the assumption constants (docs/proof.md)."""
+
+    boxes: int | None = Field(
+        default=None, ge=0, le=limits.MAX_BRACKET_BOXES,
+        description="Boxes per constant (alpha, max ||D^-1 K||, rho_E1); 0 skips the proof "
+        "(the constants are then sampled estimates only); default 20000 for up to 3 links, "
+        "500 beyond (the gap reached is reported either way); --quick takes a quarter.")
+    gap: float = Field(default=0.01, gt=0, le=1.0,
+                       description="Relative gap between the proven bound and the attained "
+                       "estimate at which the branch and bound stops.")
+
+    def budget(self, n: int, quick: bool = False) -> int:
+        """Boxes per constant for an n-link arm."""
+        boxes = self.boxes if self.boxes is not None else (20000 if n <= 3 else 500)
+        return boxes // 4 if quick else boxes
+
+
 class Verification(_Model):
     """How hard the tool looks."""
 
     seed: int = Field(default=0, ge=0, description="Seed of every random draw.")
     samples: Samples = Field(default_factory=Samples, description="Sample counts.")
+    brackets: Brackets = Field(default_factory=Brackets,
+                               description="Budget of the proof of the assumption constants.")
     horizon: float = Field(default=20.0, gt=0, le=limits.MAX_HORIZON,
                            description="Simulated time [s] (at most 1e4, docs/limits.md).")
 

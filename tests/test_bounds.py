@@ -96,8 +96,14 @@ def test_single_link_closed_form(link_spec, link_model):
 def test_rho_k_forms(seed_constants):
     p1 = np.kron(np.array([[1.5, 0.5], [0.5, 0.5]]), np.eye(2))
     rk = bounds.rho_k(seed_constants, p1)
-    assert rk.paper_47 == pytest.approx(np.linalg.norm(p1, 2) * 1.2 / seed_constants.alpha.value)
-    assert rk.tight == pytest.approx(np.linalg.norm(p1[:, 2:], 2) * seed_constants.beta.value)
+    alpha, beta = seed_constants.alpha, seed_constants.beta
+    assert alpha.proven and beta.proven and not rk.estimate
+    # the proven ends: alpha's lower bound, beta's upper bound, rounded up, never the estimate
+    paper = np.linalg.norm(p1, 2) * 1.2 / alpha.bound.lower
+    tight = np.linalg.norm(p1[:, 2:], 2) * beta.bound.upper
+    assert paper <= rk.paper_47 <= paper * (1 + 1e-13)
+    assert tight <= rk.tight <= tight * (1 + 1e-13)
+    assert rk.tight > np.linalg.norm(p1[:, 2:], 2) * beta.value
     assert rk.value == min(rk.tight, rk.paper_47) and rk.tight <= rk.paper_47
 
 

@@ -33,7 +33,7 @@ def test_seed_is_not_certified_and_says_why(seed_run):
     assert "NOT-CERTIFIED" in result.output and "assumption-2" in result.output
     assert "What would repair it" in result.output
     cert = json.loads((out / "certificate.json").read_text())
-    assert cert["schema"] == "fjm-verify/certificate/1"
+    assert cert["schema"] == "fjm-verify/certificate/2"
     assert cert["verdict"] == "not-certified" and cert["quick"] is True
     assert cert["reason"].startswith("[quick run")
     ids = [c["id"] for c in cert["checks"]]

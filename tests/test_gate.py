@@ -73,7 +73,23 @@ def test_schema_mismatch_is_an_error(base):
 
 def test_new_certificate_schema_is_checked_too(base):
     with pytest.raises(BaselineError, match="new.json"):
-        compare(base, make_cert(schema="fjm-verify/certificate/2"), new_label="new.json")
+        compare(base, make_cert(schema="fjm-verify/certificate/3"), new_label="new.json")
+
+
+def test_version_1_baselines_are_still_read(base):
+    """Schema 2 adds evidence levels; a version-1 baseline compares with a version-2 run."""
+    new = make_cert(schema="fjm-verify/certificate/2")
+    new["evidence"] = "proven"
+    for chk in new["checks"]:
+        chk["evidence"] = "proven"
+    assert compare(base, new).passed
+
+
+def test_an_unknown_evidence_level_is_malformed(base):
+    new = make_cert(schema="fjm-verify/certificate/2")
+    new["checks"][0]["evidence"] = "certain"
+    with pytest.raises(BaselineError, match=r"checks\[0\]\.evidence"):
+        compare(base, new)
 
 
 def test_other_spec_is_an_error(base):

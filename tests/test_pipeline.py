@@ -32,8 +32,19 @@ def test_ten_samples_do_not_certify_what_twenty_thousand_do():
     cert = verify(spec, RunOptions(simulate=False))
     assert cert.verdict == "not-certified"
     failed = {c.id for c in cert.checks if not c.holds}
-    assert {"assumption-2", "assumption-4", "bounding-rho1", "bounding-rho2"} <= failed
+    # the constants are proven by branch and bound, so their ten samples do not matter; the
+    # bounding functions rest on their samples, and ten are too few
+    assert {"bounding-rho1", "bounding-rho2"} <= failed
+    assert not {"assumption-2", "assumption-4"} & failed
+    assert all(c.evidence == "proven" for c in cert.checks if c.id.startswith("assumption"))
     assert "too few samples" in cert.reason
+    # without the proof the constants rest on their ten samples too, and fail for it
+    unproven = load_spec_text(text.replace(
+        "samples: {constants: 10, bounding: 10}",
+        "samples: {constants: 10, bounding: 10}\n  brackets: {boxes: 0}"), "few.yaml")
+    cert = verify(unproven, RunOptions(simulate=False))
+    failed = {c.id for c in cert.checks if not c.holds}
+    assert {"assumption-2", "assumption-4", "bounding-rho1", "bounding-rho2"} <= failed
     bound = cert.coverage["scenario_bound"]
     assert bound["constants"]["samples"] == 10 and bound["constants"]["eps"] > 1
 

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-SCHEMA = "fjm-verify/certificate/1"
+SCHEMA = "fjm-verify/certificate/2"
 
 #: Packages whose versions go into the provenance.
 PROVENANCE_PACKAGES = ("numpy", "scipy", "cvxpy", "clarabel", "pydantic", "pyyaml", "click",
@@ -50,6 +50,14 @@ class Check:
     """'rigorous', 'sampled', 'optimised', 'solver+recheck', ..."""
     message: str
     """One sentence: what was found, and for a failure why and what would repair it."""
+    evidence: str = "estimate"
+    """How the outcome was shown (docs/proof.md): 'proven' (a sound bound, or for a failure
+    an attained counterexample), 'probabilistic' (a clean sample with its scenario bound),
+    'estimate' (a sampled or optimised extreme without either), 'simulated' (trajectories:
+    can refute, never raises the verdict's level) or 'not-run'."""
+    eps: float | None = None
+    """For a 'probabilistic' check: the scenario bound eps = ln(1/beta)/N of its clean
+    sample (beta: limits.SCENARIO_BETA)."""
 
     @property
     def margin(self) -> float | None:
@@ -71,6 +79,8 @@ class Check:
             "relation": self.relation,
             "margin": self.margin,
             "method": self.method,
+            "evidence": self.evidence,
+            "eps": self.eps,
             "message": self.message,
         }
 
@@ -100,12 +110,23 @@ class Certificate:
     """Further sections by name (lyapunov, synthesis, bounding, simulation, ...)."""
     repairs: Sequence[str] = ()
     """What would repair a failing check."""
+    evidence: str | None = None
+    """The weakest evidence among the checks the verdict rests on (the simulation excluded);
+    None when no check holds."""
+    evidence_detail: str = ""
+    """The evidence in words, as the verdict line shows it, e.g. 'probabilistic: eps = 0.0007,
+    beta = 1e-06 on bounding-rho2'."""
+    required: str = "probabilistic"
+    """The evidence the run required (--require); a weaker one is not certified."""
 
     def as_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
             "schema": SCHEMA,
             "verdict": self.verdict,
             "reason": self.reason,
+            "evidence": self.evidence,
+            "evidence_detail": self.evidence_detail,
+            "required": self.required,
             "quick": self.quick,
             "spec": dict(self.spec),
             "coverage": dict(self.coverage),

@@ -32,6 +32,20 @@ def _witness(w: Any) -> str:
     return "; ".join(parts) or "-"
 
 
+def _bracket(b: Any) -> str:
+    """[lower, upper] (gap) of a proven bracket, '-' when none was attempted."""
+    if not isinstance(b, dict):
+        return "-"
+    lo, hi = b.get("lower"), b.get("upper")
+    gap = b.get("gap")
+    text = f"[{_fmt(lo)}, {_fmt(hi)}]"
+    if isinstance(gap, float) and math.isfinite(gap) and b.get("boxes"):
+        text += f" gap {gap:.2g}"
+    elif b.get("boxes"):
+        text += " not closed"
+    return text
+
+
 def _grid(headers: list[str], rows: list[list[str]]) -> list[str]:
     widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h)
               for i, h in enumerate(headers)]
@@ -45,6 +59,8 @@ def render_table(cert: Certificate, colour: bool = False) -> str:
     """Verdict, constants with witnesses, and one row per check (verdict in colour on a
     terminal that wants it)."""
     head = f"fjm-verify {cert.spec['name']}: {cert.verdict.upper()}"
+    if cert.verdict == "certified" and cert.evidence:
+        head += f" ({cert.evidence})"
     if colour:
         code = "32" if cert.verdict == "certified" else "31"
         head = f"\033[1;{code}m{head}\033[0m"
@@ -54,13 +70,14 @@ def render_table(cert: Certificate, colour: bool = False) -> str:
         if not isinstance(c, dict):
             continue
         kind = c["method"] + (" (estimate)" if c.get("estimate") else "")
-        rows.append([name, _fmt(c["value"]), kind, str(c.get("samples", "")),
-                     _witness(c.get("witness"))])
-    lines += _grid(["constant", "value", "method", "samples", "witness"], rows)
+        rows.append([name, _fmt(c["value"]), _bracket(c.get("bound")), kind,
+                     str(c.get("samples", "")), _witness(c.get("witness"))])
+    lines += _grid(["constant", "value", "proven bracket", "method", "samples", "witness"], rows)
     lines.append("")
     rows = [[c.id, c.equation, _fmt(c.value), f"{c.relation} {_fmt(c.limit)}", _fmt(c.margin),
-             c.method, _fmt(c.holds)] for c in cert.checks]
-    lines += _grid(["check", "eq.", "value", "limit", "margin", "method", "holds"], rows)
+             c.evidence, c.method, _fmt(c.holds)] for c in cert.checks]
+    lines += _grid(["check", "eq.", "value", "limit", "margin", "evidence", "method", "holds"],
+                   rows)
     if cert.repairs:
         lines += ["", "What would repair it:"] + [f"  - {r}" for r in cert.repairs]
     return "\n".join(lines)

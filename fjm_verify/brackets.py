@@ -1,0 +1,813 @@
+"""Proven brackets of the assumption constants alpha, beta = max ||D^-1 K|| and rho_E1.
+
+Each constant is an extreme over the configuration set x the parameter box. The sampled and
+optimised value of :mod:`fjm_verify.bounds` is a real value attained at its witness, so it
+is one end of the bracket; this module proves the other end by branch and bound over boxes
+of (q, sigma) (docs/proof.md):
+
+1. **Enclosure of D on a box**: :func:`fjm_verify.interval_model.inertia_enclosure`
+   (interval arithmetic on the chain computation, outward rounded), giving a midpoint Dm and
+   an entrywise radius R with D - Dm in [-R, R] for every point of the box.
+2. **A matrix bound on the box**:
+
+   * alpha (a minimum): Weyl's inequality, lambda_min(D) >= lambda_min(Dm) - ||R||, with
+     ||D - Dm||_2 <= rho(R) <= ||R||_inf (R is symmetric and non-negative);
+   * beta and rho_E1 (maxima, through D^-1): with M = Dm^-1 computed in floating point and
+     delta >= ||I - M D|| over the box (from the computed residual, its rounding and |M| R),
+     ||D^-1 - M|| <= ||M|| delta / (1 - delta) (a Neumann series); then the triangle
+     inequality on the product that forms the constant.
+3. **Structure used exactly**: D does not depend on q1 (moving the first joint moves every
+   body rigidly about or along an axis fixed in the base); K enters ||D^-1 K|| and
+   ||E1|| affinely, so their maxima over the stiffness box lie at its vertices, which are
+   enumerated; D is affine in the masses and inertia tensors (for fixed centres of mass and
+   geometry), so lambda_min(D), concave in them, has its minimum at their vertices.
+4. **Branch and bound**: the box with the largest bound is split along its widest side
+   (relative to the set) until the bound is within the target gap of the best value found
+   (box centres and the sampled estimate) or the box budget is spent; the bracket states
+   the gap reached.
+
+Floating-point linear algebra: matrix products are bounded with the classical
+gamma_k = k u / (1 - k u) (u = 2^-53) error bound; eigenvalues and 2-norms from LAPACK
+(eigvalsh, the SVD) are taken with the backward-error allowance 32 n u ||A||, a generous
+constant for LAPACK's p(n) u bound; everything else is widened outward. A box on which the
+midpoint is ill-conditioned (cond > :data:`~fjm_verify.limits.MAX_CONDITION_D`) or the inverse
+cannot be bounded (delta >= 1/2) gets an infinite bound: nothing is claimed there.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import limits
+from .interval_model import inertia_enclosure
+from .model import RobotModel
+
+Array = NDArray[np.float64]
+
+_U = 2.0**-53
+_TINY = np.finfo(float).tiny
+
+
+def _gamma(k: int) -> float:
+    return k * _U / (1.0 - k * _U)
+
+
+@dataclass(frozen=True)
+class Bracket:
+    """A proven bound of one constant, next to the estimate that is attained."""
+
+    lower: float
+    """Proven lower end (a minimum) or the attained estimate (a maximum)."""
+    upper: float
+    """Attained estimate (a minimum) or proven upper end (a maximum)."""
+    method: str
+    """How the proven end was obtained (one line)."""
+    boxes: int
+    """Boxes evaluated."""
+    gap: float
+    """Relative gap |bound - estimate| / |estimate| reached (inf when the bound is inf)."""
+    target_gap: float
+    """The gap the run aimed for."""
+    max_condition: float
+    """Largest condition number of D met (box midpoints and centres)."""
+    vertices: int = 1
+    """Parameter-box vertices enumerated exactly per box."""
+    note: str = ""
+    """Why the gap was not closed, where it was not."""
+    witness: dict[str, Any] | None = None
+    """Where the branch and bound found a value beyond the sampled estimate: the point
+    {'q': [...], 'sigma': {...}} (the estimate's end of the bracket is then attained there)."""
+
+    @property
+    def closed(self) -> bool:
+        """Whether the target gap was reached."""
+        return self.gap <= self.target_gap
+
+    @property
+    def finite(self) -> bool:
+        return math.isfinite(self.lower) and math.isfinite(self.upper)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"lower": self.lower, "upper": self.upper, "method": self.method,
+                "boxes": self.boxes, "gap": self.gap, "target_gap": self.target_gap,
+                "closed": self.closed, "vertices": self.vertices,
+                "max_condition": self.max_condition, "note": self.note,
+                "witness": self.witness}
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The variables of the branch and bound: joint positions and parameters in boxes,
+    parameters enumerated at the vertices of their range."""
+
+    model: RobotModel
+    q_lower: Array
+    """Lower end of every joint's interval (q1 is held at it: D does not depend on q1)."""
+    q_upper: Array
+    split_q: tuple[int, ...]
+    """Joints whose position is a box variable (all but the first)."""
+    box_params: tuple[str, ...]
+    """Parameters that are box variables."""
+    box_lower: Array
+    box_upper: Array
+    vertex_params: tuple[str, ...] = ()
+    """Parameters enumerated at the ends of their range."""
+    vertex_values: Array = field(default_factory=lambda: np.zeros((1, 0)))
+    """(V, len(vertex_params)): every vertex."""
+
+    @property
+    def variables(self) -> tuple[int | str, ...]:
+        """The box variables, as inertia_enclosure names them: joint indices, then names."""
+        return (*self.split_q, *self.box_params)
+
+    @property
+    def lower(self) -> Array:
+        return np.concatenate([self.q_lower[list(self.split_q)], self.box_lower])
+
+    @property
+    def upper(self) -> Array:
+        return np.concatenate([self.q_upper[list(self.split_q)], self.box_upper])
+
+    def split(self, x: Array) -> tuple[Array, dict[str, Array]]:
+        """Points (B, d) -> q (B, n) and the box parameters."""
+        q = np.repeat(self.q_lower[None, :], x.shape[0], axis=0)
+        k = len(self.split_q)
+        if k:
+            q[:, list(self.split_q)] = x[:, :k]
+        params = {nm: x[:, k + i] for i, nm in enumerate(self.box_params)}
+        return q, params
+
+    def boxes(self, lo: Array, hi: Array) -> tuple[tuple[Array, Array], dict[str, Any]]:
+        """Boxes (B, d) -> q intervals and parameter intervals."""
+        q_lo, p_lo = self.split(lo)
+        q_hi, p_hi = self.split(hi)
+        return (q_lo, q_hi), {nm: (p_lo[nm], p_hi[nm]) for nm in self.box_params}
+
+
+def _vertex_grid(spec: Any, names: Sequence[str]) -> Array:
+    if not names:
+        return np.zeros((1, 0))
+    ends = [(spec.parameter(nm).min, spec.parameter(nm).max) for nm in names]
+    return np.array(list(itertools.product(*ends)), dtype=float)
+
+
+def layout(spec: Any, model: RobotModel, box_names: Sequence[str],
+           vertex_names: Sequence[str] = ()) -> Layout:
+    """The branch-and-bound variables for ``spec``: q2..qn over the configuration set,
+    ``box_names`` over their ranges, ``vertex_names`` enumerated at their ends."""
+    from .bounds import configuration_set  # bounds imports this module
+
+    cfg = configuration_set(spec)
+    box = [nm for nm in box_names if nm not in vertex_names]
+    return Layout(
+        model=model,
+        q_lower=np.array(cfg.lower, dtype=float), q_upper=np.array(cfg.upper, dtype=float),
+        split_q=tuple(range(1, spec.n)),
+        box_params=tuple(box),
+        box_lower=np.array([spec.parameter(nm).min for nm in box], dtype=float),
+        box_upper=np.array([spec.parameter(nm).max for nm in box], dtype=float),
+        vertex_params=tuple(vertex_names), vertex_values=_vertex_grid(spec, vertex_names),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Sound matrix bounds on a box, vectorised over boxes
+# --------------------------------------------------------------------------------------------
+
+
+def _mid_rad(lo: Array, hi: Array) -> tuple[Array, Array]:
+    m = 0.5 * (lo + hi)
+    r = np.maximum(hi - m, m - lo)
+    return m, r * (1.0 + 4 * _U) + _TINY
+
+
+def norm_up(a: Array) -> Array:
+    """Upper bound of ||X||_2 for every X with |X| <= a entrywise (a (B, n, n) >= 0):
+    sqrt(||a||_1 ||a||_inf), rounded up."""
+    n = a.shape[-1]
+    rows = a.sum(axis=-1).max(axis=-1)
+    cols = a.sum(axis=-2).max(axis=-1)
+    return np.sqrt(rows * cols) * (1.0 + (2 * n + 4) * _U) + _TINY
+
+
+def lapack_norm_up(x: Array) -> Array:
+    """||X||_2 from the SVD, with the backward-error allowance, never above norm_up(|X|)."""
+    n = x.shape[-1]
+    with np.errstate(all="ignore"):
+        s = np.linalg.norm(x, ord=2, axis=(-2, -1)) * (1.0 + 32 * n * _U) + _TINY
+    return np.minimum(s, norm_up(np.abs(x)))
+
+
+@dataclass(frozen=True)
+class IM:
+    """An interval matrix in midpoint-radius form, batch first: |X - mid| <= rad entrywise
+    for every X it stands for."""
+
+    mid: Array
+    rad: Array
+
+    def __matmul__(self, o: IM) -> IM:
+        n = self.mid.shape[-1]
+        am, bm = np.abs(self.mid), np.abs(o.mid)
+        mid = self.mid @ o.mid
+        rad = am @ o.rad + self.rad @ bm + self.rad @ o.rad + _gamma(n + 2) * (am @ bm)
+        return IM(mid, rad * (1.0 + _gamma(2 * n + 6)) + _TINY)
+
+    def __sub__(self, o: IM) -> IM:
+        mid = self.mid - o.mid
+        return IM(mid, (self.rad + o.rad + _U * np.abs(mid)) * (1.0 + 4 * _U) + _TINY)
+
+    def rows(self, s: Array) -> IM:
+        """diag(s) X for an exact float vector s (n,)."""
+        mid = self.mid * s[:, None]
+        return IM(mid, (self.rad * np.abs(s)[:, None] + _U * np.abs(mid)) * (1.0 + 4 * _U))
+
+    def cols(self, s: Array) -> IM:
+        """X diag(s) for an exact float vector s (n,)."""
+        mid = self.mid * s[None, :]
+        return IM(mid, (self.rad * np.abs(s)[None, :] + _U * np.abs(mid)) * (1.0 + 4 * _U))
+
+    def norm(self) -> Array:
+        """Upper bound of ||X||_2 over the interval matrix."""
+        return lapack_norm_up(self.mid) + norm_up(self.rad)
+
+
+def chain(*fs: IM) -> IM:
+    """The product f1 f2 ... fk of interval matrices, with the radius expanded term by term:
+    for every non-empty set S of factors taken at their radius, the others at their midpoint,
+    runs of consecutive midpoints are multiplied as point matrices before their absolute value
+    is taken, so that cancellation inside a run is kept (much tighter than multiplying the
+    intervals pairwise). The rounding of each point product is bounded by gamma_k |.| |.|."""
+    k = len(fs)
+    n = fs[0].mid.shape[-1]
+    mid = fs[0].mid
+    absprod = np.abs(fs[0].mid)
+    for f in fs[1:]:
+        mid = mid @ f.mid
+        absprod = absprod @ np.abs(f.mid)
+    g = _gamma(k * (n + 2))
+    rad = g * absprod
+    for mask in range(1, 2**k):  # noqa: PLR1702 - one loop per subset, written out
+        term: Array | None = None
+        run: Array | None = None
+        run_abs: Array | None = None
+        for j, f in enumerate(fs):
+            if mask >> j & 1:
+                if run is not None:
+                    assert run_abs is not None
+                    a = np.abs(run) + g * run_abs
+                    term = a if term is None else term @ a
+                    run = run_abs = None
+                term = f.rad if term is None else term @ f.rad
+            else:
+                run = f.mid if run is None else run @ f.mid
+                run_abs = np.abs(f.mid) if run_abs is None else run_abs @ np.abs(f.mid)
+        if run is not None:
+            assert run_abs is not None and term is not None
+            term = term @ (np.abs(run) + g * run_abs)
+        assert term is not None
+        rad = rad + term
+    return IM(mid, rad * (1.0 + _gamma(2**k + k * n + 4)) + _TINY)
+
+
+def _im(lo: Array, hi: Array) -> IM:
+    return IM(*_mid_rad(lo, hi))
+
+
+@dataclass(frozen=True)
+class _Inverse:
+    """D^-1 over each box as an interval matrix, and whether it could be bounded."""
+
+    y: IM
+    ok: NDArray[np.bool_]
+
+
+def _inverse(lo: Array, hi: Array) -> _Inverse:
+    """Every D^-1 with D in [lo, hi]: M + (sum_k F^k) M with M = Dm^-1 computed and
+    F = I - M D, |F| <= Fr entrywise; the entries of Fr^k are at most ||Fr||_inf^k."""
+    dm, r = _mid_rad(lo, hi)
+    b, n, _ = dm.shape
+    finite = np.all(np.isfinite(lo) & np.isfinite(hi), axis=(-2, -1))
+    dm = np.where(finite[:, None, None], dm, np.eye(n))
+    eye = np.eye(n)
+    with np.errstate(all="ignore"):
+        cond = np.linalg.cond(dm)
+        well = finite & np.isfinite(cond) & (cond <= limits.MAX_CONDITION_D)
+        m = np.linalg.inv(np.where(well[:, None, None], dm, eye))
+        am = np.abs(m)
+        fr = (np.abs(eye - m @ dm) + _gamma(n + 2) * (eye + am @ np.abs(dm)) + am @ r)
+        fr = fr * (1.0 + _gamma(2 * n + 6)) + _TINY
+        f_inf = fr.sum(axis=-1).max(axis=-1) * (1.0 + 2 * n * _U)
+        ok = well & (f_inf < 0.5)
+        tail = np.where(ok, f_inf**2 / (1.0 - f_inf) * (1.0 + 8 * _U), np.inf)
+        s = fr + tail[:, None, None]
+        yr = (s @ am) * (1.0 + _gamma(2 * n + 4)) + _TINY
+    yr = np.where(ok[:, None, None], yr, np.inf)
+    return _Inverse(IM(m, yr), ok)
+
+
+def _affine_norm_max(fc: IM, c: Array, r: Array, half: Array, top: int = 6) -> Array:
+    """Upper bound of max ||f(x)|| over each box from the slope form
+    f(x) = f(c) + sum_i G_i (x_i - c_i) with f(c) in ``fc``, |G_i - c_i| <= r_i entrywise and
+    |x_i - c_i| <= half_i: the norm of the affine part is convex, so its maximum over the
+    ``top`` directions that move it most is at a vertex; the other directions, the slope radii
+    and the centre radius add their entrywise bounds."""
+    b, d = half.shape
+    n = fc.mid.shape[-1]
+    if d == 0:
+        return fc.norm()
+    weight = np.abs(c).sum(axis=(-2, -1)) * half
+    order = np.argsort(-weight, axis=1, kind="stable")
+    k = min(top, d)
+    rows = np.arange(b)[:, None]
+    lead, rest = order[:, :k], order[:, k:]
+    signs = np.array(list(itertools.product((-1.0, 1.0), repeat=k)))        # (V, k)
+    cl = c[rows, lead] * half[rows, lead][:, :, None, None]                 # (b, k, n, n)
+    mats = fc.mid[:, None] + np.einsum("vk,bkij->bvij", signs, cl)          # (b, V, n, n)
+    vert = lapack_norm_up(mats.reshape(-1, n, n)).reshape(b, -1).max(axis=1)
+    extra = (fc.rad + np.einsum("bkij,bk->bij", r, half)
+             + _gamma(k + 2) * (np.abs(fc.mid) + np.abs(cl).sum(axis=1)))
+    if rest.shape[1]:
+        extra = extra + np.einsum("bkij,bk->bij", np.abs(c[rows, rest]), half[rows, rest])
+    return (vert + norm_up(extra * (1.0 + _gamma(d + 4)))) * (1.0 + 4 * _U)
+
+
+@dataclass(frozen=True)
+class _Enclosed:
+    """Enclosures on a batch of boxes and at their centres."""
+
+    lo: Array
+    hi: Array
+    dlo: Array
+    dhi: Array
+    c_lo: Array
+    c_hi: Array
+    half: Array
+
+
+def _enclose(lay: Layout, lo: Array, hi: Array, params: dict[str, Any] | None = None, *,
+             nominal: bool = False) -> _Enclosed:
+    """D on the boxes (with derivatives in every box variable) and at the box centres;
+    ``params`` adds fixed parameter intervals, ``nominal`` holds every box parameter at its
+    nominal value (Dbar: its derivatives in them are then 0)."""
+    q, p = lay.boxes(lo, hi)
+    c = 0.5 * (lo + hi)
+    qc, pc = lay.boxes(c, c)
+    if nominal:
+        p, pc = {}, {}
+    p.update(params or {})
+    pc.update(params or {})
+    d_lo, d_hi, g_lo, g_hi = inertia_enclosure(lay.model, q, p, lay.variables)
+    c_lo, c_hi, _, _ = inertia_enclosure(lay.model, qc, pc)
+    # x - c lies within half = max(hi - c, c - lo), rounded up
+    half = np.maximum(hi - c, c - lo) * (1.0 + 4 * _U)
+    # the mean-value form D(c) + sum_i dD/dx_i (x_i - c_i) encloses D as well: intersect
+    with np.errstate(all="ignore"):
+        spread = np.einsum("bkij,bk->bij", np.maximum(np.abs(g_lo), np.abs(g_hi)), half)
+        spread = spread * (1.0 + (half.shape[1] + 4) * _U) + _TINY
+        mv_lo, mv_hi = c_lo - spread, c_hi + spread
+        mv_lo = mv_lo - np.abs(mv_lo) * 4 * _U
+        mv_hi = mv_hi + np.abs(mv_hi) * 4 * _U
+    ok = np.isfinite(mv_lo) & np.isfinite(mv_hi)
+    d_lo = np.where(ok, np.maximum(d_lo, mv_lo), d_lo)
+    d_hi = np.where(ok, np.minimum(d_hi, mv_hi), d_hi)
+    return _Enclosed(d_lo, d_hi, g_lo, g_hi, c_lo, c_hi, half)
+
+
+def _smear(e: _Enclosed) -> Array:
+    """How much D can move along each box variable: sum over entries of |dD/dx_i| half_i
+    (the direction to split first, Kearfott's maximal smear)."""
+    with np.errstate(all="ignore"):
+        g = np.maximum(np.abs(e.dlo), np.abs(e.dhi)).sum(axis=(-2, -1))
+        out = g * e.half
+    return np.where(np.isfinite(out), out, np.inf)
+
+
+def _centre_condition(e: _Enclosed) -> Array:
+    """Condition number of D at the box centres (what a solve there would lose)."""
+    dm = 0.5 * (e.c_lo + e.c_hi)
+    with np.errstate(all="ignore"):
+        ok = np.all(np.isfinite(dm), axis=(-2, -1))
+        cond = np.linalg.cond(np.where(ok[:, None, None], dm, np.eye(dm.shape[-1])))
+    return np.where(ok & np.isfinite(cond), cond, np.inf)
+
+
+def alpha_lower(lay: Layout, lo: Array, hi: Array) -> tuple[Array, Array, Array]:
+    """Proven lower bound of lambda_min(D) on each box (min over the vertex parameters),
+    and the condition number of the midpoints.
+
+    Two valid bounds, the larger is kept: Weyl on the natural enclosure, and the slope
+    form D(x) = D(c) + sum_i G_i (x_i - c_i) with G_i in the enclosure of dD/dx_i: the
+    affine part's lambda_min is concave, so its minimum is at a vertex of the box, and the
+    rest is a symmetric perturbation bounded by Weyl.
+    """
+    b = lo.shape[0]
+    out = np.full(b, np.inf)
+    cond = np.zeros(b)
+    smear: Array | None = None
+    for vert in lay.vertex_values:
+        pv = {nm: (np.full(b, vert[k]), np.full(b, vert[k]))
+              for k, nm in enumerate(lay.vertex_params)}
+        e = _enclose(lay, lo, hi, pv)
+        dm, r = _mid_rad(e.lo, e.hi)
+        n = dm.shape[-1]
+        finite = np.all(np.isfinite(e.lo) & np.isfinite(e.hi), axis=(-2, -1)) & \
+            np.all(np.isfinite(e.dlo) & np.isfinite(e.dhi), axis=(-3, -2, -1))
+        dm = np.where(finite[:, None, None], dm, np.eye(n))
+        ev = np.linalg.eigvalsh(dm)
+        scale = np.abs(dm).sum(axis=-1).max(axis=-1)
+        weyl = ev[:, 0] - 32 * n * _U * scale - r.sum(axis=-1).max(axis=-1) * (1 + 2 * n * _U)
+        slope = _alpha_slope(e)
+        low = np.where(finite, np.maximum(weyl, slope), -np.inf)
+        out = np.minimum(out, low)
+        cond = np.maximum(cond, _centre_condition(e))
+        smear = _smear(e) if smear is None else np.maximum(smear, _smear(e))
+    assert smear is not None
+    return out, cond, smear
+
+
+def _alpha_slope(e: _Enclosed, top: int = 6) -> Array:
+    b, d = e.half.shape
+    fc, rc = _mid_rad(e.c_lo, e.c_hi)
+    n = fc.shape[-1]
+    gm, gr = _mid_rad(e.dlo, e.dhi)
+    if not np.all(np.isfinite(fc)) or not np.all(np.isfinite(gm)):
+        return np.full(b, -np.inf)
+    weight = np.abs(gm).sum(axis=(-2, -1)) * e.half
+    order = np.argsort(-weight, axis=1, kind="stable")
+    k = min(top, d)
+    rows = np.arange(b)[:, None]
+    lead, rest = order[:, :k], order[:, k:]
+    signs = np.array(list(itertools.product((-1.0, 1.0), repeat=k)))
+    cl = gm[rows, lead] * e.half[rows, lead][:, :, None, None]
+    mats = fc[:, None] + np.einsum("vk,bkij->bvij", signs, cl)
+    ev = np.linalg.eigvalsh(mats.reshape(-1, n, n))[:, 0].reshape(b, -1).min(axis=1)
+    absum = np.abs(fc) + np.abs(cl).sum(axis=1)
+    pert = rc + np.einsum("bkij,bk->bij", gr, e.half) + _gamma(k + 2) * absum
+    if rest.shape[1]:
+        pert = pert + np.einsum("bkij,bk->bij", np.abs(gm[rows, rest]), e.half[rows, rest])
+    scale = absum.sum(axis=-1).max(axis=-1)
+    return ev - 32 * n * _U * scale - pert.sum(axis=-1).max(axis=-1) * (1 + 2 * n * _U)
+
+
+def _stiffness(lay: Layout, spec: Any, b: int) -> tuple[Array, Array]:
+    """The stiffness vertices (V, n) and the nominal stiffness (n,)."""
+    names = [f"links[{i}].joint.stiffness" for i in range(spec.n)]
+    ends = [(spec.parameter(nm).min, spec.parameter(nm).max) for nm in names]
+    verts = np.array(sorted(set(itertools.product(*ends))), dtype=float)
+    kbar = np.array([spec.parameter(nm).nominal for nm in names], dtype=float)
+    return verts, kbar
+
+
+def _top(vertices: int) -> int:
+    """Directions enumerated at vertices in the slope form, fewer when many stiffness
+    vertices are enumerated too (about 256 norms per box)."""
+    return max(1, min(6, int(math.log2(max(2, 256 // max(1, vertices))))))
+
+
+def _slopes(e: _Enclosed) -> list[IM]:
+    """dD/dx_i over each box, as interval matrices."""
+    return [_im(e.dlo[:, i], e.dhi[:, i]) for i in range(e.half.shape[1])]
+
+
+def beta_upper(lay: Layout, spec: Any, lo: Array, hi: Array
+               ) -> tuple[Array, Array, Array]:
+    """Proven upper bound of max ||D^-1 K|| on each box (K over its box, exactly at its
+    vertices), and the condition numbers at the centres: the smaller of the bound from the
+    enclosure of D^-1 and the slope form with d(D^-1 K)/dx_i = -Y dD_i Y K."""
+    b = lo.shape[0]
+    e = _enclose(lay, lo, hi)
+    inv, cinv = _inverse(e.lo, e.hi), _inverse(e.c_lo, e.c_hi)
+    y = inv.y
+    dyd = [IM(-t.mid, t.rad) for t in (chain(y, g, y) for g in _slopes(e))]
+    verts, _ = _stiffness(lay, spec, b)
+    d = e.half.shape[1]
+    out = np.full(b, -np.inf)
+    for k in verts:
+        natural = y.cols(k).norm()
+        cs = [t.cols(k) for t in dyd]
+        c = np.stack([t.mid for t in cs], axis=1) if d else np.zeros((b, 0) + y.mid.shape[1:])
+        r = np.stack([t.rad for t in cs], axis=1) if d else c
+        slope = _affine_norm_max(cinv.y.cols(k), c, r, e.half, _top(len(verts)))
+        out = np.maximum(out, np.minimum(natural, slope))
+    return np.where(inv.ok & cinv.ok, out, np.inf), _centre_condition(e), _smear(e)
+
+
+def e1_upper(lay: Layout, spec: Any, lo: Array, hi: Array) -> tuple[Array, Array, Array]:
+    """Proven upper bound of max ||Kbar^-1 Dbar D^-1 K - I|| on each box (Dbar: D at the
+    nominal parameters), and the condition numbers at the centres: the smaller of the
+    bound from the enclosures and the slope form with
+    dE1/dx_i = Kbar^-1 (dDbar_i - Dbar Y dD_i) Y K."""
+    b = lo.shape[0]
+    n = spec.n
+    eye = IM(np.broadcast_to(np.eye(n), (b, n, n)), np.zeros((b, n, n)))
+    e = _enclose(lay, lo, hi)
+    eb = _enclose(lay, lo, hi, nominal=True)
+    inv, cinv = _inverse(e.lo, e.hi), _inverse(e.c_lo, e.c_hi)
+    y = inv.y
+    dbar, dbar_c = _im(eb.lo, eb.hi), _im(eb.c_lo, eb.c_hi)
+    dby = chain(dbar, y)
+    slopes = [chain(gb, y) - chain(dbar, y, g, y)
+              for gb, g in zip(_slopes(eb), _slopes(e), strict=True)]
+    centre = chain(dbar_c, cinv.y)
+    verts, kbar = _stiffness(lay, spec, b)
+    inv_kbar = 1.0 / kbar       # rounded: the rows() scaling widens by an ulp of each entry
+    d = e.half.shape[1]
+    finite = np.all(np.isfinite(eb.lo) & np.isfinite(eb.hi), axis=(-2, -1))
+    out = np.full(b, -np.inf)
+    for k in verts:
+        natural = ((dby.cols(k)).rows(inv_kbar) - eye)
+        natural = IM(natural.mid, natural.rad + _U * np.abs(natural.mid) * 4).norm()
+        fc = centre.cols(k).rows(inv_kbar) - eye
+        fc = IM(fc.mid, fc.rad + 4 * _U * np.abs(fc.mid))
+        cs = [t.cols(k).rows(inv_kbar) for t in slopes]
+        c = np.stack([t.mid for t in cs], axis=1) if d else np.zeros((b, 0, n, n))
+        r = np.stack([t.rad + 4 * _U * np.abs(t.mid) for t in cs], axis=1) if d else c
+        slope = _affine_norm_max(fc, c, r, e.half, _top(len(verts)))
+        out = np.maximum(out, np.minimum(natural, slope))
+    return (np.where(inv.ok & cinv.ok & finite, out, np.inf), _centre_condition(e),
+            _smear(e))
+
+
+# --------------------------------------------------------------------------------------------
+# Branch and bound
+# --------------------------------------------------------------------------------------------
+
+
+BoundFn = Callable[[Array, Array], tuple[Array, Array, Array]]
+ValueFn = Callable[[Array], Array]
+
+
+@dataclass(frozen=True)
+class Search:
+    """Outcome of :func:`maximise`: the best value found, the proven upper bound."""
+
+    best: float
+    best_x: Array | None
+    upper: float
+    boxes: int
+    max_condition: float
+
+
+def maximise(bound: BoundFn, value: ValueFn, lower: Array, upper: Array, *, gap: float,
+             max_boxes: int, start: float = -math.inf, start_x: Array | None = None,
+             per_round: int = 1024) -> Search:
+    """Branch and bound for max f over the box [lower, upper].
+
+    Parameters
+    ----------
+    bound
+        (box lows (B, d), box highs (B, d)) -> (proven upper bound of f on each box,
+        a condition number per box).
+    value
+        Points (B, d) -> f, for the best value found (box centres).
+    lower, upper
+        The box (d,).
+    gap
+        Stop when the largest bound is within ``gap`` (relative) of the best value.
+    max_boxes
+        Box budget (at least the first box is evaluated).
+    start, start_x
+        A value already found (the sampled estimate) and its point.
+    per_round
+        Boxes split per round (vectorisation).
+    """
+    lo0 = np.asarray(lower, dtype=float)
+    hi0 = np.asarray(upper, dtype=float)
+    scale = np.where(hi0 > lo0, hi0 - lo0, 1.0)
+    lo, hi = lo0[None, :], hi0[None, :]
+    ub, cond, smear = _clean(*bound(lo, hi))
+    boxes = 1
+    max_cond = float(np.max(cond))
+    best, best_x = start, start_x
+    fc = value(0.5 * (lo + hi))
+    if np.isfinite(fc[0]) and fc[0] > best:
+        best, best_x = float(fc[0]), 0.5 * (lo[0] + hi[0])
+    while True:
+        tol = gap * abs(best) if math.isfinite(best) else math.inf
+        open_ = np.flatnonzero(ub > best + 0.5 * tol) if math.isfinite(best) else \
+            np.arange(ub.size)
+        if open_.size == 0 or lo.shape[1] == 0:
+            break
+        take = open_[np.argsort(-ub[open_], kind="stable")[:per_round]]
+        if boxes + 2 * take.size > max_boxes:
+            take = take[: max(0, (max_boxes - boxes) // 2)]
+            if take.size == 0:
+                break
+        plo, phi_ = lo[take], hi[take]
+        sm = smear[take]
+        by_width = (phi_ - plo) / scale
+        k = np.where(np.any(sm > 0, axis=1), np.argmax(sm, axis=1), np.argmax(by_width, axis=1))
+        rows = np.arange(take.size)
+        mid = 0.5 * (plo[rows, k] + phi_[rows, k])
+        left_hi = phi_.copy()
+        left_hi[rows, k] = mid
+        right_lo = plo.copy()
+        right_lo[rows, k] = mid
+        clo = np.concatenate([plo, right_lo])
+        chi = np.concatenate([left_hi, phi_])
+        cub, ccond, csmear = _clean(*bound(clo, chi))
+        boxes += clo.shape[0]
+        max_cond = max(max_cond, float(np.max(ccond)))
+        cx = 0.5 * (clo + chi)
+        cf = value(cx)
+        good = np.isfinite(cf)
+        if np.any(good):
+            i = int(np.argmax(np.where(good, cf, -np.inf)))
+            if cf[i] > best:
+                best, best_x = float(cf[i]), cx[i]
+        keep = np.ones(ub.size, dtype=bool)
+        keep[take] = False
+        lo = np.concatenate([lo[keep], clo])
+        hi = np.concatenate([hi[keep], chi])
+        ub = np.concatenate([ub[keep], cub])
+        smear = np.concatenate([smear[keep], csmear])
+    return Search(best=best, best_x=best_x, upper=float(np.max(ub)), boxes=boxes,
+                  max_condition=max_cond)
+
+
+def _clean(ub: Array, cond: Array, smear: Array) -> tuple[Array, Array, Array]:
+    """A NaN bound (0 * inf inside a box that could not be bounded) claims nothing: inf."""
+    return (np.where(np.isnan(ub), np.inf, ub), np.where(np.isnan(cond), np.inf, cond),
+            np.where(np.isnan(smear), np.inf, smear))
+
+
+def relative_gap(bound: float, estimate: float) -> float:
+    """|bound - estimate| / |estimate| (0 when both are equal, inf when the bound is not
+    finite or the estimate is 0 and the bound is not)."""
+    if not math.isfinite(bound) or not math.isfinite(estimate):
+        return math.inf
+    if bound == estimate:
+        return 0.0
+    if estimate == 0.0:
+        return math.inf
+    return abs(bound - estimate) / abs(estimate)
+
+
+# --------------------------------------------------------------------------------------------
+# The constants
+# --------------------------------------------------------------------------------------------
+
+
+def _is_affine_in_d(name: str) -> bool:
+    """Masses and inertia-tensor entries: D is affine in them for fixed geometry."""
+    return name.endswith(".mass") or ".inertia." in name
+
+
+def _points(lay: Layout, x: Array, extra: dict[str, Array] | None = None
+            ) -> tuple[Array, dict[str, Array]]:
+    q, params = lay.split(x)
+    if extra:
+        params.update(extra)
+    return q, params
+
+
+def prove_alpha(spec: Any, model: RobotModel, d_names: Sequence[str], estimate: float,
+                witness_x: Array | None, *, gap: float, max_boxes: int) -> Bracket:
+    """Proven lower bound of alpha = min lambda_min(D) (``d_names``: the uncertain
+    parameters that enter D)."""
+    d_names = [nm for nm in d_names if not nm.endswith(".joint.stiffness")]
+    affine = [nm for nm in d_names if _is_affine_in_d(nm)]
+    vertex = affine if len(affine) <= 8 else []
+    lay = layout(spec, model, d_names, vertex)
+
+    def bound(lo: Array, hi: Array) -> tuple[Array, Array, Array]:
+        low, cond, smear = alpha_lower(lay, lo, hi)
+        return -low, cond, smear
+
+    def value(x: Array) -> Array:
+        out = np.full(x.shape[0], np.inf)
+        for vert in lay.vertex_values:
+            q, params = _points(lay, x, {nm: np.full(x.shape[0], vert[k])
+                                         for k, nm in enumerate(lay.vertex_params)})
+            out = np.minimum(out, np.linalg.eigvalsh(model.inertia(q, params or None))[:, 0])
+        return -out
+
+    res = maximise(bound, value, lay.lower, lay.upper, gap=gap, max_boxes=max_boxes,
+                   start=-estimate)
+    lower = -res.upper
+    best = -res.best
+    witness = None
+    if res.best_x is not None:
+        x = res.best_x[None, :]
+        vals = []
+        for vert in lay.vertex_values:
+            q, params = _points(lay, x, {nm: np.full(1, vert[k])
+                                         for k, nm in enumerate(lay.vertex_params)})
+            vals.append(float(np.linalg.eigvalsh(model.inertia(q, params or None))[0, 0]))
+        vert = lay.vertex_values[int(np.argmin(vals))]
+        witness = _witness(lay, res.best_x, {nm: float(vert[k])
+                                             for k, nm in enumerate(lay.vertex_params)})
+    return Bracket(
+        lower=lower, upper=best,
+        method="interval enclosure of D on boxes of (q2..qn, parameters) + Weyl's inequality"
+               + (f"; masses and inertias at the {len(lay.vertex_values)} vertices of their "
+                  "box (lambda_min is concave in them)" if vertex else ""),
+        boxes=res.boxes, gap=relative_gap(lower, best), target_gap=gap,
+        max_condition=res.max_condition, vertices=len(lay.vertex_values),
+        note=_note(lower, best, gap, res, max_boxes), witness=witness)
+
+
+def _witness(lay: Layout, x: Array | None, extra: dict[str, float]) -> dict[str, Any] | None:
+    if x is None:
+        return None
+    q, params = lay.split(np.asarray(x, dtype=float)[None, :])
+    sigma = {nm: float(v[0]) for nm, v in params.items()}
+    sigma.update(extra)
+    return {"q": [float(v) for v in q[0]], "sigma": sigma}
+
+
+def _note(bound: float, best: float, gap: float, res: Search, max_boxes: int) -> str:
+    g = relative_gap(bound, best)
+    if g <= gap:
+        return ""
+    if res.max_condition > limits.MAX_CONDITION_D:
+        return (f"D is near-singular on part of the set (condition number up to "
+                f"{res.max_condition:.3g} > {limits.MAX_CONDITION_D:.0e}): no bound through "
+                "D^-1 is trusted there")
+    if not math.isfinite(bound):
+        return (f"the box budget ({max_boxes}) ran out before every box had a finite bound; "
+                "raise verification.brackets.boxes")
+    return (f"gap {g:.3g} > {gap:.3g} when the box budget ({max_boxes}) ran out; raise "
+            "verification.brackets.boxes")
+
+
+def _max_over_k(spec: Any, lay: Layout, x: Array,
+                fn: Callable[[Array, dict[str, Array]], Array]) -> Array:
+    verts, _ = _stiffness(lay, spec, x.shape[0])
+    names = [f"links[{i}].joint.stiffness" for i in range(spec.n)]
+    out = np.full(x.shape[0], -np.inf)
+    for k in verts:
+        q, params = _points(lay, x, {nm: np.full(x.shape[0], k[i])
+                                     for i, nm in enumerate(names)})
+        out = np.maximum(out, fn(q, params))
+    return out
+
+
+def prove_max(which: str, spec: Any, model: RobotModel, d_names: Sequence[str],
+              estimate: float, *, gap: float, max_boxes: int) -> Bracket:
+    """Proven upper bound of beta = max ||D^-1 K|| (``which='beta'``) or of
+    rho_E1 = max ||Kbar^-1 Dbar D^-1 K - I|| (``which='rho_E1'``)."""
+    inertial = [nm for nm in d_names if not nm.endswith(".joint.stiffness")]
+    lay = layout(spec, model, inertial)
+    n = spec.n
+    kbar = _stiffness(lay, spec, 1)[1]
+
+    def d_inv_k(q: Array, params: dict[str, Array]) -> Array:
+        d = model.inertia(q, params)
+        k = model.stiffness(params)
+        return np.asarray(np.linalg.solve(d, np.broadcast_to(k, d.shape)))
+
+    def beta_value(q: Array, params: dict[str, Array]) -> Array:
+        return np.asarray(np.linalg.norm(d_inv_k(q, params), ord=2, axis=(-2, -1)))
+
+    def e1_value(q: Array, params: dict[str, Array]) -> Array:
+        dbar = model.inertia(q, None)
+        e1 = dbar @ d_inv_k(q, params) / kbar[:, None] - np.eye(n)
+        return np.asarray(np.linalg.norm(e1, ord=2, axis=(-2, -1)))
+
+    point = beta_value if which == "beta" else e1_value
+    box_fn = beta_upper if which == "beta" else e1_upper
+
+    def bound(lo: Array, hi: Array) -> tuple[Array, Array, Array]:
+        return box_fn(lay, spec, lo, hi)
+
+    def value(x: Array) -> Array:
+        with np.errstate(all="ignore"):
+            return _max_over_k(spec, lay, x, point)
+
+    res = maximise(bound, value, lay.lower, lay.upper, gap=gap, max_boxes=max_boxes,
+                   start=estimate)
+    verts = _stiffness(lay, spec, 1)[0]
+    nk = len(verts)
+    witness = None
+    if res.best_x is not None:
+        names = [f"links[{i}].joint.stiffness" for i in range(spec.n)]
+        vals = []
+        for k in verts:
+            q, params = _points(lay, res.best_x[None, :],
+                                {nm: np.full(1, k[i]) for i, nm in enumerate(names)})
+            with np.errstate(all="ignore"):
+                vals.append(float(point(q, params)[0]))
+        kbest = verts[int(np.nanargmax(vals))]
+        witness = _witness(lay, res.best_x, {nm: float(kbest[i]) for i, nm in enumerate(names)})
+    return Bracket(
+        lower=res.best, upper=res.upper,
+        method="interval enclosure of D on boxes of (q2..qn, inertial parameters), a "
+               "Neumann-series bound of D^-1 around the midpoint inverse"
+               + (f"; stiffness at the {nk} vertices of its box (the norm is convex in K)"
+                  if nk > 1 else ""),
+        boxes=res.boxes, gap=relative_gap(res.upper, res.best), target_gap=gap,
+        max_condition=res.max_condition, vertices=nk,
+        note=_note(res.upper, res.best, gap, res, max_boxes), witness=witness)
+
+
+__all__ = ["Bracket", "Layout", "Search", "prove_alpha", "prove_max", "alpha_lower", "beta_upper", "e1_upper", "layout",
+           "lapack_norm_up", "maximise", "norm_up", "relative_gap"]
