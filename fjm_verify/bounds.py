@@ -535,10 +535,13 @@ class NominalRepair:
     """Whether the recomputed rho_E1 is below the limit."""
     rule: str
     """How the values were chosen."""
+    proven_upper: float | None = None
+    """The proven upper bound of rho_E1 with the suggested values (D uncertain, when the
+    proof ran); ``holds`` then rests on it."""
 
     def as_dict(self) -> dict[str, Any]:
         return {"nominal": dict(self.nominal), "rho_E1": self.rho_E1, "limit": self.limit,
-                "holds": self.holds, "rule": self.rule}
+                "holds": self.holds, "rule": self.rule, "proven_upper": self.proven_upper}
 
 
 def _e1_norm_fn(spec: RobotSpec, model: Any, nominal: Mapping[str, float] | None = None
@@ -565,40 +568,69 @@ def _e1_norm_fn(spec: RobotSpec, model: Any, nominal: Mapping[str, float] | None
 
 
 def suggest_nominal(spec: RobotSpec, model: Any, constants: Constants, *, samples: int,
-                    seed: int) -> NominalRepair:
-    """Suggest nominal values that shrink rho_E1, then recompute rho_E1 with them.
+                    seed: int, boxes: int = 0, gap: float = 0.01) -> NominalRepair:
+    """The nominal model (Kbar and the nominal inertial parameters together) that minimises
+    rho_E1, then rho_E1 re-checked with it.
 
-    Stiffness nominal -> 2 K_min K_max / (K_min + K_max), which minimises
-    max |K/Kbar - 1| over [K_min, K_max] (to (K_max - K_min) / (K_max + K_min)); every other
-    uncertain parameter that enters D -> the midpoint of its range. The result is re-checked:
-    exactly in the known-D variant, by sampling otherwise.
+    D known: E1 = Kbar^-1 K - I is diagonal, and max over [K_min, K_max] of |K/Kbar - 1| is
+    smallest at the midpoint Kbar = (K_min + K_max)/2, where it is
+    (K_max - K_min)/(K_max + K_min): exact. D uncertain: starting from the midpoints of the
+    ranges, Nelder-Mead (scipy) minimises the largest ||E1|| over one fixed sample of (q, sigma)
+    (common random numbers, so the search is deterministic); the result is re-checked on fresh
+    samples and, with ``boxes`` > 0, by the proven bracket of fjm_verify.brackets.
     """
-    changes: dict[str, float] = {}
+    from scipy.optimize import minimize
+
     stiff = _stiffness_names(spec)
-    for info in spec.uncertain:
-        p = info.param
-        if info.name in stiff:
-            new = 2 * p.min * p.max / (p.min + p.max)
-        elif info.name.startswith("gravity") or info.name.endswith("rotor_inertia"):
-            continue
-        else:
-            new = p.midpoint
-        if not math.isclose(new, p.nominal, rel_tol=1e-12, abs_tol=1e-15):
-            changes[info.name] = new
+    names = [info.name for info in spec.uncertain
+             if info.name in stiff or not (info.name.startswith("gravity")
+                                           or info.name.endswith("rotor_inertia"))]
     if constants.d_known:
-        value = max(
-            abs(v / changes.get(nm, spec.parameter(nm).nominal) - 1.0)
-            for nm in stiff
-            for v in (spec.parameter(nm).min, spec.parameter(nm).max)
-        )
+        names = [nm for nm in names if nm in stiff]
+    lo = np.array([spec.parameter(nm).min for nm in names], dtype=float)
+    hi = np.array([spec.parameter(nm).max for nm in names], dtype=float)
+    start = 0.5 * (lo + hi)
+    limit = constants.rho_E1_limit(spec.n)
+    proven: br.Bracket | None = None
+    if constants.d_known:
+        best = start
+        value = max(abs(v / start[k] - 1.0) for k in range(len(names)) for v in (lo[k], hi[k]))
+        rule = ("stiffness: the midpoint of its range, which minimises max |K/Kbar - 1| "
+                "(exact: D is known)")
     else:
+        cfg = configuration_set(spec)
+        box = _sigma_box(spec, _d_k_names(spec))
+        rng = np.random.default_rng([seed, _stable_hash("repair")])
+        q, sigma = _sample(rng, cfg, box, min(samples, 4000))
+        params = _params(box, sigma)
+
+        def worst(x: NDArray[np.float64]) -> float:
+            x = np.clip(x, lo, hi)
+            fn = _e1_norm_fn(spec, model, dict(zip(names, x.tolist(), strict=True)))
+            with np.errstate(all="ignore"):
+                v = fn(q, params)
+            return float(np.max(v)) if np.all(np.isfinite(v)) else math.inf
+
+        f0 = worst(start)
+        res = minimize(worst, start, method="Nelder-Mead", bounds=list(zip(lo, hi, strict=True)),
+                       options={"maxfev": 60 * len(names), "xatol": 1e-6, "fatol": 1e-9})
+        best = np.clip(res.x, lo, hi) if res.fun < f0 else start
+        changes = dict(zip(names, best.tolist(), strict=True))
         value = search_extreme(_e1_norm_fn(spec, model, changes), spec, name="rho_E1",
                                maximise=True, samples=samples, starts=0, seed=seed,
                                box_names=_d_k_names(spec)).value
-    limit = constants.rho_E1_limit(spec.n)
-    return NominalRepair(nominal=changes, rho_E1=float(value), limit=limit, holds=value < limit,
-                         rule="stiffness: harmonic mean of its range; inertial parameters: "
-                              "midpoint of their range")
+        if boxes > 0:
+            proven = br.prove_max("rho_E1", spec, model, _d_k_names(spec), value, gap=gap,
+                                  max_boxes=boxes, nominal=changes)
+        rule = ("Kbar and the nominal inertial parameters together, minimising the largest "
+                "||E1|| over a fixed sample (Nelder-Mead from the midpoints of the ranges)")
+    changes = {nm: float(v) for nm, v in zip(names, best.tolist(), strict=True)
+               if not math.isclose(v, spec.parameter(nm).nominal, rel_tol=1e-12,
+                                   abs_tol=1e-15)}
+    sure = proven is not None and proven.finite and proven.upper < limit
+    return NominalRepair(nominal=changes, rho_E1=float(value), limit=limit,
+                         holds=(value < limit) if proven is None else sure, rule=rule,
+                         proven_upper=None if proven is None else proven.upper)
 
 
 __all__ = [

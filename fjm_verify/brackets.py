@@ -36,10 +36,12 @@ cannot be bounded (delta >= 1/2) gets an infinite bound: nothing is claimed ther
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -121,6 +123,8 @@ class Layout:
     """Parameters enumerated at the ends of their range."""
     vertex_values: Array = field(default_factory=lambda: np.zeros((1, 0)))
     """(V, len(vertex_params)): every vertex."""
+    kbar: Array | None = None
+    """Nominal stiffness to use instead of the spec's (a suggested repair)."""
 
     @property
     def variables(self) -> tuple[int | str, ...]:
@@ -245,6 +249,11 @@ def chain(*fs: IM) -> IM:
     runs of consecutive midpoints are multiplied as point matrices before their absolute value
     is taken, so that cancellation inside a run is kept (much tighter than multiplying the
     intervals pairwise). The rounding of each point product is bounded by gamma_k |.| |.|."""
+    with np.errstate(all="ignore"):   # inf radii of unbounded boxes: NaN, cleaned by maximise
+        return _chain(fs)
+
+
+def _chain(fs: Sequence[IM]) -> IM:
     k = len(fs)
     n = fs[0].mid.shape[-1]
     mid = fs[0].mid
@@ -462,7 +471,8 @@ def _stiffness(lay: Layout, spec: Any, b: int) -> tuple[Array, Array]:
     names = [f"links[{i}].joint.stiffness" for i in range(spec.n)]
     ends = [(spec.parameter(nm).min, spec.parameter(nm).max) for nm in names]
     verts = np.array(sorted(set(itertools.product(*ends))), dtype=float)
-    kbar = np.array([spec.parameter(nm).nominal for nm in names], dtype=float)
+    kbar = lay.kbar if lay.kbar is not None else \
+        np.array([spec.parameter(nm).nominal for nm in names], dtype=float)
     return verts, kbar
 
 
@@ -523,8 +533,8 @@ def e1_upper(lay: Layout, spec: Any, lo: Array, hi: Array) -> tuple[Array, Array
     finite = np.all(np.isfinite(eb.lo) & np.isfinite(eb.hi), axis=(-2, -1))
     out = np.full(b, -np.inf)
     for k in verts:
-        natural = ((dby.cols(k)).rows(inv_kbar) - eye)
-        natural = IM(natural.mid, natural.rad + _U * np.abs(natural.mid) * 4).norm()
+        nat = dby.cols(k).rows(inv_kbar) - eye
+        natural = IM(nat.mid, nat.rad + _U * np.abs(nat.mid) * 4).norm()
         fc = centre.cols(k).rows(inv_kbar) - eye
         fc = IM(fc.mid, fc.rad + 4 * _U * np.abs(fc.mid))
         cs = [t.cols(k).rows(inv_kbar) for t in slopes]
@@ -752,11 +762,19 @@ def _max_over_k(spec: Any, lay: Layout, x: Array,
 
 
 def prove_max(which: str, spec: Any, model: RobotModel, d_names: Sequence[str],
-              estimate: float, *, gap: float, max_boxes: int) -> Bracket:
+              estimate: float, *, gap: float, max_boxes: int,
+              nominal: Mapping[str, float] | None = None) -> Bracket:
     """Proven upper bound of beta = max ||D^-1 K|| (``which='beta'``) or of
-    rho_E1 = max ||Kbar^-1 Dbar D^-1 K - I|| (``which='rho_E1'``)."""
+    rho_E1 = max ||Kbar^-1 Dbar D^-1 K - I|| (``which='rho_E1'``); ``nominal`` replaces
+    nominal values (Kbar and Dbar of a suggested repair)."""
     inertial = [nm for nm in d_names if not nm.endswith(".joint.stiffness")]
-    lay = layout(spec, model, inertial)
+    kbar = None
+    if nominal:
+        model = dataclasses.replace(model, nominal=MappingProxyType({**model.nominal,
+                                                                      **nominal}))
+        kbar = np.array([model.nominal[f"links[{i}].joint.stiffness"] for i in range(spec.n)],
+                        dtype=float)
+    lay = dataclasses.replace(layout(spec, model, inertial), kbar=kbar)
     n = spec.n
     kbar = _stiffness(lay, spec, 1)[1]
 
@@ -809,5 +827,6 @@ def prove_max(which: str, spec: Any, model: RobotModel, d_names: Sequence[str],
         note=_note(res.upper, res.best, gap, res, max_boxes), witness=witness)
 
 
-__all__ = ["Bracket", "Layout", "Search", "prove_alpha", "prove_max", "alpha_lower", "beta_upper", "e1_upper", "layout",
-           "lapack_norm_up", "maximise", "norm_up", "relative_gap"]
+__all__ = ["IM", "Bracket", "Layout", "Search", "alpha_lower", "beta_upper", "chain",
+           "e1_upper", "lapack_norm_up", "layout", "maximise", "norm_up", "prove_alpha",
+           "prove_max", "relative_gap"]

@@ -904,7 +904,7 @@ def condition_54(
             lam_min_Q2_needed=r * r / l1 if l1 > 0 else inf,
             lam_min_Q1_needed=r * r / l2 if l2 > 0 else inf,
             Q2_scale_min=r * r / (l1 * l2) if l1 > 0 and l2 > 0 else inf,
-            Q1_scale_max=l1 * l2 / (r * r) if r > 0 else inf,
+            Q1_scale_max=l1 * l2 / (r * r) if r * r > 0 else inf,   # r*r may underflow
             tau1_interval=interval,
         )
     explanation = _explain54(

@@ -330,14 +330,24 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     sections: dict[str, Any] = {}
     if not checks[0].holds:
         say("repair: recomputing rho_E1 with suggested nominal values")
-        fix = suggest_nominal(spec, model, constants, samples=b.constants, seed=b.seed)
+        fix = suggest_nominal(spec, model, constants, samples=b.constants, seed=b.seed,
+                              boxes=spec.doc.verification.brackets.budget(n, options.quick),
+                              gap=spec.doc.verification.brackets.gap)
         sections["repair_nominal"] = fix.as_dict()
         values = ", ".join(f"{k} = {v:.6g}" for k, v in fix.nominal.items())
+        proven = ("" if fix.proven_upper is None else
+                  f" (proven bound {fix.proven_upper:.6g})")
+        if fix.holds:
+            tail = ""
+        elif fix.rho_E1 < fix.limit:
+            tail = ("; below the limit on the samples, not proven: raise "
+                    "verification.brackets.boxes, or narrow the ranges")
+        else:
+            tail = "; no nominal model does: the parameter ranges themselves must shrink"
         repairs.append(
             f"Assumption 2: with nominal values {values} ({fix.rule}), rho_E1 = "
-            f"{fix.rho_E1:.6g} {'<' if fix.holds else '>='} {fix.limit:.6g}"
-            + ("" if fix.holds else "; the parameter ranges themselves must shrink")
-        )
+            f"{fix.rho_E1:.6g}{proven} {'<' if fix.rho_E1 < fix.limit else '>='} "
+            f"{fix.limit:.6g}" + tail)
 
     # ---- Lyapunov equations (25), (37) for the spec's gains -------------------------------
     gains = lyap.Gains(tuple(ctl.L11), tuple(ctl.L21), tuple(ctl.L12), tuple(ctl.L22))

@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from fjm_verify import bounds
+from fjm_verify.model import build_model
+from fjm_verify.spec import load_spec_text
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def _seed_D(q2, m1, m2):
@@ -108,14 +114,43 @@ def test_rho_k_forms(seed_constants):
 
 
 def test_suggested_nominal_is_rechecked(seed_spec, seed_model, seed_constants):
-    fix = bounds.suggest_nominal(seed_spec, seed_model, seed_constants, samples=2000, seed=1)
-    assert fix.nominal["links[0].joint.stiffness"] == pytest.approx(0.96)
-    # independent recomputation with the closed form at Kbar = 0.96, masses nominal 1
-    q2 = np.linspace(-math.pi, math.pi, 361)
-    worst = max(
-        np.linalg.norm(np.eye(2) / 0.96 @ _seed_D(x, 1, 1) @ np.linalg.solve(
-            _seed_D(x, m1, m2), np.diag([k1, k2])) - np.eye(2), 2)
-        for x in q2 for m1 in (0.8, 1.2) for m2 in (0.8, 1.2) for k1 in (0.8, 1.2)
-        for k2 in (0.8, 1.2))
-    assert fix.rho_E1 == pytest.approx(worst, rel=2e-3)
-    assert fix.holds == (fix.rho_E1 < 1 / math.sqrt(2))
+    fix = bounds.suggest_nominal(seed_spec, seed_model, seed_constants, samples=2000, seed=1,
+                                 boxes=20000)
+    nom = {k: fix.nominal.get(k, seed_spec.parameter(k).nominal)
+           for k in ("links[0].mass", "links[1].mass", "links[0].joint.stiffness",
+                     "links[1].joint.stiffness")}
+    kbar = np.diag([nom["links[0].joint.stiffness"], nom["links[1].joint.stiffness"]])
+
+    def worst(kb, m1bar, m2bar):
+        q2 = np.linspace(-math.pi, math.pi, 361)
+        return max(
+            np.linalg.norm(np.linalg.inv(kb) @ _seed_D(x, m1bar, m2bar) @ np.linalg.solve(
+                _seed_D(x, m1, m2), np.diag([k1, k2])) - np.eye(2), 2)
+            for x in q2 for m1 in (0.8, 1.2) for m2 in (0.8, 1.2) for k1 in (0.8, 1.2)
+            for k2 in (0.8, 1.2))
+
+    # independent recomputation with the closed form D of (61) at the suggested nominal model
+    mine = worst(kbar, nom["links[0].mass"], nom["links[1].mass"])
+    assert fix.rho_E1 == pytest.approx(mine, rel=2e-3)
+    # the proven bound contains it, and the suggestion beats the midpoints of the ranges
+    assert fix.proven_upper is not None and mine <= fix.proven_upper <= mine * 1.02
+    assert mine < worst(np.eye(2), 1.0, 1.0)
+    assert fix.holds == (fix.proven_upper < 1 / math.sqrt(2))
+
+
+def test_suggested_stiffness_with_known_d_is_the_midpoint():
+    """max |K/Kbar - 1| over [K_min, K_max] is least at the midpoint, not the harmonic mean:
+    a rotary flexible joint with K in [0.533, 3.032] satisfies Assumption 2 (limit 1) with
+    Kbar = 1.7825, while the harmonic mean 0.9066 gives 2.34."""
+    text = (ROOT / "specs" / "single_link_ct.yaml").read_text()
+    text = text.replace("stiffness: {nominal: 1.0, min: 0.9, max: 1.1}",
+                        "stiffness: {nominal: 0.5, min: 0.533, max: 3.032, biased: true}")
+    text = re.sub(r"(mass: )\{[^}]*\}", r"\1 1.0", text)
+    spec = load_spec_text(text, "rotary.yaml")
+    model = build_model(spec)
+    const = bounds.compute_constants(spec, model, samples=1000, starts=0, seed=0, boxes=0)
+    assert const.d_known and const.rho_E1_known_D.value > 1
+    fix = bounds.suggest_nominal(spec, model, const, samples=1000, seed=0)
+    assert fix.nominal["links[0].joint.stiffness"] == pytest.approx((0.533 + 3.032) / 2)
+    assert fix.rho_E1 == pytest.approx((3.032 - 0.533) / (3.032 + 0.533))
+    assert fix.holds
