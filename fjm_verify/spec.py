@@ -829,14 +829,14 @@ class Brackets(_Model):
         default=None, ge=0, le=limits.MAX_BRACKET_BOXES,
         description="Boxes per constant (alpha, max ||D^-1 K||, rho_E1); 0 skips the proof "
         "(the constants are then sampled estimates only); default 20000 for up to 3 links, "
-        "500 beyond (the gap reached is reported either way); --quick takes a quarter.")
+        "200 beyond (the gap reached is reported either way); --quick takes a quarter.")
     gap: float = Field(default=0.01, gt=0, le=1.0,
                        description="Relative gap between the proven bound and the attained "
                        "estimate at which the branch and bound stops.")
 
     def budget(self, n: int, quick: bool = False) -> int:
         """Boxes per constant for an n-link arm."""
-        boxes = self.boxes if self.boxes is not None else (20000 if n <= 3 else 500)
+        boxes = self.boxes if self.boxes is not None else (20000 if n <= 3 else 200)
         return boxes // 4 if quick else boxes
 
 

@@ -613,7 +613,8 @@ def test_json_schema_validates_specs() -> None:
 
 MODELS = [spec.SpecDocument, spec.Robot, spec.Link, spec.Joint, spec.DH, spec.Origin,
           spec.Inertia, spec.Param, spec.Controller, spec.NormPolynomial, spec.RhoExpression,
-          spec.Region, spec.InitialSet, spec.OperatingSet, spec.Verification, spec.Samples]
+          spec.Region, spec.InitialSet, spec.OperatingSet, spec.Verification, spec.Samples,
+          spec.Brackets]
 
 
 @pytest.mark.parametrize("model", MODELS, ids=lambda m: m.__name__)

@@ -26,8 +26,8 @@ from .figures import RenderedFigure, render_figures
 #: "Further data" so that nothing in a certificate is hidden from the reviewer.
 KNOWN_KEYS = frozenset({
     "schema", "verdict", "reason", "quick", "spec", "coverage", "constants", "checks",
-    "repair_nominal", "bounding", "lyapunov", "synthesis", "gain_search", "simulation",
-    "figures", "repairs", "provenance", "controller", "robot",
+    "repair_nominal", "bounding", "evidence", "evidence_detail", "required", "lyapunov",
+    "synthesis", "gain_search", "simulation", "figures", "repairs", "provenance", "controller", "robot",
 })
 
 #: Printed in the report: what the symbols mean, for a reviewer who has not read the paper.
@@ -132,6 +132,11 @@ def _section(cert: Mapping[str, Any], name: str) -> Mapping[str, Any]:
 
 #: Evidence classes shown next to each check and constant.
 EVIDENCE = {
+    "proven": "proven: a sound bound over the whole set (closed form, interval arithmetic with "
+              "outward rounding, branch and bound), or for a failure a point where it fails",
+    "probabilistic": "probabilistic: a clean sample of N points from the stated distribution: "
+                     "the set where it fails has probability at most eps with confidence "
+                     "1 - beta (the scenario approach); not a worst case",
     "exact": "exact: closed form, a monotonicity argument or interval arithmetic over the whole "
              "box or set",
     "estimate": "estimate: sampled or sampled then locally optimised; a sampled maximum can "
@@ -222,7 +227,11 @@ def _check_rows(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
     for chk in cert.get("checks") or []:
         if not isinstance(chk, Mapping):
             continue
-        ev = evidence(chk.get("method"), chk.get("estimate"), rests)
+        # schema 2 states the evidence; schema 1 certificates get it from the method
+        ev = str(chk["evidence"]) if isinstance(chk.get("evidence"), str) else \
+            evidence(chk.get("method"), chk.get("estimate"), rests)
+        if ev not in EVIDENCE:
+            ev = "estimate"
         value = num(chk.get("value"))
         if ev == "estimate" and chk.get("value") is not None:
             value = "≈ " + value
@@ -266,6 +275,20 @@ def _constant_rows(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
         if ev == "estimate":
             value = "≈ " + value
         extra = []
+        bracket = c.get("bound")
+        if isinstance(bracket, Mapping):
+            lo, hi = bracket.get("lower"), bracket.get("upper")
+            if isinstance(lo, int | float) and isinstance(hi, int | float):
+                ev = "proven"
+                gap = bracket.get("gap")
+                gap_text = (f", gap {100 * gap:.2g} %" if isinstance(gap, int | float)
+                            and not isinstance(gap, bool) and bracket.get("boxes") else "")
+                extra.append(f"proven bracket [{num(lo)}, {num(hi)}]"
+                             + (f" by {bracket.get('method')}" if bracket.get("boxes") else "")
+                             + (f", {num(bracket.get('boxes'))} boxes" if bracket.get("boxes")
+                                else "") + gap_text)
+            else:
+                extra.append("not proven: " + str(bracket.get("note") or "no finite bound"))
         if c.get("note"):
             extra.append(str(c["note"]))
         if name == "rho_k":
@@ -743,6 +766,8 @@ def build_view(cert: Mapping[str, Any]) -> dict[str, Any]:
         "verdict": str(cert.get("verdict") or "unknown"),
         "verdict_word": ("CERTIFIED" if cert.get("verdict") == "certified"
                          else "NOT CERTIFIED"),
+        "verdict_evidence": (str(cert.get("evidence_detail") or "")
+                             if cert.get("verdict") == "certified" else ""),
         "reason": reason,
         "reason_head": _split_reason(reason)[0],
         "reason_rest": _split_reason(reason)[1],

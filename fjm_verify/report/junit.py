@@ -47,6 +47,7 @@ def _failure_text(check: Mapping[str, Any]) -> str:
         f"limit:    value {check.get('relation', '?')} {_num(check.get('limit'))}",
         f"margin:   {_num(check.get('margin'))}",
         f"method:   {check.get('method', 'n/a')}",
+        f"evidence: {check.get('evidence', 'n/a')}",
     ]
     return "\n".join(parts) + "\n"
 

@@ -109,6 +109,8 @@ def _quick_shown(certificate: Mapping[str, Any]) -> bool:
 def _headline(certificate: Mapping[str, Any]) -> str:
     name = (certificate.get("spec") or {}).get("name", "?")
     word = "CERTIFIED" if certificate.get("verdict") == "certified" else "NOT CERTIFIED"
+    if word == "CERTIFIED" and certificate.get("evidence_detail"):
+        word += f" ({certificate['evidence_detail']})"
     line = f"{name}: {word}"
     return f"{line} ({_QUICK})" if certificate.get("quick") else line
 
