@@ -14,9 +14,11 @@ overflows to inf), as numpy would compute it.
 Rounding: numpy rounds to nearest, and its transcendental functions are accurate to a few
 ulps; every result is widened outward by :data:`SLACK` relative (about 20 ulps) plus the
 smallest normal number, so that the enclosure also holds for the exact real values. A bound
-that is exactly 0 is kept (a sum or difference of floats that rounds to 0 is exactly 0; only
-a product that underflows can be off, by less than 1e-308), and the results of functions that
-are never negative (abs, sqrt, exp, even powers, norms) are clipped at 0.
+that is exactly 0 is kept (a sum or difference of floats that rounds to 0 is exactly 0), except
+where a product, a power or ``exp`` of numbers that are not 0 underflows to 0: the exact value
+is then not 0, and the bound moves outward to the smallest normal number (a product later
+scaled up, ``exp(-800)*1e300``, would otherwise be enclosed in [0, 0]). The results of
+functions that are never negative (abs, sqrt, exp, even powers, norms) are clipped at 0.
 
 :func:`branch_and_bound_lower` uses the enclosures to prove ``f >= 0`` and finite over a set
 (a ball of states, as the bounding functions need), splitting the boxes where the enclosure
@@ -64,11 +66,18 @@ def _undefined(like: Array) -> Interval:
 
 
 def _mul(a: Interval, b: Interval) -> Interval:
-    with np.errstate(invalid="ignore", over="ignore"):
-        p = np.stack([a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]])
+    pairs = [(a[0], b[0]), (a[0], b[1]), (a[1], b[0]), (a[1], b[1])]
+    with np.errstate(invalid="ignore", over="ignore", under="ignore"):
+        p = np.stack([x * y for x, y in pairs])
+        # a product of two factors that are not 0 but rounds to 0 underflowed: its exact
+        # value lies between 0 and TINY with the sign of the (signed) zero
+        under = np.stack([(x * y == 0) & (x != 0) & (y != 0) for x, y in pairs])
+    tiny = np.copysign(_TINY, p)
+    p_lo = np.where(under, np.minimum(tiny, 0.0), p)
+    p_hi = np.where(under, np.maximum(tiny, 0.0), p)
     # an infinite bound may be attained (a float overflows to inf), and 0 * inf is NaN in
     # numpy as here: NaN propagates (np.min/np.max do)
-    return _out(p.min(axis=0), p.max(axis=0))
+    return _out(p_lo.min(axis=0), p_hi.max(axis=0))
 
 
 def _div(a: Interval, b: Interval) -> Interval:
@@ -83,6 +92,20 @@ def _div(a: Interval, b: Interval) -> Interval:
 def _monotone(fn: Callable[[Array], Array], a: Interval) -> Interval:
     with np.errstate(all="ignore"):
         return _out(fn(a[0]), fn(a[1]))
+
+
+def _exp(a: Interval) -> Interval:
+    """exp, never negative; an upper bound that underflows to 0 (below -745) is raised to the
+    smallest normal number, since the exact value is positive."""
+    lo, hi = _nonneg(_monotone(np.exp, a))
+    return lo, np.where((hi == 0) & (a[1] > -np.inf), _TINY, hi)
+
+
+def _tiny_power(p: Array, base: Array) -> Array:
+    """``p``, a power of ``base``, with a 0 from underflow (``base`` not 0) replaced by the
+    smallest normal number with the sign of ``base``: an outward bound of the exact value when
+    ``p`` is an upper bound and ``base`` > 0, or a lower bound and ``base`` < 0."""
+    return np.where((p == 0) & (base != 0), np.sign(base) * _TINY, p)
 
 
 def _abs(a: Interval) -> Interval:
@@ -158,8 +181,12 @@ def _pow(a: Interval, b: Interval) -> Interval:
         m_lo, m_hi = _abs(a)
         even = integer & (np.mod(k, 2) == 0)
         ak = np.abs(k)
-        e_lo, e_hi = _nonneg(_out(m_lo ** ak, m_hi ** ak))
-        o_lo, o_hi = _out(np.sign(a[0]) * np.abs(a[0]) ** ak, np.sign(a[1]) * np.abs(a[1]) ** ak)
+        # a lower bound of |x|^k that underflows to 0 is still one; an upper bound is not
+        e_lo, e_hi = _nonneg(_out(m_lo ** ak, _tiny_power(m_hi ** ak, m_hi)))
+        o_lo = np.sign(a[0]) * np.abs(a[0]) ** ak
+        o_hi = np.sign(a[1]) * np.abs(a[1]) ** ak
+        o_lo, o_hi = _out(np.where(a[0] < 0, _tiny_power(o_lo, a[0]), o_lo),
+                          np.where(a[1] > 0, _tiny_power(o_hi, a[1]), o_hi))
         i_lo = np.where(even, e_lo, o_lo)
         i_hi = np.where(even, e_hi, o_hi)
         neg = integer & (k < 0)
@@ -176,13 +203,13 @@ def _pow(a: Interval, b: Interval) -> Interval:
         pos = ~integer & (a[0] > 0)
         if np.any(pos):
             lg = _log(a)
-            g_lo, g_hi = _monotone(np.exp, _mul(b, lg))
+            g_lo, g_hi = _exp(_mul(b, lg))
             out_lo = np.where(pos, g_lo, out_lo)
             out_hi = np.where(pos, g_hi, out_hi)
         # x >= 0 with a constant positive exponent: 0 ** y = 0, monotone increasing
         nonneg = ~integer & ~pos & point & (y > 0) & (a[0] >= 0)
         if np.any(nonneg):
-            n_lo, n_hi = _out(np.maximum(a[0], 0.0) ** y, a[1] ** y)
+            n_lo, n_hi = _out(np.maximum(a[0], 0.0) ** y, _tiny_power(a[1] ** y, a[1]))
             out_lo = np.where(nonneg, n_lo, out_lo)
             out_hi = np.where(nonneg, n_hi, out_hi)
     return out_lo, out_hi
@@ -192,7 +219,7 @@ _FUNCTIONS: dict[str, Callable[..., Interval]] = {
     "sin": _sin,
     "cos": _cos,
     "tan": _tan,
-    "exp": lambda a: _nonneg(_monotone(np.exp, a)),
+    "exp": _exp,
     "log": _log,
     "sqrt": _sqrt,
     "abs": _abs,
