@@ -19,6 +19,9 @@ where a product, a power or ``exp`` of numbers that are not 0 underflows to 0: t
 is then not 0, and the bound moves outward to the smallest normal number (a product later
 scaled up, ``exp(-800)*1e300``, would otherwise be enclosed in [0, 0]). The results of
 functions that are never negative (abs, sqrt, exp, even powers, norms) are clipped at 0.
+The crests of sin and cos and the poles of tan are located in floating point only up to about
+an ulp of the argument (the float multiples of pi drift from the exact ones), so one that
+close to a box counts as inside it.
 
 :func:`branch_and_bound_lower` uses the enclosures to prove ``f >= 0`` and finite over a set
 (a ball of states, as the bounding functions need), splitting the boxes where the enclosure
@@ -133,18 +136,36 @@ def _log(a: Interval) -> Interval:
     return np.where(bad, np.nan, lo), np.where(bad, np.nan, hi)
 
 
+def _meets(lo: Array, hi: Array, phase: float, period: float) -> NDArray[np.bool_]:
+    """Whether [lo, hi] may contain a point ``phase + k period`` (k an integer; ``phase`` and
+    ``period`` are the floats of multiples of pi).
+
+    In floating point the k-th point is off by the rounding and by k times the error of the
+    float ``period``, in all less than SLACK (|point| + pi): a point that close to the box
+    counts. The first index at or past ``lo`` is found up to one either way while the index
+    is below 2**50; past that a box that is not a single point counts (its width is then at
+    least an ulp of 2**50 periods, and a point is never exactly a crest or a pole).
+    """
+    k = np.ceil((lo - phase) / period)
+    meets = (np.abs(k) > 2.0**50) & (hi > lo)
+    for shift in (-1.0, 0.0, 1.0):
+        c = phase + period * (k + shift)
+        margin = SLACK * (np.abs(c) + math.pi)
+        meets |= (c - margin <= hi) & (c + margin >= lo)
+    return meets
+
+
 def _sin(a: Interval) -> Interval:
-    """sin on an interval: the endpoint values, and ±1 where a crest lies inside."""
+    """sin on an interval: the endpoint values, and ±1 where a crest may lie inside."""
     lo, hi = a
     unbounded = ~(np.isfinite(lo) & np.isfinite(hi))  # sin(inf) is nan
     wide = hi - lo >= 2 * math.pi
     with np.errstate(all="ignore"):
         s0, s1 = np.sin(lo), np.sin(hi)
-        # crests at pi/2 + 2 k pi, troughs at -pi/2 + 2 k pi
-        k_max = np.ceil((lo - math.pi / 2) / (2 * math.pi))
-        k_min = np.ceil((lo + math.pi / 2) / (2 * math.pi))
-        has_max = math.pi / 2 + 2 * math.pi * k_max <= hi
-        has_min = -math.pi / 2 + 2 * math.pi * k_min <= hi
+        # crests at pi/2 + 2 k pi, troughs at -pi/2 + 2 k pi (the float multiples of pi are
+        # off from the exact ones by up to an ulp of the argument: the comparison has slack)
+        has_max = _meets(lo, hi, math.pi / 2, 2 * math.pi)
+        has_min = _meets(lo, hi, -math.pi / 2, 2 * math.pi)
     out_lo = np.where(has_min | wide, -1.0, np.minimum(s0, s1))
     out_hi = np.where(has_max | wide, 1.0, np.maximum(s0, s1))
     lo2, hi2 = _out(out_lo, out_hi)
@@ -163,8 +184,9 @@ def _cos(a: Interval) -> Interval:
 def _tan(a: Interval) -> Interval:
     lo, hi = a
     with np.errstate(all="ignore"):
-        k = np.ceil((lo - math.pi / 2) / math.pi)
-        pole = ~(np.isfinite(lo) & np.isfinite(hi)) | (math.pi / 2 + math.pi * k <= hi)
+        # poles at pi/2 + k pi; one that may be in the box claims nothing (else a pole missed
+        # by rounding gives an inverted interval, tan(lo) > tan(hi))
+        pole = ~(np.isfinite(lo) & np.isfinite(hi)) | _meets(lo, hi, math.pi / 2, math.pi)
     t_lo, t_hi = _monotone(np.tan, a)
     return np.where(pole, np.nan, t_lo), np.where(pole, np.nan, t_hi)
 

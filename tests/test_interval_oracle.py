@@ -725,3 +725,70 @@ def test_point_boxes(seed: int) -> None:
         if _single_use(text):
             compared += check_box(text, boxes)
     assert compared > 30
+
+
+# --- crests, troughs and poles far out -------------------------------------------------------
+
+
+def _tight_boxes(targets: Sequence[Mpf], rng: random.Random) -> list[tuple[float, float]]:
+    """For each real target: the tightest float box around it, and boxes that end at one of
+    those two floats (the target then lies within an ulp of the box's end)."""
+    boxes = []
+    for t in targets:
+        (down, up), *_ = _around(t)
+        w = rng.choice([1e-15, 1e-12, 1e-9]) * abs(down)
+        boxes += [(down, up), (down, up + w), (down - w, up)]
+    return boxes
+
+
+def _far_out(phase: float, period: int, seed: int, count: int) -> list[Mpf]:
+    """``count`` points (phase + period k) pi, k of 3 to 16 digits, exact to 300 bits."""
+    rng = random.Random(seed)
+    with mp.workprec(300):
+        return [(mp.mpf(phase) + period * rng.choice([-1, 1]) * int(10 ** rng.uniform(3, 16)))
+                * mp.pi for _ in range(count)]
+
+
+# crests and poles the project's float arithmetic located on the wrong side of a box (its
+# index k and its position pi/2 + 2 k pi were compared exactly though both are rounded)
+FAR_CRESTS = [-1344658641898932, 22425672220619]
+FAR_TROUGHS = [11588116514115, -9973561696]
+FAR_POLES = [70337707151697, -78347808]
+
+
+def _check_extremes(text: str, targets: Sequence[Mpf], extreme: int,
+                    rng: random.Random) -> None:
+    """On boxes that hold a crest (``extreme`` 1: the exact maximum 1 is attained), a trough
+    (-1) or a pole (0: unbounded), the project's enclosure reaches 1, -1, or is not finite."""
+    boxes = _tight_boxes(targets, rng)
+    lo, hi = _enclose(text, [{"x": b} for b in boxes])
+    for i, box in enumerate(boxes):
+        ok = hi[i] >= 1 if extreme == 1 else lo[i] <= -1 if extreme == -1 else \
+            not (np.isfinite(lo[i]) and np.isfinite(hi[i]))
+        assert ok, (text, box, lo[i], hi[i])
+
+
+EXTREMES = [("sin(x)", 0.5, 2, 1), ("sin(x)", -0.5, 2, -1), ("cos(x)", 0.0, 2, 1),
+            ("cos(x)", 1.0, 2, -1), ("tan(x)", 0.5, 1, 0)]
+
+
+@pytest.mark.parametrize(("text", "phase", "period", "extreme"), EXTREMES)
+def test_far_out_crests_troughs_and_poles_are_found(text: str, phase: float, period: int,
+                                                    extreme: int) -> None:
+    # (phase + period k) pi for 300 random k of 3 to 16 digits
+    targets = _far_out(phase, period, int(4 * phase) + period, 300)
+    _check_extremes(text, targets, extreme, random.Random(period))
+
+
+@pytest.mark.parametrize(("text", "phase", "period", "extreme", "k"), [
+    ("sin(x)", 0.5, 2, 1, k) for k in FAR_CRESTS] + [
+    ("sin(x)", -0.5, 2, -1, k) for k in FAR_TROUGHS] + [
+    ("tan(x)", 0.5, 1, 0, k) for k in FAR_POLES])
+def test_crests_troughs_and_poles_that_rounding_misplaced(text: str, phase: float, period: int,
+                                                          extreme: int, k: int) -> None:
+    # regression: sin's enclosure of (-8448739421951426, -8448739421951425) was
+    # [0.589, 0.998] (the crest inside missed) and tan's of (-246136896.46686733,
+    # -246136896.4668673) the inverted [4.3e7, -1.5e8] (a pole inside missed)
+    with mp.workprec(300):
+        t = (mp.mpf(phase) + period * k) * mp.pi
+    _check_extremes(text, [t], extreme, random.Random(k))
