@@ -19,9 +19,11 @@ where a product, a power or ``exp`` of numbers that are not 0 underflows to 0: t
 is then not 0, and the bound moves outward to the smallest normal number (a product later
 scaled up, ``exp(-800)*1e300``, would otherwise be enclosed in [0, 0]). The results of
 functions that are never negative (abs, sqrt, exp, even powers, norms) are clipped at 0.
-The crests of sin and cos and the poles of tan are located in floating point only up to about
-an ulp of the argument (the float multiples of pi drift from the exact ones), so one that
-close to a box counts as inside it.
+Number literals are the numbers written: an integer literal is exact only if it is a float
+(Python rounds ``9007199254740993`` and ``1e23``; they are widened like ``0.1``). The crests of
+sin and cos and the poles of tan are located in floating point only up to about an ulp of the
+argument (the float multiples of pi drift from the exact ones), so one that close to a box
+counts as inside it.
 
 :func:`branch_and_bound_lower` uses the enclosures to prove ``f >= 0`` and finite over a set
 (a ball of states, as the bounding functions need), splitting the boxes where the enclosure
@@ -34,6 +36,7 @@ import ast
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from decimal import Decimal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -253,6 +256,15 @@ _FUNCTIONS: dict[str, Callable[..., Interval]] = {
 }
 
 
+def _exact_literal(node: ast.Constant, source: str) -> bool:
+    """Whether a number literal is exactly the float Python reads it as: ``1e23``,
+    ``9007199254740993`` and ``1.0000000000000001`` are not (each is rounded to a float)."""
+    if isinstance(node.value, int):
+        return float(node.value) == node.value
+    written = ast.get_source_segment(source, node)
+    return written is not None and Decimal(written) == Decimal(node.value)
+
+
 def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interval:
     """An interval enclosure of expression ``text`` over ``size`` boxes.
 
@@ -270,13 +282,17 @@ def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interv
     tree = ast.parse(text.strip(), mode="eval").body
     ones = np.ones(size)
 
-    def point(v: float) -> Interval:
-        return _out(v * ones, v * ones) if not float(v).is_integer() else (v * ones, v * ones)
+    def point(v: float, exact: bool = True) -> Interval:
+        """A number: kept as is if it is an integer and ``exact`` (it is the float itself),
+        else widened like a rounded result."""
+        if exact and float(v).is_integer():
+            return v * ones, v * ones
+        return _out(v * ones, v * ones)
 
     def walk(node: ast.AST) -> Interval:
         if isinstance(node, ast.Constant):
             assert isinstance(node.value, (int, float))  # the whitelist admits only numbers
-            return point(float(node.value))
+            return point(float(node.value), _exact_literal(node, text.strip()))
         if isinstance(node, ast.Name):
             if node.id in expr.CONSTANTS:
                 return point(expr.CONSTANTS[node.id])

@@ -792,3 +792,20 @@ def test_crests_troughs_and_poles_that_rounding_misplaced(text: str, phase: floa
     with mp.workprec(300):
         t = (mp.mpf(phase) + period * k) * mp.pi
     _check_extremes(text, [t], extreme, random.Random(k))
+
+
+# --- number literals -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("text", ["1e23 - 99999999999999991611392",
+                                  "9007199254740993 - 9007199254740992",
+                                  "1.0000000000000001 - 1", "(1e23 - 1e23) + x",
+                                  "(2.0000000000000001 - 2)*1e16*x", "x**2.0000000000000001",
+                                  "1e22 - 10000000000000000000000", "x - 0.1*x*10",
+                                  "x**9007199254740993", "x**-9007199254740993"])
+def test_literals_are_the_numbers_written(text: str) -> None:
+    # regression: Python reads 1e23 and 2**53 + 1 as nearby floats, which the project kept
+    # as exact integers (1e23 - 99999999999999991611392 was [0, 0], exactly 8388608; an odd
+    # exponent 2**53 + 1 was even); the oracle reads the literal's text
+    boxes = [{"x": x} for x in [(1.0, 1.0), (0.5, 2.0), (-3.0, -1.0)]]
+    assert _check(text, boxes) > 0
