@@ -124,7 +124,19 @@ def norm(lo: Array, hi: Array) -> Interval:
     """Enclosure of the Euclidean norm over boxes [lo, hi] (B, d): the distances from the
     origin of the nearest and the farthest point of each box."""
     near, far = _abs((lo, hi))
-    return _nonneg(_out(np.sqrt(np.sum(near**2, axis=1)), np.sqrt(np.sum(far**2, axis=1))))
+    with np.errstate(all="ignore"):
+        s_lo, s_hi = np.sum(near**2, axis=1), np.sum(far**2, axis=1)
+        # the sums of squares are widened before the root: a square below TINY is subnormal
+        # or 0 (off by up to half the smallest subnormal, far more than an ulp of its root,
+        # about 1e-162), and a sum that underflowed to 0 from coordinates not 0 is not 0
+        q_lo, q_hi = _out(s_lo, s_hi)
+        q_hi = np.where((q_hi == 0) & np.any(far != 0, axis=1), _TINY, q_hi)
+        n_lo, n_hi = _out(np.sqrt(np.maximum(q_lo, 0.0)), np.sqrt(q_hi))
+    # squares that overflow (a coordinate past 1e154) leave the largest coordinate as the
+    # lower bound, instead of inf - inf (NaN)
+    if np.any(s_lo == np.inf):
+        n_lo = np.where(s_lo == np.inf, np.max(near, axis=1), n_lo)
+    return _nonneg((n_lo, n_hi))
 
 
 def _sqrt(a: Interval) -> Interval:

@@ -27,6 +27,7 @@ import ast
 import math
 import random
 from collections.abc import Callable, Iterator, Mapping, Sequence
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -809,3 +810,53 @@ def test_literals_are_the_numbers_written(text: str) -> None:
     # exponent 2**53 + 1 was even); the oracle reads the literal's text
     boxes = [{"x": x} for x in [(1.0, 1.0), (0.5, 2.0), (-3.0, -1.0)]]
     assert _check(text, boxes) > 0
+
+
+# --- the Euclidean norm of boxes -------------------------------------------------------------
+
+
+def _norm_boxes(rng: random.Random, count: int, d: int) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` boxes in ``d`` dimensions, each side of a random scale from 1e-310 to 1e200
+    (squares that are subnormal, underflow or overflow), some of them points."""
+    scales = [1.0, 1e-3, 1e-160, 1e-162, 2e-162, 1e-200, 1e-310, 1e150, 1e154, 1e200, 0.0]
+    lo = np.empty((count, d))
+    hi = np.empty((count, d))
+    for i in range(count):
+        for j in range(d):
+            s = rng.choice(scales)
+            a = rng.uniform(-2, 2) * s
+            lo[i, j], hi[i, j] = a, a + rng.choice([0.0, rng.random() * s])
+    return lo, hi
+
+
+@pytest.mark.parametrize("d", [1, 2, 4, 8])
+def test_norm_contains_the_exact_norm(d: int) -> None:
+    # the norm's range over a box is [|nearest point|, |farthest point|]; compared through
+    # the squares in exact rational arithmetic (floats are rationals), so nothing is rounded
+    lo, hi = _norm_boxes(random.Random(d), 300, d)
+    n_lo, n_hi = interval.norm(lo, hi)
+    for i in range(lo.shape[0]):
+        near = sum((Fraction(0) if a <= 0 <= b else min(Fraction(abs(a)), Fraction(abs(b))))**2
+                   for a, b in zip(lo[i], hi[i], strict=True))
+        far = sum(max(Fraction(abs(a)), Fraction(abs(b)))**2
+                  for a, b in zip(lo[i], hi[i], strict=True))
+        assert 0 <= n_lo[i] and Fraction(n_lo[i])**2 <= near, (lo[i], hi[i], n_lo[i])
+        assert n_hi[i] == np.inf or Fraction(n_hi[i])**2 >= far, (lo[i], hi[i], n_hi[i])
+
+
+@pytest.mark.parametrize(("lo", "hi"), [
+    ([2.6e-162], [2.6e-162]),  # its square rounds down to the smallest subnormal: the upper
+    ([1.9e-162], [1.9e-162]),  # bound was 2.2e-162 < 2.6e-162; here the lower one too high
+    ([1.5e-162, 0.0], [1.5e-162, 0.0]),  # the square underflows to 0: the upper bound was 0
+    ([-1.8e200, 0.0], [-1.2e200, 1.0]),  # the square overflows: the lower bound was NaN
+])
+def test_norm_of_tiny_and_huge_coordinates(lo: list[float], hi: list[float]) -> None:
+    # regression: interval.norm rooted the float sums of squares, whose subnormal or
+    # overflowing squares are off by far more than its widening covers
+    a, b = np.array([lo]), np.array([hi])
+    n_lo, n_hi = interval.norm(a, b)
+    near = sum((Fraction(0) if x <= 0 <= y else min(Fraction(abs(x)), Fraction(abs(y))))**2
+               for x, y in zip(lo, hi, strict=True))
+    far = sum(max(Fraction(abs(x)), Fraction(abs(y)))**2 for x, y in zip(lo, hi, strict=True))
+    assert 0 <= n_lo[0] and Fraction(n_lo[0])**2 <= near, n_lo
+    assert n_hi[0] == np.inf or Fraction(n_hi[0])**2 >= far, n_hi
