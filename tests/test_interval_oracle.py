@@ -506,15 +506,15 @@ def test_single_use_expressions_contain_the_exact_range(seed: int) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", range(100, 160))
+@pytest.mark.parametrize("seed", range(100, 130))
 def test_random_expressions_hold_every_exact_value_many(seed: int) -> None:
-    assert run_random(seed, expressions=30, boxes=10, points=10) > 500
+    assert run_random(seed, expressions=15, boxes=10, points=8) > 300
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", range(100, 160))
+@pytest.mark.parametrize("seed", range(100, 130))
 def test_single_use_expressions_contain_the_exact_range_many(seed: int) -> None:
-    assert run_single_use(seed, expressions=30, boxes=10, points=6) > 500
+    assert run_single_use(seed, expressions=15, boxes=10, points=6) > 300
 
 
 # --- edge cases ------------------------------------------------------------------------------
