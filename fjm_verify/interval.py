@@ -14,9 +14,16 @@ overflows to inf), as numpy would compute it.
 Rounding: numpy rounds to nearest, and its transcendental functions are accurate to a few
 ulps; every result is widened outward by :data:`SLACK` relative (about 20 ulps) plus the
 smallest normal number, so that the enclosure also holds for the exact real values. A bound
-that is exactly 0 is kept (a sum or difference of floats that rounds to 0 is exactly 0; only
-a product that underflows can be off, by less than 1e-308), and the results of functions that
-are never negative (abs, sqrt, exp, even powers, norms) are clipped at 0.
+that is exactly 0 is kept (a sum or difference of floats that rounds to 0 is exactly 0), except
+where a product, a power or ``exp`` of numbers that are not 0 underflows to 0: the exact value
+is then not 0, and the bound moves outward to the smallest normal number (a product later
+scaled up, ``exp(-800)*1e300``, would otherwise be enclosed in [0, 0]). The results of
+functions that are never negative (abs, sqrt, exp, even powers, norms) are clipped at 0.
+Number literals are the numbers written: an integer literal is exact only if it is a float
+(Python rounds ``9007199254740993`` and ``1e23``; they are widened like ``0.1``). The crests of
+sin and cos and the poles of tan are located in floating point only up to about an ulp of the
+argument (the float multiples of pi drift from the exact ones), so one that close to a box
+counts as inside it.
 
 :func:`branch_and_bound_lower` uses the enclosures to prove ``f >= 0`` and finite over a set
 (a ball of states, as the bounding functions need), splitting the boxes where the enclosure
@@ -29,6 +36,7 @@ import ast
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from decimal import Decimal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -64,11 +72,18 @@ def _undefined(like: Array) -> Interval:
 
 
 def _mul(a: Interval, b: Interval) -> Interval:
-    with np.errstate(invalid="ignore", over="ignore"):
-        p = np.stack([a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]])
+    pairs = [(a[0], b[0]), (a[0], b[1]), (a[1], b[0]), (a[1], b[1])]
+    with np.errstate(invalid="ignore", over="ignore", under="ignore"):
+        p = np.stack([x * y for x, y in pairs])
+        # a product of two factors that are not 0 but rounds to 0 underflowed: its exact
+        # value lies between 0 and TINY with the sign of the (signed) zero
+        under = np.stack([(x * y == 0) & (x != 0) & (y != 0) for x, y in pairs])
+    tiny = np.copysign(_TINY, p)
+    p_lo = np.where(under, np.minimum(tiny, 0.0), p)
+    p_hi = np.where(under, np.maximum(tiny, 0.0), p)
     # an infinite bound may be attained (a float overflows to inf), and 0 * inf is NaN in
     # numpy as here: NaN propagates (np.min/np.max do)
-    return _out(p.min(axis=0), p.max(axis=0))
+    return _out(p_lo.min(axis=0), p_hi.max(axis=0))
 
 
 def _div(a: Interval, b: Interval) -> Interval:
@@ -85,6 +100,20 @@ def _monotone(fn: Callable[[Array], Array], a: Interval) -> Interval:
         return _out(fn(a[0]), fn(a[1]))
 
 
+def _exp(a: Interval) -> Interval:
+    """exp, never negative; an upper bound that underflows to 0 (below -745) is raised to the
+    smallest normal number, since the exact value is positive."""
+    lo, hi = _nonneg(_monotone(np.exp, a))
+    return lo, np.where((hi == 0) & (a[1] > -np.inf), _TINY, hi)
+
+
+def _tiny_power(p: Array, base: Array) -> Array:
+    """``p``, a power of ``base``, with a 0 from underflow (``base`` not 0) replaced by the
+    smallest normal number with the sign of ``base``: an outward bound of the exact value when
+    ``p`` is an upper bound and ``base`` > 0, or a lower bound and ``base`` < 0."""
+    return np.where((p == 0) & (base != 0), np.sign(base) * _TINY, p)
+
+
 def _abs(a: Interval) -> Interval:
     straddle = (a[0] < 0) & (a[1] > 0)
     m = np.maximum(np.abs(a[0]), np.abs(a[1]))
@@ -95,7 +124,19 @@ def norm(lo: Array, hi: Array) -> Interval:
     """Enclosure of the Euclidean norm over boxes [lo, hi] (B, d): the distances from the
     origin of the nearest and the farthest point of each box."""
     near, far = _abs((lo, hi))
-    return _nonneg(_out(np.sqrt(np.sum(near**2, axis=1)), np.sqrt(np.sum(far**2, axis=1))))
+    with np.errstate(all="ignore"):
+        s_lo, s_hi = np.sum(near**2, axis=1), np.sum(far**2, axis=1)
+        # the sums of squares are widened before the root: a square below TINY is subnormal
+        # or 0 (off by up to half the smallest subnormal, far more than an ulp of its root,
+        # about 1e-162), and a sum that underflowed to 0 from coordinates not 0 is not 0
+        q_lo, q_hi = _out(s_lo, s_hi)
+        q_hi = np.where((q_hi == 0) & np.any(far != 0, axis=1), _TINY, q_hi)
+        n_lo, n_hi = _out(np.sqrt(np.maximum(q_lo, 0.0)), np.sqrt(q_hi))
+    # squares that overflow (a coordinate past 1e154) leave the largest coordinate as the
+    # lower bound, instead of inf - inf (NaN)
+    if np.any(s_lo == np.inf):
+        n_lo = np.where(s_lo == np.inf, np.max(near, axis=1), n_lo)
+    return _nonneg((n_lo, n_hi))
 
 
 def _sqrt(a: Interval) -> Interval:
@@ -110,18 +151,36 @@ def _log(a: Interval) -> Interval:
     return np.where(bad, np.nan, lo), np.where(bad, np.nan, hi)
 
 
+def _meets(lo: Array, hi: Array, phase: float, period: float) -> NDArray[np.bool_]:
+    """Whether [lo, hi] may contain a point ``phase + k period`` (k an integer; ``phase`` and
+    ``period`` are the floats of multiples of pi).
+
+    In floating point the k-th point is off by the rounding and by k times the error of the
+    float ``period``, in all less than SLACK (|point| + pi): a point that close to the box
+    counts. The first index at or past ``lo`` is found up to one either way while the index
+    is below 2**50; past that a box that is not a single point counts (its width is then at
+    least an ulp of 2**50 periods, and a point is never exactly a crest or a pole).
+    """
+    k = np.ceil((lo - phase) / period)
+    meets = (np.abs(k) > 2.0**50) & (hi > lo)
+    for shift in (-1.0, 0.0, 1.0):
+        c = phase + period * (k + shift)
+        margin = SLACK * (np.abs(c) + math.pi)
+        meets |= (c - margin <= hi) & (c + margin >= lo)
+    return meets
+
+
 def _sin(a: Interval) -> Interval:
-    """sin on an interval: the endpoint values, and ±1 where a crest lies inside."""
+    """sin on an interval: the endpoint values, and ±1 where a crest may lie inside."""
     lo, hi = a
     unbounded = ~(np.isfinite(lo) & np.isfinite(hi))  # sin(inf) is nan
     wide = hi - lo >= 2 * math.pi
     with np.errstate(all="ignore"):
         s0, s1 = np.sin(lo), np.sin(hi)
-        # crests at pi/2 + 2 k pi, troughs at -pi/2 + 2 k pi
-        k_max = np.ceil((lo - math.pi / 2) / (2 * math.pi))
-        k_min = np.ceil((lo + math.pi / 2) / (2 * math.pi))
-        has_max = math.pi / 2 + 2 * math.pi * k_max <= hi
-        has_min = -math.pi / 2 + 2 * math.pi * k_min <= hi
+        # crests at pi/2 + 2 k pi, troughs at -pi/2 + 2 k pi (the float multiples of pi are
+        # off from the exact ones by up to an ulp of the argument: the comparison has slack)
+        has_max = _meets(lo, hi, math.pi / 2, 2 * math.pi)
+        has_min = _meets(lo, hi, -math.pi / 2, 2 * math.pi)
     out_lo = np.where(has_min | wide, -1.0, np.minimum(s0, s1))
     out_hi = np.where(has_max | wide, 1.0, np.maximum(s0, s1))
     lo2, hi2 = _out(out_lo, out_hi)
@@ -140,8 +199,9 @@ def _cos(a: Interval) -> Interval:
 def _tan(a: Interval) -> Interval:
     lo, hi = a
     with np.errstate(all="ignore"):
-        k = np.ceil((lo - math.pi / 2) / math.pi)
-        pole = ~(np.isfinite(lo) & np.isfinite(hi)) | (math.pi / 2 + math.pi * k <= hi)
+        # poles at pi/2 + k pi; one that may be in the box claims nothing (else a pole missed
+        # by rounding gives an inverted interval, tan(lo) > tan(hi))
+        pole = ~(np.isfinite(lo) & np.isfinite(hi)) | _meets(lo, hi, math.pi / 2, math.pi)
     t_lo, t_hi = _monotone(np.tan, a)
     return np.where(pole, np.nan, t_lo), np.where(pole, np.nan, t_hi)
 
@@ -158,8 +218,12 @@ def _pow(a: Interval, b: Interval) -> Interval:
         m_lo, m_hi = _abs(a)
         even = integer & (np.mod(k, 2) == 0)
         ak = np.abs(k)
-        e_lo, e_hi = _nonneg(_out(m_lo ** ak, m_hi ** ak))
-        o_lo, o_hi = _out(np.sign(a[0]) * np.abs(a[0]) ** ak, np.sign(a[1]) * np.abs(a[1]) ** ak)
+        # a lower bound of |x|^k that underflows to 0 is still one; an upper bound is not
+        e_lo, e_hi = _nonneg(_out(m_lo ** ak, _tiny_power(m_hi ** ak, m_hi)))
+        o_lo = np.sign(a[0]) * np.abs(a[0]) ** ak
+        o_hi = np.sign(a[1]) * np.abs(a[1]) ** ak
+        o_lo, o_hi = _out(np.where(a[0] < 0, _tiny_power(o_lo, a[0]), o_lo),
+                          np.where(a[1] > 0, _tiny_power(o_hi, a[1]), o_hi))
         i_lo = np.where(even, e_lo, o_lo)
         i_hi = np.where(even, e_hi, o_hi)
         neg = integer & (k < 0)
@@ -176,13 +240,13 @@ def _pow(a: Interval, b: Interval) -> Interval:
         pos = ~integer & (a[0] > 0)
         if np.any(pos):
             lg = _log(a)
-            g_lo, g_hi = _monotone(np.exp, _mul(b, lg))
+            g_lo, g_hi = _exp(_mul(b, lg))
             out_lo = np.where(pos, g_lo, out_lo)
             out_hi = np.where(pos, g_hi, out_hi)
         # x >= 0 with a constant positive exponent: 0 ** y = 0, monotone increasing
         nonneg = ~integer & ~pos & point & (y > 0) & (a[0] >= 0)
         if np.any(nonneg):
-            n_lo, n_hi = _out(np.maximum(a[0], 0.0) ** y, a[1] ** y)
+            n_lo, n_hi = _out(np.maximum(a[0], 0.0) ** y, _tiny_power(a[1] ** y, a[1]))
             out_lo = np.where(nonneg, n_lo, out_lo)
             out_hi = np.where(nonneg, n_hi, out_hi)
     return out_lo, out_hi
@@ -192,7 +256,7 @@ _FUNCTIONS: dict[str, Callable[..., Interval]] = {
     "sin": _sin,
     "cos": _cos,
     "tan": _tan,
-    "exp": lambda a: _nonneg(_monotone(np.exp, a)),
+    "exp": _exp,
     "log": _log,
     "sqrt": _sqrt,
     "abs": _abs,
@@ -202,6 +266,15 @@ _FUNCTIONS: dict[str, Callable[..., Interval]] = {
     "min": lambda a, b: (np.minimum(a[0], b[0]), np.minimum(a[1], b[1])),
     "max": lambda a, b: (np.maximum(a[0], b[0]), np.maximum(a[1], b[1])),
 }
+
+
+def _exact_literal(node: ast.Constant, source: str) -> bool:
+    """Whether a number literal is exactly the float Python reads it as: ``1e23``,
+    ``9007199254740993`` and ``1.0000000000000001`` are not (each is rounded to a float)."""
+    if isinstance(node.value, int):
+        return float(node.value) == node.value
+    written = ast.get_source_segment(source, node)
+    return written is not None and Decimal(written) == Decimal(node.value)
 
 
 def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interval:
@@ -221,13 +294,17 @@ def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interv
     tree = ast.parse(text.strip(), mode="eval").body
     ones = np.ones(size)
 
-    def point(v: float) -> Interval:
-        return _out(v * ones, v * ones) if not float(v).is_integer() else (v * ones, v * ones)
+    def point(v: float, exact: bool = True) -> Interval:
+        """A number: kept as is if it is an integer and ``exact`` (it is the float itself),
+        else widened like a rounded result."""
+        if exact and float(v).is_integer():
+            return v * ones, v * ones
+        return _out(v * ones, v * ones)
 
     def walk(node: ast.AST) -> Interval:
         if isinstance(node, ast.Constant):
             assert isinstance(node.value, (int, float))  # the whitelist admits only numbers
-            return point(float(node.value))
+            return point(float(node.value), _exact_literal(node, text.strip()))
         if isinstance(node, ast.Name):
             if node.id in expr.CONSTANTS:
                 return point(expr.CONSTANTS[node.id])
