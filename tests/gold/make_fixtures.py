@@ -179,6 +179,17 @@ def certified(snapshot: dict[str, Any]) -> dict[str, Any]:
                 message="max ||h1||/(c rho1) = 0.61 over 20000 samples (fixture)")
     cert["checks"][0]["witness"] = {"q": [1.92, 0.0], "sigma": {"links[0].mass": 0.8}}
     cert["checks"][0]["estimate"] = True
+    # schema 2: evidence levels (the not-certified fixture stays schema 1, the legacy path)
+    cert["schema"] = "fjm-verify/certificate/2"
+    levels = {"bounding-rho1": "probabilistic", "bounding-rho2": "probabilistic",
+              "operating-region": "probabilistic"}
+    for chk in cert["checks"]:
+        chk["evidence"] = levels.get(chk["id"], "proven")
+        chk["eps"] = 0.00069 if chk["evidence"] == "probabilistic" else None
+    cert["evidence"] = "probabilistic"
+    cert["evidence_detail"] = ("probabilistic: eps = 0.00069, beta = 1e-06 on bounding-rho1, "
+                               "bounding-rho2, operating-region")
+    cert["required"] = "probabilistic"
     sim_worst = {"method": "optimiser", "sigma": {"links[0].mass": 0.8, "links[1].mass": 1.2},
                  "x0": [0.5, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
                  "max_z_after_T_z": 0.85, "ratio_to_d_z": 0.85 / d_z, "t_entry": 0.0}
