@@ -264,6 +264,85 @@ _DERIVATIVES: dict[str, Callable[..., tuple[Any, Any]]] = {
 }
 
 
+def derivative(text: str, name: str) -> str | None:
+    """d(text)/d(name) as an expression of the same whitelist (None: identically 0).
+
+    Symbolic differentiation of the parsed, whitelisted syntax tree (the string is never
+    evaluated), so that the derivative can be enclosed on intervals
+    (:func:`fjm_verify.interval.enclose`). Where the expression is not differentiable the
+    result dominates every one-sided derivative in magnitude: ``abs`` gives ``sign(u) du``,
+    ``min``/``max`` give ``max(abs(da), abs(db))``; ``sign`` gives 0 (its jumps are values,
+    which callers check as values).
+    """
+    parse(text)  # the whitelist first
+    tree = ast.parse(text.strip(), mode="eval").body
+
+    def g(node: ast.AST) -> str:
+        return "(" + ast.unparse(node) + ")"
+
+    def mul(a: str | None, b: str) -> str | None:
+        return None if a is None else f"({a})*{b}"
+
+    def d(node: ast.AST) -> str | None:
+        if isinstance(node, ast.Constant):
+            return None
+        if isinstance(node, ast.Name):
+            return "1" if node.id == name else None
+        if isinstance(node, ast.UnaryOp):
+            du = d(node.operand)
+            if du is None:
+                return None
+            return f"(-({du}))" if isinstance(node.op, ast.USub) else du
+        if isinstance(node, ast.BinOp):
+            u, v = node.left, node.right
+            du, dv = d(u), d(v)
+            if isinstance(node.op, (ast.Add, ast.Sub)):
+                sign = "+" if isinstance(node.op, ast.Add) else "-"
+                if du is None and dv is None:
+                    return None
+                if dv is None:
+                    return du
+                return f"({du or '0'}){sign}({dv})"
+            if isinstance(node.op, ast.Mult):
+                terms = [t for t in (mul(du, g(v)), mul(dv, g(u))) if t is not None]
+                return "+".join(terms) if terms else None
+            if isinstance(node.op, ast.Div):
+                terms = []
+                if du is not None:
+                    terms.append(f"({du})/{g(v)}")
+                if dv is not None:
+                    terms.append(f"-({g(u)}*({dv}))/({g(v)}**2)")
+                return "".join(terms) if terms else None
+            # power
+            if dv is None:
+                return None if du is None else f"{g(v)}*{g(u)}**({g(v)}-1)*({du})"
+            inner = f"({dv})*log({g(u)})" + (f"+{g(v)}*({du})/{g(u)}" if du else "")
+            return f"{g(u)}**{g(v)}*({inner})"
+        assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+        fn = node.func.id
+        args = node.args
+        if fn in ("min", "max"):
+            da, db = d(args[0]), d(args[1])
+            if da is None and db is None:
+                return None
+            return f"max(abs({da or '0'}), abs({db or '0'}))"
+        du = d(args[0])
+        if du is None or fn == "sign":
+            return None
+        u = g(args[0])
+        outer = {
+            "sin": f"cos({u})", "cos": f"(-sin({u}))", "tan": f"(1/cos({u})**2)",
+            "exp": f"exp({u})", "log": f"(1/{u})", "sqrt": f"(1/(2*sqrt({u})))",
+            "abs": f"sign({u})", "tanh": f"(1-tanh({u})**2)", "atan": f"(1/(1+{u}**2))",
+        }[fn]
+        return f"{outer}*({du})"
+
+    out = d(tree)
+    if out is not None:
+        parse(out)  # the derivative stays inside the whitelist
+    return out
+
+
 def slope(text: str, name: str, env: Mapping[str, Any]) -> Any:
     """d(text)/d(name) at the points of ``env``, exactly (forward-mode differentiation of the
     whitelisted syntax tree, evaluated with numpy; nothing is executed).

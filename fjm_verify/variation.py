@@ -8,7 +8,11 @@ horizon (docs/limits.md):
 - its slope twice, both lower estimates of the largest |dσ/dt|: the difference quotient
   between neighbouring instants, and the exact derivative at every instant
   (:func:`fjm_verify.expr.slope`), which a fast oscillation cannot alias away;
-- between the instants, an interval search for poles, excursions and jumps (:func:`_hunt`).
+- between the instants, an interval search for poles, excursions and jumps (:func:`_hunt`);
+- then a proof that |dσ/dt| <= rate on the whole horizon (:func:`prove_rate`): branch and
+  bound with interval enclosures of the symbolic derivative (:func:`fjm_verify.expr.derivative`)
+  on boxes of t. A declared rate below the proven one is refuted with both numbers; one that
+  cannot be proven within the budget is refused too, since the certificate rests on it.
 """
 
 from __future__ import annotations
@@ -22,6 +26,13 @@ from . import expr, interval, limits
 
 #: Budget of the interval search for what hides between the instants.
 HUNT_BOXES = 200_000
+
+#: Budget of the proof of the rate bound (boxes of t).
+RATE_BOXES = 400_000
+
+#: Relative tolerance of the rate bound, the same as the sampled check's: the proof shows
+#: |dσ/dt| <= rate (1 + RATE_TOLERANCE).
+RATE_TOLERANCE = 1e-3
 
 
 def instants(horizon: float) -> np.ndarray:
@@ -93,7 +104,57 @@ def check(text: str, consts: Mapping[str, float], horizon: float, low: float, hi
         hidden = _hunt(text, consts, t, low, high, rate, tol)
         if hidden:
             out.append(f"{label} {hidden}")
+    if not out and rate is not None:
+        problem = prove_rate(text, consts, horizon, rate, tol)
+        if problem:
+            out.append(f"{label} {problem}")
     return out
+
+
+def prove_rate(text: str, consts: Mapping[str, float], horizon: float, rate: float,
+               tol: float = 0.0) -> str | None:
+    """Prove |dσ/dt| <= rate (1 + RATE_TOLERANCE) + tol on [0, horizon], or say why not.
+
+    The derivative is the symbolic one of the whitelisted tree; its interval enclosure on a
+    box of t bounds |dσ/dt| there (:func:`fjm_verify.interval.branch_and_bound_lower` on
+    rate' - |dσ/dt|). Returns None when proven, else the problem: a point where the slope
+    exceeds the rate (both numbers), or the budget that ran out.
+    """
+    d = expr.derivative(text, "t")
+    if d is None:
+        return None
+    limit = rate * (1.0 + RATE_TOLERANCE) + tol
+    slope_at = expr.parse(d)
+
+    def enclosure(lo: np.ndarray, hi: np.ndarray) -> interval.Interval:
+        a, b = interval.enclose(d, {"t": (lo[:, 0], hi[:, 0]), **consts}, lo.shape[0])
+        big = np.maximum(np.abs(a), np.abs(b))
+        small = np.where((a <= 0) & (b >= 0), 0.0, np.minimum(np.abs(a), np.abs(b)))
+        return limit - big, limit - small
+
+    def value(x: np.ndarray) -> np.ndarray:
+        with np.errstate(all="ignore"):
+            v = np.broadcast_to(np.asarray(slope_at({"t": x[:, 0], **consts}), dtype=float),
+                                x.shape[:1])
+        return limit - np.abs(v)
+
+    def everywhere(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        return np.ones(lo.shape[0], dtype=bool)
+
+    proof = interval.branch_and_bound_lower(
+        enclosure, value, np.array([0.0]), np.array([float(horizon)]), everywhere,
+        lambda x: np.ones(x.shape[0], dtype=bool), max_boxes=RATE_BOXES, max_active=65536)
+    if proof.status == "proven":
+        return None
+    if proof.status == "refuted":
+        assert proof.witness is not None
+        found = limit - proof.value
+        return (f"changes at {found:.6g} per second at t = {float(proof.witness[0]):.9g} s "
+                f"(proven from its derivative), faster than rate {rate:g}")
+    return (f"has a rate bound {rate:g} that could not be proven on [0, {horizon:g}] s within "
+            f"{RATE_BOXES} interval boxes of t (the derivative {d[:60]}"
+            f"{'...' if len(d) > 60 else ''} is too fast or too entangled there): state a "
+            "slightly larger rate, a simpler variation, or a shorter verification.horizon")
 
 
 def _hunt(text: str, consts: Mapping[str, float], t: np.ndarray, low: float, high: float,

@@ -242,3 +242,40 @@ def test_no_eval_or_exec(monkeypatch: pytest.MonkeyPatch) -> None:
     assert e({"x": -4.0, "t": 0.0}) == pytest.approx(4.0, rel=1e-15)
     with pytest.raises(ExpressionError):
         expr.parse(PAYLOAD)
+
+
+# ---- symbolic derivative (the rate proof's) ---------------------------------------------------
+
+_DERIVATIVE_CASES = [
+    "1 + 0.2*sin(t)", "1 + 0.1*sin(400*pi*t)", "t**2/(1 + t)", "exp(-t)*cos(3*t)",
+    "sqrt(1 + t**2)", "atan(t) - tanh(2*t)", "2**t", "t**t", "-(3*t)", "log(2 + t)",
+    "tan(t/10)", "(1 + t)**-2", "1/(2 + sin(t))", "abs(t - 1.5)*3",
+]
+
+
+@pytest.mark.parametrize("text", _DERIVATIVE_CASES)
+def test_symbolic_derivative_matches_finite_differences(text: str) -> None:
+    """expr.derivative is checked against central differences, independently of the
+    forward-mode slope it sits beside."""
+    d = expr.derivative(text, "t")
+    assert d is not None
+    f, df = expr.parse(text), expr.parse(d)
+    t = np.linspace(0.11, 2.93, 97)     # away from the kink of abs at 1.5
+    h = 1e-6
+    fd = (np.asarray(f({"t": t + h})) - np.asarray(f({"t": t - h}))) / (2 * h)
+    assert np.allclose(df({"t": t}), fd, rtol=1e-6, atol=1e-6)
+
+
+def test_derivative_of_what_does_not_depend_on_t_is_none() -> None:
+    assert expr.derivative("3*pi + sin(2)", "t") is None
+    assert expr.derivative("sign(t - 1)", "t") is None   # a jump: a value, checked as one
+
+
+def test_derivative_dominates_at_kinks() -> None:
+    """|d max(a, b)| is bounded by max(|da|, |db|) on both sides of a crossing."""
+    d = expr.derivative("max(sin(t), 2*cos(t))", "t")
+    assert d is not None
+    t = np.linspace(0, 6, 601)
+    bound = np.asarray(expr.parse(d)({"t": t}))
+    exact = np.abs(np.where(np.sin(t) > 2 * np.cos(t), np.cos(t), -2 * np.sin(t)))
+    assert np.all(bound >= exact - 1e-12)

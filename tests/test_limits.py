@@ -129,3 +129,39 @@ def test_a_certificate_over_the_size_limit_is_refused_unread(tmp_path):
         fh.truncate(limits.MAX_CERTIFICATE_BYTES + 1)
     with pytest.raises(BaselineError, match="more than the limit"):
         load_certificate(big)
+
+
+# ---- the proven rate of a time variation --------------------------------------------------------
+
+@pytest.mark.parametrize(("text", "rate", "horizon", "verdict"), [
+    ("1 + 0.2*sin(t)", 0.2, 20.0, None),              # the rate is the exact maximum
+    ("1 + 0.1*sin(400*pi*t)", 126.0, 20.0, None),      # fast, but truly within its rate
+    ("1 + 0.1*sin(400*pi*t)", 0.1, 20.0, "faster"),    # aliases a rate of 0.1 on a grid
+    ("1 + 0.1*tanh(50*(t - 3))", 5.0, 20.0, None),     # a steep step of slope exactly 5
+    ("1 + 0.1*tanh(50*(t - 3))", 4.9, 20.0, "faster"),
+    ("1 + 0.2*sin(t)*cos(t)", 0.2, 1.0e4, None),       # dependency effect over a long horizon
+])
+def test_rate_is_proven_or_refuted_from_the_derivative(text, rate, horizon, verdict) -> None:
+    from fjm_verify import variation
+
+    problem = variation.prove_rate(text, {}, horizon, rate)
+    if verdict is None:
+        assert problem is None
+    else:
+        assert problem is not None and verdict in problem and f"rate {rate:g}" in problem
+
+
+def test_a_wiggle_between_the_instants_is_caught_by_the_proof(monkeypatch) -> None:
+    """A micro-amplitude oscillation (slope up to about 10 per second) in a window of 1e-4 s
+    between two checked instants: its range is tiny, so neither the sampled slopes nor the
+    range search see it; the proof from the derivative does."""
+    from fjm_verify import variation
+
+    t = variation.instants(20.0)
+    mid = float(0.5 * (t[1000] + t[1001]))
+    text = f"1 + 1.0e-6*sin(1.0e7*t)*exp(-(1.0e4*(t - {mid!r}))**2)"
+    problem = variation.check(text, {}, 20.0, 0.8, 1.2, 0.2, "variation")
+    assert problem and "proven from its derivative" in problem[0]
+    assert "faster than rate 0.2" in problem[0]
+    monkeypatch.setattr(variation, "prove_rate", lambda *a, **k: None)
+    assert variation.check(text, {}, 20.0, 0.8, 1.2, 0.2, "variation") == []

@@ -228,7 +228,8 @@ def _check_rows(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
         if not isinstance(chk, Mapping):
             continue
         # schema 2 states the evidence; schema 1 certificates get it from the method
-        ev = str(chk["evidence"]) if isinstance(chk.get("evidence"), str) else \
+        ev = str(chk["evidence"]).replace("not-run", "not run") \
+            if isinstance(chk.get("evidence"), str) else \
             evidence(chk.get("method"), chk.get("estimate"), rests)
         if ev not in EVIDENCE:
             ev = "estimate"
