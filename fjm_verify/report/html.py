@@ -27,7 +27,8 @@ from .figures import RenderedFigure, render_figures
 KNOWN_KEYS = frozenset({
     "schema", "verdict", "reason", "quick", "spec", "coverage", "constants", "checks",
     "repair_nominal", "bounding", "evidence", "evidence_detail", "required", "lyapunov",
-    "synthesis", "gain_search", "simulation", "figures", "repairs", "provenance", "controller", "robot",
+    "synthesis", "gain_search", "simulation", "figures", "repairs", "provenance", "controller",
+    "robot",
 })
 
 #: Printed in the report: what the symbols mean, for a reviewer who has not read the paper.
