@@ -601,7 +601,7 @@ def suggest_nominal(spec: RobotSpec, model: Any, constants: Constants, *, sample
         cfg = configuration_set(spec)
         box = _sigma_box(spec, _d_k_names(spec))
         rng = np.random.default_rng([seed, _stable_hash("repair")])
-        q, sigma = _sample(rng, cfg, box, min(samples, 4000))
+        q, sigma = _sample(rng, cfg, box, min(samples, 2000))
         params = _params(box, sigma)
 
         def worst(x: NDArray[np.float64]) -> float:

@@ -278,15 +278,17 @@ def _drop_timing(tree: Any) -> Any:
 
 
 def initial_radius(spec: RobotSpec, ctrl: RobustController, params: dict[str, float] | None,
-                   *, seed: int = 0) -> tuple[float, list[float], np.ndarray]:
+                   *, seed: int = 0, samples: int = limits.MIN_SAMPLES_BOUNDING
+                   ) -> tuple[float, list[float], np.ndarray]:
     """max ||z(0)|| over the initial box: its vertices, its centre and uniform points.
 
     z(0) = (q0 - q_d, dq0, theta0 - u1, dtheta0 - du1/dt) with the true link acceleration,
     the springs pre-deflected to hold gravity (:func:`~fjm_verify.control.initial_states`).
     ||z|| is convex in the box only where u1 is affine, so the maximum is a sample maximum
-    (probabilistic, with limits.MIN_SAMPLES_BOUNDING uniform points besides the vertices); it
-    is exact for a box that is a single point. Returns the radius, the worst initial state
-    and every z(0) (one row per point).
+    (probabilistic, with ``samples`` uniform points besides the vertices); it
+    is exact for a box that is a single point. ``samples`` uniform points are added to the
+    vertices and the centre. Returns the radius, the worst initial state and every z(0)
+    (one row per point).
     """
     n = spec.n
     init = spec.doc.controller.region.initial
@@ -300,7 +302,7 @@ def initial_radius(spec: RobotSpec, ctrl: RobustController, params: dict[str, fl
     x[1:, vert] = corners * half[vert]
     if free.size:
         rng = np.random.default_rng([seed, 7])
-        extra = np.zeros((limits.MIN_SAMPLES_BOUNDING, 4 * n))
+        extra = np.zeros((samples, 4 * n))
         extra[:, free] = (2 * rng.random((extra.shape[0], free.size)) - 1) * half[free]
         x = np.concatenate([x, extra])
     else:
@@ -400,7 +402,8 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
                             "rho2": chk2.as_dict()}
 
     # ---- condition (54) and the ultimate bound, as specified ------------------------------
-    r0, x0, z0 = initial_radius(spec, ctrl, None, seed=b.seed)
+    r0_points = max(limits.MIN_SAMPLES_BOUNDING, samples_b)
+    r0, x0, z0 = initial_radius(spec, ctrl, None, seed=b.seed, samples=r0_points)
     r0_samples = z0.shape[0]
     say("lyapunov: condition (54) and the ultimate bound for the controller as specified")
     result = lyap.analyse(gains, coupling, layers, r0=r0,
@@ -443,7 +446,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         "operating-region", "the guaranteed ball stays inside the operating set", "(57)",
         d_all <= z_op, d_all if math.isfinite(d_all) else None, z_op, "<=",
         "derived: V0 over the initial box (its vertices, its centre and "
-        f"{limits.MIN_SAMPLES_BOUNDING} uniform points)" if r0_samples > 1 else
+        f"{r0_points} uniform points)" if r0_samples > 1 else
         "derived: the initial set is one point",
         (f"||z(t)|| <= {d_all:.6g} for all t ({how}), "
          f"{'inside' if d_all <= z_op else 'outside'} the operating ball ||z|| <= {z_op:g} on "
@@ -571,8 +574,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
                   f"'{options.require}' (--require); docs/proof.md says what each level means "
                   "and how to raise it")
     else:
-        reason = (f"every assumption and condition holds for the controller as specified "
-                  f"({detail})")
+        reason = "every assumption and condition holds for the controller as specified"
     if not options.simulate:
         reason += " [simulation not run (--no-simulate): the guarantee was not tested]"
     if options.quick:

@@ -274,8 +274,6 @@ def _constant_rows(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
         symbol, meaning = labels.get(name, (name, ""))
         ev = evidence(c.get("method"), c.get("estimate"), True)
         value = num(c.get("value"))
-        if ev == "estimate":
-            value = "≈ " + value
         extra = []
         bracket = c.get("bound")
         if isinstance(bracket, Mapping):
@@ -291,6 +289,8 @@ def _constant_rows(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
                                 else "") + gap_text)
             else:
                 extra.append("not proven: " + str(bracket.get("note") or "no finite bound"))
+        if ev == "estimate":
+            value = "≈ " + value
         if c.get("note"):
             extra.append(str(c["note"]))
         if name == "rho_k":
@@ -710,8 +710,8 @@ def _solver_rows(cert: Mapping[str, Any]) -> list[dict[str, str]]:
 def _decision(cert: Mapping[str, Any], checks: list[dict[str, Any]]) -> dict[str, Any]:
     certified = cert.get("verdict") == "certified"
     failing = [c["id"] for c in checks if not c["holds"]]
-    estimates = [c["id"] for c in checks
-                 if c["evidence"] in ("estimate", "derived", "simulated")]
+    estimates = [c["id"] for c in checks if c["evidence"] in ("estimate", "derived")]
+    probabilistic = [c["id"] for c in checks if c["evidence"] == "probabilistic"]
     if certified:
         line = (f"All {len(checks)} checks hold. The controller as specified meets the "
                 "assumptions and conditions of the guarantee over the region covered below.")
@@ -723,7 +723,7 @@ def _decision(cert: Mapping[str, Any], checks: list[dict[str, Any]]) -> dict[str
         line = ("The certificate is not certified although no check failed: see the reason. "
                 "Do not ship on the strength of this certificate.")
     return {"certified": certified, "line": line, "failing": failing,
-            "estimates": estimates}
+            "estimates": estimates, "probabilistic": probabilistic}
 
 
 def _split_reason(text: str) -> tuple[str, str]:

@@ -59,8 +59,8 @@ def render_table(cert: Certificate, colour: bool = False) -> str:
     """Verdict, constants with witnesses, and one row per check (verdict in colour on a
     terminal that wants it)."""
     head = f"fjm-verify {cert.spec['name']}: {cert.verdict.upper()}"
-    if cert.verdict == "certified" and cert.evidence:
-        head += f" ({cert.evidence})"
+    if cert.verdict == "certified" and cert.evidence_detail:
+        head += f" ({cert.evidence_detail})"
     if colour:
         code = "32" if cert.verdict == "certified" else "31"
         head = f"\033[1;{code}m{head}\033[0m"
