@@ -48,6 +48,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import limits
+from .interval import bisect
 from .interval_model import inertia_enclosure
 from .model import RobotModel
 
@@ -615,14 +616,7 @@ def maximise(bound: BoundFn, value: ValueFn, lower: Array, upper: Array, *, gap:
         sm = smear[take]
         by_width = (phi_ - plo) / scale
         k = np.where(np.any(sm > 0, axis=1), np.argmax(sm, axis=1), np.argmax(by_width, axis=1))
-        rows = np.arange(take.size)
-        mid = 0.5 * (plo[rows, k] + phi_[rows, k])
-        left_hi = phi_.copy()
-        left_hi[rows, k] = mid
-        right_lo = plo.copy()
-        right_lo[rows, k] = mid
-        clo = np.concatenate([plo, right_lo])
-        chi = np.concatenate([left_hi, phi_])
+        clo, chi = bisect(plo, phi_, k)
         cub, ccond, csmear = _clean(*bound(clo, chi))
         boxes += clo.shape[0]
         max_cond = max(max_cond, float(np.max(ccond)))

@@ -329,11 +329,12 @@ def derivative(text: str, name: str) -> str | None:
         du = d(args[0])
         if du is None or fn == "sign":
             return None
-        u = g(args[0])
+        arg = g(args[0])
         outer = {
-            "sin": f"cos({u})", "cos": f"(-sin({u}))", "tan": f"(1/cos({u})**2)",
-            "exp": f"exp({u})", "log": f"(1/{u})", "sqrt": f"(1/(2*sqrt({u})))",
-            "abs": f"sign({u})", "tanh": f"(1-tanh({u})**2)", "atan": f"(1/(1+{u}**2))",
+            "sin": f"cos({arg})", "cos": f"(-sin({arg}))", "tan": f"(1/cos({arg})**2)",
+            "exp": f"exp({arg})", "log": f"(1/{arg})", "sqrt": f"(1/(2*sqrt({arg})))",
+            "abs": f"sign({arg})", "tanh": f"(1-tanh({arg})**2)",
+            "atan": f"(1/(1+{arg}**2))",
         }[fn]
         return f"{outer}*({du})"
 

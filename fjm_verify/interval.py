@@ -274,7 +274,9 @@ def _exact_literal(node: ast.Constant, source: str) -> bool:
     if isinstance(node.value, int):
         return float(node.value) == node.value
     written = ast.get_source_segment(source, node)
-    return written is not None and Decimal(written) == Decimal(node.value)
+    value = node.value
+    return written is not None and isinstance(value, float) and \
+        Decimal(written) == Decimal(value)
 
 
 def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interval:
@@ -341,6 +343,18 @@ def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interv
     lo = np.broadcast_to(np.asarray(lo, dtype=float), (size,)).copy()
     hi = np.broadcast_to(np.asarray(hi, dtype=float), (size,)).copy()
     return np.where(np.isnan(lo), -np.inf, lo), np.where(np.isnan(hi), np.inf, hi)
+
+
+def bisect(lo: Array, hi: Array, axis: NDArray[np.intp]) -> Interval:
+    """Boxes [lo, hi] (B, d) cut in two at the midpoint of side ``axis[b]`` of box b: the
+    lower halves, then the upper halves, (2B, d) each."""
+    rows = np.arange(lo.shape[0])
+    mid = 0.5 * (lo[rows, axis] + hi[rows, axis])
+    hi_left = hi.copy()
+    hi_left[rows, axis] = mid
+    lo_right = lo.copy()
+    lo_right[rows, axis] = mid
+    return np.concatenate([lo, lo_right]), np.concatenate([hi_left, hi])
 
 
 @dataclass(frozen=True)
@@ -412,16 +426,7 @@ def branch_and_bound_lower(enclosure: Callable[[Array, Array], Interval],
         if boxes + 2 * lo.shape[0] > max_boxes or lo.shape[0] > max_active:
             return Proof("undecided", -math.inf, math.inf, boxes, None, math.nan)
         # split each undecided box in two along its widest side
-        width = hi - lo
-        k = np.argmax(width, axis=1)
-        rows = np.arange(lo.shape[0])
-        mid = 0.5 * (lo[rows, k] + hi[rows, k])
-        hi_left = hi.copy()
-        hi_left[rows, k] = mid
-        lo_right = lo.copy()
-        lo_right[rows, k] = mid
-        lo = np.concatenate([lo, lo_right])
-        hi = np.concatenate([hi_left, hi])
+        lo, hi = bisect(lo, hi, np.argmax(hi - lo, axis=1))
     if proven_lo == math.inf:  # every box was outside the set
         proven_lo, proven_hi = 0.0, 0.0
     return Proof("proven", proven_lo, proven_hi, boxes, None, math.nan)
