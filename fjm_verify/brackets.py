@@ -761,6 +761,29 @@ def _max_over_k(spec: Any, lay: Layout, x: Array,
     return out
 
 
+def _trusted_solve(d: Array, k: Array) -> Array:
+    """D^-1 K for a batch, NaN where D is exactly singular in floating point (LAPACK then
+    refuses the whole batch) or its condition number exceeds MAX_CONDITION_D: there the float
+    solve is not an attained value (a value found there must not become the attained end of
+    a bracket), as everywhere else in the tool."""
+    with np.errstate(all="ignore"):
+        cond = np.linalg.cond(d)
+    bad = ~(np.isfinite(cond) & (cond <= limits.MAX_CONDITION_D))
+    safe = np.where(bad[:, None, None], np.eye(d.shape[-1]), d)
+    out = np.asarray(np.linalg.solve(safe, k), dtype=float)
+    out[bad] = np.nan
+    return out
+
+
+def _norm2(x: Array) -> Array:
+    """||X||_2 per matrix, NaN where X is not finite (the SVD refuses NaN)."""
+    out = np.full(x.shape[0], np.nan)
+    ok = np.all(np.isfinite(x), axis=(-2, -1))
+    if np.any(ok):
+        out[ok] = np.linalg.norm(x[ok], ord=2, axis=(-2, -1))
+    return out
+
+
 def prove_max(which: str, spec: Any, model: RobotModel, d_names: Sequence[str],
               estimate: float, *, gap: float, max_boxes: int,
               nominal: Mapping[str, float] | None = None) -> Bracket:
@@ -781,15 +804,15 @@ def prove_max(which: str, spec: Any, model: RobotModel, d_names: Sequence[str],
     def d_inv_k(q: Array, params: dict[str, Array]) -> Array:
         d = model.inertia(q, params)
         k = model.stiffness(params)
-        return np.asarray(np.linalg.solve(d, np.broadcast_to(k, d.shape)))
+        return _trusted_solve(d, np.broadcast_to(k, d.shape))
 
     def beta_value(q: Array, params: dict[str, Array]) -> Array:
-        return np.asarray(np.linalg.norm(d_inv_k(q, params), ord=2, axis=(-2, -1)))
+        return _norm2(d_inv_k(q, params))
 
     def e1_value(q: Array, params: dict[str, Array]) -> Array:
         dbar = model.inertia(q, None)
         e1 = dbar @ d_inv_k(q, params) / kbar[:, None] - np.eye(n)
-        return np.asarray(np.linalg.norm(e1, ord=2, axis=(-2, -1)))
+        return _norm2(e1)
 
     point = beta_value if which == "beta" else e1_value
     box_fn = beta_upper if which == "beta" else e1_upper
