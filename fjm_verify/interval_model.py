@@ -18,6 +18,7 @@ the branch and bound of :mod:`fjm_verify.brackets` relies on.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -25,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .interval import _cos, _out, _sin
+from .interval import SLACK, _cos, _out, _sin
 from .model import RobotModel, _Joint
 
 Array = NDArray[np.float64]
@@ -65,7 +66,13 @@ class I:  # noqa: E742 - the conventional name of an interval in this module
         return I(*_out(np.minimum(a, b), np.maximum(a, b)))
 
     def sin(self) -> I:
-        return I(*_sin((self.lo, self.hi)))
+        # interval._sin finds the crests pi/2 + 2 k pi with the float 2 pi, off by about
+        # 2.4e-16 |k| + an ulp of x: beyond |x| ~ 1e8 a real crest just inside [lo, hi] can
+        # be missed by more than the result's widening covers. Widen the argument by an
+        # absolute amount beyond that error first, as interval._cos does for its shift.
+        err_lo = SLACK * (np.abs(self.lo) + math.pi)
+        err_hi = SLACK * (np.abs(self.hi) + math.pi)
+        return I(*_sin((self.lo - err_lo, self.hi + err_hi)))
 
     def cos(self) -> I:
         return I(*_cos((self.lo, self.hi)))
@@ -165,6 +172,11 @@ def _vscale(v: Vec, s: Any) -> Vec:
 _INERTIA_POS = {"xx": (0, 0), "yy": (1, 1), "zz": (2, 2), "xy": (0, 1), "xz": (0, 2),
                 "yz": (1, 2)}
 
+#: Absolute error allowed for each entry of a joint's RPY rotation matrix (model._rpy_matrix)
+#: against the real matrix of the same angles: 64 u, about twice the bound (cos and sin within
+#: an ulp each, two 3x3 float products).
+_RPY_ERR = 64 * 2.0**-53
+
 
 def inertia_enclosure(model: RobotModel, q: tuple[Array, Array],
                       params: Mapping[str, tuple[Array, Array]],
@@ -204,7 +216,10 @@ def inertia_enclosure(model: RobotModel, q: tuple[Array, Array],
                 g[k] = one_i
         return J(value, g)
 
-    def const(x: float) -> J:
+    def const(x: float, err: float = 0.0) -> J:
+        if err:   # a float within err of the real constant
+            v = np.full(b, float(x))
+            return J(I(*_out(v - err, v + err)), [None] * nd)
         return J(I.const(x, b), [None] * nd)
 
     def par(name: str) -> J:
@@ -229,7 +244,7 @@ def inertia_enclosure(model: RobotModel, q: tuple[Array, Array],
 
 
 def _chain_inertia(joints: Sequence[_Joint], qs: Sequence[J], par: Callable[[str], J],
-                   const: Callable[[float], J]) -> dict[tuple[int, int], J]:
+                   const: Callable[..., J]) -> dict[tuple[int, int], J]:
     """D_kj (k <= j) by the chain computation of fjm_verify.model, on any number type with
     +, -, *, sin and cos."""
     n = len(qs)
@@ -239,9 +254,9 @@ def _chain_inertia(joints: Sequence[_Joint], qs: Sequence[J], par: Callable[[str
     twists: list[tuple[Vec, Vec]] = []
     bodies: list[tuple[J, Vec, Mat]] = []
 
-    def mat_const(m: Mat, c: Array) -> Mat:
+    def mat_const(m: Mat, c: Array, err: float = 0.0) -> Mat:
         # a float matrix the model rounded (rotation, axis cross matrices): widened
-        cc = [[const(float(c[i, j])) for j in range(3)] for i in range(3)]
+        cc = [[const(float(c[i, j]), err) for j in range(3)] for i in range(3)]
         return [[_sum([m[i][k] * cc[k][j] for k in range(3)]) for j in range(3)]
                 for i in range(3)]
 
@@ -266,7 +281,12 @@ def _chain_inertia(joints: Sequence[_Joint], qs: Sequence[J], par: Callable[[str
                                   _vadd(_vscale(y1, -sa), _vscale(z, ca))])
             new_pos = _vadd(_vadd(pos, _vscale(z, dd)), _vscale(x1, par(jt.a_name)))
         else:
-            rj = mat_const(rot, jt.rot)
+            # The RPY matrix Rz Ry Rx is a float product of rounded cosines and sines: each
+            # entry is within 12 u (|Rz| |Ry| |Rx|)_ij <= 34 u of the real one, absolutely (an
+            # entry that cancels, e.g. cy sp sr - sy cr, has no relative accuracy at all).
+            # The identity (no rpy) is exact.
+            exact = bool(np.array_equal(jt.rot, np.eye(3)))
+            rj = mat_const(rot, jt.rot, 0.0 if exact else _RPY_ERR)
             pj = _vadd(pos, _mat_vec(rot, [par(k) for k in jt.xyz_names])) \
                 if jt.xyz_names else pos
             z = _mat_vec(rj, [const(float(jt.axis[k])) for k in range(3)])
