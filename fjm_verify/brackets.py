@@ -510,6 +510,16 @@ def beta_upper(lay: Layout, spec: Any, lo: Array, hi: Array
     return np.where(inv.ok & cinv.ok, out, np.inf), _centre_condition(e), _smear(e)
 
 
+def _kbar_inv_rows(x: IM, inv_kbar: Array) -> IM:
+    """Kbar^-1 X with inv_kbar = fl(1 / kbar): rows() bounds the rounding of the product for
+    the float vector; inv_kbar itself is within u (relative) of 1 / kbar, which moves the
+    product by at most u |diag(inv_kbar) X|, widened here. (Before anything is subtracted:
+    E1 = Kbar^-1 X - I has diagonal entries near 0 where those of Kbar^-1 X are near 1, so a
+    widening relative to E1 would not cover it.)"""
+    t = x.rows(inv_kbar)
+    return IM(t.mid, t.rad + 4 * _U * (np.abs(t.mid) + t.rad))
+
+
 def e1_upper(lay: Layout, spec: Any, lo: Array, hi: Array) -> tuple[Array, Array, Array]:
     """Proven upper bound of max ||Kbar^-1 Dbar D^-1 K - I|| on each box (Dbar: D at the
     nominal parameters), and the condition numbers at the centres: the smaller of the
@@ -528,18 +538,16 @@ def e1_upper(lay: Layout, spec: Any, lo: Array, hi: Array) -> tuple[Array, Array
               for gb, g in zip(_slopes(eb), _slopes(e), strict=True)]
     centre = chain(dbar_c, cinv.y)
     verts, kbar = _stiffness(lay, spec, b)
-    inv_kbar = 1.0 / kbar       # rounded: the rows() scaling widens by an ulp of each entry
+    inv_kbar = 1.0 / kbar       # rounded: _kbar_inv_rows widens for it
     d = e.half.shape[1]
     finite = np.all(np.isfinite(eb.lo) & np.isfinite(eb.hi), axis=(-2, -1))
     out = np.full(b, -np.inf)
     for k in verts:
-        nat = dby.cols(k).rows(inv_kbar) - eye
-        natural = IM(nat.mid, nat.rad + _U * np.abs(nat.mid) * 4).norm()
-        fc = centre.cols(k).rows(inv_kbar) - eye
-        fc = IM(fc.mid, fc.rad + 4 * _U * np.abs(fc.mid))
-        cs = [t.cols(k).rows(inv_kbar) for t in slopes]
+        natural = (_kbar_inv_rows(dby.cols(k), inv_kbar) - eye).norm()
+        fc = _kbar_inv_rows(centre.cols(k), inv_kbar) - eye
+        cs = [_kbar_inv_rows(t.cols(k), inv_kbar) for t in slopes]
         c = np.stack([t.mid for t in cs], axis=1) if d else np.zeros((b, 0, n, n))
-        r = np.stack([t.rad + 4 * _U * np.abs(t.mid) for t in cs], axis=1) if d else c
+        r = np.stack([t.rad for t in cs], axis=1) if d else c
         slope = _affine_norm_max(fc, c, r, e.half, _top(len(verts)))
         out = np.maximum(out, np.minimum(natural, slope))
     return (np.where(inv.ok & cinv.ok & finite, out, np.inf), _centre_condition(e),
