@@ -511,6 +511,16 @@ def beta_upper(lay: Layout, spec: Any, lo: Array, hi: Array
     return np.where(inv.ok & cinv.ok, out, np.inf), _centre_condition(e), _smear(e)
 
 
+def _kbar_inv_rows(x: IM, inv_kbar: Array) -> IM:
+    """Kbar^-1 X with inv_kbar = fl(1 / kbar): rows() bounds the rounding of the product for
+    the float vector; inv_kbar itself is within u (relative) of 1 / kbar, which moves the
+    product by at most u |diag(inv_kbar) X|, widened here. (Before anything is subtracted:
+    E1 = Kbar^-1 X - I has diagonal entries near 0 where those of Kbar^-1 X are near 1, so a
+    widening relative to E1 would not cover it.)"""
+    t = x.rows(inv_kbar)
+    return IM(t.mid, t.rad + 4 * _U * (np.abs(t.mid) + t.rad))
+
+
 def e1_upper(lay: Layout, spec: Any, lo: Array, hi: Array) -> tuple[Array, Array, Array]:
     """Proven upper bound of max ||Kbar^-1 Dbar D^-1 K - I|| on each box (Dbar: D at the
     nominal parameters), and the condition numbers at the centres: the smaller of the
@@ -529,18 +539,16 @@ def e1_upper(lay: Layout, spec: Any, lo: Array, hi: Array) -> tuple[Array, Array
               for gb, g in zip(_slopes(eb), _slopes(e), strict=True)]
     centre = chain(dbar_c, cinv.y)
     verts, kbar = _stiffness(lay, spec, b)
-    inv_kbar = 1.0 / kbar       # rounded: the rows() scaling widens by an ulp of each entry
+    inv_kbar = 1.0 / kbar       # rounded: _kbar_inv_rows widens for it
     d = e.half.shape[1]
     finite = np.all(np.isfinite(eb.lo) & np.isfinite(eb.hi), axis=(-2, -1))
     out = np.full(b, -np.inf)
     for k in verts:
-        nat = dby.cols(k).rows(inv_kbar) - eye
-        natural = IM(nat.mid, nat.rad + _U * np.abs(nat.mid) * 4).norm()
-        fc = centre.cols(k).rows(inv_kbar) - eye
-        fc = IM(fc.mid, fc.rad + 4 * _U * np.abs(fc.mid))
-        cs = [t.cols(k).rows(inv_kbar) for t in slopes]
+        natural = (_kbar_inv_rows(dby.cols(k), inv_kbar) - eye).norm()
+        fc = _kbar_inv_rows(centre.cols(k), inv_kbar) - eye
+        cs = [_kbar_inv_rows(t.cols(k), inv_kbar) for t in slopes]
         c = np.stack([t.mid for t in cs], axis=1) if d else np.zeros((b, 0, n, n))
-        r = np.stack([t.rad + 4 * _U * np.abs(t.mid) for t in cs], axis=1) if d else c
+        r = np.stack([t.rad for t in cs], axis=1) if d else c
         slope = _affine_norm_max(fc, c, r, e.half, _top(len(verts)))
         out = np.maximum(out, np.minimum(natural, slope))
     return (np.where(inv.ok & cinv.ok & finite, out, np.inf), _centre_condition(e),
@@ -755,6 +763,29 @@ def _max_over_k(spec: Any, lay: Layout, x: Array,
     return out
 
 
+def _trusted_solve(d: Array, k: Array) -> Array:
+    """D^-1 K for a batch, NaN where D is exactly singular in floating point (LAPACK then
+    refuses the whole batch) or its condition number exceeds MAX_CONDITION_D: there the float
+    solve is not an attained value (a value found there must not become the attained end of
+    a bracket), as everywhere else in the tool."""
+    with np.errstate(all="ignore"):
+        cond = np.linalg.cond(d)
+    bad = ~(np.isfinite(cond) & (cond <= limits.MAX_CONDITION_D))
+    safe = np.where(bad[:, None, None], np.eye(d.shape[-1]), d)
+    out = np.asarray(np.linalg.solve(safe, k), dtype=float)
+    out[bad] = np.nan
+    return out
+
+
+def _norm2(x: Array) -> Array:
+    """||X||_2 per matrix, NaN where X is not finite (the SVD refuses NaN)."""
+    out = np.full(x.shape[0], np.nan)
+    ok = np.all(np.isfinite(x), axis=(-2, -1))
+    if np.any(ok):
+        out[ok] = np.linalg.norm(x[ok], ord=2, axis=(-2, -1))
+    return out
+
+
 def prove_max(which: str, spec: Any, model: RobotModel, d_names: Sequence[str],
               estimate: float, *, gap: float, max_boxes: int,
               nominal: Mapping[str, float] | None = None) -> Bracket:
@@ -775,15 +806,15 @@ def prove_max(which: str, spec: Any, model: RobotModel, d_names: Sequence[str],
     def d_inv_k(q: Array, params: dict[str, Array]) -> Array:
         d = model.inertia(q, params)
         k = model.stiffness(params)
-        return np.asarray(np.linalg.solve(d, np.broadcast_to(k, d.shape)))
+        return _trusted_solve(d, np.broadcast_to(k, d.shape))
 
     def beta_value(q: Array, params: dict[str, Array]) -> Array:
-        return np.asarray(np.linalg.norm(d_inv_k(q, params), ord=2, axis=(-2, -1)))
+        return _norm2(d_inv_k(q, params))
 
     def e1_value(q: Array, params: dict[str, Array]) -> Array:
         dbar = model.inertia(q, None)
         e1 = dbar @ d_inv_k(q, params) / kbar[:, None] - np.eye(n)
-        return np.asarray(np.linalg.norm(e1, ord=2, axis=(-2, -1)))
+        return _norm2(e1)
 
     point = beta_value if which == "beta" else e1_value
     box_fn = beta_upper if which == "beta" else e1_upper
