@@ -270,15 +270,20 @@ def search_extreme(
     best_s: list[NDArray[np.float64]] = []
     keep = max(starts, 1)
     done = 0
+    undefined = 0
     while done < samples:
         m = min(chunk, samples - done)
         q, sigma = _sample(rng, cfg, box, m)
-        vals = sign * np.asarray(objective(q, _params(box, sigma)), dtype=float)
-        if not np.all(np.isfinite(vals)):
-            bad = int(np.flatnonzero(~np.isfinite(vals))[0])
+        with np.errstate(all="ignore"):
+            vals = sign * np.asarray(objective(q, _params(box, sigma)), dtype=float)
+        bad = np.isnan(vals)   # D singular or beyond MAX_CONDITION_D there: no value
+        undefined += int(np.count_nonzero(bad))
+        vals = np.where(bad, -np.inf, vals)
+        if np.any(np.isinf(vals) & (vals > 0)):
+            i = int(np.flatnonzero(np.isinf(vals) & (vals > 0))[0])
             raise BoundsError(
-                f"{name}: the objective is not finite at q = {q[bad].tolist()}, "
-                f"sigma = {dict(zip(box.names, sigma[bad].tolist(), strict=True))}"
+                f"{name}: the objective is not finite at q = {q[i].tolist()}, "
+                f"sigma = {dict(zip(box.names, sigma[i].tolist(), strict=True))}"
             )
         top = np.argsort(-vals, kind="stable")[:keep]
         best_vals.append(vals[top])
@@ -286,6 +291,13 @@ def search_extreme(
         best_s.append(sigma[top])
         done += m
     vals = np.concatenate(best_vals)
+    if not np.any(np.isfinite(vals)):   # D singular or near-singular at every sample
+        q0, s0 = _sample(np.random.default_rng([seed, _stable_hash(name)]), cfg, box, 1)
+        return ConstantEstimate(
+            name=name, value=math.inf if maximise else -math.inf, method="undefined",
+            estimate=True, witness=_witness(cfg, box, q0[0], s0[0]), samples=samples,
+            seed=seed, note="D is singular or near-singular at every sample: no value",
+            max_condition=math.inf)
     qs = np.concatenate(best_q)
     ss = np.concatenate(best_s)
     order = np.argsort(-vals, kind="stable")[:keep]
@@ -298,7 +310,9 @@ def search_extreme(
 
     def batch(x: NDArray[np.float64]) -> NDArray[np.float64]:
         pp = {nm: x[:, n + k] for k, nm in enumerate(box.names)}
-        return sign * np.asarray(objective(x[:, :n], pp), dtype=float)
+        with np.errstate(all="ignore"):
+            v = sign * np.asarray(objective(x[:, :n], pp), dtype=float)
+        return np.where(np.isnan(v), -1e300, v)
 
     m = min(starts, len(vals))
     if m > 0:
@@ -318,6 +332,7 @@ def search_extreme(
         optimizer_starts=min(starts, len(vals)),
         best_sample=sign * best_sample,
         note=note,
+        max_condition=math.inf if undefined else 1.0,
     )
 
 
@@ -424,13 +439,13 @@ def compute_constants(
                 ) -> NDArray[np.float64]:
         d = model.inertia(q, params)
         k = model.stiffness(params)
-        return np.linalg.solve(d, np.broadcast_to(k, d.shape))
+        return br.trusted_solve(d, np.broadcast_to(k, d.shape))
 
     e1_norm = _e1_norm_fn(spec, model)
 
     def dinvk_norm(q: NDArray[np.float64], params: Mapping[str, NDArray[np.float64]]
                    ) -> NDArray[np.float64]:
-        return np.linalg.norm(d_inv_k(q, params), ord=2, axis=(-2, -1))
+        return br.norm2(d_inv_k(q, params))
 
     link_names = _d_k_names(spec)
     say(f"alpha: min eig D over {samples} samples + {starts} local searches")
@@ -458,7 +473,8 @@ def compute_constants(
         "exact: ||K|| = max_i K_i for diagonal K > 0",
     )
     d_known = inertia_is_known(spec)
-    if boxes > 0:
+    degenerate = not alpha.value > 0 or not math.isfinite(worst_cond[0])
+    if boxes > 0 and not degenerate:
         say(f"alpha: proving the lower bound (branch and bound, at most {boxes} boxes)")
         b_alpha = br.prove_alpha(spec, model, link_names, alpha.value, None, gap=gap,
                                  max_boxes=boxes)
@@ -470,15 +486,18 @@ def compute_constants(
             say(f"rho_E1: proving the upper bound (at most {boxes} boxes)")
             b_e1 = br.prove_max("rho_E1", spec, model, link_names, rho_e1.value, gap=gap,
                                 max_boxes=boxes)
-        cond = max([worst_cond[0]] + [b.max_condition for b in (b_alpha, b_beta, b_e1)
-                                      if b is not None])
+        cond = max([worst_cond[0], alpha.max_condition, beta.max_condition,
+                    rho_e1.max_condition]
+                   + [b.max_condition for b in (b_alpha, b_beta, b_e1) if b is not None])
         alpha = _with_bracket(alpha, b_alpha, cond, b_alpha.upper)
         beta = _with_bracket(beta, b_beta, cond, b_beta.lower)
         rho_e1 = _with_bracket(rho_e1, b_e1, cond, b_e1.lower if b_e1 else rho_e1.value)
     else:
-        alpha = dataclasses.replace(alpha, max_condition=worst_cond[0])
-        beta = dataclasses.replace(beta, max_condition=worst_cond[0])
-        rho_e1 = dataclasses.replace(rho_e1, max_condition=worst_cond[0])
+        worst = max(worst_cond[0], alpha.max_condition, beta.max_condition,
+                    rho_e1.max_condition)
+        alpha = dataclasses.replace(alpha, max_condition=worst)
+        beta = dataclasses.replace(beta, max_condition=worst)
+        rho_e1 = dataclasses.replace(rho_e1, max_condition=worst)
     return Constants(
         alpha=alpha, rho_E1=rho_e1, rho_E1_known_D=rho_known, lambda_E2=lam_e2, k_max=k_max,
         beta=beta, d_known=d_known, configuration=configuration_set(spec),
@@ -490,6 +509,7 @@ def _with_bracket(c: ConstantEstimate, bracket: br.Bracket | None, cond: float,
                   attained: float) -> ConstantEstimate:
     """``c`` with its proven bracket; where the branch and bound found a more extreme
     attained value than the samples, that value and its point become the estimate."""
+    cond = max(cond, c.max_condition)
     if bracket is None:
         return dataclasses.replace(c, max_condition=cond)
     if bracket.witness is not None:
@@ -561,8 +581,8 @@ def _e1_norm_fn(spec: RobotSpec, model: Any, nominal: Mapping[str, float] | None
         d = model.inertia(q, params)
         dbar = model.inertia(q, nominal or None)
         k = model.stiffness(params)
-        e1 = (dbar @ np.linalg.solve(d, np.broadcast_to(k, d.shape))) / kbar[:, None] - eye
-        return np.linalg.norm(e1, ord=2, axis=(-2, -1))
+        e1 = (dbar @ br.trusted_solve(d, np.broadcast_to(k, d.shape))) / kbar[:, None] - eye
+        return br.norm2(e1)
 
     return e1_norm
 

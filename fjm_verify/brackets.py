@@ -205,9 +205,16 @@ def norm_up(a: Array) -> Array:
 def lapack_norm_up(x: Array) -> Array:
     """||X||_2 from the SVD, with the backward-error allowance, never above norm_up(|X|)."""
     n = x.shape[-1]
+    finite = np.all(np.isfinite(x), axis=(-2, -1))
+    s = np.full(x.shape[:-2], np.inf)
     with np.errstate(all="ignore"):
-        s = np.linalg.norm(x, ord=2, axis=(-2, -1)) * (1.0 + 32 * n * _U) + _TINY
-    return np.minimum(s, norm_up(np.abs(x)))
+        try:
+            s[finite] = np.linalg.norm(x[finite], ord=2, axis=(-2, -1)) * (1.0 + 32 * n * _U) \
+                + _TINY
+        except np.linalg.LinAlgError:   # the SVD did not converge: the rigorous bound stands
+            pass
+    with np.errstate(all="ignore"):
+        return np.minimum(s, np.where(finite, norm_up(np.abs(x)), np.inf))
 
 
 @dataclass(frozen=True)
@@ -763,7 +770,7 @@ def _max_over_k(spec: Any, lay: Layout, x: Array,
     return out
 
 
-def _trusted_solve(d: Array, k: Array) -> Array:
+def trusted_solve(d: Array, k: Array) -> Array:
     """D^-1 K for a batch, NaN where D is exactly singular in floating point (LAPACK then
     refuses the whole batch) or its condition number exceeds MAX_CONDITION_D: there the float
     solve is not an attained value (a value found there must not become the attained end of
@@ -777,12 +784,15 @@ def _trusted_solve(d: Array, k: Array) -> Array:
     return out
 
 
-def _norm2(x: Array) -> Array:
+def norm2(x: Array) -> Array:
     """||X||_2 per matrix, NaN where X is not finite (the SVD refuses NaN)."""
     out = np.full(x.shape[0], np.nan)
     ok = np.all(np.isfinite(x), axis=(-2, -1))
     if np.any(ok):
-        out[ok] = np.linalg.norm(x[ok], ord=2, axis=(-2, -1))
+        try:
+            out[ok] = np.linalg.norm(x[ok], ord=2, axis=(-2, -1))
+        except np.linalg.LinAlgError:   # the SVD did not converge: no value there
+            pass
     return out
 
 
@@ -806,15 +816,15 @@ def prove_max(which: str, spec: Any, model: RobotModel, d_names: Sequence[str],
     def d_inv_k(q: Array, params: dict[str, Array]) -> Array:
         d = model.inertia(q, params)
         k = model.stiffness(params)
-        return _trusted_solve(d, np.broadcast_to(k, d.shape))
+        return trusted_solve(d, np.broadcast_to(k, d.shape))
 
     def beta_value(q: Array, params: dict[str, Array]) -> Array:
-        return _norm2(d_inv_k(q, params))
+        return norm2(d_inv_k(q, params))
 
     def e1_value(q: Array, params: dict[str, Array]) -> Array:
         dbar = model.inertia(q, None)
         e1 = dbar @ d_inv_k(q, params) / kbar[:, None] - np.eye(n)
-        return _norm2(e1)
+        return norm2(e1)
 
     point = beta_value if which == "beta" else e1_value
     box_fn = beta_upper if which == "beta" else e1_upper
@@ -853,5 +863,5 @@ def prove_max(which: str, spec: Any, model: RobotModel, d_names: Sequence[str],
 
 
 __all__ = ["IM", "Bracket", "Layout", "Search", "alpha_lower", "beta_upper", "chain",
-           "e1_upper", "lapack_norm_up", "layout", "maximise", "norm_up", "prove_alpha",
-           "prove_max", "relative_gap"]
+           "e1_upper", "lapack_norm_up", "layout", "maximise", "norm2", "norm_up", "prove_alpha",
+           "prove_max", "relative_gap", "trusted_solve"]

@@ -315,7 +315,14 @@ def derivative(text: str, name: str) -> str | None:
                 return "".join(terms) if terms else None
             # power
             if dv is None:
-                return None if du is None else f"{g(v)}*{g(u)}**({g(v)}-1)*({du})"
+                if du is None:
+                    return None
+                if not any(isinstance(x, ast.Name) for x in ast.walk(v)):
+                    # a constant exponent: write k - 1 as one literal, so that an integer
+                    # power stays one for interval evaluation (x**(2-1) would not)
+                    k = float(np.asarray(parse(ast.unparse(v))({}), dtype=float))
+                    return f"{g(v)}*{g(u)}**({k - 1.0!r})*({du})"
+                return f"{g(v)}*{g(u)}**({g(v)}-1)*({du})"
             inner = f"({dv})*log({g(u)})" + (f"+{g(v)}*({du})/{g(u)}" if du else "")
             return f"{g(u)}**{g(v)}*({inner})"
         assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)

@@ -277,18 +277,21 @@ def _drop_timing(tree: Any) -> Any:
     return tree
 
 
-def initial_radius(spec: RobotSpec, ctrl: RobustController, params: dict[str, float] | None,
-                   *, seed: int = 0, samples: int = limits.MIN_SAMPLES_BOUNDING
-                   ) -> tuple[float, list[float], np.ndarray]:
-    """max ||z(0)|| over the initial box: its vertices, its centre and uniform points.
+def initial_radius(spec: RobotSpec, ctrl: RobustController, *, seed: int = 0,
+                   samples: int = limits.MIN_SAMPLES_BOUNDING
+                   ) -> tuple[float, list[float], np.ndarray, dict[str, float]]:
+    """max ||z(0)|| over the initial box and the parameter box.
 
-    z(0) = (q0 - q_d, dq0, theta0 - u1, dtheta0 - du1/dt) with the true link acceleration,
-    the springs pre-deflected to hold gravity (:func:`~fjm_verify.control.initial_states`).
-    ||z|| is convex in the box only where u1 is affine, so the maximum is a sample maximum
-    (probabilistic, with ``samples`` uniform points besides the vertices); it
-    is exact for a box that is a single point. ``samples`` uniform points are added to the
-    vertices and the centre. Returns the radius, the worst initial state and every z(0)
-    (one row per point).
+    z(0) = (q0 - q_d, dq0, theta0 - u1, dtheta0 - du1/dt): u1 is the controller's (nominal
+    model), but du1/dt contains the TRUE link acceleration q''(0) = D^-1 (K (theta - q) - C dq
+    - G) of the true parameters, which is not 0 when the springs, pre-deflected for the
+    nominal model (:func:`~fjm_verify.control.initial_states`), do not hold the true arm. So
+    the points are the vertices and the centre of the initial box, each at every vertex of the
+    parameter box (at most 64, random ones beyond) and at the nominal values, plus ``samples``
+    uniform initial states each with a random parameter point (half uniform in the box, half
+    at a vertex). ||z(0)|| is not convex in either box, so the maximum is a sample maximum
+    (probabilistic). Returns the radius, the worst initial offsets, every z(0) (one row per
+    point) and the parameter values of the worst point.
     """
     n = spec.n
     init = spec.doc.controller.region.initial
@@ -300,19 +303,34 @@ def initial_radius(spec: RobotSpec, ctrl: RobustController, params: dict[str, fl
         if vert.size else np.zeros((1, 0))
     x = np.zeros((corners.shape[0] + 1, 4 * n))
     x[1:, vert] = corners * half[vert]
-    if free.size:
-        rng = np.random.default_rng([seed, 7])
-        extra = np.zeros((samples, 4 * n))
-        extra[:, free] = (2 * rng.random((extra.shape[0], free.size)) - 1) * half[free]
-        x = np.concatenate([x, extra])
+    rng = np.random.default_rng([seed, 7])
+    box = [p for p in spec.uncertain if p.param.max > p.param.min]
+    lo = np.array([p.param.min for p in box], dtype=float)
+    hi = np.array([p.param.max for p in box], dtype=float)
+    nominal = np.array([p.param.nominal for p in box], dtype=float)
+    if len(box) <= 6:
+        pick = np.array(list(itertools.product((0.0, 1.0), repeat=len(box))))
     else:
-        x = x[:1]
-    q, dq, theta, dtheta = initial_states(spec, ctrl.model, x)
+        pick = (rng.random((64, len(box))) < 0.5).astype(float)
+    sig_vertices = np.concatenate([nominal[None, :], lo + pick * (hi - lo)])
+    xs = np.repeat(x, sig_vertices.shape[0], axis=0)
+    sig = np.tile(sig_vertices, (x.shape[0], 1))
+    if free.size or box:
+        extra = np.zeros((samples, 4 * n))
+        extra[:, free] = (2 * rng.random((samples, free.size)) - 1) * half[free]
+        s_uniform = lo + (hi - lo) * rng.random((samples, len(box)))
+        s_vertex = lo + (hi - lo) * (rng.random((samples, len(box))) < 0.5)
+        s_extra = np.where((np.arange(samples) % 2 == 1)[:, None], s_vertex, s_uniform)
+        xs = np.concatenate([xs, extra])
+        sig = np.concatenate([sig, s_extra])
+    params = {p.name: sig[:, k] for k, p in enumerate(box)} or None
+    q, dq, theta, dtheta = initial_states(spec, ctrl.model, xs)
     ddq = link_acceleration(ctrl.model, q, dq, theta, params)
     z = np.concatenate([ctrl.z1(q, dq), ctrl.z2(q, dq, theta, dtheta, ddq)], axis=1)
     norms = np.linalg.norm(z, axis=1)
     k = int(np.argmax(norms))
-    return float(norms[k]), [float(v) for v in x[k]], z
+    return float(norms[k]), [float(v) for v in xs[k]], z, \
+        {p.name: float(sig[k, j]) for j, p in enumerate(box)}
 
 
 def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = None
@@ -328,6 +346,9 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         spec, model, samples=b.constants, starts=b.optimizer_starts, seed=b.seed,
         boxes=spec.doc.verification.brackets.budget(n, options.quick), progress=say)
     checks = assumption_checks(spec, constants)
+    if not constants.alpha.value > 0 or constants.alpha.max_condition == math.inf:
+        # D is singular somewhere on the set: every later stage solves with D
+        return _degenerate(spec, options, b, constants, checks)
     repairs: list[str] = []
     sections: dict[str, Any] = {}
     if not checks[0].holds:
@@ -403,7 +424,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
 
     # ---- condition (54) and the ultimate bound, as specified ------------------------------
     r0_points = max(limits.MIN_SAMPLES_BOUNDING, samples_b)
-    r0, x0, z0 = initial_radius(spec, ctrl, None, seed=b.seed, samples=r0_points)
+    r0, x0, z0, sigma0 = initial_radius(spec, ctrl, seed=b.seed, samples=r0_points)
     r0_samples = z0.shape[0]
     say("lyapunov: condition (54) and the ultimate bound for the controller as specified")
     result = lyap.analyse(gains, coupling, layers, r0=r0,
@@ -414,6 +435,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     sections["lyapunov"] = _drop_timing(result.to_dict())
     sections["lyapunov"]["rho_k_forms"] = rk.as_dict()
     sections["lyapunov"]["initial_state_of_r0"] = x0
+    sections["lyapunov"]["parameters_of_r0"] = sigma0
     cond = result.condition
     verified = result.solver.verified
     definite = bool(min(np.linalg.eigvalsh(sol1.P).min(), np.linalg.eigvalsh(sol2.P).min()) > 0
@@ -440,12 +462,12 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     d_all, how = _uniform_bound(result, z0) if holds54 else (math.inf, "")
     sections["lyapunov"]["uniform_bound"] = {"value": d_all if math.isfinite(d_all) else None,
                                              "rule": how, "r0": r0}
-    ev_r0 = "proven" if r0_samples == 1 else "probabilistic"
+    ev_r0 = "proven" if r0_samples == 1 else "probabilistic"  # one point, no uncertainty
     ev_op = max(ev_r0, ev54, key=lambda e: EVIDENCE_RANK[e])
     checks.append(Check(
         "operating-region", "the guaranteed ball stays inside the operating set", "(57)",
         d_all <= z_op, d_all if math.isfinite(d_all) else None, z_op, "<=",
-        "derived: V0 over the initial box (its vertices, its centre and "
+        "derived: V0 over the initial box x the parameter box (vertices x vertices, and "
         f"{r0_points} uniform points)" if r0_samples > 1 else
         "derived: the initial set is one point",
         (f"||z(t)|| <= {d_all:.6g} for all t ({how}), "
@@ -594,6 +616,41 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         sections=sections,
         repairs=repairs,
     )
+
+
+def _degenerate(spec: RobotSpec, options: RunOptions, b: Budget, constants: Constants,
+                checks: list[Check]) -> Certificate:
+    """The certificate of a robot whose D is singular somewhere on the configuration set x
+    parameter box (Assumption 4 fails at an attained point): every later stage solves with
+    D, so nothing after the assumptions is evaluated, and the certificate says so."""
+    why = ("not evaluated: D(q, sigma) is singular at a point of the configuration set x "
+           "parameter box (Assumption 4 fails there), and this stage solves with D")
+    for cid, title, eq in (("condition-54", "condition (54): gamma3 > 0 at the best tau1",
+                            "(54)"),
+                           ("bounding-rho1", "rho1 dominates the uncertainty", "(17), (19)"),
+                           ("bounding-rho2", "rho2 dominates the uncertainty", "(32), (34)"),
+                           ("operating-region", "the guaranteed ball stays inside the "
+                            "operating set", "(57)")):
+        checks.append(Check(cid, title, eq, False, None, None, "=", "not run", why, "not-run"))
+    failed = [c for c in checks if not c.holds]
+    reason = "fails: " + ", ".join(c.id for c in failed) + " - " + failed[0].message
+    if options.quick:
+        reason = "[quick run: reduced samples] " + reason
+    const = {name: getattr(constants, attr).as_dict() for name, attr in (
+        ("alpha", "alpha"), ("rho_E1", "rho_E1"), ("rho_E1_known_D", "rho_E1_known_D"),
+        ("lambda_E2", "lambda_E2"), ("k_max", "k_max"), ("beta_DinvK", "beta"))}
+    const["d_known"] = constants.d_known
+    return Certificate(
+        verdict="not-certified", reason=reason, evidence=None, evidence_detail="",
+        required=options.require,
+        spec={"path": spec.path, "name": spec.name, "sha256": spec.sha256},
+        constants=const, checks=checks,
+        provenance=provenance(version=__version__, seed=b.seed, command=options.command),
+        quick=options.quick, coverage=coverage(spec, constants, None),
+        repairs=["Assumption 4: D must be positive definite on the whole set: give every link "
+                 "a positive mass and inertia about its joint axes, or restrict the joint "
+                 "ranges and parameter ranges away from the singular point (see the witness "
+                 "of alpha)"])
 
 
 def lambda_min_d_figure(spec: RobotSpec, model: Any, alpha: float, seed: int
@@ -746,7 +803,7 @@ def _uniform_bound(result: lyap.LyapunovResult, z0: np.ndarray) -> tuple[float, 
         joint = math.sqrt(max(v0, float(result.eps_bar) / kappa) / g1)
         if joint < best:
             best, how = joint, "joint certificate: V(t) <= max(V0, eps_bar/kappa)"
-    return best, how + f", V0 = {v0:.6g} (max over the initial-box vertices)"
+    return best, how + f", V0 = {v0:.6g} (max over the initial states and parameters sampled)"
 
 
 def evidence_floor(check: Check, count: int, minimum: int, what: str) -> Check:

@@ -17,6 +17,7 @@ horizon (docs/limits.md):
 
 from __future__ import annotations
 
+import ast
 import math
 from collections.abc import Mapping
 
@@ -72,6 +73,12 @@ def check(text: str, consts: Mapping[str, float], horizon: float, low: float, hi
         How to name the variation in messages.
     """
     e = expr.parse(text)
+    if rate is not None and any(isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+                                and node.func.id == "sign"
+                                for node in ast.walk(ast.parse(text.strip(), mode="eval"))):
+        return [f"{label} uses sign(), which jumps: a time-varying parameter with a rate "
+                "bound must vary continuously (write the step as a steep tanh, whose slope "
+                "the rate then bounds)"]
 
     def at(times: np.ndarray) -> np.ndarray:
         return np.broadcast_to(np.asarray(e({"t": times, **consts}), dtype=float), times.shape)

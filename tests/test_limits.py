@@ -165,3 +165,22 @@ def test_a_wiggle_between_the_instants_is_caught_by_the_proof(monkeypatch) -> No
     assert "faster than rate 0.2" in problem[0]
     monkeypatch.setattr(variation, "prove_rate", lambda *a, **k: None)
     assert variation.check(text, {}, 20.0, 0.8, 1.2, 0.2, "variation") == []
+
+
+def test_integer_powers_of_a_signed_base_are_proven() -> None:
+    """The derivative of sin(t)**2 is written 2*sin(t)**1.0*cos(t): an integer power that
+    interval arithmetic evaluates for a negative base (x**(2-1) would enclose nothing)."""
+    from fjm_verify import variation
+
+    assert variation.prove_rate("1 + 0.1*sin(t)**2", {}, 10.0, 0.1) is None
+    assert variation.prove_rate("1 + 0.001*(t - 5)**2", {}, 10.0, 0.01) is None
+    problem = variation.prove_rate("1 + 0.1*sin(t)**3", {}, 10.0, 0.1)
+    assert problem is not None and "faster than rate 0.1" in problem   # true max 0.1155
+
+
+def test_a_variation_with_sign_is_refused_when_it_has_a_rate() -> None:
+    from fjm_verify import variation
+
+    text = "1 + 0.25*(sign(t - 3.0000123) - sign(t - 3.0000123000001))"
+    problem = variation.check(text, {}, 10.0, 0.9, 1.6, 0.01, "variation")
+    assert problem and "sign()" in problem[0]
