@@ -603,6 +603,20 @@ def compare(
         if row is not None:
             rows.append(row)
 
+    # evidence: a verdict or a check that holds on weaker evidence than before has regressed
+    # (a version-1 baseline states none: nothing to compare)
+    rank = {level: i for i, level in enumerate(EVIDENCE_LEVELS)}
+    pairs = [("evidence", old.get("evidence"), new.get("evidence"))]
+    pairs += [(f"checks.{cid}.evidence", (oc.get(cid) or {}).get("evidence"),
+               (nc.get(cid) or {}).get("evidence"))
+              for cid in order if (nc.get(cid) or {}).get("holds") is True]
+    for metric, oe, ne in pairs:
+        if oe in rank and ne in rank and oe != ne:
+            worse = rank[ne] > rank[oe]
+            rows.append(Change(metric, oe, ne, None, "regressed" if worse else "improved",
+                               f"{metric}: {'weakened' if worse else 'strengthened'} from "
+                               f"{oe} to {ne}"))
+
     metric, path, what = _SIMULATION
     row = _compare_optional(metric, what, _get(old, path), _get(new, path),
                             higher_is_better=False, tol_pct=tol, section="simulation result")

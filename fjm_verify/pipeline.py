@@ -133,7 +133,8 @@ def assumption_checks(spec: RobotSpec, c: Constants) -> list[Check]:
     else:
         holds2, ev2, value2 = True, "probabilistic", rho.value
         eps2 = limits.scenario_eps(rho.samples)
-        why = ("no proof was run (verification.brackets.boxes: 0)" if bracket is None else
+        why = ("no proof was run (verification.brackets.boxes: 0, or none under --quick)"
+               if bracket is None else
                f"the proven bound {rho.sound_max:.6g} is not below the limit "
                f"({bracket.note or 'gap ' + format(bracket.gap, '.3g')})")
         msg2 = (f"rho_E1 = {rho.value:.6g} < {limit2:.6g} ({variant}) on the samples; {why}; "
@@ -155,9 +156,10 @@ def assumption_checks(spec: RobotSpec, c: Constants) -> list[Check]:
     else:
         holds4, ev4, value4 = True, "probabilistic", a.value
         eps4 = limits.scenario_eps(a.samples)
-        msg4 = (f"alpha = {a.value:.6g} > 0 over {where} on the samples; the proven lower "
-                f"bound {a.sound_min:.6g} is not above 0"
-                + (f" ({a.bound.note})" if a.bound and a.bound.note else "") + "; "
+        why4 = ("no proof was run (verification.brackets.boxes: 0)" if a.bound is None else
+                f"the proven lower bound {a.bound.lower:.6g} is not above 0"
+                + (f" ({a.bound.note})" if a.bound.note else ""))
+        msg4 = (f"alpha = {a.value:.6g} > 0 over {where} on the samples; {why4}; "
                 + _sampled(a.samples))
     return [
         Check("assumption-2", "rho_E1 below its limit (Assumption 2)", "(18)", holds2,

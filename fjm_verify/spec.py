@@ -837,7 +837,7 @@ class Brackets(_Model):
     def budget(self, n: int, quick: bool = False) -> int:
         """Boxes per constant for an n-link arm."""
         boxes = self.boxes if self.boxes is not None else (20000 if n <= 3 else 200)
-        return boxes // 4 if quick else boxes
+        return max(1, boxes // 4) if quick and boxes > 0 else boxes
 
 
 class Verification(_Model):

@@ -378,3 +378,18 @@ def test_certificates_the_tool_could_not_have_written_are_refused(base, edit, pa
     edit(bad)
     with pytest.raises(BaselineError, match=pattern):
         compare(base, bad)
+
+
+def test_weaker_evidence_is_a_regression(base):
+    """The same numbers on weaker evidence (proven -> probabilistic) do not pass the gate."""
+    old = make_cert(schema="fjm-verify/certificate/2")
+    new = make_cert(schema="fjm-verify/certificate/2")
+    old["evidence"], new["evidence"] = "proven", "probabilistic"
+    for chk in old["checks"]:
+        chk["evidence"] = "proven"
+    for chk in new["checks"]:
+        chk["evidence"] = "probabilistic"
+    decision = compare(old, new)
+    assert not decision.passed
+    assert any(r.metric == "evidence" for r in decision.regressions)
+    assert compare(new, old).passed   # stronger evidence is an improvement
