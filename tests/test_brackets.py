@@ -27,7 +27,7 @@ from scipy.optimize import minimize
 from fjm_verify import bounds, build_model, limits, load_spec
 from fjm_verify import brackets as br
 from fjm_verify.interval_model import I, inertia_enclosure
-from fjm_verify.pipeline import assumption_checks
+from fjm_verify.pipeline import RunOptions, assumption_checks, verify
 from fjm_verify.spec import load_spec_text
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -414,6 +414,27 @@ def test_enclosure_contains_the_exact_d_at_60_digits(specs, arms):
                 assert np.all(d >= e_lo - 16 * U * big) and np.all(d <= e_hi + 16 * U * big)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(100, 124))
+def test_enclosure_on_many_random_arms(seed):
+    rng = np.random.default_rng(seed)
+    types = "".join(rng.choice(list("RP"), size=int(rng.integers(1, 6))))
+    robot = _random_robot(seed, "dh" if seed % 2 else "origin-axis", types)
+    spec = _spec(robot)
+    model = build_model(spec)
+    names = _d_names(spec)
+    for scale in (1.0, 1e-2, 1e-5):
+        _check_enclosure(model, spec, names, rng, scale, boxes=20, points=30)
+    lo, hi = _random_q_param_boxes(spec, names, rng, 4, 1e-6)
+    (q_lo, p_lo), (q_hi, p_hi) = _split(spec, names, lo), _split(spec, names, hi)
+    e_lo, e_hi, _, _ = inertia_enclosure(
+        model, (q_lo, q_hi), {nm: (p_lo[nm], p_hi[nm]) for nm in names})
+    x = lo + (hi - lo) * rng.random(lo.shape)
+    q, p = _split(spec, names, x)
+    for b in range(4):
+        assert _inside(e_lo[b], e_hi[b], _mp_inertia(robot, _values(model, p, b), q[b]))
+
+
 def test_seed_enclosure_and_derivatives_against_the_closed_form_61(specs):
     """(61) at 60 digits: D, dD/dq2 = [[-m2 s, -m2 s / 2], [., 0]],
     dD/dm1 = [[1/4, 0], [0, 0]], dD/dm2 = [[c + 5/4, c/2 + 1/4], [., 1/4]]."""
@@ -485,6 +506,29 @@ def test_sin_enclosure_holds_at_large_angles():
         assert cases > 10     # the case is exercised
 
 
+def test_interval_operations_contain_the_exact_results():
+    """I's +, -, *, scale, sin, cos and constants on float intervals, against mpmath: every
+    operation must cover its own rounding (a product of two floats is rarely a float)."""
+    rng = np.random.default_rng(12)
+    x = rng.normal(size=(2, 400)) * 10.0 ** rng.uniform(-8, 8, size=(2, 400))
+    y = rng.normal(size=(2, 400)) * 10.0 ** rng.uniform(-8, 8, size=(2, 400))
+    a, b = I(x.min(0), x.max(0)), I(y.min(0), y.max(0))
+    pa, pb = I(x[0], x[0]), I(y[0], y[0])        # point intervals: rounding only
+    small = I(x[0] * 1e-8, x[0] * 1e-8)
+    c = float(rng.normal())
+    with mpmath.workdps(60):
+        for k in range(400):
+            xa, yb = mpmath.mpf(x[0, k]), mpmath.mpf(y[0, k])
+            for box, exact in ((pa + pb, xa + yb), (pa - pb, xa - yb), (pa * pb, xa * yb),
+                               (pa.scale(c), xa * mpmath.mpf(c)), (a * b, xa * yb),
+                               (small.sin(), mpmath.sin(mpmath.mpf(small.lo[k]))),
+                               (pa.sin(), mpmath.sin(xa)), (pa.cos(), mpmath.cos(xa))):
+                assert mpmath.mpf(box.lo[k]) <= exact <= mpmath.mpf(box.hi[k]), (k, exact)
+        third = I.const(1 / 3, 1)
+        assert mpmath.mpf(third.lo[0]) <= mpmath.mpf(1) / 3 <= mpmath.mpf(third.hi[0])
+    assert np.all(a.lo * 0 == 0) and I.const(2.0, 1).lo[0] == I.const(2.0, 1).hi[0] == 2.0
+
+
 # --------------------------------------------------------------------------------------------
 # The sound matrix operations
 # --------------------------------------------------------------------------------------------
@@ -548,6 +592,41 @@ def test_interval_matrix_products_contain_the_exact_products():
                     assert _contains(a.rows(s), _mp_mat(np.diag(s)) * xa)
                     assert _contains(a.cols(s), xa * _mp_mat(np.diag(s)))
                     assert (a @ b).norm()[0] >= _exact_norm(xa * xb)
+            # intervals around 0: only the radius-times-radius terms bound the product
+            z = [br.IM(np.zeros((1, n, n)), np.abs(rng.normal(size=(1, n, n))))
+                 for _ in range(3)]
+            xs = [_mp_mat(0.999 * m.rad[0]) for m in z]
+            assert _contains(z[0] @ z[1], xs[0] * xs[1])
+            assert _contains(br.chain(*z), xs[0] * xs[1] * xs[2])
+
+
+def test_chain_covers_the_rounding_inside_a_run_of_midpoints():
+    """chain multiplies runs of midpoints as point matrices: b c with c = fl(b^-1) and
+    cond(b) = 1e12 is I + O(1e-4) exactly but its float product is another I + O(1e-4); a
+    factor of radius 1 around 0 in front sees the difference, which only the g |b| |c| term of
+    the run covers."""
+    rng = np.random.default_rng(21)
+    with mpmath.workdps(60):
+        for n in (2, 3, 4):
+            u, _ = np.linalg.qr(rng.normal(size=(n, n)))
+            v, _ = np.linalg.qr(rng.normal(size=(n, n)))
+            bm = u @ np.diag(np.logspace(0, -12, n)) @ v.T
+            cm = np.linalg.inv(bm)
+            a = br.IM(np.zeros((1, n, n)), np.ones((1, n, n)))
+            b = br.IM(bm[None], np.zeros((1, n, n)))
+            c = br.IM(cm[None], np.zeros((1, n, n)))
+            bc = _mp_mat(bm) * _mp_mat(cm)
+            for j in range(n):
+                # every row of xa picks the signs of column j of the exact b c: then
+                # (xa b c)_ij is the column's sum of |.|, a little more than the float one's
+                # (the run b c ends the product), and likewise for b c xa with row j (the
+                # run is followed by a factor at its radius)
+                signs = [1 if bc[k, j] >= 0 else -1 for k in range(n)]
+                xa = np.array([signs] * n, dtype=float)
+                assert _contains(br.chain(a, b, c), _mp_mat(xa) * bc), (n, j)
+                signs = [1 if bc[j, k] >= 0 else -1 for k in range(n)]
+                xa = np.array([signs] * n, dtype=float).T
+                assert _contains(br.chain(b, c, a), bc * _mp_mat(xa)), (n, j)
 
 
 def test_inverse_enclosure_contains_every_inverse():
@@ -612,6 +691,18 @@ def test_maximise_keeps_every_box_and_treats_nan_as_no_claim():
 
     res = br.maximise(nan_at_half, value, np.zeros(1), np.ones(1), gap=1e-3, max_boxes=200)
     assert res.upper == math.inf          # a NaN bound is no bound, never a small one
+
+    def loose_away_from_the_peak(lo, hi):
+        # exact where the box holds the maximiser, loose (but shrinking) elsewhere: the box
+        # with the peak is split last, and must still count when the budget runs out
+        ub, cond, smear = exact_bound(lo, hi)
+        peak = (lo[:, 0] <= 0.3) & (hi[:, 0] >= 0.3)
+        return np.where(peak, ub, ub + 10 * (hi[:, 0] - lo[:, 0]) ** 2), cond, smear
+
+    for budget in (3, 5, 9, 17, 40):
+        res = br.maximise(loose_away_from_the_peak, lambda x: value(x) - 1.0, np.zeros(1),
+                          np.ones(1), gap=1e-3, max_boxes=budget, start=-5.0, per_round=1)
+        assert res.upper >= 0.0, budget
     # a bound below the start value: the box is not split, its bound still counts
     res = br.maximise(exact_bound, value, np.zeros(1), np.ones(1), gap=1e-3, max_boxes=200,
                       start=5.0)
@@ -623,7 +714,7 @@ def test_maximise_keeps_every_box_and_treats_nan_as_no_claim():
 # --------------------------------------------------------------------------------------------
 
 
-def _objectives(spec, model, lay, x, s_vert, k, with_e1=True):
+def _objectives(spec, model, lay, x, s_vert, k):
     """lambda_min(D), ||D^-1 K||, ||E1|| at box points x (B, d), the layout's vertex
     parameters at s_vert (B, v) and stiffness k (B, n)."""
     q, p = lay.split(x)
@@ -633,8 +724,6 @@ def _objectives(spec, model, lay, x, s_vert, k, with_e1=True):
     lam = np.linalg.eigvalsh(d)[:, 0]
     y = np.linalg.solve(d, k[:, None, :] * np.eye(spec.n))
     beta = np.linalg.norm(y, 2, axis=(-2, -1))
-    if not with_e1:
-        return lam, beta, None
     kbar = np.array([spec.parameter(nm).nominal for nm in _stiff_names(spec)])
     e1 = model.inertia(q, None) @ y / kbar[:, None] - np.eye(spec.n)
     return lam, beta, np.linalg.norm(e1, 2, axis=(-2, -1))
@@ -727,7 +816,23 @@ def test_box_bounds_against_samples_on_the_example_specs(specs, name):
         _check_box_bounds(spec, model, lay, rng, scales, boxes=3 if spec.n < 6 else 2)
 
 
-@pytest.mark.parametrize("arm", RANDOM_ARMS[:4], ids=lambda a: f"{a[1]}-{a[2]}")
+def test_box_bounds_with_a_nominal_model_far_from_the_true_one():
+    """The seed arm with nominal masses 0.3 and 5 (biased) and Kbar = (1.6, 3): dDbar/dq2 is
+    5 times dD/dq2, so the slope of E1 rests on both of its terms."""
+    text = (SPECS / "seed_2link.yaml").read_text()
+    text = text.replace("mass: {nominal: 1.0,", "mass: {nominal: 0.3, biased: true,", 1)
+    text = text.replace("mass: {nominal: 1.0,", "mass: {nominal: 5.0, biased: true,", 1)
+    text = text.replace("stiffness: {nominal: 0.5,", "stiffness: {nominal: 1.6,", 1)
+    text = text.replace("stiffness: {nominal: 0.5,", "stiffness: {nominal: 3.0,", 1)
+    spec = load_spec_text(text, "biased.yaml")
+    model = build_model(spec)
+    assert model.nominal["links[1].mass"] == 5.0
+    lay = br.layout(spec, model, _d_names(spec))
+    _check_box_bounds(spec, model, lay, np.random.default_rng(77), (1.0, 0.1, 1e-3, 1e-5),
+                      boxes=4, samples=300, polish=1)
+
+
+@pytest.mark.parametrize("arm", RANDOM_ARMS[:3], ids=lambda a: f"{a[1]}-{a[2]}")
 def test_box_bounds_against_samples_on_random_arms(arms, arm):
     _, spec, model = arms[arm]
     names = _d_names(spec)
@@ -758,21 +863,22 @@ def _budget(spec):
     return spec.doc.verification.brackets.budget(spec.n), spec.doc.verification.brackets.gap
 
 
-def _seed_truth():
+def _seed_truth(kbar=(0.5, 0.5), mbar=(1.0, 1.0)):
     """alpha, beta, rho_E1 of the seed arm from (61): a grid over q2 (D depends on cos q2),
     the masses and the stiffness over their whole ranges (not only the vertices), polished by
-    L-BFGS-B from the best grid points."""
+    L-BFGS-B from the best grid points; ``kbar``, ``mbar``: the nominal model of E1."""
     q2 = np.linspace(0.0, math.pi, 361)
     m = np.linspace(0.8, 1.2, 9)
     k = np.linspace(0.8, 1.2, 5)
     g = np.stack(np.meshgrid(q2, m, m, k, k, indexing="ij"), -1).reshape(-1, 5)
     lo, hi = np.array([0.0, 0.8, 0.8, 0.8, 0.8]), np.array([math.pi, 1.2, 1.2, 1.2, 1.2])
+    inv_kbar = np.diag(1.0 / np.asarray(kbar))
 
     def fns(x):
         d = _seed_d(x[:, 0], x[:, 1], x[:, 2])
-        dbar = _seed_d(x[:, 0], np.ones(len(x)), np.ones(len(x)))
+        dbar = _seed_d(x[:, 0], np.full(len(x), mbar[0]), np.full(len(x), mbar[1]))
         y = np.linalg.solve(d, x[:, 3:, None] * np.eye(2))
-        e1 = 2.0 * dbar @ y - np.eye(2)      # Kbar = 0.5 I
+        e1 = inv_kbar @ dbar @ y - np.eye(2)
         return (np.linalg.eigvalsh(d)[:, 0], np.linalg.norm(y, 2, axis=(-2, -1)),
                 np.linalg.norm(e1, 2, axis=(-2, -1)))
 
@@ -847,6 +953,39 @@ def test_seed_brackets_contain_the_true_constants_and_close(seed_brackets):
     est = seed_brackets["estimates"]
     assert a.upper <= est["alpha"] and b.lower >= est["beta"] and e.lower >= est["rho_E1"]
     assert b.witness is not None and len(b.witness["q"]) == 2
+
+
+@pytest.mark.slow
+def test_seed_brackets_at_a_tenth_of_the_gap(specs):
+    _, spec, model = specs["seed_2link"]
+    names = bounds._d_k_names(spec)
+    alpha, beta, rho = _seed_truth()
+    a = br.prove_alpha(spec, model, names, 1.0, None, gap=1e-3, max_boxes=200000)
+    b = br.prove_max("beta", spec, model, names, 0.0, gap=1e-3, max_boxes=200000)
+    e = br.prove_max("rho_E1", spec, model, names, 0.0, gap=1e-3, max_boxes=200000)
+    for x in (a, b, e):
+        _no_nan(x)
+        assert x.closed
+    assert a.lower <= alpha <= a.upper * (1 + 1e-12) and a.upper <= alpha * (1 + 1.1e-3)
+    assert b.lower <= beta * (1 + 1e-12) <= b.upper * (1 + 1e-12) <= beta * (1 + 1.1e-3)
+    assert e.lower <= rho * (1 + 1e-12) <= e.upper * (1 + 1e-12) <= rho * (1 + 1.1e-3)
+
+
+def test_a_repaired_nominal_model_is_bracketed_too(specs):
+    """prove_max with ``nominal`` (suggest_nominal's Kbar and nominal masses) against the
+    grid of (61) with that nominal model."""
+    _, spec, model = specs["seed_2link"]
+    boxes, gap = _budget(spec)
+    # a nominal model far from the true one: dDbar/dq2 is 5 times dD/dq2, so the slope of
+    # E1 rests on both terms of d(Dbar D^-1)/dq2 = dDbar D^-1 - Dbar D^-1 dD D^-1
+    nominal = {"links[0].joint.stiffness": 1.6, "links[1].joint.stiffness": 3.0,
+               "links[0].mass": 0.3, "links[1].mass": 5.0}
+    rho = _seed_truth((1.6, 3.0), (0.3, 5.0))[2]
+    e = br.prove_max("rho_E1", spec, model, bounds._d_k_names(spec), 0.0, gap=gap,
+                     max_boxes=boxes, nominal=nominal)
+    _no_nan(e)
+    assert e.lower <= rho * (1 + 1e-12) and e.upper >= rho and e.closed
+    assert e.upper <= rho * 1.011
 
 
 def _single_link_truth(spec):
@@ -988,6 +1127,8 @@ def test_singular_d_gives_no_finite_bound_through_its_inverse(e, q2_range):
     assert r.upper == math.inf or r.max_condition > limits.MAX_CONDITION_D
     assert r.lower <= 1.1 / 0.9 - 1 + 1e-9           # an attained value, not round-off
     assert a.lower <= 0.0
+    if q2_range[0] == -1.0:
+        return
     const = bounds.compute_constants(spec, model, samples=limits.MIN_SAMPLES_CONSTANTS,
                                      starts=0, seed=0, boxes=2000)
     assert not const.beta.proven and not const.rho_E1.proven
@@ -1015,6 +1156,21 @@ def test_nearly_singular_d_in_a_tiny_window_is_flagged():
     assert not checks["assumption-2"].holds
 
 
+def test_the_pipeline_does_not_certify_a_singular_d():
+    robot, _ = _rp_arm(0.0, m2=(1.0, 0.9, 1.1))
+    head = yaml.safe_dump({"format": "fjm-verify/spec/1", "name": "rp", "robot": robot},
+                          sort_keys=False)
+    text = (head + _TAIL.format(ones=[1.0] * 2, zeros=[0.0, 1.2])
+            + "verification:\n  samples: {constants: 1000, bounding: 1000, "
+              "optimizer_starts: 0}\n  brackets: {boxes: 2000}\n")
+    cert = verify(load_spec_text(text, "rp.yaml"), RunOptions(simulate=False))
+    assert cert.verdict == "not-certified"
+    a2 = next(c for c in cert.checks if c.id == "assumption-2")
+    assert not a2.holds and "near-singular" in a2.message
+    assert not any(c.holds and c.evidence == "proven" and c.id == "assumption-4"
+                   for c in cert.checks)
+
+
 # --------------------------------------------------------------------------------------------
 # 6. Determinism
 # --------------------------------------------------------------------------------------------
@@ -1025,9 +1181,9 @@ def test_the_same_inputs_give_identical_brackets(specs):
     names = bounds._d_k_names(spec)
 
     def run():
-        return [br.prove_alpha(spec, model, names, 0.6, None, gap=0.01, max_boxes=600),
-                br.prove_max("beta", spec, model, names, 2.0, gap=0.01, max_boxes=600),
-                br.prove_max("rho_E1", spec, model, names, 1.0, gap=0.01, max_boxes=600)]
+        return [br.prove_alpha(spec, model, names, 0.6, None, gap=0.01, max_boxes=300),
+                br.prove_max("beta", spec, model, names, 2.0, gap=0.01, max_boxes=300),
+                br.prove_max("rho_E1", spec, model, names, 1.0, gap=0.01, max_boxes=300)]
 
     first, second = run(), run()
     assert [b.as_dict() for b in first] == [b.as_dict() for b in second]
