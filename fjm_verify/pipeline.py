@@ -348,7 +348,8 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         spec, model, samples=b.constants, starts=b.optimizer_starts, seed=b.seed,
         boxes=spec.doc.verification.brackets.budget(n, options.quick), progress=say)
     checks = assumption_checks(spec, constants)
-    if not constants.alpha.value > 0 or constants.alpha.max_condition == math.inf:
+    if not constants.alpha.value > 0 or \
+            constants.alpha.max_condition > limits.MAX_CONDITION_D:
         # D is singular somewhere on the set: every later stage solves with D
         return _degenerate(spec, options, b, constants, checks)
     repairs: list[str] = []
@@ -622,11 +623,18 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
 
 def _degenerate(spec: RobotSpec, options: RunOptions, b: Budget, constants: Constants,
                 checks: list[Check]) -> Certificate:
-    """The certificate of a robot whose D is singular somewhere on the configuration set x
-    parameter box (Assumption 4 fails at an attained point): every later stage solves with
-    D, so nothing after the assumptions is evaluated, and the certificate says so."""
-    why = ("not evaluated: D(q, sigma) is singular at a point of the configuration set x "
-           "parameter box (Assumption 4 fails there), and this stage solves with D")
+    """The certificate of a robot whose D is singular or near-singular somewhere on the
+    configuration set x parameter box (Assumption 4 fails or cannot be decided there): every
+    later stage solves with D, so nothing after the assumptions is evaluated, and the
+    certificate says so."""
+    why = ("not evaluated: D(q, sigma) is singular or near-singular (condition number "
+           f"{constants.alpha.max_condition:.3g} > {limits.MAX_CONDITION_D:.0e}) at a point of "
+           "the configuration set x parameter box, and this stage solves with D")
+    singular = _near_singular(constants)
+    if singular is not None:   # Assumption 4 cannot rest on a lambda_min below round-off
+        checks = [dataclasses.replace(c, holds=False, evidence="proven",
+                                      message=f"alpha is not decided: {singular}")
+                  if c.id == "assumption-4" and c.holds else c for c in checks]
     for cid, title, eq in (("condition-54", "condition (54): gamma3 > 0 at the best tau1",
                             "(54)"),
                            ("bounding-rho1", "rho1 dominates the uncertainty", "(17), (19)"),
