@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 import yaml
 from scipy.optimize import minimize
+from test_model import _CONTROLLER_TAIL
 
 from fjm_verify import bounds, build_model, limits, load_spec
 from fjm_verify import brackets as br
@@ -35,19 +36,7 @@ SPECS = ROOT / "specs"
 SPEC_NAMES = ("seed_2link", "single_link", "single_link_ct", "puma560")
 U = 2.0**-53
 
-_TAIL = """
-controller:
-  L11: {ones}
-  L21: {ones}
-  L12: {ones}
-  L22: {ones}
-  eps1: 1.0
-  eps2: 1.0
-  Q1: identity
-  Q2: identity
-  setpoint: {zeros}
-  region: {{operating: {{z_radius: 1.0}}}}
-"""
+_TAIL = _CONTROLLER_TAIL   # the same minimal controller as the model tests
 
 
 # --------------------------------------------------------------------------------------------
