@@ -13,18 +13,19 @@ of (q, sigma) (docs/proof.md):
    * alpha (a minimum): Weyl's inequality, lambda_min(D) >= lambda_min(Dm) - ||R||, with
      ||D - Dm||_2 <= rho(R) <= ||R||_inf (R is symmetric and non-negative);
    * beta and rho_E1 (maxima, through D^-1): with M = Dm^-1 computed in floating point and
-     delta >= ||I - M D|| over the box (from the computed residual, its rounding and |M| R),
-     ||D^-1 - M|| <= ||M|| delta / (1 - delta) (a Neumann series); then the triangle
-     inequality on the product that forms the constant.
+     |I - M D| <= Fr entrywise over the box (the computed residual, its rounding and |M| R),
+     D^-1 = sum_k (I - M D)^k M, so |D^-1 - M| <= (Fr + ||Fr||_inf^2 / (1 - ||Fr||_inf) J) |M|
+     when ||Fr||_inf < 1/2 (J: all ones); then midpoint-radius products and, where tighter,
+     the slope form (docs/proof.md).
 3. **Structure used exactly**: D does not depend on q1 (moving the first joint moves every
    body rigidly about or along an axis fixed in the base); K enters ||D^-1 K|| and
    ||E1|| affinely, so their maxima over the stiffness box lie at its vertices, which are
    enumerated; D is affine in the masses and inertia tensors (for fixed centres of mass and
    geometry), so lambda_min(D), concave in them, has its minimum at their vertices.
-4. **Branch and bound**: the box with the largest bound is split along its widest side
-   (relative to the set) until the bound is within the target gap of the best value found
-   (box centres and the sampled estimate) or the box budget is spent; the bracket states
-   the gap reached.
+4. **Branch and bound**: the box with the largest bound is split along the direction in
+   which D moves most (maximal smear) until the bound is within the target gap of the best
+   value found (box centres and the sampled estimate) or the box budget is spent; the
+   bracket states the gap reached.
 
 Floating-point linear algebra: matrix products are bounded with the classical
 gamma_k = k u / (1 - k u) (u = 2^-53) error bound; eigenvalues and 2-norms from LAPACK
