@@ -711,7 +711,7 @@ def _decision(cert: Mapping[str, Any], checks: list[dict[str, Any]]) -> dict[str
     certified = cert.get("verdict") == "certified"
     failing = [c["id"] for c in checks if not c["holds"]]
     estimates = [c["id"] for c in checks if c["evidence"] in ("estimate", "derived")]
-    probabilistic = [c["id"] for c in checks if c["evidence"] == "probabilistic"]
+    probabilistic = [c["id"] for c in checks if c["evidence"] == "probabilistic" and c["holds"]]
     if certified:
         line = (f"All {len(checks)} checks hold. The controller as specified meets the "
                 "assumptions and conditions of the guarantee over the region covered below.")
