@@ -116,7 +116,7 @@ def assumption_checks(spec: RobotSpec, c: Constants) -> list[Check]:
                else f"D uncertain: E1 = Kbar^-1 Dbar D^-1 K - I, limit 1/sqrt({n})")
     singular = None if c.d_known else _near_singular(c)
     bracket = rho.bound
-    eps2 = eps4 = None
+    eps2 = None
     if singular is not None:
         holds2, ev2, value2 = False, "proven", rho.value
         msg2 = f"rho_E1 is not decided: {singular}"
@@ -146,13 +146,18 @@ def assumption_checks(spec: RobotSpec, c: Constants) -> list[Check]:
             "too small relative to the true one")
     a = c.alpha
     where = "; ".join(c.configuration.describe())
-    if a.proven and a.sound_min > 0.0:
-        holds4, ev4, value4 = True, "proven", a.sound_min
-        msg4 = (f"alpha >= {a.sound_min:.6g} > 0 over {where}; proven bound "
-                f"({a.bound.boxes if a.bound else 0} boxes), attained {a.value:.6g}")
-    elif a.value <= 0.0:
+    eps4 = None
+    if a.value <= 0.0:
         holds4, ev4, value4 = False, "proven", a.value
         msg4 = f"alpha = {a.value:.6g}: D is not positive definite at the witness"
+    elif _near_singular(c) is not None:   # a lambda_min below its round-off decides nothing
+        holds4, ev4, value4 = False, "proven", a.value
+        msg4 = f"alpha is not decided: {_near_singular(c)}"
+    elif a.proven and a.sound_min > 0.0:
+        assert a.bound is not None
+        holds4, ev4, value4 = True, "proven", a.sound_min
+        msg4 = (f"alpha >= {a.sound_min:.6g} > 0 over {where}; proven bound "
+                f"({a.bound.boxes} boxes), attained {a.value:.6g}")
     else:
         holds4, ev4, value4 = True, "probabilistic", a.value
         eps4 = limits.scenario_eps(a.samples)
@@ -350,7 +355,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     checks = assumption_checks(spec, constants)
     if not constants.alpha.value > 0 or \
             constants.alpha.max_condition > limits.MAX_CONDITION_D:
-        # D is singular somewhere on the set: every later stage solves with D
+        # D is singular or near-singular somewhere on the set: every later stage solves with D
         return _degenerate(spec, options, b, constants, checks)
     repairs: list[str] = []
     sections: dict[str, Any] = {}
@@ -446,13 +451,11 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     # a margin inside its round-off bound neither certifies nor fails: exit 3 unless another
     # check already fails (then the verdict does not depend on it)
     undecided54 = cond.status == "undecided" and verified and definite
-    singular = _near_singular(constants) if not rk.estimate or constants.beta.bound else None
-    holds54 = bool(cond.holds and verified and definite) and singular is None
+    holds54 = bool(cond.holds and verified and definite)
     msg54 = cond.explanation + ("" if verified else "; the independent re-check failed") + (
         "" if definite else f"; P1, P2 are not numerically positive definite (smallest "
         f"eigenvalue {result.gamma1:.3g}, largest {result.gamma2:.3g}): the gains spread the "
-        "Lyapunov solution beyond floating point, so no bound rests on it") + (
-        f"; rho_k rests on max ||D^-1 K||, and {singular}" if singular else "")
+        "Lyapunov solution beyond floating point, so no bound rests on it")
     ev54 = "proven" if not rk.estimate else "probabilistic"
     checks.append(Check("condition-54", "condition (54): gamma3 > 0 at the best tau1", "(54)",
                         holds54, float(cond.gamma3), 0.0, ">", "closed form + numpy re-check",
@@ -630,11 +633,6 @@ def _degenerate(spec: RobotSpec, options: RunOptions, b: Budget, constants: Cons
     why = ("not evaluated: D(q, sigma) is singular or near-singular (condition number "
            f"{constants.alpha.max_condition:.3g} > {limits.MAX_CONDITION_D:.0e}) at a point of "
            "the configuration set x parameter box, and this stage solves with D")
-    singular = _near_singular(constants)
-    if singular is not None:   # Assumption 4 cannot rest on a lambda_min below round-off
-        checks = [dataclasses.replace(c, holds=False, evidence="proven",
-                                      message=f"alpha is not decided: {singular}")
-                  if c.id == "assumption-4" and c.holds else c for c in checks]
     for cid, title, eq in (("condition-54", "condition (54): gamma3 > 0 at the best tau1",
                             "(54)"),
                            ("bounding-rho1", "rho1 dominates the uncertainty", "(17), (19)"),
