@@ -375,7 +375,6 @@ def _verify(spec: Any, out: Path, o: _Outputs, old: Any, seed: int | None, quick
     from . import gate
     from .pipeline import RunOptions, verify
     from .report import bundle, github, junit, markdown
-    from .report.certificate import dumps, to_jsonable
     from .report.github import colour_enabled
     from .report.table import render_table
 
@@ -385,9 +384,9 @@ def _verify(spec: Any, out: Path, o: _Outputs, old: Any, seed: int | None, quick
                                          simulate=simulate, require=o.require), progress=say)
     finally:
         say.done()
-    data = to_jsonable(cert.as_dict())
+    data = json.loads(cert.to_json())   # interim: the reporters still read the JSON document
     # every format is rendered in memory first; the set is written all at once, or not at all
-    files = {bundle.FILES["json"]: dumps(cert).encode("utf-8")}
+    files = {bundle.FILES["json"]: cert.to_json().encode("utf-8")}
     if {"html", "pdf"} & set(o.formats):
         from .report.html import render_html
 

@@ -32,7 +32,8 @@ from .control import (
 )
 from .errors import FjmError
 from .model import build_model
-from .report.certificate import Certificate, Check, provenance
+from .results import Certificate, Check, Provenance
+from .results import check as make_check
 from .spec import RobotSpec
 
 Progress = Callable[[str], None]
@@ -167,11 +168,11 @@ def assumption_checks(spec: RobotSpec, c: Constants) -> list[Check]:
         msg4 = (f"alpha = {a.value:.6g} > 0 over {where} on the samples; {why4}; "
                 + _sampled(a.samples))
     return [
-        Check("assumption-2", "rho_E1 below its limit (Assumption 2)", "(18)", holds2,
+        make_check("assumption-2", "rho_E1 below its limit (Assumption 2)", "(18)", holds2,
               value2, limit2, "<", rho.method, msg2, ev2, eps2),
-        Check("assumption-3", "lambda_E2 above -1 (Assumption 3)", "(33)", holds3,
+        make_check("assumption-3", "lambda_E2 above -1 (Assumption 3)", "(33)", holds3,
               lam.value, -1.0, ">", lam.method, msg3, "proven"),
-        Check("assumption-4", "D(q, sigma) >= alpha I with alpha > 0 (Assumption 4)", "(38)",
+        make_check("assumption-4", "D(q, sigma) >= alpha I with alpha > 0 (Assumption 4)", "(38)",
               holds4, value4, 0.0, ">", a.method, msg4, ev4, eps4),
     ]
 
@@ -272,16 +273,6 @@ def _lyapunov(a: np.ndarray, q: np.ndarray | None, p: np.ndarray | None, tag: st
         return lyap.solve_lyapunov(a, q, tag)
     assert p is not None
     return lyap.lyapunov_from_p(a, p, tag)
-
-
-def _drop_timing(tree: Any) -> Any:
-    """Remove wall-time fields: the certificate must not depend on machine speed."""
-    if isinstance(tree, dict):
-        return {k: _drop_timing(v) for k, v in tree.items()
-                if k not in ("solve_time", "elapsed", "time", "wall", "wall_s")}
-    if isinstance(tree, list):
-        return [_drop_timing(v) for v in tree]
-    return tree
 
 
 def initial_radius(spec: RobotSpec, ctrl: RobustController, *, seed: int = 0,
@@ -440,7 +431,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
                           P1=sol1.P if q1 is None else None,
                           Q2=sol2.Q if q2 is not None else None,
                           P2=sol2.P if q2 is None else None)
-    sections["lyapunov"] = _drop_timing(result.to_dict())
+    sections["lyapunov"] = result.to_dict()
     sections["lyapunov"]["rho_k_forms"] = rk.as_dict()
     sections["lyapunov"]["initial_state_of_r0"] = x0
     sections["lyapunov"]["parameters_of_r0"] = sigma0
@@ -457,7 +448,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         f"eigenvalue {result.gamma1:.3g}, largest {result.gamma2:.3g}): the gains spread the "
         "Lyapunov solution beyond floating point, so no bound rests on it")
     ev54 = "proven" if not rk.estimate else "probabilistic"
-    checks.append(Check("condition-54", "condition (54): gamma3 > 0 at the best tau1", "(54)",
+    checks.append(make_check("condition-54", "condition (54): gamma3 > 0 at the best tau1", "(54)",
                         holds54, float(cond.gamma3), 0.0, ">", "closed form + numpy re-check",
                         msg54, ev54,
                         limits.scenario_eps(constants.beta.samples)
@@ -470,7 +461,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
                                              "rule": how, "r0": r0}
     ev_r0 = "proven" if r0_samples == 1 else "probabilistic"  # one point, no uncertainty
     ev_op = max(ev_r0, ev54, key=lambda e: EVIDENCE_RANK[e])
-    checks.append(Check(
+    checks.append(make_check(
         "operating-region", "the guaranteed ball stays inside the operating set", "(57)",
         d_all <= z_op, d_all if math.isfinite(d_all) else None, z_op, "<=",
         "derived: V0 over the initial box x the parameter box (vertices x vertices, and "
@@ -484,7 +475,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         limits.scenario_eps(r0_samples) if ev_op == "probabilistic" else None))
 
     measured = ctl.link_acceleration == "measured"
-    checks.append(Check(
+    checks.append(make_check(
         "information-model", "the controller has what the theorem assumes", "(11), (31)",
         measured, None, None, "=", "by construction",
         "the controller uses the measured link acceleration in du1/dt, as the analysis "
@@ -507,7 +498,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         try:
             with _quiet_numpy():
                 synth = lyap.synthesise(gains, coupling, layers, budget_p, r0=r0)
-            sections["synthesis"] = _drop_timing(synth.to_dict())
+            sections["synthesis"] = synth.to_dict()
         except FjmError as exc:
             sections["synthesis"] = {"status": "failed", "message": str(exc)}
         say("gain search: diagonal L11, L21, L12, L22 under the spec's pole budget")
@@ -516,14 +507,14 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
                 gs = lyap.search_gains(gains, coupling, layers, budget_p, seed=b.seed,
                                        max_evals=60 if options.quick else 150,
                                        time_limit=math.inf, r0=r0)
-            sections["gain_search"] = _drop_timing({
+            sections["gain_search"] = {
                 "gains": gs.gains.to_dict(), "improvement": gs.improvement,
                 "objective": gs.objective, "evaluations": gs.evaluations,
                 "starts": gs.starts, "seed": gs.seed, "stopped_by": gs.stopped_by,
                 "design": gs.design.to_dict(),
                 "note": "the Lyapunov part only: rho1 and rho2 depend on the gains and must "
                         "be re-derived before a searched design is certified",
-            })
+            }
         except FjmError as exc:
             sections["gain_search"] = {"status": "failed", "message": str(exc)}
     if not holds54:
@@ -603,25 +594,23 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
                   "and how to raise it")
     else:
         reason = "every assumption and condition holds for the controller as specified"
-    if not options.simulate:
-        reason += " [simulation not run (--no-simulate): the guarantee was not tested]"
-    if options.quick:
-        reason = "[quick run: reduced samples] " + reason
-    return Certificate(
+    return Certificate.model_validate(dict(
         verdict=verdict,
         reason=reason,
         evidence=level,
         evidence_detail=detail,
         required=options.require,
+        quick=options.quick,
+        simulation_skipped=not options.simulate,
         spec={"path": spec.path, "name": spec.name, "sha256": spec.sha256},
+        coverage=coverage(spec, constants, chk1.samples),
         constants=const,
         checks=checks,
-        provenance=provenance(version=__version__, seed=b.seed, command=options.command),
-        quick=options.quick,
-        coverage=coverage(spec, constants, chk1.samples),
-        sections=sections,
+        **sections,
         repairs=repairs,
-    )
+        provenance=Provenance.collect(version=__version__, seed=b.seed,
+                                      command=options.command),
+    ))
 
 
 def _degenerate(spec: RobotSpec, options: RunOptions, b: Budget, constants: Constants,
@@ -639,26 +628,25 @@ def _degenerate(spec: RobotSpec, options: RunOptions, b: Budget, constants: Cons
                            ("bounding-rho2", "rho2 dominates the uncertainty", "(32), (34)"),
                            ("operating-region", "the guaranteed ball stays inside the "
                             "operating set", "(57)")):
-        checks.append(Check(cid, title, eq, False, None, None, "=", "not run", why, "not-run"))
+        checks.append(make_check(cid, title, eq, False, None, None, "=", "not run", why, "not-run"))
     failed = [c for c in checks if not c.holds]
     reason = "fails: " + ", ".join(c.id for c in failed) + " - " + failed[0].message
-    if options.quick:
-        reason = "[quick run: reduced samples] " + reason
     const = {name: getattr(constants, attr).as_dict() for name, attr in (
         ("alpha", "alpha"), ("rho_E1", "rho_E1"), ("rho_E1_known_D", "rho_E1_known_D"),
         ("lambda_E2", "lambda_E2"), ("k_max", "k_max"), ("beta_DinvK", "beta"))}
     const["d_known"] = constants.d_known
-    return Certificate(
+    return Certificate.model_validate(dict(
         verdict="not-certified", reason=reason, evidence=None, evidence_detail="",
-        required=options.require,
+        required=options.require, quick=options.quick,
+        simulation_skipped=not options.simulate,
         spec={"path": spec.path, "name": spec.name, "sha256": spec.sha256},
-        constants=const, checks=checks,
-        provenance=provenance(version=__version__, seed=b.seed, command=options.command),
-        quick=options.quick, coverage=coverage(spec, constants, None),
+        coverage=coverage(spec, constants, None), constants=const, checks=checks,
         repairs=["Assumption 4: D must be positive definite on the whole set: give every link "
                  "a positive mass and inertia about its joint axes, or restrict the joint "
                  "ranges and parameter ranges away from the singular point (see the witness "
-                 "of alpha)"])
+                 "of alpha)"],
+        provenance=Provenance.collect(version=__version__, seed=b.seed,
+                                      command=options.command)))
 
 
 def lambda_min_d_figure(spec: RobotSpec, model: Any, alpha: float, seed: int
@@ -776,12 +764,12 @@ def _simulation(spec: RobotSpec, model: Any, ctrl: RobustController,
             variants.append({"structure": "computed-torque+robust", **cmp2.as_dict()})
         except FjmError as exc:
             say(f"computed-torque variant of the comparison skipped: {exc}")
-    section = _drop_timing(sim.simulation_section(found, comparison))
+    section = sim.simulation_section(found, comparison)
     if variants:
-        section["baseline_variants"] = _drop_timing(variants)
-    figs = _drop_timing(sim.figures(found, comparison))
+        section["baseline_variants"] = variants
+    figs = sim.figures(found, comparison)
     c = sim.uub_check(found)
-    check = Check(c["id"], c["title"], c["equation"], c["holds"], c["value"], c["limit"],
+    check = make_check(c["id"], c["title"], c["equation"], c["holds"], c["value"], c["limit"],
                   c["relation"], c["method"], c["message"], "simulated")
     return section, figs, check
 
@@ -822,9 +810,9 @@ def evidence_floor(check: Check, count: int, minimum: int, what: str) -> Check:
     """
     if count >= minimum or not check.holds:
         return check
-    return dataclasses.replace(check, holds=False, message=(
+    return check.model_copy(update=dict(holds=False, message=(
         f"too few samples to hold: {count} {what}, fewer than the minimum {minimum} "
-        f"(docs/limits.md; raise verification.samples); what was found: {check.message}"))
+        f"(docs/limits.md; raise verification.samples); what was found: {check.message}")))
 
 
 def _bounding_check(cid: str, eq: str, chk: BoundCheck) -> Check:
@@ -834,6 +822,6 @@ def _bounding_check(cid: str, eq: str, chk: BoundCheck) -> Check:
         ev, eps = "probabilistic", limits.scenario_eps(chk.samples)
     else:
         ev, eps = ("not-run" if chk.method == "not run" else "estimate"), None
-    return Check(cid, f"{chk.name} dominates the uncertainty ({chk.source})", eq, chk.holds,
+    return make_check(cid, f"{chk.name} dominates the uncertainty ({chk.source})", eq, chk.holds,
                  chk.ratio if math.isfinite(chk.ratio) else None, 1.0, "<=", chk.method,
                  chk.message, ev, eps)

@@ -6,14 +6,14 @@ from pathlib import Path
 
 from fjm_verify import limits
 from fjm_verify.pipeline import RunOptions, evidence_floor, verify
-from fjm_verify.report.certificate import Check
+from fjm_verify.results import Check, check
 from fjm_verify.spec import load_spec_text
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def _check(holds: bool = True) -> Check:
-    return Check("assumption-4", "alpha > 0", "(38)", holds, 0.3, 0.0, ">", "sampled", "found")
+    return check("assumption-4", "alpha > 0", "(38)", holds, 0.3, 0.0, ">", "sampled", "found")
 
 
 def test_a_check_on_too_few_samples_cannot_hold():
@@ -45,8 +45,8 @@ def test_ten_samples_do_not_certify_what_twenty_thousand_do():
     cert = verify(unproven, RunOptions(simulate=False))
     failed = {c.id for c in cert.checks if not c.holds}
     assert {"assumption-2", "assumption-4", "bounding-rho1", "bounding-rho2"} <= failed
-    bound = cert.coverage["scenario_bound"]
-    assert bound["constants"]["samples"] == 10 and bound["constants"]["eps"] > 1
+    bound = cert.coverage.scenario_bound
+    assert bound.constants.samples == 10 and bound.constants.eps > 1
 
 
 def test_gains_beyond_floating_point_do_not_certify_nor_crash():
@@ -56,4 +56,4 @@ def test_gains_beyond_floating_point_do_not_certify_nor_crash():
     cert = verify(load_spec_text(text, "stiff.yaml"), RunOptions(simulate=False))
     c54 = next(c for c in cert.checks if c.id == "condition-54")
     assert not c54.holds and "not numerically positive definite" in c54.message
-    assert cert.sections["synthesis"]["status"] == "not run"
+    assert cert.synthesis is not None and cert.synthesis.status == "not run"

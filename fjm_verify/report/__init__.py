@@ -1,1 +1,66 @@
-"""Report stage: certificate data -> JSON, HTML, PDF, JUnit, markdown (templates only render)."""
+"""Reporters: every output format of a certificate, each reading one
+:class:`~fjm_verify.results.Certificate` through the same interface.
+
+A reporter is a function ``render(cert, context) -> str | bytes``; :data:`REPORTERS` maps each
+format name to its module's ``render``. Modules are imported only when their format is asked
+for (WeasyPrint and matplotlib are slow to import).
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
+
+if TYPE_CHECKING:
+    from ..gate import GateDecision
+    from ..results import Certificate
+
+
+@dataclass(frozen=True)
+class ReportContext:
+    """What a reporter may need besides the certificate."""
+
+    decision: GateDecision | None = None
+    """The gate's comparison with a baseline (--baseline), if any."""
+    spec_path: str = ""
+    """The spec file as the user named it (annotations point at it)."""
+    colour: bool = False
+    """Whether the terminal wants colour (the table)."""
+    html: str | None = None
+    """The HTML already rendered for this certificate (the PDF lays it out)."""
+    progress: Callable[[str], None] | None = None
+    """Where long reporters say what they are doing."""
+
+
+class Reporter(Protocol):
+    """The one interface of every output format."""
+
+    def __call__(self, cert: Certificate, context: ReportContext) -> str | bytes: ...
+
+
+#: format name -> module whose ``render`` produces it
+_MODULES = {
+    "json": "json_report",
+    "html": "html",
+    "pdf": "pdf",
+    "table": "table",
+    "junit": "junit",
+    "markdown": "markdown",
+    "annotations": "github",
+}
+
+FORMATS = tuple(_MODULES)
+
+
+def reporter(name: str) -> Reporter:
+    """The ``render`` function of format ``name`` (one of :data:`FORMATS`)."""
+    module = importlib.import_module(f"{__name__}.{_MODULES[name]}")
+    render: Reporter = module.render
+    return render
+
+
+def render(name: str, cert: Certificate, context: ReportContext | None = None) -> str | bytes:
+    """Render ``cert`` in format ``name``."""
+    return reporter(name)(cert, context or ReportContext())

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from .certificate import Certificate
+from ..results import Bracket, Certificate, Constant, RhoK, Witness
 
 
 def _fmt(x: Any) -> str:
@@ -20,28 +20,25 @@ def _fmt(x: Any) -> str:
     return str(x)
 
 
-def _witness(w: Any) -> str:
-    if not isinstance(w, dict):
+def _witness(w: Witness | dict[str, Witness]) -> str:
+    if not isinstance(w, Witness):
         return "-"
     parts = []
-    if w.get("q") is not None:
-        parts.append("q=(" + ", ".join(f"{v:.4g}" for v in w["q"]) + ")")
-    sigma = w.get("sigma") or {}
-    if sigma:
-        parts.append(", ".join(f"{k}={v:.4g}" for k, v in sigma.items()))
+    if w.q is not None:
+        parts.append("q=(" + ", ".join(f"{v:.4g}" for v in w.q) + ")")
+    if w.sigma:
+        parts.append(", ".join(f"{k}={v:.4g}" for k, v in w.sigma.items()))
     return "; ".join(parts) or "-"
 
 
-def _bracket(b: Any) -> str:
+def _bracket(b: Bracket | None) -> str:
     """[lower, upper] (gap) of a proven bracket, '-' when none was attempted."""
-    if not isinstance(b, dict):
+    if b is None:
         return "-"
-    lo, hi = b.get("lower"), b.get("upper")
-    gap = b.get("gap")
-    text = f"[{_fmt(lo)}, {_fmt(hi)}]"
-    if isinstance(gap, float) and math.isfinite(gap) and b.get("boxes"):
-        text += f" gap {gap:.2g}"
-    elif b.get("boxes"):
+    text = f"[{_fmt(b.lower)}, {_fmt(b.upper)}]"
+    if b.gap is not None and math.isfinite(b.gap) and b.boxes:
+        text += f" gap {b.gap:.2g}"
+    elif b.boxes:
         text += " not closed"
     return text
 
@@ -58,20 +55,21 @@ def _grid(headers: list[str], rows: list[list[str]]) -> list[str]:
 def render_table(cert: Certificate, colour: bool = False) -> str:
     """Verdict, constants with witnesses, and one row per check (verdict in colour on a
     terminal that wants it)."""
-    head = f"fjm-verify {cert.spec['name']}: {cert.verdict.upper()}"
+    head = f"fjm-verify {cert.spec.name}: {cert.verdict.upper()}"
     if cert.verdict == "certified" and cert.evidence_detail:
         head += f" ({cert.evidence_detail})"
     if colour:
         code = "32" if cert.verdict == "certified" else "31"
         head = f"\033[1;{code}m{head}\033[0m"
-    lines = [head, f"  {cert.reason}", ""]
+    lines = [head, f"  {cert.reason_line()}", ""]
     rows = []
-    for name, c in cert.constants.items():
-        if not isinstance(c, dict):
+    for name, c in cert.constants:
+        if not isinstance(c, Constant | RhoK):
             continue
-        kind = c["method"] + (" (estimate)" if c.get("estimate") else "")
-        rows.append([name, _fmt(c["value"]), _bracket(c.get("bound")), kind,
-                     str(c.get("samples", "")), _witness(c.get("witness"))])
+        kind = c.method + (" (estimate)" if c.estimate else "")
+        rows.append([name, _fmt(c.value),
+                     _bracket(c.bound) if isinstance(c, Constant) else "-", kind,
+                     str(c.samples), _witness(c.witness)])
     lines += _grid(["constant", "value", "proven bracket", "method", "samples", "witness"], rows)
     lines.append("")
     rows = [[c.id, c.equation, _fmt(c.value), f"{c.relation} {_fmt(c.limit)}", _fmt(c.margin),
