@@ -145,6 +145,25 @@ class Constants:
         """Limit of Assumption 2: 1/sqrt(n), or 1 when D is known (E1 diagonal)."""
         return 1.0 if self.d_known else 1.0 / math.sqrt(n)
 
+    @property
+    def degenerate(self) -> bool:
+        """D is singular or near-singular somewhere on the configuration set x parameter box
+        (alpha <= 0 or condition number > limits.MAX_CONDITION_D): no stage that solves with
+        D can be trusted there."""
+        return not self.alpha.value > 0 or self.alpha.max_condition > limits.MAX_CONDITION_D
+
+    def c1(self, n: int) -> float:
+        """c1 of (17): 1 - ||E1||-bound, with the proven upper end of rho_E1 where proven
+        (D known: rho_E1 itself; D uncertain: sqrt(n) rho_E1, the bound on the norm of the
+        n coupled rows)."""
+        return 1.0 - (self.rho_E1_known_D.sound_max if self.d_known
+                      else math.sqrt(n) * self.rho_E1_applicable.sound_max)
+
+    @property
+    def c2(self) -> float:
+        """c2 of (32): 1 + lambda_E2 (exact over the box)."""
+        return 1.0 + self.lambda_E2.value
+
 
 @dataclass(frozen=True)
 class RhoK:

@@ -27,8 +27,9 @@ from test_model import _CONTROLLER_TAIL
 
 from fjm_verify import bounds, build_model, limits, load_spec
 from fjm_verify import brackets as br
+from fjm_verify.checks import assumption_checks
 from fjm_verify.interval_model import I, inertia_enclosure
-from fjm_verify.pipeline import RunOptions, assumption_checks, verify
+from fjm_verify.pipeline import RunOptions, verify
 from fjm_verify.spec import load_spec_text
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from fjm_verify import limits
-from fjm_verify.pipeline import RunOptions, evidence_floor, verify
+from fjm_verify.checks import evidence_floor
+from fjm_verify.pipeline import RunOptions, verify
 from fjm_verify.results import Check, check
 from fjm_verify.spec import load_spec_text
 

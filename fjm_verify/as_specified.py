@@ -1,0 +1,125 @@
+"""The controller as specified: the Lyapunov equations (25), (37) of the spec's gains, its
+boundary layers, and the coupling bound (47) built from the proven ends of the constants."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import lyapunov as lyap
+from .bounds import Constants, RhoK, rho_k
+from .spec import RobotSpec
+
+
+@dataclass(frozen=True)
+class SpecifiedDesign:
+    """The Lyapunov side of the spec's controller, before any bounding function."""
+
+    gains: lyap.Gains
+    """L11, L21, L12, L22 of the spec."""
+    lyap1: lyap.LyapunovSolution
+    """(25): A1, P1, Q1."""
+    lyap2: lyap.LyapunovSolution
+    """(37): A2, P2, Q2."""
+    q_given: tuple[bool, bool]
+    """Whether the spec gives Q1 (else P1), Q2 (else P2)."""
+    layers: lyap.BoundaryLayers
+    """eps1, eps2 and lambda_E2."""
+    rho_k: RhoK
+    """rho_k of (47) for P1, both forms."""
+    coupling: lyap.CouplingBound
+    """The constants of the coupling bound the analysis uses."""
+
+    @property
+    def definite(self) -> bool:
+        """Whether P1 and P2 are numerically positive definite (else no bound rests on
+        them, and they give no gain budget)."""
+        return bool(min(np.linalg.eigvalsh(self.lyap1.P).min(),
+                        np.linalg.eigvalsh(self.lyap2.P).min()) > 0)
+
+    def analyse(self, r0: float) -> lyap.LyapunovResult:
+        """Condition (54), the ultimate bound and the reaching time from radius ``r0``."""
+        q1, q2 = self.q_given
+        return lyap.analyse(self.gains, self.coupling, self.layers, r0=r0,
+                            Q1=self.lyap1.Q if q1 else None, P1=None if q1 else self.lyap1.P,
+                            Q2=self.lyap2.Q if q2 else None, P2=None if q2 else self.lyap2.P)
+
+
+def specified_design(spec: RobotSpec, constants: Constants, samples: int, seed: int
+                     ) -> SpecifiedDesign:
+    """The design of the spec's controller section.
+
+    Parameters
+    ----------
+    spec
+        The validated spec.
+    constants
+        The assumption constants (their proven ends are used where proven).
+    samples, seed
+        The constants' sample count and seed, named in the coupling bound's method when
+        max ||D^-1 K|| is not proven.
+    """
+    n = spec.n
+    ctl = spec.doc.controller
+    gains = lyap.Gains(tuple(ctl.L11), tuple(ctl.L21), tuple(ctl.L12), tuple(ctl.L22))
+    q1, q2 = _matrix(ctl.Q1, n), _matrix(ctl.Q2, n)
+    sol1 = _lyapunov(gains.A1(), q1, _matrix(ctl.P1, n), "1")
+    sol2 = _lyapunov(gains.A2(), q2, _matrix(ctl.P2, n), "2")
+    if constants.beta.proven and constants.beta.bound is not None:
+        est = (f"proven bound of max ||D^-1 K|| (branch and bound, "
+               f"{constants.beta.bound.boxes} boxes)")
+    else:
+        est = f"sampled/optimised, {samples} points, seed {seed}"
+    # the proven ends where proven; beta widened by the rounding of ||P1 [0; I]||
+    alpha_used = constants.alpha.sound_min if constants.alpha.sound_min > 0 else \
+        constants.alpha.value
+    coupling = lyap.CouplingBound(
+        "tight", k_max=constants.k_max.sound_max, alpha=alpha_used,
+        beta=constants.beta.sound_max * (1.0 + 128 * n * 2.0**-53), method=est)
+    return SpecifiedDesign(
+        gains=gains, lyap1=sol1, lyap2=sol2, q_given=(q1 is not None, q2 is not None),
+        layers=lyap.BoundaryLayers(ctl.eps1, ctl.eps2, constants.lambda_E2.value),
+        rho_k=rho_k(constants, sol1.P), coupling=coupling)
+
+
+def _matrix(raw: Any, n: int) -> np.ndarray | None:
+    """A spec matrix field (identity, diagonal list or full) as an array."""
+    if raw is None:
+        return None
+    if raw == "identity":
+        return np.eye(2 * n)
+    a = np.asarray(raw, dtype=float)
+    return np.diag(a) if a.ndim == 1 else a
+
+
+def _lyapunov(a: np.ndarray, q: np.ndarray | None, p: np.ndarray | None, tag: str
+              ) -> lyap.LyapunovSolution:
+    """(25)/(37) from the spec's Q (or its P: the validated spec gives exactly one)."""
+    if q is not None:
+        return lyap.solve_lyapunov(a, q, tag)
+    assert p is not None
+    return lyap.lyapunov_from_p(a, p, tag)
+
+
+def uniform_bound(result: lyap.LyapunovResult, z0: np.ndarray) -> tuple[float, str]:
+    """sup_t ||z(t)|| from the initial states: V never exceeds max(V(z0), its ultimate level).
+
+    Young (55): V̇ < 0 outside ||z|| <= R_z, so V(t) <= max(V0, γ2 R_z²); joint certificate:
+    V̇ <= −κ V + ε̄, so V(t) <= max(V0, ε̄/κ). Then ||z||² <= V/γ1. The smaller is reported.
+    """
+    n2 = z0.shape[1] // 2
+    p1, p2 = result.P1, result.P2
+    v0 = float(np.max(np.einsum("bi,ij,bj->b", z0[:, :n2], p1, z0[:, :n2])
+                      + np.einsum("bi,ij,bj->b", z0[:, n2:], p2, z0[:, n2:])))
+    g1 = float(result.gamma1)
+    young = math.sqrt(max(v0, float(result.gamma2) * float(result.R_z) ** 2) / g1)
+    best, how = young, "Young (55): V(t) <= max(V0, gamma2 R_z^2)"
+    kappa = float(result.joint.rate) if result.joint.holds else 0.0
+    if kappa > 0:
+        joint = math.sqrt(max(v0, float(result.eps_bar) / kappa) / g1)
+        if joint < best:
+            best, how = joint, "joint certificate: V(t) <= max(V0, eps_bar/kappa)"
+    return best, how + f", V0 = {v0:.6g} (max over the initial states and parameters sampled)"

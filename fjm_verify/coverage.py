@@ -1,0 +1,71 @@
+"""What region a certificate covers, and how each part of it was established."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from . import limits
+from .bounds import Constants
+from .spec import RobotSpec
+
+
+def coverage(spec: RobotSpec, c: Constants, bounding_samples: int | None = None
+             ) -> dict[str, Any]:
+    """What region the certificate covers, and how each part was established.
+
+    ``scenario_bound`` states what a clean sample shows (shared/PROOF.md, the scenario
+    approach): with N independent samples none of which violates a check, the violating set
+    has probability at most eps = ln(1/beta)/N under the sampling distribution, with
+    confidence 1 - beta. It is a statement about that distribution, not about the worst case.
+    """
+    scenario: dict[str, Any] = {
+        "beta": limits.SCENARIO_BETA,
+        "constants": {"samples": c.alpha.samples,
+                      "eps": limits.scenario_eps(c.alpha.samples),
+                      "distribution": "q uniform in the configuration set, sigma half uniform "
+                                      "in its box, half at its vertices"},
+    }
+    if bounding_samples is not None:
+        scenario["bounding"] = {
+            "samples": bounding_samples, "eps": limits.scenario_eps(bounding_samples),
+            "distribution": "z in the operating ball (a quarter each uniform in volume, "
+                            "uniform in radius, on the sphere and within 5 % of the centre), "
+                            "sigma and its rate half uniform, half at vertices; fresh samples, "
+                            "not those of an 'auto' fit"}
+    box = {
+        p.name: {"nominal": p.param.nominal, "min": p.param.min, "max": p.param.max,
+                 "time_varying": p.param.is_time_varying, "rate": p.param.rate,
+                 "variation": p.param.variation}
+        for p in spec.uncertain
+    }
+    region = spec.doc.controller.region
+    return {
+        "configuration": c.configuration.describe(),
+        "prismatic_note": (
+            "D is bounded over the declared prismatic joint range only; the constants hold "
+            "there, not for all q" if any(s == "declared range" for s in c.configuration.source)
+            else None
+        ),
+        "parameters": box,
+        "initial_set": region.initial.model_dump(),
+        "operating_set": region.operating.model_dump(),
+        "sampled_not_proven": _not_proven(c),
+        "scenario_bound": scenario,
+    }
+
+
+def _not_proven(c: Constants) -> list[str]:
+    """What of the constants rests on samples only (docs/proof.md)."""
+    out = []
+    for name, const, side in (("alpha", c.alpha, "lower"), ("max ||D^-1 K||", c.beta, "upper"),
+                              ("rho_E1", c.rho_E1, "upper")):
+        if name == "rho_E1" and c.d_known:
+            continue
+        if not const.proven:
+            out.append(f"{name}: no finite proven {side} bound"
+                       + (f" ({const.bound.note})" if const.bound and const.bound.note else
+                          " (verification.brackets.boxes: 0)" if const.bound is None else "")
+                       + "; the checks use the sampled estimate")
+    out.append("the dominance of rho1 and rho2 over the operating set: a clean sample of "
+               "fresh points (scenario_bound), not a proof")
+    return out

@@ -1,0 +1,86 @@
+"""The initial set: its radius r0 = max ||z(0)|| over the initial box x the parameter box."""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import limits
+from .control import RobustController, initial_states, link_acceleration
+from .spec import RobotSpec
+
+
+@dataclass(frozen=True)
+class InitialRadius:
+    """r0 = max ||z(0)|| over the initial box x the parameter box, and where."""
+
+    radius: float
+    """The largest ||z(0)|| found."""
+    initial_state: list[float]
+    """The initial offsets (q_error, dq, deflection, dtheta) of the worst point."""
+    parameters: dict[str, float]
+    """The parameter values of the worst point."""
+    z0: np.ndarray
+    """Every z(0), one row per point (V0 of the uniform bound is their maximum)."""
+
+    @property
+    def points(self) -> int:
+        """How many points were evaluated (1: the initial set is one point, exact)."""
+        return int(self.z0.shape[0])
+
+
+def initial_radius(spec: RobotSpec, ctrl: RobustController, *, seed: int = 0,
+                   samples: int = limits.MIN_SAMPLES_BOUNDING) -> InitialRadius:
+    """max ||z(0)|| over the initial box and the parameter box.
+
+    z(0) = (q0 - q_d, dq0, theta0 - u1, dtheta0 - du1/dt): u1 is the controller's (nominal
+    model), but du1/dt contains the TRUE link acceleration q''(0) = D^-1 (K (theta - q) - C dq
+    - G) of the true parameters, which is not 0 when the springs, pre-deflected for the
+    nominal model (:func:`~fjm_verify.control.initial_states`), do not hold the true arm. So
+    the points are the vertices and the centre of the initial box, each at every vertex of the
+    parameter box (at most 64, random ones beyond) and at the nominal values, plus ``samples``
+    uniform initial states each with a random parameter point (half uniform in the box, half
+    at a vertex). ||z(0)|| is not convex in either box, so the maximum is a sample maximum
+    (probabilistic).
+    """
+    n = spec.n
+    init = spec.doc.controller.region.initial
+    half = np.concatenate([np.asarray(getattr(init, f) or [0.0] * n, dtype=float)
+                           for f in ("q_error", "dq", "deflection", "dtheta")])
+    free = np.flatnonzero(half > 0)
+    vert = free[:12]  # at most 4096 vertices
+    corners = np.array(list(itertools.product((-1.0, 1.0), repeat=vert.size))) \
+        if vert.size else np.zeros((1, 0))
+    x = np.zeros((corners.shape[0] + 1, 4 * n))
+    x[1:, vert] = corners * half[vert]
+    rng = np.random.default_rng([seed, 7])
+    box = [p for p in spec.uncertain if p.param.max > p.param.min]
+    lo = np.array([p.param.min for p in box], dtype=float)
+    hi = np.array([p.param.max for p in box], dtype=float)
+    nominal = np.array([p.param.nominal for p in box], dtype=float)
+    if len(box) <= 6:
+        pick = np.array(list(itertools.product((0.0, 1.0), repeat=len(box))))
+    else:
+        pick = (rng.random((64, len(box))) < 0.5).astype(float)
+    sig_vertices = np.concatenate([nominal[None, :], lo + pick * (hi - lo)])
+    xs = np.repeat(x, sig_vertices.shape[0], axis=0)
+    sig = np.tile(sig_vertices, (x.shape[0], 1))
+    if free.size or box:
+        extra = np.zeros((samples, 4 * n))
+        extra[:, free] = (2 * rng.random((samples, free.size)) - 1) * half[free]
+        s_uniform = lo + (hi - lo) * rng.random((samples, len(box)))
+        s_vertex = lo + (hi - lo) * (rng.random((samples, len(box))) < 0.5)
+        s_extra = np.where((np.arange(samples) % 2 == 1)[:, None], s_vertex, s_uniform)
+        xs = np.concatenate([xs, extra])
+        sig = np.concatenate([sig, s_extra])
+    params = {p.name: sig[:, k] for k, p in enumerate(box)} or None
+    q, dq, theta, dtheta = initial_states(spec, ctrl.model, xs)
+    ddq = link_acceleration(ctrl.model, q, dq, theta, params)
+    z = np.concatenate([ctrl.z1(q, dq), ctrl.z2(q, dq, theta, dtheta, ddq)], axis=1)
+    norms = np.linalg.norm(z, axis=1)
+    k = int(np.argmax(norms))
+    return InitialRadius(radius=float(norms[k]), initial_state=[float(v) for v in xs[k]],
+                         parameters={p.name: float(sig[k, j]) for j, p in enumerate(box)},
+                         z0=z)

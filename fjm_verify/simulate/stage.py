@@ -1,0 +1,137 @@
+"""The simulation stage of a verification: the worst-case search against the guarantee, the
+monitors, and the section V comparison with feedback linearisation (and its computed-torque
+variant), as the parts of the certificate they fill.
+
+No wall-clock limit is passed anywhere: the certificate must not depend on machine speed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import FjmError
+from ..results import Check, check
+from .compare import compare_with_baseline
+from .core import initial_box
+from .integrator import IntegratorOptions
+from .monitors import Guarantee
+from .search import UNRESOLVED_STATUSES, search
+from .section import figures, simulation_section, uub_check
+
+if TYPE_CHECKING:
+    from ..control import RobustController
+    from ..lyapunov import Gains, LyapunovResult
+    from ..model import RobotModel
+    from ..profile import RunProfile
+    from ..spec import RobotSpec
+
+
+@dataclass(frozen=True)
+class SimulationStage:
+    """What the stage adds to the certificate."""
+
+    section: dict[str, Any]
+    """The ``simulation`` part."""
+    figures: dict[str, Any]
+    """The figures it draws (worst_z, V, violation, comparison)."""
+    check: Check
+    """The check 'simulation-uub'."""
+
+
+def guarantee_of(spec: RobotSpec, result: LyapunovResult, gains: Gains, c1: float, c2: float,
+                 holds54: bool) -> Guarantee:
+    """The guarantee the trajectories are compared with: (55)-(59) of the controller as
+    specified, infinite when condition (54) does not hold."""
+    return Guarantee(
+        d_z=float(result.d_z) if holds54 else math.inf,
+        T_z=float(result.T_z) if holds54 else math.inf,
+        R_z=float(result.R_z) if holds54 else math.inf,
+        gamma1=float(result.gamma1), gamma2=float(result.gamma2),
+        gamma3=float(result.condition.gamma3), eps_bar=float(result.eps_bar), c1=c1, c2=c2,
+        z_radius=float(spec.doc.controller.region.operating.z_radius),
+        source="lyapunov stage, controller as specified (young-46)",
+        time_constant=gains.slowest_time_constant())
+
+
+def run(spec: RobotSpec, model: RobotModel, ctrl: RobustController, guarantee: Guarantee,
+        profile: RunProfile, say: Callable[[str], None]) -> SimulationStage:
+    """Search for the worst case, run the monitors, compare with feedback linearisation.
+
+    Parameters
+    ----------
+    spec, model, ctrl
+        The spec, its model and the controller under test.
+    guarantee
+        What the trajectories must satisfy (:func:`guarantee_of`).
+    profile
+        The run's budgets (scenarios, search settings, comparison tolerances, seed).
+    say
+        Progress messages.
+
+    Returns
+    -------
+    SimulationStage
+        The certificate's simulation section, its figures and the check 'simulation-uub'.
+    """
+    budget = profile.search_budget(spec)
+    found = search(spec, ctrl, guarantee, model=model, budget=budget, seed=profile.seed,
+                   progress=say)
+    comparison = None
+    unresolved = sum(v for k, v in found.statuses.items() if k in UNRESOLVED_STATUSES)
+    if unresolved:
+        say(f"comparison with feedback linearisation skipped: {unresolved} search scenario(s) "
+            "could not be resolved within the step budget")
+    else:
+        try:
+            rtol, atol = profile.comparison_tolerance
+            opts = IntegratorOptions(rtol=rtol, atol=atol, max_steps=8 * budget.max_steps)
+            src = {1: _rho_source(spec, 1), 2: _rho_source(spec, 2)}
+            comparison = compare_with_baseline(
+                spec, ctrl, model=model, options=opts, progress=say,
+                assumptions=[f"rho1 = {ctrl.rho1.describe()} ({src[1]}), rho2 = "
+                             f"{ctrl.rho2.describe()} ({src[2]}); the paper states rho1 (65)-(67) "
+                             "but not rho2"])
+        except FjmError as exc:
+            say(f"comparison with feedback linearisation skipped: {exc}")
+    variants = []
+    if comparison is not None and ctrl.structure == "robust-only":
+        # the paper's title scheme: the same design plus the nominal compensation
+        variant = dataclasses.replace(ctrl, structure="computed-torque+robust")
+        say("comparison: the same design with the computed-torque structure")
+        try:
+            rtol, atol = profile.variant_tolerance
+            opts = IntegratorOptions(rtol=rtol, atol=atol, max_steps=8 * budget.max_steps)
+            corners, _ = initial_box(spec, model).vertices(4, np.random.default_rng(0))
+            cmp2 = compare_with_baseline(
+                spec, variant, model=model, options=opts, progress=say,
+                initial=(corners[[0, -1]] if corners.shape[0] > 1 else corners).tolist(),
+                assumptions=["a VARIANT, not the design under test and not certified: the "
+                             "spec's gains, P1, P2, rho1 and rho2 with the computed-torque "
+                             "structure (u1 and u add -h1bar, -h2bar of the nominal model), "
+                             "the scheme of the paper's title; from the first and last vertex "
+                             "of the initial set, integrated at rtol "
+                             + f"{rtol:.0e}".replace("e-0", "e-")])
+            variants.append({"structure": "computed-torque+robust", **cmp2.as_dict()})
+        except FjmError as exc:
+            say(f"computed-torque variant of the comparison skipped: {exc}")
+    section = simulation_section(found, comparison)
+    if variants:
+        section["baseline_variants"] = variants
+    c = uub_check(found)
+    return SimulationStage(
+        section=section, figures=figures(found, comparison),
+        check=check(c["id"], c["title"], c["equation"], c["holds"], c["value"], c["limit"],
+                    c["relation"], c["method"], c["message"], "simulated"))
+
+
+def _rho_source(spec: RobotSpec, i: int) -> str:
+    """Where bounding function ``i`` of the run came from, in words."""
+    given = getattr(spec.doc.controller, f"rho{i}")
+    return "fitted by the tool over the operating set ('auto')" if given == "auto" else \
+        "as the spec gives it"
