@@ -314,7 +314,9 @@ def test_an_undecided_condition_is_exit_3_naming_the_stage(monkeypatch, tmp_path
     def on_the_boundary(l1, l2, rho_k, tau1=None, **kw):
         return original(l1, l2, math.sqrt(l1 * l2), tau1, **kw)
 
-    monkeypatch.setattr(lyap, "condition_54", on_the_boundary)
+    # condition_54 is looked up where it is called: the analysis and the re-check.
+    monkeypatch.setattr("fjm_verify.lyapunov.analysis.condition_54", on_the_boundary)
+    monkeypatch.setattr("fjm_verify.lyapunov.verification.condition_54", on_the_boundary)
     spec = str(Path(__file__).resolve().parent.parent / "specs" / "single_link_ct.yaml")
     result = CliRunner().invoke(main, [spec, "--quick", "-q", "--no-simulate",
                                        "--out", str(tmp_path)])
