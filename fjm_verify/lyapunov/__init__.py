@@ -12,7 +12,7 @@ number was obtained:
   as specified, for the paper's Young coupling (46) and for the joint certificate;
 * :func:`synthesise`: the SDP (cvxpy + Clarabel) for P1, P2 under an explicit gain budget
   (THEORY.md pitfall 1), every answer re-checked with numpy (:func:`recheck`);
-* :func:`search_gains`: the outer search over the diagonal gains (issue 3 item 5).
+* :func:`search_gains`: the outer search over the diagonal gains.
 
 Conventions. The error state of subsystem i is ``z_i = (e, de)`` with the n positions first
 and the n velocities second, so ``A_i = [[0, I], [-diag(L_pos), -diag(L_vel)]]`` as in (64).

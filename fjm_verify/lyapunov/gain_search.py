@@ -147,7 +147,7 @@ def search_gains(
     r0: float = 0.0,
     d_target: float | None = None,
 ) -> GainSearchResult:
-    """Choose diagonal L11, L21, L12, L22 minimising the synthesised d_z (issue 3 item 5).
+    """Choose diagonal L11, L21, L12, L22 minimising the synthesised d_z.
 
     Outer Nelder-Mead (scipy, bounded) over each joint's (pole magnitude u as a fraction of
     its omega_max, damping zeta) per subsystem, from the spec's gains and ``starts - 1``
