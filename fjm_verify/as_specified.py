@@ -3,7 +3,6 @@ boundary layers, and the coupling bound (47) built from the proven ends of the c
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -102,24 +101,3 @@ def _lyapunov(a: np.ndarray, q: np.ndarray | None, p: np.ndarray | None, tag: st
         return lyap.solve_lyapunov(a, q, tag)
     assert p is not None
     return lyap.lyapunov_from_p(a, p, tag)
-
-
-def uniform_bound(result: lyap.LyapunovResult, z0: np.ndarray) -> tuple[float, str]:
-    """sup_t ||z(t)|| from the initial states: V never exceeds max(V(z0), its ultimate level).
-
-    Young (55): V̇ < 0 outside ||z|| <= R_z, so V(t) <= max(V0, γ2 R_z²); joint certificate:
-    V̇ <= −κ V + ε̄, so V(t) <= max(V0, ε̄/κ). Then ||z||² <= V/γ1. The smaller is reported.
-    """
-    n2 = z0.shape[1] // 2
-    p1, p2 = result.P1, result.P2
-    v0 = float(np.max(np.einsum("bi,ij,bj->b", z0[:, :n2], p1, z0[:, :n2])
-                      + np.einsum("bi,ij,bj->b", z0[:, n2:], p2, z0[:, n2:])))
-    g1 = float(result.gamma1)
-    young = math.sqrt(max(v0, float(result.gamma2) * float(result.R_z) ** 2) / g1)
-    best, how = young, "Young (55): V(t) <= max(V0, gamma2 R_z^2)"
-    kappa = float(result.joint.rate) if result.joint.holds else 0.0
-    if kappa > 0:
-        joint = math.sqrt(max(v0, float(result.eps_bar) / kappa) / g1)
-        if joint < best:
-            best, how = joint, "joint certificate: V(t) <= max(V0, eps_bar/kappa)"
-    return best, how + f", V0 = {v0:.6g} (max over the initial states and parameters sampled)"

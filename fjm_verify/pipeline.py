@@ -39,7 +39,7 @@ import numpy as np
 from . import __version__, limits, repairs
 from . import checks as chk
 from . import lyapunov as lyap
-from .as_specified import SpecifiedDesign, specified_design, uniform_bound
+from .as_specified import SpecifiedDesign, specified_design
 from .bounding import BoundCheck, bound_rho1, bound_rho2, not_run
 from .bounds import Constants, compute_constants, suggest_nominal
 from .control import RhoFunction, RobustController, build_controller, rho_from_spec
@@ -129,7 +129,10 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     c54 = chk.condition54_check(cond.holds, cond.gamma3, cond.explanation, verified, definite,
                                 result.gamma1, result.gamma2, design.rho_k.estimate,
                                 constants.beta.samples)
-    d_all, rule = uniform_bound(result, r0.z0) if c54.holds else (math.inf, "")
+    d_all, rule = (math.inf, "")
+    if c54.holds:
+        d_all, rule = result.uniform_bound(result.initial_level(r0.z0))
+        rule += " (max over the initial states and parameters sampled)"
     z_op = float(spec.doc.controller.region.operating.z_radius)
     checks += [c54,
                chk.bounding_check("bounding-rho1", "(17), (19)", bound1),

@@ -542,9 +542,9 @@ class Coupling(Model):
     """The constants of the coupling bound the analysis uses."""
 
     form: str
-    k_max: Real
-    alpha: Real
-    beta: Real
+    k_max: Real | None
+    alpha: Real | None
+    beta: Real | None
     method: str
 
 

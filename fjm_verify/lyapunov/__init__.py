@@ -27,7 +27,6 @@ One concept per module, each importing only those before it:
 * :mod:`.design`: gains, closed-loop matrices, boundary layers, coupling bound, gain budget;
 * :mod:`.equations`: the Lyapunov equations and the round-off of lambda_min(Q_i), rho_k;
 * :mod:`.condition54`: condition (54), its round-off, decision and repair;
-* :mod:`.serialise`: the JSON sanitisers of the certificate blocks;
 * :mod:`.ultimate`: the ultimate bound (55)-(59) and the reaching time;
 * :mod:`.verification`: the independent numpy re-check and the solver provenance;
 * :mod:`.analysis`: :class:`LyapunovResult` and the design as specified;

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from .condition54 import Condition54, condition_54
@@ -29,7 +30,6 @@ from .equations import (
     solve_lyapunov,
 )
 from .errors import LyapunovError
-from .serialise import _jsonable, _jsonable_tree
 from .ultimate import ReachingCurve, UltimateBound, _curve, _ultimate_bounds
 from .verification import Recheck, SolverInfo, recheck
 
@@ -139,12 +139,41 @@ class LyapunovResult:
 
     @property
     def d_uniform(self) -> float:
-        """d(r0) of (57): bound on ||z(t)|| for all t >= 0 when ||z(0)|| <= r0 (young-46).
+        """d(r0) of (57): bound on ||z(t)|| for all t >= 0 when ||z(0)|| <= r0, i.e.
+        :meth:`uniform_bound` with V0 = gamma2 r0^2.
 
         The bounding functions rho1, rho2 and the constants must hold on this ball (pitfall
         4): the trajectory is only known to stay inside it.
         """
-        return self.young.uniform_bound(self.r0)
+        return self.uniform_bound(self.gamma2 * self.r0**2)[0]
+
+    def initial_level(self, z0: ArrayLike) -> float:
+        """V0 = max V(z(0)) = max z1' P1 z1 + z2' P2 z2 over the rows of ``z0``."""
+        z = np.atleast_2d(np.asarray(z0, dtype=float))
+        n2 = z.shape[1] // 2
+        a, b = z[:, :n2], z[:, n2:]
+        return float(np.max(np.einsum("bi,ij,bj->b", a, self.P1, a)
+                            + np.einsum("bi,ij,bj->b", b, self.P2, b)))
+
+    def uniform_bound(self, v0: float) -> tuple[float, str]:
+        """sup_t ||z(t)|| for initial states with V(z(0)) <= v0, and the rule that gave it.
+
+        The one rule of the certificate: V never exceeds max(V0, its ultimate level), so
+        ||z(t)||^2 <= max(V0, level) / gamma1. Young (55): V' < 0 outside ||z|| <= R_z, so the
+        level is gamma2 R_z^2; the joint certificate V' <= -kappa V + eps_bar gives eps_bar /
+        kappa. The smaller bound is returned; inf when neither certificate holds.
+        """
+        g1 = float(self.gamma1)
+        if not (self.condition.holds and g1 > 0):
+            return math.inf, "no bound: condition (54) does not hold"
+        best = math.sqrt(max(v0, float(self.gamma2) * float(self.R_z) ** 2) / g1)
+        how = "Young (55): V(t) <= max(V0, gamma2 R_z^2)"
+        kappa = float(self.joint.rate) if self.joint.holds else 0.0
+        if kappa > 0:
+            joint = math.sqrt(max(v0, float(self.eps_bar) / kappa) / g1)
+            if joint < best:
+                best, how = joint, "joint certificate: V(t) <= max(V0, eps_bar/kappa)"
+        return best, how + f", V0 = {v0:.6g}"
 
     @property
     def d_z_best(self) -> float:
@@ -162,10 +191,10 @@ class LyapunovResult:
         out: dict[str, Any] = {
             "method": self.method,
             "gains": self.gains.to_dict(),
-            "P1": _jsonable(self.P1),
-            "P2": _jsonable(self.P2),
-            "Q1": _jsonable(self.Q1),
-            "Q2": _jsonable(self.Q2),
+            "P1": (self.P1),
+            "P2": (self.P2),
+            "Q1": (self.Q1),
+            "Q2": (self.Q2),
             "given": {"1": self.lyap1.given, "2": self.lyap2.given},
             "tau1": c.tau1,
             "tau1_rule": c.tau1_rule,
@@ -185,33 +214,33 @@ class LyapunovResult:
                 "undecided": list(c.undecided),
                 "explanation": c.explanation,
                 "repair": None if c.repair is None else {
-                    "rho_k_max": _jsonable(c.repair.rho_k_max),
-                    "lam_min_Q1_needed": _jsonable(c.repair.lam_min_Q1_needed),
-                    "lam_min_Q2_needed": _jsonable(c.repair.lam_min_Q2_needed),
-                    "Q1_scale_max": _jsonable(c.repair.Q1_scale_max),
-                    "Q2_scale_min": _jsonable(c.repair.Q2_scale_min),
-                    "tau1_interval": _jsonable(c.repair.tau1_interval),
+                    "rho_k_max": (c.repair.rho_k_max),
+                    "lam_min_Q1_needed": (c.repair.lam_min_Q1_needed),
+                    "lam_min_Q2_needed": (c.repair.lam_min_Q2_needed),
+                    "Q1_scale_max": (c.repair.Q1_scale_max),
+                    "Q2_scale_min": (c.repair.Q2_scale_min),
+                    "tau1_interval": (c.repair.tau1_interval),
                     "text": c.repair.describe(),
                 },
             },
             "gamma1": self.gamma1,
             "gamma2": self.gamma2,
-            "gamma3": _jsonable(self.gamma3),
+            "gamma3": (self.gamma3),
             "eps_bar": self.eps_bar,
-            "R_z": _jsonable(self.R_z),
-            "d_z": _jsonable(self.d_z),
+            "R_z": (self.R_z),
+            "d_z": (self.d_z),
             "r0": self.r0,
-            "d_target": _jsonable(self.d_target),
+            "d_target": (self.d_target),
             "d_target_rule": self.d_target_rule,
-            "T_z": _jsonable(self.T_z),
-            "T_z_comparison": _jsonable(self.T_z_comparison),
-            "d_uniform": _jsonable(self.d_uniform),
+            "T_z": (self.T_z),
+            "T_z_comparison": (self.T_z_comparison),
+            "d_uniform": (self.d_uniform),
             "joint": {
                 "holds": self.joint.holds,
                 "kappa": self.joint.rate,
-                "d_z": _jsonable(self.joint.d_z),
-                "T_z": _jsonable(self.T_z_joint),
-                "d_uniform": _jsonable(self.joint.uniform_bound(self.r0)),
+                "d_z": (self.joint.d_z),
+                "T_z": (self.T_z_joint),
+                "d_uniform": (self.joint.uniform_bound(self.r0)),
             },
             "solver": self.solver.to_dict(),
             "recheck": {
@@ -234,7 +263,7 @@ class LyapunovResult:
                 "source": self.budget.source,
             }
             out["objective"] = self.objective
-        return _jsonable_tree(out)
+        return (out)
 
 
 def _assemble(

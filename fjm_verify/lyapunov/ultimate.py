@@ -19,7 +19,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from .constants import FloatArray
 from .equations import _frozen
-from .serialise import _jsonable
 
 
 def reaching_time(
@@ -164,10 +163,10 @@ class ReachingCurve:
         """Plain lists, inf as None."""
         return {
             "r0": self.r0,
-            "d": _jsonable(self.d),
-            "T_58": _jsonable(self.T_58),
-            "T_comparison": _jsonable(self.T_comparison),
-            "T_joint": _jsonable(self.T_joint),
+            "d": (self.d),
+            "T_58": (self.T_58),
+            "T_comparison": (self.T_comparison),
+            "T_joint": (self.T_joint),
         }
 
 
