@@ -1,4 +1,4 @@
-"""Tests of the spec stage (fjm_verify/spec.py).
+"""Tests of the spec stage (the fjm_verify/spec/ package).
 
 The invalid-input corpus lives in tests/data/invalid/: one spec per file, whose leading
 comment lines say what the loader must report::

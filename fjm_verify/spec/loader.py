@@ -1,0 +1,328 @@
+"""Loading a spec: file or text -> validated, typed :class:`RobotSpec`.
+
+``load_spec`` reads the file within the size limit, ``_compose`` (:mod:`.yaml_reader`) turns
+it into data with a line map, and ``_validate`` evaluates the named constants, checks the
+magnitudes of all numbers, validates the document (:mod:`.document`) with the context its
+checks need and collects every problem, with its line, into one
+:class:`~fjm_verify.errors.SpecError` (:mod:`.messages`). The result, :class:`RobotSpec`,
+carries the document, the evaluated constants and setpoint, and every scalar physical
+parameter as a :class:`ParameterInfo`: its spec path, its value, its role in the model and
+the link it belongs to (``iter_parameters``). ``json_schema`` describes the format for editors.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import keyword
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from .. import expr, limits
+from ..errors import SpecError
+from .document import (
+    _ALL_FIELDS,
+    _INERTIA_KEYS,
+    _RHO_VARIABLE,
+    FORMAT,
+    Param,
+    Robot,
+    SpecDocument,
+    _evaluate,
+    _expression,
+    _finite_number,
+)
+from .messages import LineMap, Loc, _fmt_loc, _format_errors, _line_of, _num, _short
+from .yaml_reader import _compose
+
+
+@dataclass(frozen=True)
+class ParameterInfo:
+    """One scalar physical parameter of the robot, addressed by its path in the spec."""
+
+    name: str
+    """Path of the field below ``robot``, e.g. ``links[0].mass``; the key of ``params`` maps."""
+    param: Param
+    """The validated value: nominal, range, time variation."""
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A validated spec, ready for the model and the analysis stages."""
+
+    path: str
+    """File the spec was read from."""
+    sha256: str
+    """SHA-256 of the file's bytes."""
+    doc: SpecDocument
+    """The validated document."""
+    constants: Mapping[str, float]
+    """Evaluated named constants."""
+    parameters: tuple[ParameterInfo, ...]
+    """Every scalar physical parameter, in spec order."""
+    setpoint: np.ndarray = field(repr=False)
+    """q_d, evaluated."""
+
+    @property
+    def name(self) -> str:
+        """The spec's name."""
+        return self.doc.name
+
+    @property
+    def n(self) -> int:
+        """Number of links (joints)."""
+        return len(self.doc.robot.links)
+
+    @property
+    def uncertain(self) -> tuple[ParameterInfo, ...]:
+        """The parameters whose true value may differ from the nominal one (sigma)."""
+        return tuple(p for p in self.parameters if p.param.is_uncertain)
+
+    def parameter(self, name: str) -> Param:
+        """The parameter at spec path ``name`` (e.g. ``links[0].mass``)."""
+        for p in self.parameters:
+            if p.name == name:
+                return p.param
+        raise KeyError(name)
+
+    def nominal_params(self) -> dict[str, float]:
+        """Every parameter's nominal value, keyed by name."""
+        return {p.name: p.param.nominal for p in self.parameters}
+
+
+def iter_parameters(robot: Robot) -> list[ParameterInfo]:
+    """Every scalar :class:`Param` of ``robot`` with its spec path, in a fixed order."""
+    out: list[ParameterInfo] = []
+    for k, g in enumerate(robot.gravity):
+        out.append(ParameterInfo(f"gravity[{k}]", g))
+    for i, link in enumerate(robot.links):
+        base = f"links[{i}]"
+        out.append(ParameterInfo(f"{base}.mass", link.mass))
+        for k, c in enumerate(link.com):
+            out.append(ParameterInfo(f"{base}.com[{k}]", c))
+        for key in _INERTIA_KEYS:
+            out.append(ParameterInfo(f"{base}.inertia.{key}", getattr(link.inertia, key)))
+        j = link.joint
+        if j.dh is not None:
+            out.append(ParameterInfo(f"{base}.joint.dh.a", j.dh.a))
+            out.append(ParameterInfo(f"{base}.joint.dh.d", j.dh.d))
+        if j.origin is not None:
+            for k, c in enumerate(j.origin.xyz):
+                out.append(ParameterInfo(f"{base}.joint.origin.xyz[{k}]", c))
+        out.append(ParameterInfo(f"{base}.joint.stiffness", j.stiffness))
+        out.append(ParameterInfo(f"{base}.joint.rotor_inertia", j.rotor_inertia))
+    return out
+
+
+def _reserved_name(name: str) -> str | None:
+    if not name.isidentifier() or keyword.iskeyword(name):
+        return "is not a valid name (letters, digits and '_', not starting with a digit)"
+    if name == "t":
+        return "is reserved for time in variations"
+    if name in expr.CONSTANTS:
+        return "is a built-in constant of expressions"
+    if name in expr.FUNCTIONS:
+        return "is a function of expressions"
+    if _RHO_VARIABLE.fullmatch(name):
+        return "is reserved for the error-state variables of rho expressions"
+    return None
+
+
+def _eval_constants(
+    raw: Any, lines: LineMap, path: str, problems: list[tuple[int, str]]
+) -> tuple[dict[str, float], frozenset[str]]:
+    """Evaluate ``constants`` in order; returns the good ones and the names of the bad ones."""
+    consts: dict[str, float] = {}
+    bad: set[str] = set()
+    if not isinstance(raw, Mapping):
+        return consts, frozenset()
+    for name, value in raw.items():
+        loc: Loc = ("constants", name)
+        line = _line_of(loc, lines) or 0
+        where = f"{path}:{line}: constants.{name}"
+        reason = _reserved_name(name)
+        if reason:
+            problems.append((line, f"{where}: {name!r} {reason}; choose another name"))
+            bad.add(name)
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            bad.add(name)
+            continue  # pydantic reports the type
+        if isinstance(value, str):
+            ctx = {"constants": consts, "bad_constants": frozenset(bad)}
+            e, msg = _expression(value, frozenset(), ctx, "a constant")
+            if e is None:
+                if msg:
+                    problems.append((line, f"{where}: {msg}"))
+                bad.add(name)
+                continue
+            result = _evaluate(e, consts)
+            v = float(result) if result.shape == () else math.nan
+        else:
+            try:
+                v = _finite_number(value)
+            except ValueError:
+                bad.add(name)
+                continue  # pydantic reports it
+        if not math.isfinite(v):
+            problems.append((line, f"{where}: {_short(value, 40)} evaluates to {v!r}, not a "
+                             "finite number"))
+            bad.add(name)
+            continue
+        consts[name] = v
+    return consts, frozenset(bad)
+
+
+def load_spec(path: str | Path) -> RobotSpec:
+    """Read, validate and type a spec file.
+
+    Parameters
+    ----------
+    path
+        The YAML file.
+
+    Returns
+    -------
+    RobotSpec
+        The validated spec; its ``sha256`` is the hash of the file's bytes.
+
+    Raises
+    ------
+    SpecError
+        With every problem found, each naming the file, line and field.
+    """
+    path = str(path)
+    raw_bytes = limits.read_limited(path, limits.MAX_SPEC_BYTES, "spec",
+                             lambda msg: SpecError(path, [f"{path}: {msg}"]))
+    try:
+        text = raw_bytes.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise SpecError(path, [f"{path}: the spec is not UTF-8 text"]) from None
+    data, lines = _compose(text, path)
+    return _validate(data, lines, path, hashlib.sha256(raw_bytes).hexdigest())
+
+
+def load_spec_text(text: str, path: str = "<string>") -> RobotSpec:
+    """Validate a spec given as YAML text (for tests and tools); ``sha256`` hashes its UTF-8."""
+    if len(text) > limits.MAX_SPEC_BYTES:
+        raise SpecError(path, [f"{path}: the spec is more than the limit of "
+                               f"{limits.MAX_SPEC_BYTES} bytes (docs/limits.md)"])
+    data, lines = _compose(text, path)
+    return _validate(data, lines, path, hashlib.sha256(text.encode()).hexdigest())
+
+
+#: Fields whose numbers must be positive: below limits.MIN_POSITIVE they are refused too.
+_POSITIVE_FIELDS = frozenset({"mass", "stiffness", "rotor_inertia", "L11", "L21", "L12", "L22",
+                              "eps1", "eps2", "z_radius", "horizon"})
+
+
+def _magnitude_problems(data: Any, lines: LineMap, path: str) -> list[tuple[int, str]]:
+    """Numbers beyond limits.MAX_MAGNITUDE anywhere, and positive quantities below
+    limits.MIN_POSITIVE (docs/limits.md); walked without recursion."""
+    out: list[tuple[int, str]] = []
+    stack: list[tuple[Loc, Any]] = [((), data)]
+    while stack:
+        loc, v = stack.pop()
+        if isinstance(v, Mapping):
+            stack.extend((loc + (k,), x) for k, x in v.items())
+        elif isinstance(v, list):
+            stack.extend((loc + (i,), x) for i, x in enumerate(v))
+        elif isinstance(v, (int, float)) and not isinstance(v, bool):
+            try:
+                size = abs(float(v))
+            except OverflowError:
+                size = math.inf
+            line = _line_of(loc, lines) or 0
+            where = f"{path}:{line}: {_fmt_loc(loc)}"
+            if size > limits.MAX_MAGNITUDE and math.isfinite(size):
+                out.append((line, f"{where}: {_num(v)} is beyond the largest magnitude "
+                            f"accepted, {limits.MAX_MAGNITUDE:g} (SI units; docs/limits.md)"))
+            elif 0 < size < limits.MIN_POSITIVE and any(
+                    part in _POSITIVE_FIELDS for part in loc if isinstance(part, str)):
+                out.append((line, f"{where}: {_num(v)} is below the smallest positive value "
+                            f"accepted, {limits.MIN_POSITIVE:g} (docs/limits.md)"))
+    return out
+
+
+def _validate(data: Any, lines: LineMap, path: str, sha: str) -> RobotSpec:
+    if not isinstance(data, Mapping):
+        raise SpecError(path, [f"{path}:1: the spec must be a mapping of fields, got "
+                               f"{type(data).__name__}"])
+    problems: list[tuple[int, str]] = list(_magnitude_problems(data, lines, path))
+    consts, bad = _eval_constants(data.get("constants"), lines, path, problems)
+    robot = data.get("robot")
+    robot = robot if isinstance(robot, Mapping) else {}
+    links = robot.get("links")
+    if isinstance(links, list) and len(links) > limits.MAX_LINKS:
+        line = _line_of(("robot", "links"), lines) or 1
+        raise SpecError(path, [f"{path}:{line}: robot.links: {len(links)} links, more than the "
+                               f"limit of {limits.MAX_LINKS} (docs/limits.md)"])
+    n = len(links) if isinstance(links, list) and links else None
+    convention = robot.get("convention")
+    horizon = 20.0
+    ver = data.get("verification")
+    if isinstance(ver, Mapping):
+        h = ver.get("horizon")
+        if (isinstance(h, (int, float)) and not isinstance(h, bool)
+                and 0 < h <= limits.MAX_HORIZON):
+            horizon = float(h)
+    controller = data.get("controller")
+    controller_keys = frozenset(controller) if isinstance(controller, Mapping) else None
+    context = {"n": n, "convention": convention, "constants": consts, "bad_constants": bad,
+               "horizon": horizon}
+    if controller_keys is not None:
+        context["controller_keys"] = controller_keys
+    doc: SpecDocument | None = None
+    try:
+        doc = SpecDocument.model_validate(data, context=context)
+    except ValidationError as exc:
+        problems.extend(_format_errors(exc, lines, path, _ALL_FIELDS))
+    if problems or doc is None:
+        raise SpecError(path, [text for _, text in sorted(problems, key=lambda p: p[0])])
+    setpoint = np.array(
+        [float(_evaluate(expr.parse(s), consts)) if isinstance(s, str) else float(s)
+         for s in doc.controller.setpoint]
+    )
+    outside = []
+    for i, (link, qd) in enumerate(zip(doc.robot.links, setpoint, strict=True)):
+        rng = link.joint.range
+        if rng is not None and not rng[0] <= qd <= rng[1]:
+            line = _line_of(("controller", "setpoint", i), lines) or 0
+            outside.append(f"{path}:{line}: controller.setpoint[{i}]: {qd:g} lies outside the "
+                           f"range [{rng[0]:g}, {rng[1]:g}] of joint {i + 1} "
+                           f"(robot.links[{i}].joint.range), the configuration set on which "
+                           "the constants are computed")
+    if outside:
+        raise SpecError(path, outside)
+    return RobotSpec(
+        path=path,
+        sha256=sha,
+        doc=doc,
+        constants=consts,
+        parameters=tuple(iter_parameters(doc.robot)),
+        setpoint=setpoint,
+    )
+
+
+def json_schema() -> dict[str, Any]:
+    """JSON Schema (draft 2020-12) of the spec format, for editors (``fjm-verify schema``).
+
+    A field typed as a parameter accepts a plain number too; the schema says so. The schema
+    checks structure and types only; physical sense, dimensions and expressions are checked by
+    :func:`load_spec`.
+    """
+    schema = SpecDocument.model_json_schema()
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["title"] = "fjm-verify spec, format " + FORMAT
+    defs = schema.get("$defs", {})
+    if "Param" in defs:
+        param = defs.pop("Param")
+        defs["Param"] = {"anyOf": [{"type": "number"}, param],
+                         "description": "A physical parameter: a number, or "
+                         "{nominal, min, max[, variation, rate, time_varying, biased]}."}
+    return schema
