@@ -356,14 +356,12 @@ def _rotor_names(spec: RobotSpec) -> list[str]:
 
 def _d_k_names(spec: RobotSpec) -> list[str]:
     """Uncertain parameters that enter D or K (rotor inertias and gravity enter neither)."""
-    return [p.name for p in spec.uncertain
-            if not (p.name.endswith("rotor_inertia") or p.name.startswith("gravity"))]
+    return [p.name for p in spec.uncertain if p.role not in ("rotor_inertia", "gravity")]
 
 
 def inertia_is_known(spec: RobotSpec) -> bool:
     """True when no parameter that enters D is uncertain (the Remark after (18) applies)."""
-    drive = set(_stiffness_names(spec)) | set(_rotor_names(spec))
-    return all(p.name in drive or p.name.startswith("gravity") for p in spec.uncertain)
+    return all(p.role in ("stiffness", "rotor_inertia", "gravity") for p in spec.uncertain)
 
 
 def _diag_ratio_extreme(
@@ -601,12 +599,9 @@ def suggest_nominal(spec: RobotSpec, model: Any, constants: Constants, *, sample
     """
     from scipy.optimize import minimize
 
-    stiff = _stiffness_names(spec)
     names = [info.name for info in spec.uncertain
-             if info.name in stiff or not (info.name.startswith("gravity")
-                                           or info.name.endswith("rotor_inertia"))]
-    if constants.d_known:
-        names = [nm for nm in names if nm in stiff]
+             if info.role not in ("gravity", "rotor_inertia")
+             and (info.role == "stiffness" or not constants.d_known)]
     lo = np.array([spec.parameter(nm).min for nm in names], dtype=float)
     hi = np.array([spec.parameter(nm).max for nm in names], dtype=float)
     start = 0.5 * (lo + hi)

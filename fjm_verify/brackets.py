@@ -43,7 +43,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,6 +52,9 @@ from . import limits
 from .interval import bisect
 from .interval_model import inertia_enclosure
 from .model import RobotModel
+
+if TYPE_CHECKING:
+    from .spec import ParameterInfo
 
 Array = NDArray[np.float64]
 
@@ -676,9 +679,9 @@ def relative_gap(bound: float, estimate: float) -> float:
 # --------------------------------------------------------------------------------------------
 
 
-def _is_affine_in_d(name: str) -> bool:
+def _is_affine_in_d(info: ParameterInfo) -> bool:
     """Masses and inertia-tensor entries: D is affine in them for fixed geometry."""
-    return name.endswith(".mass") or ".inertia." in name
+    return info.role in ("mass", "inertia")
 
 
 def _points(lay: Layout, x: Array, extra: dict[str, Array] | None = None
@@ -693,8 +696,8 @@ def prove_alpha(spec: Any, model: RobotModel, d_names: Sequence[str], estimate: 
                 witness_x: Array | None, *, gap: float, max_boxes: int) -> Bracket:
     """Proven lower bound of alpha = min lambda_min(D) (``d_names``: the uncertain
     parameters that enter D)."""
-    d_names = [nm for nm in d_names if not nm.endswith(".joint.stiffness")]
-    affine = [nm for nm in d_names if _is_affine_in_d(nm)]
+    d_names = [nm for nm in d_names if spec.parameter_info(nm).role != "stiffness"]
+    affine = [nm for nm in d_names if _is_affine_in_d(spec.parameter_info(nm))]
     vertex = affine if len(affine) <= 8 else []
     lay = layout(spec, model, d_names, vertex)
 
@@ -803,7 +806,7 @@ def prove_max(which: str, spec: Any, model: RobotModel, d_names: Sequence[str],
     """Proven upper bound of beta = max ||D^-1 K|| (``which='beta'``) or of
     rho_E1 = max ||Kbar^-1 Dbar D^-1 K - I|| (``which='rho_E1'``); ``nominal`` replaces
     nominal values (Kbar and Dbar of a suggested repair)."""
-    inertial = [nm for nm in d_names if not nm.endswith(".joint.stiffness")]
+    inertial = [nm for nm in d_names if spec.parameter_info(nm).role != "stiffness"]
     kbar = None
     if nominal:
         model = dataclasses.replace(model, nominal=MappingProxyType({**model.nominal,

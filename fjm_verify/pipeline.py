@@ -670,8 +670,7 @@ def lambda_min_d_figure(spec: RobotSpec, model: Any, alpha: float, seed: int
     sample of values at random q and random vertices.
     """
     n = spec.n
-    box = [p for p in spec.uncertain
-           if not (p.name.endswith("rotor_inertia") or p.name.startswith("gravity"))]
+    box = [p for p in spec.uncertain if p.role not in ("rotor_inertia", "gravity")]
     rng = np.random.default_rng([seed, 99])
     if len(box) <= 6:
         verts = np.array(list(itertools.product((0, 1), repeat=len(box))), dtype=float)

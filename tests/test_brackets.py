@@ -798,7 +798,7 @@ def test_box_bounds_against_samples_on_the_example_specs(specs, name):
     names = _d_names(spec)
     rng = np.random.default_rng([9, SPEC_NAMES.index(name)])
     # masses as box variables, and enumerated at their vertices (prove_alpha's layout)
-    affine = [nm for nm in names if br._is_affine_in_d(nm)]
+    affine = [nm for nm in names if br._is_affine_in_d(spec.parameter_info(nm))]
     for vertex in ([], affine):
         lay = br.layout(spec, model, names, vertex)
         scales = (1.0, 1e-3) if spec.n < 6 else (0.05, 1e-3)
@@ -826,7 +826,7 @@ def test_box_bounds_against_samples_on_random_arms(arms, arm):
     _, spec, model = arms[arm]
     names = _d_names(spec)
     rng = np.random.default_rng(arm[0] + 100)
-    for vertex in ([], [nm for nm in names if br._is_affine_in_d(nm)][:2]):
+    for vertex in ([], [nm for nm in names if br._is_affine_in_d(spec.parameter_info(nm))][:2]):
         lay = br.layout(spec, model, names, vertex)
         _check_box_bounds(spec, model, lay, rng, (0.3, 1e-3), boxes=2, samples=300, polish=1)
 
@@ -837,7 +837,7 @@ def test_box_bounds_against_samples_on_random_arms_slow(arms, arm):
     _, spec, model = arms[arm]
     names = _d_names(spec)
     rng = np.random.default_rng(arm[0] + 200)
-    for vertex in ([], [nm for nm in names if br._is_affine_in_d(nm)][:6]):
+    for vertex in ([], [nm for nm in names if br._is_affine_in_d(spec.parameter_info(nm))][:6]):
         lay = br.layout(spec, model, names, vertex)
         _check_box_bounds(spec, model, lay, rng, (1.0, 0.1, 1e-3, 1e-6), boxes=6,
                           samples=1000, polish=3)

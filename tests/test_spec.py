@@ -394,6 +394,55 @@ def test_loading_is_deterministic(seed: RobotSpec, seed_text: str) -> None:
     assert from_text.sha256 == seed.sha256  # the file is plain UTF-8
 
 
+def test_parameter_roles_and_links(seed_text: str) -> None:
+    """Each parameter carries its role and link (the stages read these, not the name): here
+    with uncertain masses, stiffnesses, rotor inertias and gravity."""
+    text = seed_text.replace("gravity: [1.0, 0.0, 0.0]",
+                             "gravity: [{nominal: 1.0, min: 0.9, max: 1.1}, 0.0, 0.0]", 1)
+    s = load_spec_text(text, "roles.yaml")
+    assert [(p.name, p.role, p.link) for p in s.uncertain] == [
+        ("gravity[0]", "gravity", None),
+        ("links[0].mass", "mass", 0),
+        ("links[0].joint.stiffness", "stiffness", 0),
+        ("links[0].joint.rotor_inertia", "rotor_inertia", 0),
+        ("links[1].mass", "mass", 1),
+        ("links[1].joint.stiffness", "stiffness", 1),
+        ("links[1].joint.rotor_inertia", "rotor_inertia", 1),
+    ]
+    assert s.parameter_info("links[1].com[0]").role == "com"
+    assert s.parameter_info("links[0].inertia.zz").role == "inertia"
+    assert s.parameter_info("links[1].joint.origin.xyz[0]").role == "length"
+    assert s.parameter_info("links[1].mass") is s.uncertain[4]
+    with pytest.raises(KeyError):
+        s.parameter_info("links[2].mass")
+    # what the stages derive from the roles: D and K depend on masses and stiffnesses only,
+    # alpha's proof takes the masses as the parameters D is affine in
+    from fjm_verify import bounds
+    from fjm_verify import brackets as br
+    assert bounds._d_k_names(s) == ["links[0].mass", "links[0].joint.stiffness",
+                                    "links[1].mass", "links[1].joint.stiffness"]
+    assert not bounds.inertia_is_known(s)
+    assert [p.name for p in s.uncertain if br._is_affine_in_d(p)] == ["links[0].mass",
+                                                                     "links[1].mass"]
+    # masses known: only the drive (K, J) and gravity are uncertain, so D is known
+    known = load_spec_text(re.sub(r"mass: \{[^}]*\}", "mass: 1.0", text), "known.yaml")
+    assert [p.role for p in known.uncertain] == ["gravity", *["stiffness", "rotor_inertia"] * 2]
+    assert bounds.inertia_is_known(known)
+
+
+@pytest.mark.parametrize("path", [SEED, *VALID, *sorted((ROOT / "specs").glob("*.yaml"))],
+                         ids=lambda p: p.stem)
+def test_every_role_and_link_matches_the_spec_path(path: Path) -> None:
+    expected = [("gravity", "gravity"), ("mass", "mass"), ("com", "com"),
+                ("inertia", "inertia"), ("joint.dh.a", "length"), ("joint.dh.d", "length"),
+                ("joint.origin.xyz", "length"), ("joint.stiffness", "stiffness"),
+                ("joint.rotor_inertia", "rotor_inertia")]
+    for p in load_spec(path).parameters:
+        m = re.fullmatch(r"links\[(\d+)\]\.([a-z_.]+?)(\.[a-z]{2}|\[\d\])?", p.name)
+        link, field = (int(m.group(1)), m.group(2)) if m else (None, p.name.split("[")[0])
+        assert (p.link, p.role) == (link, dict(expected)[field]), p.name
+
+
 def test_rp_arm_features() -> None:
     s = load_spec(DATA / "valid" / "rp_arm_origin_axis.yaml")
     turret, slide = s.doc.robot.links

@@ -53,6 +53,7 @@ from .document import (
 )
 from .loader import (
     ParameterInfo,
+    ParameterRole,
     RobotSpec,
     iter_parameters,
     json_schema,
@@ -82,6 +83,7 @@ __all__ = [
     "Origin",
     "Param",
     "ParameterInfo",
+    "ParameterRole",
     "PositiveParam",
     "Region",
     "Rho",

@@ -18,7 +18,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import ValidationError
@@ -40,6 +40,14 @@ from .document import (
 from .messages import LineMap, Loc, _fmt_loc, _format_errors, _line_of, _num, _short
 from .yaml_reader import _compose
 
+ParameterRole = Literal["gravity", "mass", "com", "inertia", "length", "stiffness",
+                        "rotor_inertia"]
+"""What a parameter is in Spong's model: ``gravity`` (a component of the gravity vector,
+enters G only); the inertial and geometric parameters of a link, which enter D (and C, G):
+``mass``, ``com`` (a centre-of-mass coordinate), ``inertia`` (an entry of the inertia
+tensor), ``length`` (a DH ``a`` or ``d``, or a coordinate of a joint origin); ``stiffness``
+(K_i, enters K only); ``rotor_inertia`` (J_i, enters J only)."""
+
 
 @dataclass(frozen=True)
 class ParameterInfo:
@@ -49,6 +57,10 @@ class ParameterInfo:
     """Path of the field below ``robot``, e.g. ``links[0].mass``; the key of ``params`` maps."""
     param: Param
     """The validated value: nominal, range, time variation."""
+    role: ParameterRole
+    """What the parameter is in the model (see :data:`ParameterRole`)."""
+    link: int | None
+    """Index of the link (and joint) it belongs to, from 0; None for gravity."""
 
 
 @dataclass(frozen=True)
@@ -85,9 +97,13 @@ class RobotSpec:
 
     def parameter(self, name: str) -> Param:
         """The parameter at spec path ``name`` (e.g. ``links[0].mass``)."""
+        return self.parameter_info(name).param
+
+    def parameter_info(self, name: str) -> ParameterInfo:
+        """The entry of :attr:`parameters` at spec path ``name``, with its role and link."""
         for p in self.parameters:
             if p.name == name:
-                return p.param
+                return p
         raise KeyError(name)
 
     def nominal_params(self) -> dict[str, float]:
@@ -96,26 +112,29 @@ class RobotSpec:
 
 
 def iter_parameters(robot: Robot) -> list[ParameterInfo]:
-    """Every scalar :class:`Param` of ``robot`` with its spec path, in a fixed order."""
+    """Every scalar :class:`Param` of ``robot`` with its spec path, role and link, in a fixed
+    order."""
     out: list[ParameterInfo] = []
     for k, g in enumerate(robot.gravity):
-        out.append(ParameterInfo(f"gravity[{k}]", g))
+        out.append(ParameterInfo(f"gravity[{k}]", g, "gravity", None))
     for i, link in enumerate(robot.links):
         base = f"links[{i}]"
-        out.append(ParameterInfo(f"{base}.mass", link.mass))
+        out.append(ParameterInfo(f"{base}.mass", link.mass, "mass", i))
         for k, c in enumerate(link.com):
-            out.append(ParameterInfo(f"{base}.com[{k}]", c))
+            out.append(ParameterInfo(f"{base}.com[{k}]", c, "com", i))
         for key in _INERTIA_KEYS:
-            out.append(ParameterInfo(f"{base}.inertia.{key}", getattr(link.inertia, key)))
+            out.append(ParameterInfo(f"{base}.inertia.{key}", getattr(link.inertia, key),
+                                     "inertia", i))
         j = link.joint
         if j.dh is not None:
-            out.append(ParameterInfo(f"{base}.joint.dh.a", j.dh.a))
-            out.append(ParameterInfo(f"{base}.joint.dh.d", j.dh.d))
+            out.append(ParameterInfo(f"{base}.joint.dh.a", j.dh.a, "length", i))
+            out.append(ParameterInfo(f"{base}.joint.dh.d", j.dh.d, "length", i))
         if j.origin is not None:
             for k, c in enumerate(j.origin.xyz):
-                out.append(ParameterInfo(f"{base}.joint.origin.xyz[{k}]", c))
-        out.append(ParameterInfo(f"{base}.joint.stiffness", j.stiffness))
-        out.append(ParameterInfo(f"{base}.joint.rotor_inertia", j.rotor_inertia))
+                out.append(ParameterInfo(f"{base}.joint.origin.xyz[{k}]", c, "length", i))
+        out.append(ParameterInfo(f"{base}.joint.stiffness", j.stiffness, "stiffness", i))
+        out.append(ParameterInfo(f"{base}.joint.rotor_inertia", j.rotor_inertia,
+                                 "rotor_inertia", i))
     return out
 
 
