@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -39,6 +39,9 @@ from numpy.typing import ArrayLike, NDArray
 from .control import link_acceleration
 from .errors import ModelError
 from .spec import RobotSpec
+
+if TYPE_CHECKING:
+    from .model import RobotModel
 
 Array = NDArray[np.float64]
 
@@ -52,7 +55,7 @@ STEP2 = 1e-4
 class FeedbackLinearisation:
     """Spong's feedback linearisation on the nominal model (see the module docstring)."""
 
-    model: Any
+    model: RobotModel
     """The dynamics (fjm_verify.model.RobotModel); only nominal values are used."""
     qd: Array
     """Setpoint q_d (n,)."""
@@ -145,7 +148,7 @@ def default_poles(spec: RobotSpec) -> Array:
     return out
 
 
-def build_baseline(spec: RobotSpec, model: Any, *, poles: ArrayLike | None = None,
+def build_baseline(spec: RobotSpec, model: RobotModel, *, poles: ArrayLike | None = None,
                    nominal: Mapping[str, float] | None = None) -> FeedbackLinearisation:
     """The feedback-linearisation baseline of ``spec``.
 

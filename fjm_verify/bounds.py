@@ -15,7 +15,7 @@ import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,6 +25,9 @@ from . import limits
 from .errors import BoundsError
 from .optimise import maximise_batch
 from .spec import RobotSpec
+
+if TYPE_CHECKING:
+    from .model import RobotModel
 
 #: Objective of a search: (q of shape (B, n), params mapping of (B,) arrays) -> (B,) values
 #: to MAXIMISE.
@@ -394,7 +397,7 @@ def _diag_ratio_extreme(
 
 def compute_constants(
     spec: RobotSpec,
-    model: Any,
+    model: RobotModel,
     *,
     samples: int | None = None,
     starts: int | None = None,
@@ -431,7 +434,7 @@ def compute_constants(
         with np.errstate(all="ignore"):
             cond = np.where(ev[..., 0] > 0, ev[..., -1] / ev[..., 0], np.inf)
         worst_cond[0] = max(worst_cond[0], float(np.max(cond)))
-        return ev[..., 0]
+        return cast(NDArray[np.float64], ev[..., 0])
 
     def d_inv_k(q: NDArray[np.float64], params: Mapping[str, NDArray[np.float64]]
                 ) -> NDArray[np.float64]:
@@ -562,7 +565,7 @@ class NominalRepair:
                 "holds": self.holds, "rule": self.rule, "proven_upper": self.proven_upper}
 
 
-def _e1_norm_fn(spec: RobotSpec, model: Any, nominal: Mapping[str, float] | None = None
+def _e1_norm_fn(spec: RobotSpec, model: RobotModel, nominal: Mapping[str, float] | None = None
                 ) -> Objective:
     """||E1(q, sigma)||, E1 = Kbar^-1 Dbar(q) D(q, sigma)^-1 K(sigma) - I (16), (18).
 
@@ -585,7 +588,7 @@ def _e1_norm_fn(spec: RobotSpec, model: Any, nominal: Mapping[str, float] | None
     return e1_norm
 
 
-def suggest_nominal(spec: RobotSpec, model: Any, constants: Constants, *, samples: int,
+def suggest_nominal(spec: RobotSpec, model: RobotModel, constants: Constants, *, samples: int,
                     seed: int, boxes: int = 0, gap: float = 0.01) -> NominalRepair:
     """The nominal model (Kbar and the nominal inertial parameters together) that minimises
     rho_E1, then rho_E1 re-checked with it.

@@ -18,13 +18,16 @@ from __future__ import annotations
 import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from . import expr
 from .spec import NormPolynomial, RhoExpression, RobotSpec
+
+if TYPE_CHECKING:
+    from .model import RobotModel
 
 Array = NDArray[np.float64]
 Params = Mapping[str, Any] | None
@@ -187,7 +190,7 @@ class RobustController:
     ``nominal`` (None: the spec's nominal values).
     """
 
-    model: Any
+    model: RobotModel
     """The dynamics (fjm_verify.model.RobotModel)."""
     qd: Array
     """Setpoint q_d."""
@@ -316,7 +319,7 @@ def _step(rel: float, x: Array, v: Array) -> Array:
     return rel * (1.0 + xn) / np.maximum(vn, 1.0)
 
 
-def build_controller(spec: RobotSpec, model: Any, P1: Array, P2: Array, rho1: RhoFunction,
+def build_controller(spec: RobotSpec, model: RobotModel, P1: Array, P2: Array, rho1: RhoFunction,
                      rho2: RhoFunction, *, gains: Mapping[str, Array] | None = None,
                      nominal: Mapping[str, float] | None = None) -> RobustController:
     """The controller of ``spec`` with the given Lyapunov matrices and bounding functions."""
@@ -346,12 +349,13 @@ def build_controller(spec: RobotSpec, model: Any, P1: Array, P2: Array, rho1: Rh
 # --------------------------------------------------------------------------------------------
 
 
-def link_acceleration(model: Any, q: Array, dq: Array, theta: Array, params: Params) -> Array:
+def link_acceleration(model: RobotModel, q: Array, dq: Array, theta: Array, params: Params
+                      ) -> Array:
     """q̈ = D⁻¹ (K(θ − q) − C q̇ − G), from the first line of (3)."""
     d = model.inertia(q, params)
     k = _diag(model.stiffness(params), q.shape[0])
     rhs = k * (theta - q) - model.bias(q, dq, params)
-    return np.linalg.solve(d, rhs[..., None])[..., 0]
+    return cast(Array, np.linalg.solve(d, rhs[..., None])[..., 0])
 
 
 def _shift(params: Params, rates: Mapping[str, Array] | None, h: Array) -> Params:
@@ -364,7 +368,7 @@ def _shift(params: Params, rates: Mapping[str, Array] | None, h: Array) -> Param
     return out
 
 
-def link_jerk(model: Any, q: Array, dq: Array, theta: Array, dtheta: Array, ddq: Array,
+def link_jerk(model: RobotModel, q: Array, dq: Array, theta: Array, dtheta: Array, ddq: Array,
               params: Params, rates: Mapping[str, Array] | None = None) -> Array:
     """q⃛ = d/dt q̈ along (q̇, q̈, θ̇, σ̇): a central directional difference.
 
@@ -439,13 +443,13 @@ def h2_nominal(ctrl: RobustController, s: Subsystem2State, z2: Array) -> Array:
     return ctrl.jbar * inner
 
 
-def static_deflection(model: Any, q: Array, params: Params = None) -> Array:
+def static_deflection(model: RobotModel, q: Array, params: Params = None) -> Array:
     """θ − q at static equilibrium: K⁻¹ G(q) (the spring holds gravity, q̇ = q̈ = 0)."""
     k = _diag(model.stiffness(params), q.shape[0])
     return model.gravity(q, params) / k
 
 
-def initial_states(spec: RobotSpec, model: Any, offsets: Array) -> tuple[Array, Array, Array,
+def initial_states(spec: RobotSpec, model: RobotModel, offsets: Array) -> tuple[Array, Array, Array,
                                                                           Array]:
     """Initial (q, q̇, θ, θ̇) from offsets (B, 4n) within the spec's initial box.
 

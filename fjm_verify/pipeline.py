@@ -31,7 +31,7 @@ from .control import (
     rho_from_spec,
 )
 from .errors import FjmError
-from .model import build_model
+from .model import RobotModel, build_model
 from .report.certificate import Certificate, Check, provenance
 from .spec import RobotSpec
 
@@ -661,7 +661,7 @@ def _degenerate(spec: RobotSpec, options: RunOptions, b: Budget, constants: Cons
                  "of alpha)"])
 
 
-def lambda_min_d_figure(spec: RobotSpec, model: Any, alpha: float, seed: int
+def lambda_min_d_figure(spec: RobotSpec, model: RobotModel, alpha: float, seed: int
                         ) -> dict[str, Any]:
     """Figure data: lambda_min(D) over the configuration space (docs/certificate.md).
 
@@ -709,7 +709,7 @@ def _quiet_numpy() -> Iterator[None]:
             yield
 
 
-def _simulation(spec: RobotSpec, model: Any, ctrl: RobustController,
+def _simulation(spec: RobotSpec, model: RobotModel, ctrl: RobustController,
                 result: lyap.LyapunovResult, gains: lyap.Gains, c1: float, c2: float,
                 holds54: bool, options: RunOptions, seed: int, say: Progress
                 ) -> tuple[dict[str, Any], dict[str, Any], Check]:

@@ -17,13 +17,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Literal, Protocol
+from typing import TYPE_CHECKING, Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..control import RobustController, link_acceleration
 from .signals import SignalBank
+
+if TYPE_CHECKING:
+    from ..model import RobotModel
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -52,7 +55,7 @@ class ClosedLoop:
     lock-step integration instead of two.
     """
 
-    model: Any
+    model: RobotModel
     """The dynamics (fjm_verify.model.RobotModel), evaluated at the true σ."""
     controllers: tuple[Any, ...]
     """:class:`Controller` objects (the robust controller, the feedback-linearisation

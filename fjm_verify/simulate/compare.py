@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,6 +30,9 @@ from .closedloop import error_coordinates
 from .core import Scenarios, Trajectories, combine, initial_box, settle_metrics, simulate
 from .core import json_number as _num
 from .integrator import IntegratorOptions
+
+if TYPE_CHECKING:
+    from ..model import RobotModel
 
 Array = NDArray[np.float64]
 Progress = Callable[[str], None]
@@ -150,7 +153,7 @@ def _evaluate(traj: Trajectories, qd: Array, label: str) -> ControllerPerformanc
         wall=traj.integrator.wall)
 
 
-def _theta_d(spec: RobotSpec, model: Any, traj: Trajectories) -> Array:
+def _theta_d(spec: RobotSpec, model: RobotModel, traj: Trajectories) -> Array:
     """θ_d(t) = q_d + K(σ(t))⁻¹ G(q_d, σ(t)): the motor position holding q_d at rest with the
     true parameters, (S, T, n)."""
     s_count, n_out, n = traj.q.shape
@@ -163,7 +166,8 @@ def _theta_d(spec: RobotSpec, model: Any, traj: Trajectories) -> Array:
     return (qd + g / k).reshape(s_count, n_out, n)
 
 
-def compare_with_baseline(spec: RobotSpec, robust: RobustController, *, model: Any = None,
+def compare_with_baseline(spec: RobotSpec, robust: RobustController, *,
+                          model: RobotModel | None = None,
                           baseline: FeedbackLinearisation | None = None,
                           initial: Sequence[Sequence[float]] | None = None,
                           options: IntegratorOptions | None = None,
@@ -311,7 +315,7 @@ class Rho2Choice:
 
 
 def trajectory_rho2(spec: RobotSpec, make: Callable[[float], RobustController], c2: float,
-                    *, model: Any = None, margin: float = 1.1, largest: float = 1e3,
+                    *, model: RobotModel | None = None, margin: float = 1.1, largest: float = 1e3,
                     candidates: int = 6, options: IntegratorOptions | None = None,
                     progress: Progress | None = None) -> Rho2Choice:
     """Choose a constant ρ2 for the comparison that is consistent along its trajectories.

@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control import RobustController, static_deflection
-from ..model import build_model
+from ..model import RobotModel, build_model
 from ..spec import RobotSpec
 from . import signals as sg
 from .closedloop import ClosedLoop, Information, error_coordinates, lyapunov_value
@@ -53,7 +53,7 @@ class InitialBox:
     """Setpoint (n,)."""
     half: Array
     """Half-widths (4n,): q_error, dq, deflection, dtheta."""
-    model: Any = field(default=None, compare=False, repr=False)
+    model: RobotModel | None = field(default=None, compare=False, repr=False)
     """The dynamics whose nominal K̄⁻¹Ḡ(q) pre-deflects the springs (None: relaxed springs)."""
 
     def _static(self, q: Array) -> Array:
@@ -121,7 +121,7 @@ class InitialBox:
                 "dtheta": [float(v) for v in x[3 * n:]]}
 
 
-def initial_box(spec: RobotSpec, model: Any = None) -> InitialBox:
+def initial_box(spec: RobotSpec, model: RobotModel | None = None) -> InitialBox:
     """The initial set of ``spec`` (controller.region.initial; missing widths are 0).
 
     As in the analysis (:func:`~fjm_verify.control.initial_states`), the springs start
@@ -331,7 +331,7 @@ def _kind(ctrl: Any) -> str:
 
 
 def simulate(spec: RobotSpec, scenarios: Scenarios, controller: Any, *,
-             assign: Sequence[int] | IntArray | None = None, model: Any = None,
+             assign: Sequence[int] | IntArray | None = None, model: RobotModel | None = None,
              z_controller: RobustController | None = None,
              information: Information | None = None,
              options: IntegratorOptions | None = None, t_out: Array | None = None,

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,6 +29,9 @@ from numpy.typing import NDArray
 from ..bounding import w1_norm, w2_norm
 from ..control import RobustController, link_jerk
 from .core import POST_CHUNK, InitialBox, Trajectories
+
+if TYPE_CHECKING:
+    from ..model import RobotModel
 
 Array = NDArray[np.float64]
 
@@ -244,7 +247,7 @@ def _vdot_rows(ctrl: RobustController, mdl: Any, x: Array, z: Array, u: Array, d
                   + np.einsum("bi,ij,bj->b", z2, ctrl.P2, dz2))
 
 
-def lyapunov_derivative(traj: Trajectories, ctrl: RobustController, model: Any = None
+def lyapunov_derivative(traj: Trajectories, ctrl: RobustController, model: RobotModel | None = None
                         ) -> Array:
     """V̇ along the trajectories at their output points, (S, T) (NaN where not finite)."""
     if traj.z is None:
@@ -271,7 +274,7 @@ def lyapunov_derivative(traj: Trajectories, ctrl: RobustController, model: Any =
 
 
 def monitor(traj: Trajectories, ctrl: RobustController, guarantee: Guarantee, *,
-            model: Any = None, box: InitialBox | None = None,
+            model: RobotModel | None = None, box: InitialBox | None = None,
             progress: Callable[[str], None] | None = None) -> MonitorReport:
     """Evaluate the four monitors along ``traj`` (simulated with the robust controller ``ctrl``).
 

@@ -28,7 +28,7 @@ import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,6 +42,9 @@ from .core import json_number as _num
 from .core import simulate as run_batch
 from .integrator import IntegratorOptions
 from .monitors import Guarantee, MonitorReport, MonitorResult, monitor
+
+if TYPE_CHECKING:
+    from ..model import RobotModel
 
 Array = NDArray[np.float64]
 Progress = Callable[[str], None]
@@ -505,7 +508,8 @@ def merge_monitors(reports: list[MonitorReport]) -> MonitorReport:
 
 
 def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
-           model: Any = None, budget: SearchBudget | None = None, seed: int | None = None,
+           model: RobotModel | None = None, budget: SearchBudget | None = None,
+           seed: int | None = None,
            progress: Progress | None = None) -> SearchResult:
     """Search σ(t) in Σ (rate bounds respected) and initial states for the worst violation.
 
@@ -729,7 +733,7 @@ def _latin(rng: np.random.Generator, count: int, dim: int) -> Array:
     return (cells + rng.random((count, dim))) / count
 
 
-def _confirm(spec: RobotSpec, ctrl: RobustController, model: Any, sc: Scenarios,
+def _confirm(spec: RobotSpec, ctrl: RobustController, model: RobotModel, sc: Scenarios,
              guarantee: Guarantee, bud: SearchBudget) -> list[dict[str, Any]]:
     """The measure of a few scenarios re-simulated (in one batch) at tight tolerance."""
     opts = IntegratorOptions(rtol=bud.confirm_rtol, atol=bud.confirm_rtol * 1e-2,
