@@ -15,7 +15,7 @@ import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,6 +25,9 @@ from . import limits
 from .errors import BoundsError
 from .optimise import maximise_batch
 from .spec import RobotSpec
+
+if TYPE_CHECKING:
+    from .model import RobotModel
 
 #: Objective of a search: (q of shape (B, n), params mapping of (B,) arrays) -> (B,) values
 #: to MAXIMISE.
@@ -375,14 +378,12 @@ def _rotor_names(spec: RobotSpec) -> list[str]:
 
 def _d_k_names(spec: RobotSpec) -> list[str]:
     """Uncertain parameters that enter D or K (rotor inertias and gravity enter neither)."""
-    return [p.name for p in spec.uncertain
-            if not (p.name.endswith("rotor_inertia") or p.name.startswith("gravity"))]
+    return [p.name for p in spec.uncertain if p.role not in ("rotor_inertia", "gravity")]
 
 
 def inertia_is_known(spec: RobotSpec) -> bool:
     """True when no parameter that enters D is uncertain (the Remark after (18) applies)."""
-    drive = set(_stiffness_names(spec)) | set(_rotor_names(spec))
-    return all(p.name in drive or p.name.startswith("gravity") for p in spec.uncertain)
+    return all(p.role in ("stiffness", "rotor_inertia", "gravity") for p in spec.uncertain)
 
 
 def _diag_ratio_extreme(
@@ -415,7 +416,7 @@ def _diag_ratio_extreme(
 
 def compute_constants(
     spec: RobotSpec,
-    model: Any,
+    model: RobotModel,
     *,
     samples: int | None = None,
     starts: int | None = None,
@@ -452,7 +453,7 @@ def compute_constants(
         with np.errstate(all="ignore"):
             cond = np.where(ev[..., 0] > 0, ev[..., -1] / ev[..., 0], np.inf)
         worst_cond[0] = max(worst_cond[0], float(np.max(cond)))
-        return ev[..., 0]
+        return cast(NDArray[np.float64], ev[..., 0])
 
     def d_inv_k(q: NDArray[np.float64], params: Mapping[str, NDArray[np.float64]]
                 ) -> NDArray[np.float64]:
@@ -583,7 +584,7 @@ class NominalRepair:
                 "holds": self.holds, "rule": self.rule, "proven_upper": self.proven_upper}
 
 
-def _e1_norm_fn(spec: RobotSpec, model: Any, nominal: Mapping[str, float] | None = None
+def _e1_norm_fn(spec: RobotSpec, model: RobotModel, nominal: Mapping[str, float] | None = None
                 ) -> Objective:
     """||E1(q, sigma)||, E1 = Kbar^-1 Dbar(q) D(q, sigma)^-1 K(sigma) - I (16), (18).
 
@@ -606,7 +607,7 @@ def _e1_norm_fn(spec: RobotSpec, model: Any, nominal: Mapping[str, float] | None
     return e1_norm
 
 
-def suggest_nominal(spec: RobotSpec, model: Any, constants: Constants, *, samples: int,
+def suggest_nominal(spec: RobotSpec, model: RobotModel, constants: Constants, *, samples: int,
                     seed: int, boxes: int = 0, gap: float = 0.01) -> NominalRepair:
     """The nominal model (Kbar and the nominal inertial parameters together) that minimises
     rho_E1, then rho_E1 re-checked with it.
@@ -620,12 +621,9 @@ def suggest_nominal(spec: RobotSpec, model: Any, constants: Constants, *, sample
     """
     from scipy.optimize import minimize
 
-    stiff = _stiffness_names(spec)
     names = [info.name for info in spec.uncertain
-             if info.name in stiff or not (info.name.startswith("gravity")
-                                           or info.name.endswith("rotor_inertia"))]
-    if constants.d_known:
-        names = [nm for nm in names if nm in stiff]
+             if info.role not in ("gravity", "rotor_inertia")
+             and (info.role == "stiffness" or not constants.d_known)]
     lo = np.array([spec.parameter(nm).min for nm in names], dtype=float)
     hi = np.array([spec.parameter(nm).max for nm in names], dtype=float)
     start = 0.5 * (lo + hi)

@@ -8,10 +8,11 @@ from typing import Any
 import numpy as np
 
 from .bounds import configuration_set
+from .model import RobotModel
 from .spec import RobotSpec
 
 
-def lambda_min_d_figure(spec: RobotSpec, model: Any, alpha: float, seed: int
+def lambda_min_d_figure(spec: RobotSpec, model: RobotModel, alpha: float, seed: int
                         ) -> dict[str, Any]:
     """Figure data: lambda_min(D) over the configuration space (docs/certificate.md).
 
@@ -20,8 +21,7 @@ def lambda_min_d_figure(spec: RobotSpec, model: Any, alpha: float, seed: int
     sample of values at random q and random vertices.
     """
     n = spec.n
-    box = [p for p in spec.uncertain
-           if not (p.name.endswith("rotor_inertia") or p.name.startswith("gravity"))]
+    box = [p for p in spec.uncertain if p.role not in ("rotor_inertia", "gravity")]
     rng = np.random.default_rng([seed, 99])
     if len(box) <= 6:
         verts = np.array(list(itertools.product((0, 1), repeat=len(box))), dtype=float)
