@@ -30,3 +30,29 @@ def link_spec():
 @pytest.fixture(scope="session")
 def link_model(link_spec):
     return build_model(link_spec)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def every_written_certificate_matches_its_schema(tmp_path_factory):
+    """After the session: every certificate set the tests wrote (a certificate.json next to
+    its manifest.json, as the CLI writes them) validates against the JSON Schema that
+    ``fjm-verify schema --certificate`` publishes. Hand-made certificates of the gate tests
+    (no manifest) are not checked here."""
+    yield
+    import json
+
+    import jsonschema
+
+    from fjm_verify.results import certificate_schema
+
+    validator = jsonschema.Draft202012Validator(certificate_schema())
+    base = tmp_path_factory.getbasetemp()
+    problems = []
+    for manifest in sorted(base.rglob("manifest.json")):
+        cert = manifest.with_name("certificate.json")
+        if not cert.is_file():
+            continue
+        for err in validator.iter_errors(json.loads(cert.read_text(encoding="utf-8"))):
+            where = "/".join(str(p) for p in err.absolute_path)
+            problems.append(f"{cert.relative_to(base)}: {where}: {err.message[:200]}")
+    assert not problems, "certificates that do not match their schema:\n" + "\n".join(problems)
