@@ -99,21 +99,6 @@ class ConstantEstimate:
         """The proven lower end when proven, else the (sampled) value."""
         return self.bound.lower if self.proven and self.bound is not None else self.value
 
-    def as_dict(self) -> dict[str, Any]:
-        return {
-            "value": self.value,
-            "method": self.method,
-            "estimate": self.estimate,
-            "bound": None if self.bound is None else self.bound.as_dict(),
-            "max_condition": self.max_condition,
-            "witness": dict(self.witness),
-            "samples": self.samples,
-            "seed": self.seed,
-            "optimizer_starts": self.optimizer_starts,
-            "best_sample": self.best_sample,
-            "note": self.note,
-        }
-
 
 @dataclass(frozen=True)
 class Constants:
@@ -182,16 +167,8 @@ class RhoK:
     """Which of the two is used ('paper-47' or 'tight')."""
     estimate: bool
     """True: rests on sampled alpha / beta (lower estimates of the true extremes)."""
-
-    def as_dict(self) -> dict[str, Any]:
-        return {
-            "value": self.value,
-            "paper_47": self.paper_47,
-            "tight": self.tight,
-            "form": self.form,
-            "estimate": self.estimate,
-            "method": "derived from alpha, k_max, beta",
-        }
+    method: str = "derived from alpha, k_max, beta"
+    """How it was computed."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -578,10 +555,6 @@ class NominalRepair:
     proven_upper: float | None = None
     """The proven upper bound of rho_E1 with the suggested values (D uncertain, when the
     proof ran); ``holds`` then rests on it."""
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"nominal": dict(self.nominal), "rho_E1": self.rho_E1, "limit": self.limit,
-                "holds": self.holds, "rule": self.rule, "proven_upper": self.proven_upper}
 
 
 def _e1_norm_fn(spec: RobotSpec, model: RobotModel, nominal: Mapping[str, float] | None = None

@@ -101,13 +101,6 @@ class Bracket:
     def finite(self) -> bool:
         return math.isfinite(self.lower) and math.isfinite(self.upper)
 
-    def as_dict(self) -> dict[str, Any]:
-        return {"lower": self.lower, "upper": self.upper, "method": self.method,
-                "boxes": self.boxes, "gap": self.gap, "target_gap": self.target_gap,
-                "closed": self.closed, "vertices": self.vertices,
-                "max_condition": self.max_condition, "note": self.note,
-                "witness": self.witness}
-
 
 @dataclass(frozen=True)
 class Layout:

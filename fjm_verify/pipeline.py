@@ -49,7 +49,7 @@ from .figure_data import lambda_min_d_figure
 from .model import RobotModel, build_model
 from .profile import RunProfile
 from .region import initial_radius
-from .results import Certificate, Check, Provenance
+from .results import Certificate, Check, Provenance, RhoKForms
 from .spec import RobotSpec
 
 Progress = Callable[[str], None]
@@ -109,7 +109,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         say("repair: recomputing rho_E1 with suggested nominal values")
         fix = suggest_nominal(spec, model, constants, samples=p.constants_samples,
                               seed=p.seed, boxes=p.bracket_boxes, gap=p.bracket_gap)
-        parts["repair_nominal"] = fix.as_dict()
+        parts["repair_nominal"] = fix
         fixes.append(repairs.nominal(fix))
 
     design = specified_design(spec, constants, p.constants_samples, p.seed)
@@ -140,7 +140,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
                chk.operating_region_check(d_all, rule, z_op, c54.holds, r0.points,
                                           p.r0_samples, c54.evidence),
                chk.information_model_check(spec)]
-    parts["lyapunov"] = {**result.to_dict(), "rho_k_forms": design.rho_k.as_dict(),
+    parts["lyapunov"] = {**result.to_dict(), "rho_k_forms": design.rho_k,
                          "initial_state_of_r0": r0.initial_state,
                          "parameters_of_r0": r0.parameters,
                          "uniform_bound": {"value": d_all if math.isfinite(d_all) else None,
@@ -256,13 +256,13 @@ def _evidence_floors(checks: list[Check], p: RunProfile, samples1: int, samples2
 
 def _constants_part(constants: Constants, rho_k: Any = None) -> dict[str, Any]:
     """The certificate's ``constants``."""
-    out: dict[str, Any] = {name: getattr(constants, attr).as_dict() for name, attr in (
+    out: dict[str, Any] = {name: getattr(constants, attr) for name, attr in (
         ("alpha", "alpha"), ("rho_E1", "rho_E1"), ("rho_E1_known_D", "rho_E1_known_D"),
         ("lambda_E2", "lambda_E2"))}
     if rho_k is not None:
         out["rho_k"] = rho_k
-    out["k_max"] = constants.k_max.as_dict()
-    out["beta_DinvK"] = constants.beta.as_dict()
+    out["k_max"] = constants.k_max
+    out["beta_DinvK"] = constants.beta
     out["d_known"] = constants.d_known
     return out
 
@@ -275,7 +275,8 @@ def _certificate(spec: RobotSpec, options: RunOptions, p: RunProfile, constants:
     rho_k = None
     if "lyapunov" in parts:
         forms = parts["lyapunov"]["rho_k_forms"]
-        rho_k = {**forms, "samples": constants.beta.samples,
+        rho_k = {**{k: getattr(forms, k) for k in RhoKForms.model_fields},
+                 "samples": constants.beta.samples,
                  "witness": {"alpha": dict(constants.alpha.witness),
                              "beta": dict(constants.beta.witness)}}
     return Certificate.model_validate(dict(
@@ -286,7 +287,7 @@ def _certificate(spec: RobotSpec, options: RunOptions, p: RunProfile, constants:
         coverage=coverage(spec, constants, bounding_samples),
         constants=_constants_part(constants, rho_k), checks=checks, **parts, repairs=fixes,
         provenance=Provenance.collect(version=__version__, seed=p.seed,
-                                      command=options.command)))
+                                      command=options.command)), from_attributes=True)
 
 
 def _degenerate(spec: RobotSpec, options: RunOptions, p: RunProfile, constants: Constants,

@@ -1176,7 +1176,7 @@ def test_the_same_inputs_give_identical_brackets(specs):
                 br.prove_max("rho_E1", spec, model, names, 1.0, gap=0.01, max_boxes=300)]
 
     first, second = run(), run()
-    assert [b.as_dict() for b in first] == [b.as_dict() for b in second]
+    assert first == second
     lay = br.layout(spec, model, _d_names(spec))
     lo, hi = lay.lower[None], lay.upper[None]
     for fn in (lambda: br.alpha_lower(lay, lo, hi), lambda: br.beta_upper(lay, spec, lo, hi),
