@@ -1,18 +1,12 @@
 """Worst-case search: try hard to push ||z(t)|| out of the guaranteed ball.
 
-Scenarios, all seeded from one numpy Generator (the spec's seed):
-
-1. ``vertex``: every vertex of the parameter box held constant (random distinct vertices
-   beyond a cap, said so), each with every vertex of the initial box (capped likewise);
-2. ``spec-variation``: the spec's own σ(t) expressions, from every initial vertex (capped);
-3. ``piecewise``: random levels joined by cosine ramps at the rate bound, random initial
-   states;
-4. ``smooth``: random sums of sinusoids within the range and the rate bound;
-5. ``optimiser``: differential evolution (best/1/bin, vectorised: every generation is one
-   batched simulation) over piecewise signals (levels at fixed knots, ramps at the rate
-   bound) and the initial state, maximising the violation measure. Its random initial
-   members are simulated in the same batch as 1-4, and the worst vertex scenarios of 1 join
-   its first population (so the optimiser starts from the vertex search's best).
+Five methods, all seeded from one numpy Generator (the spec's seed): ``vertex``,
+``spec-variation``, ``piecewise`` and ``smooth`` (:mod:`fjm_verify.simulate.scenarios`), and
+``optimiser`` (:mod:`fjm_verify.simulate.optimiser`): differential evolution over piecewise
+signals (levels at fixed knots, ramps at the rate bound) and the initial state, maximising the
+violation measure, every generation one batched simulation. Its random initial members are
+simulated in the same batch as the other four, and the worst vertex scenarios join its first
+population (so the optimiser starts from the vertex search's best).
 
 The violation measure of a trajectory is m = max_{t >= T_ref} ||z(t)|| / d̄_z with T_ref = T_z
 (the guaranteed entry time); without a finite T_z < horizon, T_ref is the start of the last
@@ -37,11 +31,13 @@ from .. import limits
 from ..control import RobustController
 from ..spec import RobotSpec
 from . import signals as sg
-from .core import InitialBox, IntegratorInfo, Scenarios, Trajectories, combine, initial_box
+from .core import IntegratorInfo, Scenarios, Trajectories, combine, initial_box
 from .core import json_number as _num
 from .core import simulate as run_batch
 from .integrator import IntegratorOptions
 from .monitors import Guarantee, MonitorReport, MonitorResult, monitor
+from .optimiser import DE_CR, evolve
+from .scenarios import Layout, initial_scenarios, latin
 
 Array = NDArray[np.float64]
 Progress = Callable[[str], None]
@@ -56,8 +52,6 @@ CASES = 6
 PILOT = 4
 #: Statuses of a trajectory the integrator could not resolve (not a failure of the loop).
 UNRESOLVED_STATUSES = ("step-underflow", "max-steps", "time-limit")
-#: Crossover probability of the differential evolution.
-DE_CR = 0.7
 
 
 @dataclass(frozen=True)
@@ -301,137 +295,6 @@ class SearchResult:
         }
 
 
-# --------------------------------------------------------------------------------------------
-# Scenario generation
-# --------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class _Layout:
-    """The optimiser's decision vector: σ levels at the knots, then initial coordinates."""
-
-    box: sg.ParamBox
-    ini: InitialBox
-    knots: int
-    horizon: float
-
-    @property
-    def sigma_slots(self) -> list[tuple[int, int]]:
-        """(parameter, knot) pairs that are decision variables."""
-        out: list[tuple[int, int]] = []
-        for j in range(self.box.size):
-            if self.box.varying[j] and self.box.free[j]:
-                out.extend((j, k) for k in range(self.knots + 1))
-            elif self.box.free[j]:
-                out.append((j, 0))
-        return out
-
-    @property
-    def x_slots(self) -> list[int]:
-        return [int(i) for i in np.flatnonzero(self.ini.free)]
-
-    @property
-    def dim(self) -> int:
-        return len(self.sigma_slots) + len(self.x_slots)
-
-    def scenarios(self, v: Array) -> Scenarios:
-        """Scenarios of decision vectors ``v`` (S, dim) in [0, 1]."""
-        v = np.clip(np.atleast_2d(v), 0.0, 1.0)
-        s = v.shape[0]
-        u = np.zeros((s, self.box.size, self.knots + 1))
-        col = 0
-        for j, k in self.sigma_slots:
-            if self.box.varying[j]:
-                u[:, j, k] = v[:, col]
-            else:
-                u[:, j, :] = v[:, col][:, None]
-            col += 1
-        bank = sg.piecewise_from_unit(self.box, u, self.horizon, self.knots, "optimiser")
-        xu = np.zeros((s, self.ini.half.size))
-        for i in self.x_slots:
-            xu[:, i] = 2.0 * v[:, col] - 1.0
-            col += 1
-        return Scenarios(self.ini.state(xu), bank, ("optimiser",) * s)
-
-    def encode_constant(self, sigma: Array, x0: Array) -> Array:
-        """Decision vectors of constant-σ scenarios (σ (S, P), x0 (S, 4n))."""
-        span = np.where(self.box.free, self.box.upper - self.box.lower, 1.0)
-        frac = np.clip((sigma - self.box.lower) / span, 0.0, 1.0)
-        cols = [frac[:, j] for j, _ in self.sigma_slots]
-        xu = self.ini.unit(x0)
-        cols += [0.5 * (xu[:, i] + 1.0) for i in self.x_slots]
-        return np.stack(cols, axis=1) if cols else np.zeros((sigma.shape[0], 0))
-
-
-def _pairs(a: int, b: int, cap: int, rng: np.random.Generator) -> tuple[Array, bool]:
-    """Index pairs (i < a, j < b): all when a b <= cap, else ``cap`` distinct random ones."""
-    if a * b <= cap:
-        ii, jj = np.meshgrid(np.arange(a), np.arange(b), indexing="ij")
-        return np.stack([ii.ravel(), jj.ravel()], axis=1), True
-    flat = rng.choice(a * b, size=cap, replace=False)
-    flat.sort()
-    return np.stack([flat // b, flat % b], axis=1), False
-
-
-def initial_scenarios(spec: RobotSpec, budget: SearchBudget, rng: np.random.Generator
-                      ) -> tuple[Scenarios, dict[str, dict[str, Any]]]:
-    """The non-optimiser scenarios (methods 1-4) and their bookkeeping."""
-    box = sg.param_box(spec)
-    ini = initial_box(spec)
-    horizon = float(spec.doc.verification.horizon)
-    methods: dict[str, dict[str, Any]] = {}
-    parts: list[Scenarios] = []
-    pv, p_complete = sg.vertices(box, max(2, budget.vertex_cap), rng)
-    iv, i_complete = ini.vertices(max(1, budget.initial_vertex_cap), rng)
-    pairs, pair_complete = _pairs(pv.shape[0], iv.shape[0], budget.vertex_cap, rng)
-    if pairs.size:
-        bank = sg.constant(box, pv[pairs[:, 0]], "vertex")
-        parts.append(Scenarios(ini.state(iv[pairs[:, 1]]), bank, ("vertex",) * len(pairs)))
-    k_free = int(box.free.sum())
-    methods["vertex"] = {
-        "count": int(len(pairs)),
-        "parameter_vertices": int(pv.shape[0]), "parameter_vertices_total": 2**k_free,
-        "initial_vertices": int(iv.shape[0]),
-        "initial_vertices_total": 2 ** int(ini.free.sum()),
-        "complete": bool(p_complete and i_complete and pair_complete),
-        "note": ("every (parameter vertex, initial vertex) pair" if
-                 p_complete and i_complete and pair_complete else
-                 f"random distinct pairs: the cap is {budget.vertex_cap}"),
-    }
-    if any(v is not None for v in box.variation):
-        nv = min(iv.shape[0], budget.initial_vertex_cap)
-        sv = sg.spec_variation(box)
-        bank = sg.concat([sv] * nv)
-        parts.append(Scenarios(ini.state(iv[:nv]), bank, ("spec-variation",) * nv))
-        methods["spec-variation"] = {"count": nv,
-                                     "note": "the spec's variation expressions from initial "
-                                             "vertices; other uncertain parameters at mid-range"}
-    else:
-        methods["spec-variation"] = {"count": 0, "note": "the spec has no variation"}
-    varying = bool(np.any(box.varying & box.free))
-    if budget.piecewise > 0:
-        bank = sg.piecewise(box, budget.piecewise, horizon, rng, budget.knots)
-        parts.append(Scenarios(ini.state(ini.random(budget.piecewise, rng)), bank,
-                               ("piecewise",) * budget.piecewise))
-        methods["piecewise"] = {"count": budget.piecewise, "knots": budget.knots,
-                                "note": ("random levels, cosine ramps at the rate bound" if varying
-                                         else "no time-varying parameter: random constants")}
-    if budget.smooth > 0:
-        bank = sg.smooth(box, budget.smooth, rng)
-        parts.append(Scenarios(ini.state(ini.random(budget.smooth, rng)), bank,
-                               ("smooth",) * budget.smooth))
-        methods["smooth"] = {"count": budget.smooth,
-                             "note": (f"3 sinusoids, |dsigma/dt| <= rate, omega <= "
-                                      f"{sg.OMEGA_MAX:g} rad/s" if varying else
-                                      "no time-varying parameter: random constants")}
-    return combine(parts), methods
-
-
-# --------------------------------------------------------------------------------------------
-# The search
-# --------------------------------------------------------------------------------------------
-
-
 class _Accumulator:
     """Scenarios, scores and monitor results of every batch, in simulation order."""
 
@@ -462,7 +325,6 @@ class _Accumulator:
 
 def _shift(rep: MonitorReport, offset: int) -> MonitorReport:
     """Scenario indices of findings moved by ``offset`` (batch-local to search-global)."""
-    from dataclasses import replace
 
     def fix(f: Any) -> Any:
         return None if f is None else replace(f, scenario=f.scenario + offset)
@@ -562,12 +424,12 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
         return m
 
     first, methods = initial_scenarios(spec, bud, rng)
-    layout = _Layout(box, ini, bud.knots, horizon)
+    layout = Layout(box, ini, bud.knots, horizon)
     use_de = bud.generations > 0 and bud.population >= 4 and layout.dim > 0
     vert = np.flatnonzero(np.array(first.method) == "vertex")
     n_seeded = min(vert.size, bud.population // 4) if use_de else 0
     n_random = bud.population - n_seeded if use_de else 0
-    pop_x = _latin(rng, n_random, layout.dim) if use_de else np.zeros((0, layout.dim))
+    pop_x = latin(rng, n_random, layout.dim) if use_de else np.zeros((0, layout.dim))
     batch1 = combine([first, layout.scenarios(pop_x)]) if n_random else first
     say(f"search: {batch1.count} scenarios (vertices, variation, random signals, optimiser "
         f"start), horizon {horizon:g} s")
@@ -595,31 +457,20 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
     info = acc.batches[0][1].integrator
 
     # ---- optimiser: differential evolution, best/1/bin with dither, deferred updating -----
-    gens_done = 0
-    n_opt = n_random
     if use_de:
         f1 = m1.score[: first.count]
         best_v = vert[np.argsort(-f1[vert], kind="stable")[:n_seeded]]
         seeded = layout.encode_constant(first.signals.const[best_v], first.x0[best_v])
         pop_x = np.concatenate([seeded, pop_x])
         pop_f = np.concatenate([f1[best_v], m1.score[first.count:]])
-        de_rng = np.random.default_rng([sd, 5])
-        last_wall = 0.0
-        for g in range(bud.generations):
-            lim = remaining()
-            if lim is not None and lim < max(last_wall, 1.0):
-                break
-            trial = _de_trials(de_rng, pop_x, pop_f)
-            t0 = time.perf_counter()
-            m = run(layout.scenarios(trial), f"optimiser generation {g + 1}")
-            last_wall = time.perf_counter() - t0
-            n_opt += trial.shape[0]
-            better = m.score >= pop_f
-            pop_x = np.where(better[:, None], trial, pop_x)
-            pop_f = np.where(better, m.score, pop_f)
-            gens_done += 1
+
+        def evaluate(trial: Array, g: int) -> Array:
+            return run(layout.scenarios(trial), f"optimiser generation {g + 1}").score
+
+        _, _, gens_done, n_trials = evolve(np.random.default_rng([sd, 5]), pop_x, pop_f,
+                                           bud.generations, evaluate, remaining)
         methods["optimiser"] = {
-            "count": n_opt,
+            "count": n_random + n_trials,
             "algorithm": "differential evolution best/1/bin (F ~ U(0.5, 1) per generation, "
                          f"CR = {DE_CR:g}), vectorised: one batched simulation per generation",
             "population": bud.population, "seeded_from_vertices": int(n_seeded),
@@ -701,32 +552,10 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
     )
 
 
-def _de_trials(rng: np.random.Generator, x: Array, f: Array) -> Array:
-    """Trial vectors of one generation of best/1/bin: x_best + F (x_r1 − x_r2), binomial
-    crossover with probability DE_CR (one coordinate always from the mutant), clipped to
-    [0, 1]."""
-    p, d = x.shape
-    best = x[int(np.argmax(f))]
-    r = rng.random((p, p))
-    r[np.arange(p), np.arange(p)] = np.inf        # r1, r2 distinct and != i
-    pick = np.argsort(r, axis=1)[:, :2]
-    scale = rng.uniform(0.5, 1.0)
-    mutant = best[None, :] + scale * (x[pick[:, 0]] - x[pick[:, 1]])
-    cross = rng.random((p, d)) < DE_CR
-    cross[np.arange(p), rng.integers(0, d, size=p)] = True
-    return np.clip(np.where(cross, mutant, x), 0.0, 1.0)
-
-
 def _concat_measures(a: Measure, b: Measure) -> Measure:
     """Two batches' measures as one (same t_ref)."""
     return Measure(a.t_ref, a.rule, *(np.concatenate([getattr(a, k), getattr(b, k)])
                                       for k in ("after", "ratio", "peak", "t_entry", "score")))
-
-
-def _latin(rng: np.random.Generator, count: int, dim: int) -> Array:
-    """A Latin-hypercube sample of ``count`` points in [0, 1]^dim."""
-    cells = np.argsort(rng.random((count, dim)), axis=0)
-    return (cells + rng.random((count, dim))) / count
 
 
 def _confirm(spec: RobotSpec, ctrl: RobustController, model: Any, sc: Scenarios,
