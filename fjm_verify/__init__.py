@@ -1,8 +1,8 @@
 """fjm-verify: verify the robust controller of flexible-joint manipulators.
 
-Public API: :func:`load_spec`, :func:`build_model`, ``simulate`` (the batched closed-loop
-simulation: ``fjm_verify.simulate(spec, scenarios, controller, ...)``, which is also the
-namespace of the simulation stage, :mod:`fjm_verify.simulate`).
+Public API: :func:`load_spec`, :func:`build_model`, :mod:`fjm_verify.simulate` (the simulation
+stage; its batched closed-loop simulation is
+``fjm_verify.simulate.simulate(spec, scenarios, controller, ...)``).
 """
 
 from __future__ import annotations

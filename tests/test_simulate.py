@@ -186,18 +186,20 @@ def test_simulate_trajectories_fields(seed_spec: RobotSpec, seed_model: Any, rob
     np.testing.assert_allclose(tr.u[:, k], u, rtol=1e-12)
 
 
-def test_public_name_fjm_verify_simulate_is_the_function(seed_spec: RobotSpec, seed_model: Any,
-                                                         robust: Any) -> None:
+def test_public_name_fjm_verify_simulate_simulate_is_the_function(seed_spec: RobotSpec,
+                                                                  seed_model: Any,
+                                                                  robust: Any) -> None:
     import fjm_verify
 
     sc = _scenarios(seed_spec, 2)
     opts = IntegratorOptions(rtol=1e-4, atol=1e-6)
-    a = fjm_verify.simulate(seed_spec, sc, robust, model=seed_model, horizon=0.2, outputs=5,
-                            options=opts)
+    a = fjm_verify.simulate.simulate(seed_spec, sc, robust, model=seed_model, horizon=0.2,
+                                     outputs=5, options=opts)
     b = simulate(seed_spec, sc, robust, model=seed_model, horizon=0.2, outputs=5, options=opts)
     np.testing.assert_array_equal(a.q, b.q)
     assert a.status == ("ok", "ok")
     assert fjm_verify.simulate.Scenarios is type(sc)
+    assert not callable(fjm_verify.simulate)  # the namespace, not the function
 
 
 def test_nominal_model_information_differs_from_measured(seed_spec: RobotSpec, seed_model: Any,

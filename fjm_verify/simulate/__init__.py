@@ -16,10 +16,6 @@ See docs/simulation.md.
 
 from __future__ import annotations
 
-import sys
-import types
-from typing import Any
-
 from .closedloop import ClosedLoop, error_coordinates, lyapunov_value
 from .compare import (
     Comparison,
@@ -69,13 +65,3 @@ __all__ = [
     "figures", "lyapunov_derivative", "Rho2Choice", "trajectory_rho2", "UNRESOLVED_STATUSES",
 ]
 
-
-class _CallableModule(types.ModuleType):
-    """``fjm_verify.simulate(spec, scenarios, controller, ...)`` is :func:`simulate`: the
-    package is callable, so the public name is both the function and its namespace."""
-
-    def __call__(self, *args: Any, **kwargs: Any) -> Trajectories:
-        return simulate(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
