@@ -90,10 +90,6 @@ class Change:
     """One line a reviewer can act on, naming old and new values."""
 
 
-#: The name the brief of issue 6 uses for a failing :class:`Change`.
-Regression = Change
-
-
 @dataclass(frozen=True)
 class GateDecision:
     """Outcome of comparing a certificate with its baseline (:func:`compare`)."""

@@ -170,7 +170,7 @@ def colour_enabled(stream: TextIO | Any, env: Mapping[str, str] | None = None) -
     return progress_enabled(stream, environ)
 
 
-# The name the contract uses. It rebinds the ``__future__`` feature object, which is
-# harmless at run time (the future import acts at compile time); callers inside the package
-# use error_annotations, which type checkers can follow.
+# The public name (the module docstring's; the tests call it). It rebinds the ``__future__``
+# feature object, which is harmless at run time (the future import acts at compile time);
+# callers inside the package use error_annotations, which type checkers can follow.
 annotations = error_annotations  # type: ignore[assignment]
