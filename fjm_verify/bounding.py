@@ -379,7 +379,8 @@ def rho_soundness(name: str, rho: RhoFunction, sp: _Space, rng: np.random.Genera
 
 def _max_ratio(ratio: Ratio, sp: _Space, rng: np.random.Generator, samples: int, starts: int,
                chunk: int = 10000) -> tuple[float, Array, bool]:
-    """Largest ratio over samples, polished by L-BFGS-B from the worst ones."""
+    """Largest ratio over samples, polished by batched gradient ascent (maximise_batch) from the
+    worst ones."""
     best_v = -math.inf
     tops: list[tuple[float, Array]] = []
     done = 0

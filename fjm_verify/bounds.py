@@ -4,9 +4,10 @@ Each constant is the extreme of a matrix function over the configuration set and
 parameter box Sigma. Where the extreme has a closed form over the box (the diagonal E1 of the
 known-D variant, lambda_E2, max ||K||) it is computed exactly and labelled ``rigorous``.
 Elsewhere it is estimated: vectorised sampling of (q, sigma) (uniform points and random box
-vertices, where such extremes usually sit), then local optimisation (L-BFGS-B within the box)
-started from the worst samples. A sampled or optimised maximum is a LOWER estimate of the true
-maximum (a minimum an upper estimate); every such result says so (``estimate=True``).
+vertices, where such extremes usually sit), then local optimisation within the box (batched
+gradient ascent, :func:`fjm_verify.optimise.maximise_batch`) started from the worst samples.
+A sampled or optimised maximum is a LOWER estimate of the true maximum (a minimum an upper
+estimate); every such result says so (``estimate=True``).
 """
 
 from __future__ import annotations
@@ -257,7 +258,8 @@ def search_extreme(
     maximise
         Search for the maximum (True) or the minimum (False).
     samples, starts, seed
-        Sample count, number of L-BFGS-B runs from the best samples, seed of the generator.
+        Sample count, number of local ascents (maximise_batch) from the best samples, seed of
+        the generator.
     box_names
         Restrict sigma to these parameters (others stay nominal); default all uncertain ones.
     """

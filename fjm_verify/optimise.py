@@ -1,7 +1,7 @@
 """Local maximisation of a vectorised objective inside a box, for many starts at once.
 
-Shared by the constants (bounds), the bounding-function checks and the worst-case search:
-every objective there is a numpy function of a batch of points, and a call costs far more
+Shared by the constants (bounds) and the bounding-function checks (bounding): every
+objective there is a numpy function of a batch of points, and a call costs far more
 than a row. So all starts move together: each iteration evaluates every start's central-
 difference gradient in ONE batched call (S (2d + 1) rows), then a trial step along the
 normalised gradient (S rows); a start whose trial improves moves and lengthens its step,
