@@ -7,9 +7,14 @@ stage; its batched closed-loop simulation is
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
-
+from importlib import metadata
 from typing import TYPE_CHECKING, Any
+
+try:
+    # pyproject.toml is the one place the number is written; the installed metadata carries it
+    __version__ = metadata.version("fjm-verify")
+except metadata.PackageNotFoundError:  # imported from a source tree that was never installed
+    __version__ = "0+unknown"
 
 from .spec import RobotSpec, load_spec
 
