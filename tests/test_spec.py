@@ -14,6 +14,8 @@ from __future__ import annotations
 import builtins
 import copy
 import hashlib
+import importlib
+import importlib.util
 import json
 import re
 import shutil
@@ -285,7 +287,9 @@ def test_payload_in_seed_spec(
 
 
 def test_loading_uses_no_eval_exec_or_sympify(monkeypatch: pytest.MonkeyPatch) -> None:
-    sympy = pytest.importorskip("sympy")
+    # sympy is no dependency; where some other package installed it, sympify is guarded too
+    found = importlib.util.find_spec("sympy") is not None
+    sympy: Any = importlib.import_module("sympy") if found else None
 
     calls: list[object] = []
 
@@ -309,8 +313,9 @@ def test_loading_uses_no_eval_exec_or_sympify(monkeypatch: pytest.MonkeyPatch) -
     load_spec(SEED)  # warm up imports
     monkeypatch.setattr(builtins, "eval", guard(builtins.eval))
     monkeypatch.setattr(builtins, "exec", guard(builtins.exec))
-    monkeypatch.setattr(sympy, "sympify", no_sympify)
-    monkeypatch.setattr(sys.modules["sympy.core.sympify"], "sympify", no_sympify)
+    if sympy is not None:
+        monkeypatch.setattr(sympy, "sympify", no_sympify)
+        monkeypatch.setattr(sys.modules["sympy.core.sympify"], "sympify", no_sympify)
     for path in [SEED, *VALID]:
         load_spec(path)
     for name in INJECTIONS:
