@@ -1,15 +1,20 @@
 """fjm-verify: verify the robust controller of flexible-joint manipulators.
 
-Public API: :func:`load_spec`, :func:`build_model`, ``simulate`` (the batched closed-loop
-simulation: ``fjm_verify.simulate(spec, scenarios, controller, ...)``, which is also the
-namespace of the simulation stage, :mod:`fjm_verify.simulate`).
+Public API: :func:`load_spec`, :func:`build_model`, :mod:`fjm_verify.simulate` (the simulation
+stage; its batched closed-loop simulation is
+``fjm_verify.simulate.simulate(spec, scenarios, controller, ...)``).
 """
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
-
+from importlib import metadata
 from typing import TYPE_CHECKING, Any
+
+try:
+    # pyproject.toml is the one place the number is written; the installed metadata carries it
+    __version__ = metadata.version("fjm-verify")
+except metadata.PackageNotFoundError:  # imported from a source tree that was never installed
+    __version__ = "0+unknown"
 
 from .spec import RobotSpec, load_spec
 
