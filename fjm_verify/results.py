@@ -686,8 +686,8 @@ class Design(Model):
     @field_validator("R_z", "d_z", "T_z")
     @classmethod
     def _nonneg(cls, v: float | None) -> float | None:
-        if v is not None and not v >= 0:
-            raise ValueError("expected a number >= 0 or null")
+        if v is not None and v < 0:
+            raise ValueError("expected a number >= 0, 'Infinity', 'NaN' or null")
         return v
 
 
@@ -791,8 +791,8 @@ class WorstCase(Model):
     @field_validator("ratio_to_d_z")
     @classmethod
     def _nonneg(cls, v: float | None) -> float | None:
-        if v is not None and not v >= 0:
-            raise ValueError("expected a number >= 0 or null")
+        if v is not None and v < 0:
+            raise ValueError("expected a number >= 0, 'Infinity', 'NaN' or null")
         return v
 
 

@@ -28,7 +28,7 @@ from ..spec import RobotSpec
 from . import signals as sg
 from .closedloop import error_coordinates
 from .core import Scenarios, Trajectories, combine, initial_box, settle_metrics, simulate
-from .core import json_number as _num
+from .core import plain_number as _num
 from .integrator import IntegratorOptions
 
 if TYPE_CHECKING:

@@ -27,12 +27,11 @@ POST_CHUNK = 16384
 DEFAULT_OUTPUTS = 201
 
 
-def json_number(v: Any) -> Any:
-    """A float for the certificate: finite as is, NaN as None, ±inf as "inf"/"-inf"."""
+def plain_number(v: Any) -> Any:
+    """A numpy float as a Python float (non-finite values stay as they are: the certificate's
+    one serialiser, fjm_verify.results.encode_real, writes them)."""
     if isinstance(v, float | np.floating):
-        v = float(v)
-        return v if math.isfinite(v) else (None if math.isnan(v) else
-                                           ("inf" if v > 0 else "-inf"))
+        return float(v)
     return v
 
 

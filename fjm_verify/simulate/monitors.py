@@ -80,9 +80,7 @@ class Guarantee:
 
 
 def _num(v: Any) -> Any:
-    if isinstance(v, float | np.floating):
-        return float(v) if math.isfinite(v) else None
-    return v
+    return float(v) if isinstance(v, float | np.floating) else v
 
 
 @dataclass(frozen=True)

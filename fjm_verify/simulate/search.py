@@ -32,7 +32,7 @@ from ..control import RobustController
 from ..spec import RobotSpec
 from . import signals as sg
 from .core import IntegratorInfo, Scenarios, Trajectories, combine, initial_box
-from .core import json_number as _num
+from .core import plain_number as _num
 from .core import simulate as run_batch
 from .integrator import IntegratorOptions
 from .monitors import Guarantee, MonitorReport, MonitorResult, monitor

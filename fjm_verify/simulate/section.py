@@ -16,13 +16,6 @@ from .compare import Comparison
 from .search import SearchResult
 
 
-def _json(v: Any) -> Any:
-    if isinstance(v, float | np.floating):
-        v = float(v)
-        return v if math.isfinite(v) else None
-    return v
-
-
 def simulation_section(result: SearchResult, comparison: Comparison | None = None
                        ) -> dict[str, Any]:
     """``simulation``: scenarios, integrator, methods, worst, baseline, monitors, ..."""
@@ -63,7 +56,7 @@ def uub_check(result: SearchResult) -> dict[str, Any]:
         "title": "simulated trajectories stay in the guaranteed ball after T_z, monitors hold",
         "equation": "(55)-(59)",
         "holds": bool(result.uub_holds),
-        "value": _json(ratio) if isinstance(ratio, float) and math.isfinite(ratio) else None,
+        "value": float(ratio) if isinstance(ratio, float) and math.isfinite(ratio) else None,
         "limit": 1.0,
         "relation": "<=",
         "method": "simulated",
@@ -83,10 +76,10 @@ def figures(result: SearchResult, comparison: Comparison | None = None) -> dict[
     out: dict[str, Any] = {
         "worst_z": {"t": t, "cases": [{"label": c["label"], "z_norm": series(c["z_norm"])}
                                       for c in result.cases],
-                    "d_z": _json(g.d_z), "R_z": _json(g.R_z), "T_z": _json(g.T_z)},
+                    "d_z": g.d_z, "R_z": g.R_z, "T_z": g.T_z},
         "V": {"t": t, "cases": [{"label": c["label"], "V": series(c["V"])}
                                 for c in result.cases],
-              "V_inf": _json(g.eps_bar * g.gamma2 / g.gamma3)
+              "V_inf": float(g.eps_bar * g.gamma2 / g.gamma3)
               if g.gamma3 > 0 and math.isfinite(g.gamma2) else None},
         "violation": {
             "values": [None if v >= 1e6 else float(v) for v in result.scores],
