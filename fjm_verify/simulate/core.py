@@ -28,10 +28,12 @@ DEFAULT_OUTPUTS = 201
 
 
 def plain_number(v: Any) -> Any:
-    """A numpy float as a Python float (non-finite values stay as they are: the certificate's
-    one serialiser, fjm_verify.results.encode_real, writes them)."""
+    """A measure for the certificate: a Python float; NaN, the simulation's marker of "not
+    applicable" (a ratio to d_z when no finite d_z is certified, an entry time never reached),
+    as None. Infinities stay (the certificate's one serialiser,
+    fjm_verify.results.encode_real, writes them)."""
     if isinstance(v, float | np.floating):
-        return float(v)
+        return None if math.isnan(v) else float(v)
     return v
 
 

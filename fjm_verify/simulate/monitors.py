@@ -80,7 +80,10 @@ class Guarantee:
 
 
 def _num(v: Any) -> Any:
-    return float(v) if isinstance(v, float | np.floating) else v
+    """A float; NaN (no finite bound to compare with) as None, meaning not applicable."""
+    if isinstance(v, float | np.floating):
+        return None if math.isnan(v) else float(v)
+    return v
 
 
 @dataclass(frozen=True)
