@@ -27,7 +27,7 @@ from bench_model import _arm7_yaml  # noqa: E402
 
 from fjm_verify import brackets as br  # noqa: E402
 from fjm_verify import build_model, load_spec  # noqa: E402
-from fjm_verify.bounds import _d_k_names, compute_constants  # noqa: E402
+from fjm_verify.assumption_constants import _d_k_names, compute_constants  # noqa: E402
 from fjm_verify.spec import RobotSpec, load_spec_text  # noqa: E402
 
 

@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from fjm_verify import build_model, load_spec  # noqa: E402
-from fjm_verify.bounds import compute_constants  # noqa: E402
+from fjm_verify.assumption_constants import compute_constants  # noqa: E402
 from fjm_verify.errors import FjmError  # noqa: E402
 from fjm_verify.lyapunov import (  # noqa: E402
     BoundaryLayers,

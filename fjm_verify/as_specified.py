@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from . import lyapunov as lyap
-from .bounds import Constants, RhoK, rho_k
+from .assumption_constants import Constants, RhoK, rho_k
 from .spec import RobotSpec
 
 

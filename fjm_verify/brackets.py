@@ -1,9 +1,9 @@
 """Proven brackets of the assumption constants alpha, beta = max ||D^-1 K|| and rho_E1.
 
 Each constant is an extreme over the configuration set x the parameter box. The sampled and
-optimised value of :mod:`fjm_verify.bounds` is a real value attained at its witness, so it
-is one end of the bracket; this module proves the other end by branch and bound over boxes
-of (q, sigma) (docs/proof.md):
+optimised value of :mod:`fjm_verify.assumption_constants` is a real value attained at its
+witness, so it is one end of the bracket; this module proves the other end by branch and
+bound over boxes of (q, sigma) (docs/proof.md):
 
 1. **Enclosure of D on a box**: :func:`fjm_verify.interval_model.inertia_enclosure`
    (interval arithmetic on the chain computation, outward rounded), giving a midpoint Dm and
@@ -164,7 +164,7 @@ def layout(spec: Any, model: RobotModel, box_names: Sequence[str],
            vertex_names: Sequence[str] = ()) -> Layout:
     """The branch-and-bound variables for ``spec``: q2..qn over the configuration set,
     ``box_names`` over their ranges, ``vertex_names`` enumerated at their ends."""
-    from .bounds import configuration_set  # bounds imports this module
+    from .assumption_constants import configuration_set  # bounds imports this module
 
     cfg = configuration_set(spec)
     box = [nm for nm in box_names if nm not in vertex_names]

@@ -12,8 +12,8 @@ from __future__ import annotations
 import math
 
 from . import limits
-from .bounding import BoundCheck
-from .bounds import Constants
+from .assumption_constants import Constants
+from .bounding_functions import BoundCheck
 from .results import Check, check
 from .spec import RobotSpec
 

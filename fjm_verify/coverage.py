@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from . import limits
-from .bounds import Constants
+from .assumption_constants import Constants
 from .spec import RobotSpec
 
 

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .bounds import configuration_set
+from .assumption_constants import configuration_set
 from .model import RobotModel
 from .spec import RobotSpec
 

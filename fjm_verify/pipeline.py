@@ -9,12 +9,13 @@ stage                module
 ===================  ===================================================================
 budgets              :mod:`fjm_verify.profile` (RunProfile: every count and budget)
 model                :mod:`fjm_verify.model` (D, C, G of the chain)
-constants            :mod:`fjm_verify.bounds` (alpha, rho_E1, lambda_E2, ...; c1, c2),
+constants            :mod:`fjm_verify.assumption_constants` (alpha, rho_E1, lambda_E2, ...; c1, c2),
                      proven by :mod:`fjm_verify.brackets`
 assumption checks    :mod:`fjm_verify.checks`
-nominal repair       :func:`fjm_verify.bounds.suggest_nominal`, :mod:`fjm_verify.repairs`
+nominal repair       :func:`fjm_verify.assumption_constants.suggest_nominal`,
+                     :mod:`fjm_verify.repairs`
 Lyapunov equations   :mod:`fjm_verify.as_specified` (the spec's gains, P1, P2, rho_k)
-bounding functions   :mod:`fjm_verify.bounding` (rho1, rho2)
+bounding functions   :mod:`fjm_verify.bounding_functions` (rho1, rho2)
 initial radius r0    :mod:`fjm_verify.region`
 condition (54)       :mod:`fjm_verify.lyapunov` (analysis, ultimate bound, reaching time)
 synthesis            :mod:`fjm_verify.lyapunov` (SDP, gain search)
@@ -40,8 +41,8 @@ from . import __version__, limits, repairs
 from . import checks as chk
 from . import lyapunov as lyap
 from .as_specified import SpecifiedDesign, specified_design
-from .bounding import BoundCheck, bound_rho1, bound_rho2, not_run
-from .bounds import Constants, compute_constants, suggest_nominal
+from .assumption_constants import Constants, compute_constants, suggest_nominal
+from .bounding_functions import BoundCheck, bound_rho1, bound_rho2, not_run
 from .control import RhoFunction, RobustController, build_controller, rho_from_spec
 from .coverage import coverage
 from .errors import FjmError

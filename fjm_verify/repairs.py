@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from . import lyapunov as lyap
-from .bounding import BoundCheck
-from .bounds import NominalRepair
+from .assumption_constants import NominalRepair
+from .bounding_functions import BoundCheck
 
 SINGULAR_D = ("Assumption 4: D must be positive definite on the whole set: give every link a "
               "positive mass and inertia about its joint axes, or restrict the joint ranges and "

@@ -25,7 +25,7 @@ import yaml
 from scipy.optimize import minimize
 from test_model import _CONTROLLER_TAIL
 
-from fjm_verify import bounds, build_model, limits, load_spec
+from fjm_verify import assumption_constants, build_model, limits, load_spec
 from fjm_verify import brackets as br
 from fjm_verify.checks import assumption_checks
 from fjm_verify.interval_model import I, inertia_enclosure
@@ -173,7 +173,8 @@ def arms():
 
 
 def _d_names(spec):
-    return [nm for nm in bounds._d_k_names(spec) if not nm.endswith(".joint.stiffness")]
+    return [nm for nm in assumption_constants._d_k_names(spec)
+            if not nm.endswith(".joint.stiffness")]
 
 
 def _stiff_names(spec):
@@ -285,7 +286,7 @@ def _seed_d_mp(q2, m1, m2):
 
 
 def _seed_d(q2, m1, m2):
-    """The same in numpy, vectorised (tests/test_bounds.py::_seed_D)."""
+    """The same in numpy, vectorised (tests/test_assumption_constants.py::_seed_D)."""
     a11 = m2 * 0.5
     a12 = m2 * 1.25 + m1 * 0.25 + 2.0
     a22 = m2 * 0.25 + 1.0
@@ -312,7 +313,7 @@ def _param_box(spec, names):
 
 
 def _random_q_param_boxes(spec, names, rng, count, scale):
-    cfg = bounds.configuration_set(spec)
+    cfg = assumption_constants.configuration_set(spec)
     lo0 = np.concatenate([cfg.lower, _param_box(spec, names)[0]])
     hi0 = np.concatenate([cfg.upper, _param_box(spec, names)[1]])
     centre = lo0 + (hi0 - lo0) * rng.random((count, lo0.size))
@@ -886,7 +887,7 @@ def _seed_truth(kbar=(0.5, 0.5), mbar=(1.0, 1.0)):
 
 def _sampled(spec, model, fn, count, seed):
     """A crude estimate from ``count`` uniform samples (what a small sampler would report)."""
-    cfg = bounds.configuration_set(spec)
+    cfg = assumption_constants.configuration_set(spec)
     rng = np.random.default_rng(seed)
     names = [p.name for p in spec.uncertain if not p.name.startswith("gravity")
              and not p.name.endswith("rotor_inertia")]
@@ -913,11 +914,12 @@ def _no_nan(b):
 def seed_brackets(specs):
     _, spec, model = specs["seed_2link"]
     boxes, gap = _budget(spec)
-    names = bounds._d_k_names(spec)
+    names = assumption_constants._d_k_names(spec)
     est = {"alpha": float(_sampled(spec, model, lambda q, p: np.linalg.eigvalsh(
                model.inertia(q, p))[:, 0], 200, 1).min()),
            "beta": float(_sampled(spec, model, _beta_fn(model), 200, 2).max()),
-           "rho_E1": float(_sampled(spec, model, bounds._e1_norm_fn(spec, model), 200, 3)
+           "rho_E1": float(_sampled(spec, model, assumption_constants._e1_norm_fn(spec, model),
+                           200, 3)
                            .max())}
     return {"alpha": br.prove_alpha(spec, model, names, est["alpha"], None, gap=gap,
                                     max_boxes=boxes),
@@ -948,7 +950,7 @@ def test_seed_brackets_contain_the_true_constants_and_close(seed_brackets):
 @pytest.mark.slow
 def test_seed_brackets_at_a_tenth_of_the_gap(specs):
     _, spec, model = specs["seed_2link"]
-    names = bounds._d_k_names(spec)
+    names = assumption_constants._d_k_names(spec)
     alpha, beta, rho = _seed_truth()
     a = br.prove_alpha(spec, model, names, 1.0, None, gap=1e-3, max_boxes=200000)
     b = br.prove_max("beta", spec, model, names, 0.0, gap=1e-3, max_boxes=200000)
@@ -971,7 +973,7 @@ def test_a_repaired_nominal_model_is_bracketed_too(specs):
     nominal = {"links[0].joint.stiffness": 1.6, "links[1].joint.stiffness": 3.0,
                "links[0].mass": 0.3, "links[1].mass": 5.0}
     rho = _seed_truth((1.6, 3.0), (0.3, 5.0))[2]
-    e = br.prove_max("rho_E1", spec, model, bounds._d_k_names(spec), 0.0, gap=gap,
+    e = br.prove_max("rho_E1", spec, model, assumption_constants._d_k_names(spec), 0.0, gap=gap,
                      max_boxes=boxes, nominal=nominal)
     _no_nan(e)
     assert e.lower <= rho * (1 + 1e-12) and e.upper >= rho and e.closed
@@ -998,7 +1000,7 @@ def test_single_link_brackets_match_the_closed_forms(specs, name):
     rho_E1 = max |(K/Kbar)(Dbar/D) - 1| over the ends of both ranges."""
     _, spec, model = specs[name]
     boxes, gap = _budget(spec)
-    names = bounds._d_k_names(spec)
+    names = assumption_constants._d_k_names(spec)
     alpha, beta, rho = _single_link_truth(spec)
     a = br.prove_alpha(spec, model, names, 10.0, None, gap=gap, max_boxes=boxes)
     b = br.prove_max("beta", spec, model, names, 0.0, gap=gap, max_boxes=boxes)
@@ -1015,7 +1017,8 @@ def test_single_link_brackets_match_the_closed_forms(specs, name):
         "mass: {nominal: 1.0, min: 0.9, max: 1.1}", "mass: 1.0"), "known.yaml")
     kmax = known.parameter("links[0].joint.stiffness").max
     exact = kmax / (0.25 + known.parameter("links[0].inertia.zz").nominal)
-    bk = br.prove_max("beta", known, build_model(known), bounds._d_k_names(known), 0.0,
+    bk = br.prove_max("beta", known, build_model(known), assumption_constants._d_k_names(known),
+                      0.0,
                       gap=gap, max_boxes=boxes)
     assert bk.boxes == 1 and bk.lower <= exact <= bk.upper <= exact * (1 + 1e-12)
 
@@ -1055,7 +1058,7 @@ def test_a_peak_of_width_1e_4_is_contained_though_sampling_misses_it(c_half):
     _, beta = _rp_truth(c_half, 0.1, [1.0])
     est = float(_sampled(spec, model, _beta_fn(model), 200, 5).max())
     assert est < 0.1 * beta
-    names = bounds._d_k_names(spec)
+    names = assumption_constants._d_k_names(spec)
     b = br.prove_max("beta", spec, model, names, est, gap=0.01, max_boxes=20000)
     _no_nan(b)
     # the attained end is a float evaluation: right to cond(D) u
@@ -1076,13 +1079,13 @@ def test_a_dip_of_lambda_min_with_an_uncertain_mass_is_contained():
     est = float(_sampled(spec, model, lambda q, p: np.linalg.eigvalsh(
         model.inertia(q, p))[:, 0], 200, 6).min())
     assert est > 10 * alpha
-    a = br.prove_alpha(spec, model, bounds._d_k_names(spec), est, None, gap=0.01,
+    a = br.prove_alpha(spec, model, assumption_constants._d_k_names(spec), est, None, gap=0.01,
                        max_boxes=20000)
     _no_nan(a)
     assert a.lower <= alpha <= a.upper * (1 + 1e-9) and a.closed and a.vertices == 2
     # the mass is uncertain: ||D^-1 K|| is no longer convex in it; the bound is an honest
     # infinity or contains the peak
-    b = br.prove_max("beta", spec, model, bounds._d_k_names(spec), 0.0, gap=0.01,
+    b = br.prove_max("beta", spec, model, assumption_constants._d_k_names(spec), 0.0, gap=0.01,
                      max_boxes=3000)
     _no_nan(b)
     assert b.upper >= _rp_truth(5e-9, 0.1, [0.9])[1]
@@ -1107,7 +1110,7 @@ def test_singular_d_gives_no_finite_bound_through_its_inverse(e, q2_range):
     the solve crashed (LinAlgError out of compute_constants)."""
     _, spec = _rp_arm(0.0, e=e, m2=(1.0, 0.9, 1.1), q2_range=q2_range)
     model = build_model(spec)
-    names = bounds._d_k_names(spec)
+    names = assumption_constants._d_k_names(spec)
     b = br.prove_max("beta", spec, model, names, 1.0, gap=0.01, max_boxes=2000)
     r = br.prove_max("rho_E1", spec, model, names, 0.1, gap=0.01, max_boxes=2000)
     a = br.prove_alpha(spec, model, names, 1.0, None, gap=0.01, max_boxes=2000)
@@ -1119,7 +1122,8 @@ def test_singular_d_gives_no_finite_bound_through_its_inverse(e, q2_range):
     assert a.lower <= 0.0
     if q2_range[0] == -1.0:
         return
-    const = bounds.compute_constants(spec, model, samples=limits.MIN_SAMPLES_CONSTANTS,
+    const = assumption_constants.compute_constants(spec, model,
+                                                   samples=limits.MIN_SAMPLES_CONSTANTS,
                                      starts=0, seed=0, boxes=2000)
     assert not const.beta.proven and not const.rho_E1.proven
     assert not (const.alpha.proven and const.alpha.sound_min > 0)
@@ -1135,7 +1139,8 @@ def test_nearly_singular_d_in_a_tiny_window_is_flagged():
     Assumption 2 on it."""
     _, spec = _rp_arm(5e-15, m2=(1.0, 0.9, 1.1))
     model = build_model(spec)
-    const = bounds.compute_constants(spec, model, samples=limits.MIN_SAMPLES_CONSTANTS,
+    const = assumption_constants.compute_constants(spec, model,
+                                                   samples=limits.MIN_SAMPLES_CONSTANTS,
                                      starts=0, seed=0, boxes=4000)
     for c in (const.alpha, const.beta, const.rho_E1):
         _no_nan(c.bound)
@@ -1168,7 +1173,7 @@ def test_the_pipeline_does_not_certify_a_singular_d():
 
 def test_the_same_inputs_give_identical_brackets(specs):
     _, spec, model = specs["seed_2link"]
-    names = bounds._d_k_names(spec)
+    names = assumption_constants._d_k_names(spec)
 
     def run():
         return [br.prove_alpha(spec, model, names, 0.6, None, gap=0.01, max_boxes=300),

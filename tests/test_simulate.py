@@ -19,8 +19,8 @@ import pytest
 import scipy.linalg
 from scipy.integrate import solve_ivp
 
-from fjm_verify.baseline import build_baseline
 from fjm_verify.control import RhoFunction, build_controller, rho_from_spec
+from fjm_verify.feedback_linearisation import build_baseline
 from fjm_verify.model import build_model
 from fjm_verify.simulate import (
     ClosedLoop,

@@ -422,17 +422,17 @@ def test_parameter_roles_and_links(seed_text: str) -> None:
         s.parameter_info("links[2].mass")
     # what the stages derive from the roles: D and K depend on masses and stiffnesses only,
     # alpha's proof takes the masses as the parameters D is affine in
-    from fjm_verify import bounds
+    from fjm_verify import assumption_constants
     from fjm_verify import brackets as br
-    assert bounds._d_k_names(s) == ["links[0].mass", "links[0].joint.stiffness",
+    assert assumption_constants._d_k_names(s) == ["links[0].mass", "links[0].joint.stiffness",
                                     "links[1].mass", "links[1].joint.stiffness"]
-    assert not bounds.inertia_is_known(s)
+    assert not assumption_constants.inertia_is_known(s)
     assert [p.name for p in s.uncertain if br._is_affine_in_d(p)] == ["links[0].mass",
                                                                      "links[1].mass"]
     # masses known: only the drive (K, J) and gravity are uncertain, so D is known
     known = load_spec_text(re.sub(r"mass: \{[^}]*\}", "mass: 1.0", text), "known.yaml")
     assert [p.role for p in known.uncertain] == ["gravity", *["stiffness", "rotor_inertia"] * 2]
-    assert bounds.inertia_is_known(known)
+    assert assumption_constants.inertia_is_known(known)
 
 
 @pytest.mark.parametrize("path", [SEED, *VALID, *sorted((ROOT / "specs").glob("*.yaml"))],

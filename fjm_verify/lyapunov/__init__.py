@@ -21,7 +21,7 @@ The derivation of every formula, and where it departs from the printed paper, is
 
 One concept per module, each importing only those before it:
 
-* :mod:`.constants`: tolerances, machine epsilon, the float-array type;
+* :mod:`.tolerances`: tolerances, machine epsilon, the float-array type;
 * :mod:`.errors`: :class:`LyapunovError`;
 * :mod:`.status`: the solver-status vocabulary and :func:`map_status`;
 * :mod:`.design`: gains, closed-loop matrices, boundary layers, coupling bound, gain budget;
@@ -50,12 +50,6 @@ from .condition54 import (
     condition_54,
     decide,
 )
-from .constants import CLAIM_RTOL as CLAIM_RTOL
-from .constants import EIG_RTOL as EIG_RTOL
-from .constants import EPS as EPS
-from .constants import RESIDUAL_TOL as RESIDUAL_TOL
-from .constants import SOLVER_RESIDUAL_TOL as SOLVER_RESIDUAL_TOL
-from .constants import FloatArray as FloatArray
 from .design import (
     BoundaryLayers,
     CouplingBound,
@@ -76,6 +70,12 @@ from .errors import LyapunovError
 from .gain_search import GainLimits, GainSearchResult, search_gains
 from .status import STATUS_MAP, SolverStatus, map_status
 from .synthesis import synthesise
+from .tolerances import CLAIM_RTOL as CLAIM_RTOL
+from .tolerances import EIG_RTOL as EIG_RTOL
+from .tolerances import EPS as EPS
+from .tolerances import RESIDUAL_TOL as RESIDUAL_TOL
+from .tolerances import SOLVER_RESIDUAL_TOL as SOLVER_RESIDUAL_TOL
+from .tolerances import FloatArray as FloatArray
 from .ultimate import ReachingCurve, UltimateBound, reaching_time
 from .verification import Recheck, SolverInfo, recheck
 

@@ -20,7 +20,6 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .condition54 import Condition54, condition_54
-from .constants import RESIDUAL_TOL, FloatArray
 from .design import BoundaryLayers, CouplingBound, GainBudget, Gains
 from .equations import (
     LyapunovSolution,
@@ -30,6 +29,7 @@ from .equations import (
     solve_lyapunov,
 )
 from .errors import LyapunovError
+from .tolerances import RESIDUAL_TOL, FloatArray
 from .ultimate import ReachingCurve, UltimateBound, _curve, _ultimate_bounds
 from .verification import Recheck, SolverInfo, recheck
 

@@ -18,8 +18,8 @@ from fractions import Fraction
 from typing import Literal
 
 from ..errors import UndecidedError
-from .constants import EPS
 from .errors import LyapunovError
+from .tolerances import EPS
 
 #: lam_min(Q1), lam_min(Q2) and rho_k are results of floating-point computations, each known
 #: at best to a few units in its last place; the round-off bounds of (54) charge this many

@@ -19,8 +19,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .constants import FloatArray
 from .errors import LyapunovError
+from .tolerances import FloatArray
 
 
 def _fmt_eigs(eigs: NDArray[Any]) -> str:

@@ -20,9 +20,9 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import SolverError
-from .constants import EIG_RTOL, EPS, RESIDUAL_TOL, FloatArray
 from .design import _fmt_eigs, hurwitz_check
 from .errors import LyapunovError
+from .tolerances import EIG_RTOL, EPS, RESIDUAL_TOL, FloatArray
 
 
 def _frozen(a: ArrayLike) -> FloatArray:

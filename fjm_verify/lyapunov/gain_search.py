@@ -19,10 +19,10 @@ import numpy as np
 import scipy.optimize
 
 from .analysis import LyapunovResult
-from .constants import FloatArray
 from .design import BoundaryLayers, CouplingBound, GainBudget, Gains
 from .errors import LyapunovError
 from .synthesis import _optimise, _SynthesisSDP, synthesise
+from .tolerances import FloatArray
 
 
 @dataclass(frozen=True)

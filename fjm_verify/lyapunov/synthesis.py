@@ -26,11 +26,11 @@ import scipy.optimize
 from ..errors import SolverError
 from .analysis import LyapunovResult, _assemble
 from .condition54 import best_tau1
-from .constants import FloatArray
 from .design import BoundaryLayers, CouplingBound, GainBudget, Gains
 from .equations import lyapunov_from_p
 from .errors import LyapunovError
 from .status import SolverStatus, map_status
+from .tolerances import FloatArray
 from .ultimate import _ultimate_bounds
 from .verification import SolverInfo, recheck
 

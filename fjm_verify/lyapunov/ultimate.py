@@ -17,8 +17,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .constants import FloatArray
 from .equations import _frozen
+from .tolerances import FloatArray
 
 
 def reaching_time(

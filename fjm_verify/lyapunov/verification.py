@@ -19,10 +19,10 @@ import scipy.linalg
 from numpy.typing import ArrayLike
 
 from .condition54 import Decision, condition_54
-from .constants import CLAIM_RTOL, EIG_RTOL, SOLVER_RESIDUAL_TOL
 from .design import CouplingBound
 from .equations import lam_min_error, lyapunov_residual, rho_k_error
 from .status import SolverStatus
+from .tolerances import CLAIM_RTOL, EIG_RTOL, SOLVER_RESIDUAL_TOL
 
 
 @dataclass(frozen=True)

@@ -21,9 +21,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..baseline import FeedbackLinearisation, build_baseline
-from ..bounding import w2_norm
+from ..bounding_functions import w2_norm
 from ..control import RobustController, link_acceleration
+from ..feedback_linearisation import FeedbackLinearisation, build_baseline
 from ..spec import RobotSpec
 from . import signals as sg
 from .closedloop import error_coordinates
@@ -184,7 +184,8 @@ def compare_with_baseline(spec: RobotSpec, robust: RobustController, *,
     model
         The dynamics (default: the controller's).
     baseline
-        The baseline; None: :func:`fjm_verify.baseline.build_baseline` with its default poles.
+        The baseline; None: :func:`fjm_verify.feedback_linearisation.build_baseline` with
+        its default poles.
     initial
         Initial states in the initial box's unit coordinates (each (4n,) in [-1, 1]); None:
         its vertices (at most :data:`MAX_INITIAL`).

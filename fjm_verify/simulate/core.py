@@ -349,7 +349,7 @@ def simulate(spec: RobotSpec, scenarios: Scenarios, controller: Any, *,
         Initial states and σ(t).
     controller
         The robust controller (:func:`fjm_verify.control.build_controller`) or the baseline
-        (:func:`fjm_verify.baseline.build_baseline`): anything with
+        (:func:`fjm_verify.feedback_linearisation.build_baseline`): anything with
         ``u(q, dq, theta, dtheta, ddq)``; or a sequence of them with ``assign``.
     assign
         With a sequence of controllers: the controller index of every scenario (S,).

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..bounding import w1_norm, w2_norm
+from ..bounding_functions import w1_norm, w2_norm
 from ..control import RobustController, link_jerk
 from .core import POST_CHUNK, InitialBox, Trajectories
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_lyapunov
 
-from fjm_verify import bounding, control
+from fjm_verify import bounding_functions, control
 
 
 def _p(kp: float, kv: float) -> np.ndarray:
@@ -35,7 +35,7 @@ def _factory(spec, model):
 def test_too_small_rho1_is_caught_with_its_witness(link_spec, link_model):
     make = _factory(link_spec, link_model)
     small = control.RhoFunction("norm-polynomial", 1, (1.0,), 1)
-    rho, chk = bounding.bound_rho1(link_spec, make, 0.7, samples=500, starts=2, seed=0,
+    rho, chk = bounding_functions.bound_rho1(link_spec, make, 0.7, samples=500, starts=2, seed=0,
                                    given=small)
     assert rho is small and chk.source == "spec"
     assert not chk.holds and chk.ratio > 1
@@ -49,11 +49,11 @@ def test_too_small_rho1_is_caught_with_its_witness(link_spec, link_model):
 
 def test_auto_rho1_and_rho2_pass_their_checks(link_spec, link_model):
     make = _factory(link_spec, link_model)
-    rho1, chk1 = bounding.bound_rho1(link_spec, make, 0.7, samples=800, starts=2, seed=0,
+    rho1, chk1 = bounding_functions.bound_rho1(link_spec, make, 0.7, samples=800, starts=2, seed=0,
                                      given=None)
     assert chk1.source == "auto" and chk1.holds and 0 < chk1.ratio <= 1
     assert rho1.kind == "norm-polynomial" and all(c >= 0 for c in rho1.data)
-    rho2, chk2 = bounding.bound_rho2(link_spec, make(rho1), 1.0, samples=400, starts=1,
+    rho2, chk2 = bounding_functions.bound_rho2(link_spec, make(rho1), 1.0, samples=400, starts=1,
                                      seed=0, given=None)
     assert chk2.holds and chk2.samples == 400
     assert "sigma_rate" not in chk2.witness  # the single link has no time-varying parameter
@@ -62,7 +62,7 @@ def test_auto_rho1_and_rho2_pass_their_checks(link_spec, link_model):
 def test_rates_enter_rho2_for_time_varying_parameters(seed_spec, seed_model):
     make = _factory(seed_spec, seed_model)
     rho1 = control.rho_from_spec(seed_spec, 1)
-    sp = bounding._space(seed_spec, 8, with_rates=True)
+    sp = bounding_functions._space(seed_spec, 8, with_rates=True)
     assert set(sp.rate_names) == {"links[0].mass", "links[1].mass", "links[0].joint.stiffness",
                                   "links[1].joint.stiffness"}
     # h2 changes with the rate of the parameters (pitfall 2): the jerk contains dsigma/dt
@@ -71,14 +71,14 @@ def test_rates_enter_rho2_for_time_varying_parameters(seed_spec, seed_model):
     params = {n: np.array([1.0]) for n in sp.names}
     zero = {n: np.array([0.0]) for n in sp.rate_names}
     fast = {n: np.array([0.2]) for n in sp.rate_names}
-    a = bounding.w2_norm(ctrl, z, params, zero)
-    b = bounding.w2_norm(ctrl, z, params, fast)
+    a = bounding_functions.w2_norm(ctrl, z, params, zero)
+    b = bounding_functions.w2_norm(ctrl, z, params, fast)
     assert abs(a[0] - b[0]) > 1e-6 * max(1.0, a[0])
 
 
 def test_nonpositive_factor_fails_without_running(link_spec, link_model):
     make = _factory(link_spec, link_model)
-    _, chk = bounding.bound_rho1(link_spec, make, -0.5, samples=100, starts=0, seed=0,
+    _, chk = bounding_functions.bound_rho1(link_spec, make, -0.5, samples=100, starts=0, seed=0,
                                  given=control.RhoFunction("norm-polynomial", 1, (100.0,), 1))
     assert not chk.holds and chk.samples == 0 and "not positive" in chk.message
 
@@ -97,7 +97,7 @@ def test_rho_negative_on_part_of_the_set_fails_with_its_witness(link_spec, link_
     # |e1| > 1.5; with rho as signed the ratio there is negative and "passed"
     make = _factory(link_spec, link_model)
     rho = _expression("50 - 10*e1**4")
-    _, chk = bounding.bound_rho1(link_spec, make, 0.7, samples=1000, starts=2, seed=0,
+    _, chk = bounding_functions.bound_rho1(link_spec, make, 0.7, samples=1000, starts=2, seed=0,
                                  given=rho)
     assert not chk.holds and "negative" in chk.message
     z = np.array([chk.witness["z"]])
@@ -107,7 +107,7 @@ def test_rho_negative_on_part_of_the_set_fails_with_its_witness(link_spec, link_
 def test_rho_with_a_pole_in_the_set_fails(link_spec, link_model):
     make = _factory(link_spec, link_model)
     rho = _expression("50 + 1/abs(e1 - 0.3)")
-    _, chk = bounding.bound_rho1(link_spec, make, 0.7, samples=1000, starts=2, seed=0,
+    _, chk = bounding_functions.bound_rho1(link_spec, make, 0.7, samples=1000, starts=2, seed=0,
                                  given=rho)
     assert not chk.holds and "pole" in chk.message
     assert abs(chk.witness["z"][0] - 0.3) < 1e-2
@@ -116,22 +116,23 @@ def test_rho_with_a_pole_in_the_set_fails(link_spec, link_model):
 def test_dominance_uses_the_magnitude_the_controller_uses():
     w = np.array([1.0, 1.0, 0.0, 2.0])
     rho = np.array([-2.0, 2.0, 0.0, 0.0])
-    r = bounding.dominance(w, 0.5, rho)
+    r = bounding_functions.dominance(w, 0.5, rho)
     assert r.tolist() == [1.0, 1.0, 0.0, np.inf]
 
 
 def test_a_zero_rho_is_sound_and_fails_only_where_there_is_something_to_dominate(link_spec):
-    sp = bounding._space(link_spec, 2, with_rates=False)
+    sp = bounding_functions._space(link_spec, 2, with_rates=False)
     zero = control.RhoFunction("norm-polynomial", 1, (0.0,), 1)
-    sound = bounding.rho_soundness("rho1", zero, sp, np.random.default_rng(0), 200, 1)
+    sound = bounding_functions.rho_soundness("rho1", zero, sp, np.random.default_rng(0), 200, 1)
     assert sound.holds and sound.status == "proven" and sound.low == sound.high == 0.0
-    assert bounding.dominance(np.array([0.0, 1e-12]), 1.0, np.zeros(2)).tolist() == [0.0, np.inf]
+    assert bounding_functions.dominance(np.array([0.0, 1e-12]), 1.0,
+                                        np.zeros(2)).tolist() == [0.0, np.inf]
 
 
 def test_a_positive_smooth_rho_is_proven_positive(link_spec):
-    sp = bounding._space(link_spec, 2, with_rates=False)
+    sp = bounding_functions._space(link_spec, 2, with_rates=False)
     rho = _expression("1 + e1**2 + de1**2")
-    sound = bounding.rho_soundness("rho1", rho, sp, np.random.default_rng(0), 500, 2)
+    sound = bounding_functions.rho_soundness("rho1", rho, sp, np.random.default_rng(0), 500, 2)
     assert sound.holds and sound.status == "proven"
     assert 0.99 <= sound.low <= 1.0 and sound.high >= 1 + sp.radius**2
 
@@ -148,8 +149,9 @@ def test_a_positive_smooth_rho_is_proven_positive(link_spec):
     "sqrt(16 - e1**2) + 1",
 ])
 def test_adversarial_rho_is_never_taken_for_a_bounding_function(link_spec, text):
-    sp = bounding._space(link_spec, 2, with_rates=False)
+    sp = bounding_functions._space(link_spec, 2, with_rates=False)
     assert sp.radius > 4
-    sound = bounding.rho_soundness("rho1", _expression(text), sp, np.random.default_rng(0),
+    sound = bounding_functions.rho_soundness("rho1", _expression(text), sp,
+                                             np.random.default_rng(0),
                                    1000, 2)
     assert not sound.holds and sound.status in ("refuted", "undecided"), sound

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fjm_verify import bounds
+from fjm_verify import assumption_constants
 from fjm_verify.model import build_model
 from fjm_verify.spec import load_spec_text
 
@@ -27,7 +27,8 @@ def _seed_D(q2, m1, m2):
 
 @pytest.fixture(scope="module")
 def seed_constants(seed_spec, seed_model):
-    return bounds.compute_constants(seed_spec, seed_model, samples=4000, starts=4, seed=3)
+    return assumption_constants.compute_constants(seed_spec, seed_model, samples=4000, starts=4,
+                                                  seed=3)
 
 
 def test_exact_constants_of_the_seed(seed_constants):
@@ -82,15 +83,16 @@ def test_witness_reproduces_the_value(seed_spec, seed_model, seed_constants):
 
 
 def test_deterministic_and_seed_dependent(seed_spec, seed_model):
-    a = bounds.compute_constants(seed_spec, seed_model, samples=500, starts=1, seed=5)
-    b = bounds.compute_constants(seed_spec, seed_model, samples=500, starts=1, seed=5)
-    c = bounds.compute_constants(seed_spec, seed_model, samples=500, starts=0, seed=6)
+    a = assumption_constants.compute_constants(seed_spec, seed_model, samples=500, starts=1, seed=5)
+    b = assumption_constants.compute_constants(seed_spec, seed_model, samples=500, starts=1, seed=5)
+    c = assumption_constants.compute_constants(seed_spec, seed_model, samples=500, starts=0, seed=6)
     assert a.rho_E1.value == b.rho_E1.value and a.rho_E1.witness == b.rho_E1.witness
     assert c.rho_E1.witness != a.rho_E1.witness
 
 
 def test_single_link_closed_form(link_spec, link_model):
-    c = bounds.compute_constants(link_spec, link_model, samples=2000, starts=2, seed=0)
+    c = assumption_constants.compute_constants(link_spec, link_model, samples=2000, starts=2,
+                                               seed=0)
     izz, lc = 1.0 / 12.0, 0.5
     d = lambda m: m * lc**2 + izz  # noqa: E731
     assert c.alpha.value == pytest.approx(d(0.9), rel=1e-9)
@@ -101,7 +103,7 @@ def test_single_link_closed_form(link_spec, link_model):
 
 def test_rho_k_forms(seed_constants):
     p1 = np.kron(np.array([[1.5, 0.5], [0.5, 0.5]]), np.eye(2))
-    rk = bounds.rho_k(seed_constants, p1)
+    rk = assumption_constants.rho_k(seed_constants, p1)
     alpha, beta = seed_constants.alpha, seed_constants.beta
     assert alpha.proven and beta.proven and not rk.estimate
     # the proven ends: alpha's lower bound, beta's upper bound, rounded up, never the estimate
@@ -114,7 +116,8 @@ def test_rho_k_forms(seed_constants):
 
 
 def test_suggested_nominal_is_rechecked(seed_spec, seed_model, seed_constants):
-    fix = bounds.suggest_nominal(seed_spec, seed_model, seed_constants, samples=2000, seed=1,
+    fix = assumption_constants.suggest_nominal(seed_spec, seed_model, seed_constants,
+                                               samples=2000, seed=1,
                                  boxes=20000)
     nom = {k: fix.nominal.get(k, seed_spec.parameter(k).nominal)
            for k in ("links[0].mass", "links[1].mass", "links[0].joint.stiffness",
@@ -148,9 +151,10 @@ def test_suggested_stiffness_with_known_d_is_the_midpoint():
     text = re.sub(r"(mass: )\{[^}]*\}", r"\1 1.0", text)
     spec = load_spec_text(text, "rotary.yaml")
     model = build_model(spec)
-    const = bounds.compute_constants(spec, model, samples=1000, starts=0, seed=0, boxes=0)
+    const = assumption_constants.compute_constants(spec, model, samples=1000, starts=0, seed=0,
+                                                   boxes=0)
     assert const.d_known and const.rho_E1_known_D.value > 1
-    fix = bounds.suggest_nominal(spec, model, const, samples=1000, seed=0)
+    fix = assumption_constants.suggest_nominal(spec, model, const, samples=1000, seed=0)
     assert fix.nominal["links[0].joint.stiffness"] == pytest.approx((0.533 + 3.032) / 2)
     assert fix.rho_E1 == pytest.approx((3.032 - 0.533) / (3.032 + 0.533))
     assert fix.holds

@@ -15,9 +15,9 @@ the motor acceleration θ̈* = K̄⁻¹D̄ (v − b) and, through the nominal mo
     u = J̄ θ̈* + K̄ (θ − q).
 
 On the nominal plant every joint error then obeys e⁗ + k3 e⃛ + k2 ë + k1 ė + k0 e = 0 exactly
-(tests/test_baseline.py checks it). The derivatives are computed from measured (q, q̇, θ, θ̇)
-only: q̈ and q⃛ come from the nominal model, never from an accelerometer (this is how Spong's
-scheme is implemented with full state feedback). q⃛ is a central directional difference and
+(tests/test_feedback_linearisation.py checks it). The derivatives are computed from measured
+(q, q̇, θ, θ̇) only: q̈ and q⃛ come from the nominal model, never from an accelerometer (this is how
+Spong's scheme is implemented with full state feedback). q⃛ is a central directional difference and
 b a second-order directional difference along x(s) = x + s ẋ + s²/2 ẍ with ẍ = (q̈, q⃛, 0),
 the same device as :mod:`fjm_verify.control` uses for u̇1 and ü1.
 

@@ -1,5 +1,5 @@
-"""Tests of the feedback-linearisation baseline (fjm_verify/baseline.py) and of the seed
-comparison built on it (fjm_verify/simulate/compare.py).
+"""Tests of the feedback-linearisation baseline (fjm_verify/feedback_linearisation.py) and of
+the seed comparison built on it (fjm_verify/simulate/compare.py).
 
 Reference: on the nominal plant, Spong's exact linearisation makes every joint error obey
 the designed linear ODE e'''' + k3 e''' + k2 e'' + k1 e' + k0 e = 0, whose solution is the
@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from fjm_verify.baseline import build_baseline, default_poles, gains_from_poles
 from fjm_verify.control import RhoFunction, build_controller, rho_from_spec
 from fjm_verify.errors import ModelError
+from fjm_verify.feedback_linearisation import build_baseline, default_poles, gains_from_poles
 from fjm_verify.model import build_model
 from fjm_verify.simulate import IntegratorOptions, Scenarios, compare_with_baseline, simulate
 from fjm_verify.simulate import signals as sg
