@@ -230,7 +230,7 @@ def _synthesis(design: SpecifiedDesign, r0: float, p: RunProfile, parts: dict[st
                                    seed=p.seed, max_evals=p.gain_search_evaluations,
                                    time_limit=math.inf, r0=r0)
         parts["gain_search"] = {
-            "gains": gs.gains.to_dict(), "improvement": gs.improvement,
+            "gains": gs.gains, "improvement": gs.improvement,
             "objective": gs.objective, "evaluations": gs.evaluations, "starts": gs.starts,
             "seed": gs.seed, "stopped_by": gs.stopped_by, "design": gs.design.to_dict(),
             "note": "the Lyapunov part only: rho1 and rho2 depend on the gains and must be "

@@ -446,14 +446,16 @@ def test_result_serialises_to_strict_json(seed_budget):
     from fjm_verify.results import Design, SynthesisedDesign
 
     for res, model in ((failing, Design), (synth, SynthesisedDesign)):
-        part = model.model_validate(res.to_dict())   # the certificate's typed part
+        # the certificate's typed part
+        part = model.model_validate(res.to_dict(), from_attributes=True)
         data = json.loads(json.dumps(part.model_dump(mode="json"), allow_nan=False))
         assert {"P1", "P2", "Q1", "Q2", "tau1", "rho_k", "gamma1", "gamma2", "gamma3",
                 "eps_bar", "R_z", "d_z", "T_z", "solver"} <= set(data)
         assert {"name", "status", "verified", "residual"} <= set(data["solver"])
         assert "solve_time" not in data["solver"]     # a measurement, not in the JSON
     # no finite bound when (54) fails: infinity, written as such
-    assert Design.model_validate(failing.to_dict()).model_dump(mode="json")["d_z"] == "Infinity"
+    typed = Design.model_validate(failing.to_dict(), from_attributes=True)
+    assert typed.model_dump(mode="json")["d_z"] == "Infinity"
 
 
 # --------------------------------------------------------------------------------------------

@@ -186,11 +186,12 @@ class LyapunovResult:
         return self.solver.status == "optimal" and self.solver.verified and self.condition.holds
 
     def to_dict(self) -> dict[str, Any]:
-        """The certificate's ``lyapunov`` / ``synthesis`` block (inf as None)."""
+        """The certificate's ``lyapunov`` / ``synthesis`` part, as the fields of
+        :class:`fjm_verify.results.Design` (nested stage objects are read by attribute)."""
         c = self.condition
         out: dict[str, Any] = {
             "method": self.method,
-            "gains": self.gains.to_dict(),
+            "gains": self.gains,
             "P1": (self.P1),
             "P2": (self.P2),
             "Q1": (self.Q1),
@@ -199,7 +200,7 @@ class LyapunovResult:
             "tau1": c.tau1,
             "tau1_rule": c.tau1_rule,
             "rho_k": self.rho_k,
-            "coupling": self.coupling.to_dict(),
+            "coupling": self.coupling,
             "condition_54": {
                 "holds": c.holds,
                 "status": c.status,
@@ -242,7 +243,7 @@ class LyapunovResult:
                 "T_z": (self.T_z_joint),
                 "d_uniform": (self.joint.uniform_bound(self.r0)),
             },
-            "solver": self.solver.to_dict(),
+            "solver": self.solver,
             "recheck": {
                 "passed": self.recheck.passed,
                 "problems": list(self.recheck.problems),
@@ -253,7 +254,7 @@ class LyapunovResult:
                 "condition_status": self.recheck.condition_status,
                 "claim_gap": self.recheck.claim_gap,
             },
-            "curve": self.curve.to_dict(),
+            "curve": self.curve,
             "notes": list(self.notes),
         }
         if self.budget is not None:

@@ -167,10 +167,6 @@ class Gains:
         slowest = float(np.min(np.abs(lam.real)))
         return 1.0 / slowest if slowest > 0 else math.inf
 
-    def to_dict(self) -> dict[str, list[float]]:
-        """Plain lists, for the certificate."""
-        return {f: list(getattr(self, f)) for f in ("L11", "L21", "L12", "L22")}
-
 
 @dataclass(frozen=True)
 class BoundaryLayers:
@@ -255,16 +251,6 @@ class CouplingBound:
         n = p.shape[0] // 2
         block = p if self.form == "paper-47" else p[:, n:]
         return float(np.linalg.norm(block, 2)) * self.scale
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain data, for the certificate."""
-        return {
-            "form": self.form,
-            "k_max": self.k_max,
-            "alpha": self.alpha,
-            "beta": self.beta,
-            "method": self.method,
-        }
 
 
 @dataclass(frozen=True)

@@ -374,10 +374,11 @@ def synthesise(
     wall = time.perf_counter() - t0
     if best is None or best.vals is None:
         raw = best.raw if best is not None else "no solve"
+        named = {f: list(getattr(gains, f)) for f in ("L11", "L21", "L12", "L22")}
         raise SolverError(
             f"synthesis SDP: {_solver_name()} returned status "
             f"{best.status if best else 'error'!r} (raw {raw!r}) and no solution for gains "
-            f"{gains.to_dict()} and budget lam_max(P) <= ({budget.lam_max_P1:.6g}, "
+            f"{named} and budget lam_max(P) <= ({budget.lam_max_P1:.6g}, "
             f"{budget.lam_max_P2:.6g})"
         )
     P1, P2, Q1s, Q2s = best.vals

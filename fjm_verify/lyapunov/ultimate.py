@@ -159,16 +159,6 @@ class ReachingCurve:
     T_joint: FloatArray
     """Comparison lemma, joint certificate."""
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain lists, inf as None."""
-        return {
-            "r0": self.r0,
-            "d": (self.d),
-            "T_58": (self.T_58),
-            "T_comparison": (self.T_comparison),
-            "T_joint": (self.T_joint),
-        }
-
 
 def _curve(young: UltimateBound, joint: UltimateBound, r0: float, points: int) -> ReachingCurve:
     lows = [b.d_z for b in (young, joint) if b.holds]

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -45,19 +44,6 @@ class SolverInfo:
     """Solver iterations of the chosen solve, when reported."""
     solves: int = 1
     """Number of solves (the synthesis runs a 1-D search)."""
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain data, for the certificate."""
-        return {
-            "name": self.name,
-            "status": self.status,
-            "raw_status": self.raw_status,
-            "verified": self.verified,
-            "residual": self.residual,
-            "solve_time": self.solve_time,
-            "iterations": self.iterations,
-            "solves": self.solves,
-        }
 
 
 @dataclass(frozen=True)
