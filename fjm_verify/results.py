@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import re
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Final, Literal
 
 import numpy as np
 from pydantic import (
@@ -35,7 +35,7 @@ from pydantic import (
     model_validator,
 )
 
-SCHEMA = "fjm-verify/certificate/3"
+SCHEMA: Final = "fjm-verify/certificate/3"
 """The schema this version writes."""
 
 PREVIOUS_SCHEMA = "fjm-verify/certificate/2"
@@ -78,10 +78,20 @@ def _plain(value: Any) -> Any:
     return value
 
 
+#: The strings that stand for non-finite floats: the three this version writes, and the
+#: spellings schema 2 wrote.
+NON_FINITE: dict[str, float] = {"Infinity": math.inf, "-Infinity": -math.inf, "NaN": math.nan,
+                                "inf": math.inf, "-inf": -math.inf, "nan": math.nan}
+
+
 def _real(value: Any) -> Any:
     value = _plain(value)
     if isinstance(value, bool):
         raise ValueError("expected a number, got a boolean")
+    if isinstance(value, str) and value in NON_FINITE:
+        # as float, so that strict validation (the gate's) accepts them too; lax validation
+        # parsed these strings to the same floats already
+        return NON_FINITE[value]
     return value
 
 
