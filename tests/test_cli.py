@@ -33,9 +33,11 @@ def test_seed_is_not_certified_and_says_why(seed_run):
     assert "NOT-CERTIFIED" in result.output and "assumption-2" in result.output
     assert "What would repair it" in result.output
     cert = json.loads((out / "certificate.json").read_text())
-    assert cert["schema"] == "fjm-verify/certificate/2"
+    assert cert["schema"] == "fjm-verify/certificate/3"
     assert cert["verdict"] == "not-certified" and cert["quick"] is True
-    assert cert["reason"].startswith("[quick run")
+    assert cert["simulation_skipped"] is False
+    assert cert["reason"].startswith("fails: ")        # the quick run is a field, not a prefix
+    assert "[quick run: reduced samples] fails: " in result.output
     ids = [c["id"] for c in cert["checks"]]
     for cid in ("assumption-2", "assumption-3", "assumption-4", "condition-54",
                 "bounding-rho1", "bounding-rho2"):
@@ -83,9 +85,10 @@ def test_no_simulate_leaves_the_certificate_analytic(tmp_path):
                    tmp_path])
     assert result.exit_code == 1
     cert = json.loads((tmp_path / "certificate.json").read_text())
-    assert "simulation" not in cert
+    assert cert["simulation"] is None        # schema 3: null, not absent
     assert all(c["id"] != "simulation-uub" for c in cert["checks"])
-    assert "simulation not run" in cert["reason"]
+    assert cert["simulation_skipped"] is True
+    assert "simulation not run (--no-simulate)" in result.output
 
 
 def test_same_spec_and_seed_give_the_same_certificate(seed_run, tmp_path):
