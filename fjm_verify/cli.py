@@ -410,20 +410,20 @@ def _verify(spec: Any, out: Path, o: _Outputs, old: Any, seed: int | None, quick
     click.echo(f"manifest: {written[-1]} (the SHA-256 of every file of this run)")
     decision = None
     if old is not None:
-        decision = gate.compare(old, data, o.max_regression, old_label=str(o.baseline),
+        decision = gate.compare(old, cert, o.max_regression, old_label=str(o.baseline),
                                 new_label=str(path))
         click.echo("")
         click.echo(markdown.diff_table(decision))
     if o.junit_path is not None:
-        _write_text(o.junit_path, junit.junit_xml(data, decision))
-    md = markdown.summary(data, decision)
+        _write_text(o.junit_path, junit.junit_xml(cert, decision))
+    md = markdown.summary(cert, decision)
     if o.summary_path is not None:
         _write_text(o.summary_path, md)
     github.append_step_summary(md)
     if os.environ.get("GITHUB_ACTIONS") == "true":
-        for line in github.error_annotations(data, Path(spec.path).as_posix(), decision):
+        for line in github.error_annotations(cert, Path(spec.path).as_posix(), decision):
             click.echo(line)
-    return gate.exit_code(data["verdict"], decision)
+    return gate.exit_code(cert.verdict, decision)
 
 
 @main.command("diff", epilog=EXIT_CODES_HELP)
@@ -452,7 +452,7 @@ def diff_cmd(old: Path, new: Path, max_regression: float, debug: bool) -> None:
         say.enter("comparing")
         decision = gate.compare(a, b, max_regression, old_label=str(old), new_label=str(new))
         click.echo(markdown.diff_table(decision))
-        return gate.exit_code(b["verdict"], decision)
+        return gate.exit_code(b.verdict, decision)
 
     with _signals_as_interrupts():
         sys.exit(_run_guarded(run, say, debug))

@@ -1,9 +1,10 @@
 """The merge gate: compare a certificate with a baseline certificate and decide pass or fail.
 
-Everything here except :func:`load_certificate` is pure: it reads mappings (certificate.json
-documents, schema ``fjm-verify/certificate/1``) and returns frozen results, so the decision can
-be unit-tested without running the verification and repeated from two stored files
-(``fjm-verify diff OLD.json NEW.json``).
+:func:`load_certificate` reads a certificate.json file into a typed
+:class:`~fjm_verify.results.Certificate` (schema ``fjm-verify/certificate/3``, or 2 through
+:func:`~fjm_verify.results.upgrade`); everything else here is pure: it reads certificates and
+returns frozen results, so the decision can be unit-tested without running the verification
+and repeated from two stored files (``fjm-verify diff OLD.json NEW.json``).
 
 What counts as a weaker guarantee (a *regression*):
 
@@ -12,12 +13,14 @@ What counts as a weaker guarantee (a *regression*):
   ``lyapunov.R_z``);
 * a check's signed margin shrank, relative to ``|old margin|``;
 * a check that held now fails, or a check of the baseline is missing from the new certificate;
+* the verdict or a check that holds rests on weaker evidence (proven -> probabilistic ->
+  estimate);
 * the worst simulated ratio ``||z||/d̄_z`` grew (``simulation.worst.ratio_to_d_z``);
 * a quantity the baseline had (a Lyapunov section, a simulation section) is gone.
 
 Relative changes within ``max_regression_pct`` percent are *tolerated* (reported, not failing).
-A flipped check, a lost check, a lost section and a verdict that fell are regressions whatever
-the tolerance: no percentage describes them.
+A flipped check, a lost check, a lost section, weaker evidence and a verdict that fell are
+regressions whatever the tolerance: no percentage describes them.
 """
 
 from __future__ import annotations
@@ -25,24 +28,29 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from . import limits
+from pydantic import ValidationError
+
+from . import limits, results
 from .errors import EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, UsageError
+from .results import (
+    EVIDENCE_LEVELS,
+    PREVIOUS_SCHEMA,
+    SCHEMA,
+    Certificate,
+    Check,
+    Constant,
+    RhoK,
+    upgrade,
+)
 
-#: The certificate schema this version writes (report/certificate.py imports it).
-SCHEMA = "fjm-verify/certificate/2"
-
-#: Every schema the gate reads: version 1 has no evidence levels (its checks count as
-#: 'estimate'), version 2 adds them (docs/certificate.md).
-READABLE_SCHEMAS = ("fjm-verify/certificate/1", SCHEMA)
-
-#: Evidence levels, strongest first (docs/proof.md).
-EVIDENCE_LEVELS = ("proven", "probabilistic", "estimate")
-CHECK_EVIDENCE = (*EVIDENCE_LEVELS, "simulated", "not-run")
+#: Every schema the gate reads: this version's, and the previous one (read through
+#: :func:`~fjm_verify.results.upgrade`). Older ones are refused with a message.
+READABLE_SCHEMAS = (SCHEMA, PREVIOUS_SCHEMA)
 
 #: Two values this close are the same number: floating-point noise (a different BLAS, another
 #: summation order) must not fail a merge. Relative and absolute parts, as in ``math.isclose``.
@@ -52,16 +60,35 @@ NOISE_ATOL = 1e-12
 Status = Literal["regressed", "within tolerance", "improved", "unchanged"]
 Value = float | bool | str | None
 
+_Reading = tuple[bool, float | None]
+"""A compared scalar: whether the section holding it exists, and its value (None: none)."""
+
+
+def _number(x: float | None) -> float | None:
+    """``x``, or None when it is absent or NaN (NaN compares with nothing)."""
+    return None if x is None or math.isnan(x) else float(x)
+
+
+def _lyapunov(cert: Certificate, pick: Callable[[results.SpecifiedDesign], float | None]
+              ) -> _Reading:
+    if cert.lyapunov is None:
+        return False, None
+    return True, _number(pick(cert.lyapunov))
+
+
+def _worst_ratio(cert: Certificate) -> _Reading:
+    if cert.simulation is None:
+        return False, None
+    return True, _number(cert.simulation.worst.ratio_to_d_z)
+
+
 # Lower is better for every tracked scalar except margins, where higher is better.
-_SCALARS: tuple[tuple[str, tuple[str, ...], str], ...] = (
-    ("lyapunov.d_z", ("lyapunov", "d_z"), "ultimate bound d̄_z (57)"),
-    ("lyapunov.R_z", ("lyapunov", "R_z"), "radius R_z = δ_z (59)"),
+_SCALARS: tuple[tuple[str, Callable[[Certificate], _Reading], str], ...] = (
+    ("lyapunov.d_z", lambda c: _lyapunov(c, lambda d: d.d_z), "ultimate bound d̄_z (57)"),
+    ("lyapunov.R_z", lambda c: _lyapunov(c, lambda d: d.R_z), "radius R_z = δ_z (59)"),
 )
-_SIMULATION = (
-    "simulation.worst.ratio_to_d_z",
-    ("simulation", "worst", "ratio_to_d_z"),
-    "worst simulated ||z||/d̄_z",
-)
+_SIMULATION: tuple[str, Callable[[Certificate], _Reading], str] = (
+    "simulation.worst.ratio_to_d_z", _worst_ratio, "worst simulated ||z||/d̄_z")
 
 
 class BaselineError(UsageError):
@@ -122,8 +149,12 @@ class GateDecision:
 # loading
 
 
-def load_certificate(path: str | Path) -> dict[str, Any]:
-    """Read a certificate.json file.
+def load_certificate(path: str | Path) -> Certificate:
+    """Read a certificate.json file into a :class:`~fjm_verify.results.Certificate`.
+
+    The file is read defensively (a size limit, a nesting limit, no ``NaN``/``Infinity``
+    constants, no number beyond floating point, no key twice in one object), then validated
+    by :func:`parse_certificate`.
 
     Parameters
     ----------
@@ -132,14 +163,15 @@ def load_certificate(path: str | Path) -> dict[str, Any]:
 
     Returns
     -------
-    dict
-        The parsed JSON object (not yet checked against the schema; :func:`compare` does that).
+    Certificate
+        Schema ``fjm-verify/certificate/3`` (a schema-2 file is upgraded).
 
     Raises
     ------
     BaselineError
-        With one message naming the file, when it is missing, unreadable, not UTF-8, not JSON
-        or not a JSON object.
+        With one message naming the file, when it is missing, unreadable, not UTF-8, not JSON,
+        not a JSON object, of a schema this version does not read, or not a certificate
+        (the first few fields that fail the schema, by path).
     """
     p = Path(path)
     raw = limits.read_limited(p, limits.MAX_CERTIFICATE_BYTES, "certificate",
@@ -170,7 +202,7 @@ def load_certificate(path: str | Path) -> dict[str, Any]:
     if bad is not None:
         raise BaselineError(f"{p}: not a certificate: {bad} is a number beyond the range of "
                             "floating point")
-    return data
+    return parse_certificate(data, str(p))
 
 
 _JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
@@ -219,118 +251,177 @@ def _json_object(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
 
 
 def _json_constant(name: str) -> float:
-    raise ValueError(f"{name} is not JSON (a certificate writes non-finite numbers as null)")
+    raise ValueError(f"{name} is not JSON (a certificate writes non-finite numbers as the "
+                     'strings "Infinity", "-Infinity" and "NaN")')
 
 
-def validate_certificate(cert: Mapping[str, Any], label: str = "certificate") -> None:
-    """Check the parts of a certificate that the gate and the reports rely on.
+_SCHEMA_NUMBER = re.compile(r"fjm-verify/certificate/(\d{1,6})")
+
+
+def parse_certificate(data: object, label: str = "certificate") -> Certificate:
+    """A parsed certificate.json document as a :class:`~fjm_verify.results.Certificate`.
 
     Parameters
     ----------
-    cert
-        A certificate.json document.
+    data
+        The JSON document (schema 3, or schema 2, which :func:`~fjm_verify.results.upgrade`
+        turns into schema 3).
     label
-        How to name it in messages (the file path, or ``baseline``).
+        How to name it in messages (the file path).
 
     Raises
     ------
     BaselineError
-        Naming ``label``, when the schema is not :data:`SCHEMA` or a required part is malformed.
+        One line naming ``label``: for a schema this version does not read (what to do about
+        it), or for a document that is not a certificate (the first few fields that fail the
+        schema, by path, e.g. ``checks[2].holds (assumption-4): expected true or false``).
     """
-    if not isinstance(cert, Mapping):
-        raise BaselineError(f"{label}: expected a certificate object, got {type(cert).__name__}")
-    schema = cert.get("schema")
-    if schema not in READABLE_SCHEMAS:
-        got = "no schema field" if schema is None else f"schema {_short_json(schema)}"
-        raise BaselineError(
-            f"{label}: expected a certificate of schema "
-            f"{' or '.join(repr(s) for s in READABLE_SCHEMAS)}, got {got}; "
-            "regenerate it with this version of fjm-verify"
-        )
-    problems: list[str] = []
-    spec = cert.get("spec")
-    if not isinstance(spec, Mapping) or not isinstance(spec.get("name"), str):
-        problems.append("spec.name: expected a string")
-    if isinstance(spec, Mapping) and "sha256" in spec and not (
-            isinstance(spec["sha256"], str) and re.fullmatch(r"[0-9a-f]{64}", spec["sha256"])):
-        problems.append(f"spec.sha256: expected 64 hexadecimal digits, got "
-                        f"{_short_json(spec['sha256'])}")
-    if "quick" in cert and not isinstance(cert["quick"], bool):
-        problems.append(f"quick: expected true or false, got {_short_json(cert['quick'])}")
-    if "evidence" in cert and cert["evidence"] not in (*EVIDENCE_LEVELS, None):
-        problems.append(f"evidence: expected one of {', '.join(EVIDENCE_LEVELS)} or null, got "
-                        f"{_short_json(cert['evidence'])}")
-    if cert.get("verdict") not in ("certified", "not-certified"):
-        problems.append(
-            f"verdict: expected 'certified' or 'not-certified', got {cert.get('verdict')!r}"
-        )
-    checks = cert.get("checks", [])
-    if not isinstance(checks, Sequence) or isinstance(checks, str):
-        problems.append("checks: expected a list")
-    else:
-        seen: set[str] = set()
-        for i, chk in enumerate(checks):
-            if not isinstance(chk, Mapping) or not isinstance(chk.get("id"), str):
-                problems.append(f"checks[{i}].id: expected a string")
-                continue
-            if not isinstance(chk.get("holds"), bool):
-                problems.append(f"checks[{i}].holds ({chk['id']}): expected true or false")
-            if chk["id"] in seen:
-                problems.append(f"checks[{i}].id: {chk['id']!r} appears twice")
-            seen.add(chk["id"])
-            if "evidence" in chk and chk["evidence"] not in CHECK_EVIDENCE:
-                problems.append(f"checks[{i}].evidence ({chk['id']}): expected one of "
-                                f"{', '.join(CHECK_EVIDENCE)}, got {_short_json(chk['evidence'])}")
-            for key in ("value", "limit", "margin"):
-                if key in chk and not _number_or_null(chk[key]):
-                    problems.append(f"checks[{i}].{key} ({chk['id']}): expected a number or "
-                                    f"null, got {_short_json(chk[key])}")
-    if cert.get("verdict") == "certified" and isinstance(checks, Sequence):
-        failing = [c.get("id") for c in checks if isinstance(c, Mapping) and
-                   c.get("holds") is False]
-        if failing:
-            problems.append(f"verdict: 'certified' while check(s) {', '.join(map(str, failing))} "
-                            "fail: a certificate the tool did not write")
-    for section, keys in (("lyapunov", ("d_z", "R_z", "T_z")), ("simulation", ())):
-        if section in cert and not isinstance(cert[section], Mapping):
-            problems.append(f"{section}: expected an object, got {_short_json(cert[section])}")
-            continue
-        part = cert.get(section) or {}
-        for key in keys:
-            if key in part and not _number_or_null(part[key], nonneg=True):
-                problems.append(f"{section}.{key}: expected a number >= 0 or null, got "
-                                f"{_short_json(part[key])}")
-    worst = (cert.get("simulation") or {}).get("worst") if isinstance(
-        cert.get("simulation"), Mapping) else None
-    if worst is not None:
-        if not isinstance(worst, Mapping):
-            problems.append(f"simulation.worst: expected an object, got {_short_json(worst)}")
-        elif "ratio_to_d_z" in worst and not _number_or_null(worst["ratio_to_d_z"],
-                                                               nonneg=True):
-            problems.append("simulation.worst.ratio_to_d_z: expected a number >= 0 or null, "
-                            f"got {_short_json(worst['ratio_to_d_z'])}")
-    if problems:
-        raise BaselineError(f"{label}: malformed certificate: " + "; ".join(problems))
+    if not isinstance(data, Mapping):
+        raise BaselineError(f"{label}: not a certificate: expected a JSON object, got "
+                            f"{type(data).__name__}")
+    _check_schema(data.get("schema"), label)
+    try:
+        # strict: a certificate says true, not "yes"; 0.5, not "0.5" (the strings 'Infinity',
+        # '-Infinity', 'NaN' of a Real are the one exception, results.NON_FINITE)
+        return Certificate.model_validate(upgrade(dict(data)), strict=True)
+    except ValidationError as exc:
+        raise BaselineError(f"{label}: malformed certificate: {_problems(exc, data)}") from None
 
 
-def _number_or_null(v: Any, nonneg: bool = False) -> bool:
-    if v is None:
-        return True
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+def _check_schema(schema: object, label: str) -> None:
+    if schema in READABLE_SCHEMAS:
+        return
+    reads = f"this version reads {SCHEMA!r} and {PREVIOUS_SCHEMA!r}"
+    m = _SCHEMA_NUMBER.fullmatch(schema) if isinstance(schema, str) else None
+    if m and int(m.group(1)) < 3:
+        raise BaselineError(f"{label}: a certificate of schema {schema!r}, written by an older "
+                            f"fjm-verify; regenerate the baseline with this version ({reads})")
+    if m:
+        raise BaselineError(f"{label}: a certificate of schema {schema!r}, written by a newer "
+                            f"fjm-verify; regenerate the baseline with this version ({reads})")
+    got = "no schema field" if schema is None else f"schema {_short_json(schema)}"
+    raise BaselineError(f"{label}: not an fjm-verify certificate: {got} ({reads})")
+
+
+#: How many failing fields a malformed-certificate message names.
+MAX_PROBLEMS = 3
+
+_EXPECTED = {
+    "bool_type": "expected true or false",
+    "bool_parsing": "expected true or false",
+    "float_type": "expected a number",
+    "float_parsing": "expected a number",
+    "int_type": "expected an integer",
+    "int_parsing": "expected an integer",
+    "int_from_float": "expected an integer",
+    "string_type": "expected a string",
+    "list_type": "expected a list",
+    "dict_type": "expected an object",
+    "model_type": "expected an object",
+    "model_attributes_type": "expected an object",
+    "missing": "missing (a required key)",
+    "extra_forbidden": f"unknown key (not a field of schema {SCHEMA!r})",
+}
+
+#: The names pydantic gives the alternatives of a union in an error's location.
+_MODEL_NAMES = frozenset(name for name, obj in vars(results).items()
+                         if isinstance(obj, type) and issubclass(obj, results.Model))
+
+
+def _is_tag(part: object, node: object) -> bool:
+    """Whether a location part names a union alternative rather than a key of ``node``."""
+    if not isinstance(part, str) or (isinstance(node, Mapping) and part in node):
         return False
-    return not (nonneg and v < 0)
+    return part in _MODEL_NAMES or "[" in part or part in ("str", "float", "int", "bool", "none")
+
+
+def _tag_name(part: str) -> str:
+    """A union alternative in words: a model's name, 'a list', 'a string', ..."""
+    if part in _MODEL_NAMES:
+        return part
+    for key, words in (("list[", "a list"), ("dict[", "an object"), ("str", "a string"),
+                       ("float", "a number"), ("int", "an integer")):
+        if key in part:
+            return words
+    return part.split("[")[0]
+
+
+def _locate(loc: Sequence[int | str], data: object) -> tuple[str, str | None, str]:
+    """An error location as a path (``checks[2].holds (assumption-4)``: the check's id added),
+    and, when it passes through a union (e.g. ``synthesis``: a design or a stage that did not
+    run), the path of the union and the alternative (else None and "")."""
+    path, union, tag, node = "", None, "", data
+    for i, part in enumerate(loc):
+        if _is_tag(part, node):
+            if union is None:
+                union, tag = path, _tag_name(str(part))
+            continue
+        if isinstance(part, int):
+            path += f"[{part}]"
+            node = node[part] if isinstance(node, list) and 0 <= part < len(node) else None
+            if i == 1 and loc[0] == "checks" and isinstance(node, Mapping) \
+                    and isinstance(node.get("id"), str):
+                path += f" ({_short(node['id'], 30)})"
+        else:
+            path += f".{part}" if path else str(part)
+            node = node.get(part) if isinstance(node, Mapping) else None
+    return path, union, tag
+
+
+def _explain(error: Mapping[str, Any]) -> str:
+    kind = error["type"]
+    if kind in _EXPECTED:
+        text = _EXPECTED[kind]
+    else:
+        text = str(error["msg"]).removeprefix("Value error, ")
+        text = re.sub(r"^Input should be ", "expected ", text)
+    if kind not in ("missing", "extra_forbidden") and error["loc"]:
+        text += f", got {_short_json(error['input'])}"
+    return text
+
+
+def _problems(exc: ValidationError, data: object) -> str:
+    """The first :data:`MAX_PROBLEMS` failing fields of a validation, one clause each.
+
+    A union whose every alternative failed is one clause, with the first failure of the
+    alternative that came closest (fewest failures)."""
+    clauses: dict[str, str] = {}
+    unions: dict[str, dict[str, list[str]]] = {}
+    for error in exc.errors(include_url=False):
+        path, union, tag = _locate(error["loc"], data)
+        clause = f"{path}: {_explain(error)}" if path else _explain(error)
+        if union is None:
+            clauses.setdefault(path, clause)
+        else:
+            clauses.setdefault(union, "")      # its place in the order; filled in below
+            unions.setdefault(union, {}).setdefault(tag, []).append(clause)
+    for union, alternatives in unions.items():
+        tag, failures = min(alternatives.items(), key=lambda item: len(item[1]))
+        clauses[union] = (f"{union or '(top level)'}: matches none of its forms (closest, "
+                          f"{tag}: {failures[0]})")
+    shown = list(clauses.values())[:MAX_PROBLEMS]
+    more = len(clauses) - len(shown)
+    return "; ".join(shown) + (f"; and {more} more field(s)" if more else "")
+
+
+def _short(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _short_json(v: Any) -> str:
-    text = json.dumps(v)
-    return text if len(text) <= 40 else text[:37] + "..."
+    try:
+        text = json.dumps(v, allow_nan=False)
+    except (TypeError, ValueError):
+        text = repr(v)
+    return _short(text, 40)
 
 
-def check_baseline(old: Mapping[str, Any], spec_name: str, label: str = "baseline") -> None:
+def check_baseline(old: Certificate, spec_name: str, label: str = "baseline") -> None:
     """Check, before the verification runs, that ``old`` can serve as the baseline of a spec.
 
-    The CLI calls this right after :func:`load_certificate`, so that an unusable baseline
-    fails in a second (exit 2) instead of after the whole verification.
+    The CLI calls this right after :func:`load_certificate` (which validated it), so that a
+    baseline of another spec fails in a second (exit 2) instead of after the whole
+    verification.
 
     Parameters
     ----------
@@ -344,40 +435,17 @@ def check_baseline(old: Mapping[str, Any], spec_name: str, label: str = "baselin
     Raises
     ------
     BaselineError
-        When ``old`` is not a valid certificate of schema :data:`SCHEMA` or belongs to another
-        spec.
+        When ``old`` belongs to another spec.
     """
-    validate_certificate(old, label)
-    name = old["spec"]["name"]
+    name = old.spec.name
     if name != spec_name:
         raise BaselineError(
             f"{label}: the baseline is a certificate of spec {name!r}, the spec being verified "
             f"is {spec_name!r}; compare certificates of the same spec"
         )
 
-
 # --------------------------------------------------------------------------------------------
 # helpers
-
-
-def _number(x: Any) -> float | None:
-    """``x`` as a float, or None when it is absent, not a number or NaN."""
-    if isinstance(x, bool) or not isinstance(x, int | float):
-        return None
-    f = float(x)
-    return None if math.isnan(f) else f
-
-
-def _get(cert: Mapping[str, Any], path: tuple[str, ...]) -> tuple[bool, float | None]:
-    """Whether the section holding ``path`` exists, and the number at ``path``."""
-    node: Any = cert
-    for key in path[:-1]:
-        if not isinstance(node, Mapping) or key not in node:
-            return False, None
-        node = node[key]
-    if not isinstance(node, Mapping):
-        return False, None
-    return True, _number(node.get(path[-1]))
 
 
 def _pct(old: float, new: float) -> float:
@@ -425,8 +493,8 @@ def _compare_number(
 def _compare_optional(
     metric: str,
     what: str,
-    old: tuple[bool, float | None],
-    new: tuple[bool, float | None],
+    old: _Reading,
+    new: _Reading,
     *,
     higher_is_better: bool,
     tol_pct: float,
@@ -448,37 +516,32 @@ def _compare_optional(
                   f"{what} is {_fmt(n)}; the baseline had no value")
 
 
-def _checks(cert: Mapping[str, Any]) -> dict[str, Mapping[str, Any]]:
-    return {c["id"]: c for c in cert.get("checks", [])}
-
-
-def _check_name(chk: Mapping[str, Any]) -> str:
-    eq = chk.get("equation")
-    return f"{chk['id']} {eq}" if eq else str(chk["id"])
+def _check_name(chk: Check) -> str:
+    return f"{chk.id} {chk.equation}" if chk.equation else chk.id
 
 
 def _compare_check(
     cid: str,
-    old: Mapping[str, Any] | None,
-    new: Mapping[str, Any] | None,
+    old: Check | None,
+    new: Check | None,
     tol_pct: float,
     notes: list[str],
 ) -> Change | None:
     if old is None:
         assert new is not None
-        state = "holds" if new["holds"] else "fails"
+        state = "holds" if new.holds else "fails"
         notes.append(f"check {_check_name(new)} is new (not in the baseline); it {state}")
         return None
     if new is None:
-        return Change(f"checks.{cid}", bool(old["holds"]), None, None, "regressed",
+        return Change(f"checks.{cid}", old.holds, None, None, "regressed",
                       f"check {_check_name(old)} is in the baseline but missing from the new "
                       "certificate")
-    om, nm = _number(old.get("margin")), _number(new.get("margin"))
+    om, nm = _number(old.margin), _number(new.margin)
     margins = f" (margin {_fmt(om)} -> {_fmt(nm)})" if om is not None or nm is not None else ""
-    if old["holds"] and not new["holds"]:
+    if old.holds and not new.holds:
         return Change(f"checks.{cid}.holds", True, False, None, "regressed",
                       f"check {_check_name(new)} held in the baseline and fails now{margins}")
-    if not old["holds"] and new["holds"] and (om is None or nm is None):
+    if not old.holds and new.holds and (om is None or nm is None):
         return Change(f"checks.{cid}.holds", False, True, None, "improved",
                       f"check {_check_name(new)} failed in the baseline and holds now{margins}")
     if om is None or nm is None:
@@ -487,14 +550,14 @@ def _compare_check(
         return None
     change = _compare_number(f"checks.{cid}.margin", f"margin of {_check_name(new)}", om, nm,
                              higher_is_better=True, tol_pct=tol_pct)
-    if not old["holds"] and new["holds"]:
+    if not old.holds and new.holds:
         change = Change(change.metric, om, nm, change.change_pct, "improved",
                         f"check {_check_name(new)} failed in the baseline and holds now{margins}")
     return change
 
 
-def _iter_context_notes(old: Mapping[str, Any], new: Mapping[str, Any]) -> Iterator[str]:
-    oq, nq = bool(old.get("quick", False)), bool(new.get("quick", False))
+def _iter_context_notes(old: Certificate, new: Certificate) -> Iterator[str]:
+    oq, nq = old.quick, new.quick
     if oq != nq:
         yield (
             f"the baseline is a {'--quick' if oq else 'full'} certificate and the new one is "
@@ -503,26 +566,26 @@ def _iter_context_notes(old: Mapping[str, Any], new: Mapping[str, Any]) -> Itera
         )
     elif oq:
         yield "both certificates are --quick (fewer samples): a full run decides a release"
-    op, np_ = old.get("provenance") or {}, new.get("provenance") or {}
-    if isinstance(op, Mapping) and isinstance(np_, Mapping):
-        if op.get("seed") != np_.get("seed"):
-            yield (f"seeds differ (baseline {op.get('seed')}, new {np_.get('seed')}): sampled "
-                   "quantities are not drawn from the same points")
-        if op.get("version") != np_.get("version"):
-            yield (f"fjm-verify versions differ (baseline {op.get('version')}, new "
-                   f"{np_.get('version')})")
-    osha = (old.get("spec") or {}).get("sha256")
-    nsha = (new.get("spec") or {}).get("sha256")
-    if osha is not None and osha == nsha:
+    op, np_ = old.provenance, new.provenance
+    if op.seed != np_.seed:
+        yield (f"seeds differ (baseline {op.seed}, new {np_.seed}): sampled quantities are not "
+               "drawn from the same points")
+    if op.version != np_.version:
+        yield f"fjm-verify versions differ (baseline {op.version}, new {np_.version})"
+    if old.spec.sha256 == new.spec.sha256:
         yield "the spec file is unchanged (same sha256)"
-    oc, nc = old.get("constants") or {}, new.get("constants") or {}
-    if isinstance(oc, Mapping) and isinstance(nc, Mapping):
-        for name in sorted(set(oc) & set(nc)):
-            a, b = oc[name], nc[name]
-            if isinstance(a, Mapping) and isinstance(b, Mapping):
-                if a.get("method") != b.get("method"):
-                    yield (f"constant {name}: method {a.get('method')} in the baseline, "
-                           f"{b.get('method')} now")
+    oc, nc = dict(old.constants), dict(new.constants)
+    for name in sorted(set(oc) & set(nc)):
+        a, b = oc[name], nc[name]
+        if isinstance(a, Constant | RhoK) and isinstance(b, Constant | RhoK) \
+                and a.method != b.method:
+            yield f"constant {name}: method {a.method} in the baseline, {b.method} now"
+
+
+def _tolerance(x: object) -> float:
+    if isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x >= 0:
+        return float(x)
+    raise BaselineError(f"--max-regression: expected a finite percentage >= 0, got {x!r}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -530,8 +593,8 @@ def _iter_context_notes(old: Mapping[str, Any], new: Mapping[str, Any]) -> Itera
 
 
 def compare(
-    old: Mapping[str, Any],
-    new: Mapping[str, Any],
+    old: Certificate,
+    new: Certificate,
     max_regression_pct: float = 0.0,
     *,
     old_label: str = "baseline",
@@ -547,7 +610,8 @@ def compare(
         The certificate under test.
     max_regression_pct
         Tolerance in percent for relative worsening of d̄_z, R_z, margins and the worst-case
-        ratio. Flipped or missing checks and a fallen verdict fail whatever the tolerance.
+        ratio. Flipped or missing checks, weaker evidence and a fallen verdict fail whatever
+        the tolerance.
     old_label, new_label
         How to name the two certificates in error messages (their file paths, in the CLI).
 
@@ -558,18 +622,13 @@ def compare(
     Raises
     ------
     BaselineError
-        When either certificate is not of schema :data:`SCHEMA`, is malformed, or the two
-        belong to different specs (``spec.name``; a different ``spec.sha256`` is expected, that
-        is the change under test). Also when ``max_regression_pct`` is negative or not finite.
+        When the two belong to different specs (``spec.name``; a different ``spec.sha256`` is
+        expected, that is the change under test), or when ``max_regression_pct`` is negative
+        or not finite. (Whether each is a certificate at all, :func:`load_certificate`
+        decided.)
     """
-    tol = _number(max_regression_pct)
-    if tol is None or not math.isfinite(tol) or tol < 0:
-        raise BaselineError(
-            f"--max-regression: expected a finite percentage >= 0, got {max_regression_pct!r}"
-        )
-    validate_certificate(old, old_label)
-    validate_certificate(new, new_label)
-    oname, nname = old["spec"]["name"], new["spec"]["name"]
+    tol = _tolerance(max_regression_pct)
+    oname, nname = old.spec.name, new.spec.name
     if oname != nname:
         raise BaselineError(
             f"{old_label}: the baseline is a certificate of spec {oname!r}, the new certificate "
@@ -579,24 +638,25 @@ def compare(
     notes: list[str] = list(_iter_context_notes(old, new))
     rows: list[Change] = []
 
-    ov, nv = old["verdict"], new["verdict"]
+    ov, nv = old.verdict, new.verdict
     if ov == nv:
         rows.append(Change("verdict", ov, nv, None, "unchanged", f"verdict unchanged: {nv}"))
     elif nv == "certified":
         rows.append(Change("verdict", ov, nv, None, "improved", f"verdict improved: {ov} -> {nv}"))
     else:
-        reason = new.get("reason")
+        reason = new.reason_line()
         rows.append(Change("verdict", ov, nv, None, "regressed",
                            f"verdict fell: {ov} -> {nv}" + (f": {reason}" if reason else "")))
 
-    for metric, path, what in _SCALARS:
-        row = _compare_optional(metric, what, _get(old, path), _get(new, path),
+    for metric, read, what in _SCALARS:
+        row = _compare_optional(metric, what, read(old), read(new),
                                 higher_is_better=False, tol_pct=tol,
                                 section="Lyapunov result")
         if row is not None:
             rows.append(row)
 
-    oc, nc = _checks(old), _checks(new)
+    oc = {c.id: c for c in old.checks}
+    nc = {c.id: c for c in new.checks}
     order = list(nc) + [cid for cid in oc if cid not in nc]
     for cid in order:
         row = _compare_check(cid, oc.get(cid), nc.get(cid), tol, notes)
@@ -604,12 +664,14 @@ def compare(
             rows.append(row)
 
     # evidence: a verdict or a check that holds on weaker evidence than before has regressed
-    # (a version-1 baseline states none: nothing to compare)
+    # ('simulated' and 'not-run' are no levels: nothing to compare)
     rank = {level: i for i, level in enumerate(EVIDENCE_LEVELS)}
-    pairs = [("evidence", old.get("evidence"), new.get("evidence"))]
-    pairs += [(f"checks.{cid}.evidence", (oc.get(cid) or {}).get("evidence"),
-               (nc.get(cid) or {}).get("evidence"))
-              for cid in order if (nc.get(cid) or {}).get("holds") is True]
+    pairs: list[tuple[str, str | None, str | None]] = [
+        ("evidence", old.evidence, new.evidence)]
+    for cid in order:
+        o, n = oc.get(cid), nc.get(cid)
+        if o is not None and n is not None and n.holds:
+            pairs.append((f"checks.{cid}.evidence", o.evidence, n.evidence))
     for metric, oe, ne in pairs:
         if oe in rank and ne in rank and oe != ne:
             worse = rank[ne] > rank[oe]
@@ -617,8 +679,8 @@ def compare(
                                f"{metric}: {'weakened' if worse else 'strengthened'} from "
                                f"{oe} to {ne}"))
 
-    metric, path, what = _SIMULATION
-    row = _compare_optional(metric, what, _get(old, path), _get(new, path),
+    metric, read, what = _SIMULATION
+    row = _compare_optional(metric, what, read(old), read(new),
                             higher_is_better=False, tol_pct=tol, section="simulation result")
     if row is not None:
         rows.append(row)

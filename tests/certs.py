@@ -1,52 +1,121 @@
-"""Small hand-built certificates (schema fjm-verify/certificate/1) shared by the gate and CI
-output tests. The numbers are arbitrary test inputs, chosen so that each relative change is
-easy to compute by hand. Imported as ``from certs import ...`` (pytest puts tests/ on the
-path: it is not a package)."""
+"""Certificates for the gate and CI-output tests, derived from real ones.
+
+``tests/data/certificate_ct_quick.json`` (certified) and ``certificate_seed_quick.json`` (not
+certified) are certificates fjm-verify wrote (tests/data/README.md says how). A test starts
+from one of them and changes, with ``model_copy(update=...)``, only the fields it is about,
+to round numbers, so that each relative change is easy to compute by hand. Imported as
+``from certs import ...`` (pytest puts tests/ on the path: it is not a package).
+
+The certificates are frozen models; the real ones are read once and shared, so a test never
+mutates a list inside one (``cert.checks.append``): it builds a new list and copies.
+"""
 
 from __future__ import annotations
 
+import functools
+import json
+from pathlib import Path
 from typing import Any
 
+from fjm_verify.gate import load_certificate
+from fjm_verify.results import Certificate, Check
 
-def check(cid: str, value: float, limit: float, relation: str = "<", eq: str = "(18)"
-          ) -> dict[str, Any]:
-    """One check entry with its margin (positive when it holds)."""
-    margin = limit - value if relation in ("<", "<=") else value - limit
-    return {
-        "id": cid, "title": cid.replace("-", " ").title(), "equation": eq,
-        "holds": margin > 0, "value": value, "limit": limit, "relation": relation,
-        "margin": margin, "method": "sampled", "message": f"{cid}: value {value} vs {limit}",
-    }
+DATA = Path(__file__).resolve().parent / "data"
+CT_QUICK = DATA / "certificate_ct_quick.json"
+"""``fjm-verify specs/single_link_ct.yaml --quick``: certified."""
+SEED_QUICK = DATA / "certificate_seed_quick.json"
+"""``fjm-verify specs/seed_2link.yaml --quick``: not certified (six checks fail)."""
 
 
-def make_cert(**over: Any) -> dict[str, Any]:
-    """A certified certificate: margins 0.5 / 1.0 / 2.0, d_z = 0.2, R_z = 0.1, ratio 0.5."""
-    cert: dict[str, Any] = {
-        "schema": "fjm-verify/certificate/1",
-        "verdict": "certified",
-        "reason": "all assumptions and condition (54) hold",
-        "quick": False,
-        "spec": {"path": "specs/arm.yaml", "name": "arm", "sha256": "a" * 64},
-        "constants": {"alpha": {"value": 0.3, "method": "sampled", "estimate": True,
-                                "witness": {}, "samples": 1000, "seed": 7}},
-        "checks": [
-            check("assumption-2", 0.5, 1.0, "<", "(18)"),      # margin 0.5
-            check("assumption-3", 0.0, -1.0, ">", "(33)"),     # margin 1.0
-            check("assumption-4", 2.3, 0.3, ">", "(38)"),      # margin 2.0
-        ],
-        "lyapunov": {"R_z": 0.1, "d_z": 0.2, "T_z": 5.0},
-        "simulation": {"worst": {"ratio_to_d_z": 0.5}},
-        "repairs": [],
-        "provenance": {"version": "0.1.0", "seed": 7, "python": "3.11", "packages": {},
-                       "timestamp": "2024-01-01T00:00:00+00:00", "command": "fjm-verify"},
-    }
-    cert.update(over)
-    return cert
+@functools.cache
+def _read(path: Path) -> Certificate:
+    return load_certificate(path)
 
 
-def set_margin(cert: dict[str, Any], cid: str, margin: float) -> None:
-    """Give check ``cid`` this margin (and the matching holds)."""
-    for c in cert["checks"]:
-        if c["id"] == cid:
-            c["margin"] = margin
-            c["holds"] = margin > 0
+def ct_quick() -> Certificate:
+    """The real certified certificate (spec ``single_link_ct``)."""
+    return _read(CT_QUICK)
+
+
+def seed_quick() -> Certificate:
+    """The real not-certified certificate (spec ``seed_2link``)."""
+    return _read(SEED_QUICK)
+
+
+def raw(path: Path = CT_QUICK) -> dict[str, Any]:
+    """A real certificate as the JSON document (a fresh copy, to edit)."""
+    data: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    return data
+
+
+def revalidated(cert: Certificate) -> Certificate:
+    """``cert`` through the model's validation again (model_copy does not validate): a test's
+    variant is a certificate the tool could have written."""
+    return Certificate.model_validate(cert.model_dump(by_alias=True))
+
+
+def with_check(cert: Certificate, cid: str, *, margin: float | None = None,
+               **fields: Any) -> Certificate:
+    """``cert`` with check ``cid`` changed: given ``margin``, the value that has it (against
+    the check's limit) and ``holds = margin > 0``; other fields as given."""
+    old = cert.find(cid)
+    assert old is not None, cid
+    update = dict(fields)
+    if margin is not None:
+        assert old.limit is not None, cid
+        value = old.limit - margin if old.relation in ("<", "<=") else old.limit + margin
+        update = {"value": value, "margin": margin, "holds": margin > 0, **update}
+    new = old.model_copy(update=update)
+    return cert.model_copy(update={"checks": [new if c.id == cid else c for c in cert.checks]})
+
+
+def without_check(cert: Certificate, cid: str) -> Certificate:
+    return cert.model_copy(update={"checks": [c for c in cert.checks if c.id != cid]})
+
+
+def with_checks(cert: Certificate, *checks: Check) -> Certificate:
+    """``cert`` with more checks at the end."""
+    return cert.model_copy(update={"checks": [*cert.checks, *checks]})
+
+
+def with_guarantee(cert: Certificate, **fields: float | None) -> Certificate:
+    """``cert`` with ``lyapunov.d_z``, ``lyapunov.R_z`` (or other fields of the specified
+    design) changed."""
+    assert cert.lyapunov is not None
+    return cert.model_copy(update={"lyapunov": cert.lyapunov.model_copy(update=fields)})
+
+
+def with_ratio(cert: Certificate, ratio: float | None) -> Certificate:
+    """``cert`` with the worst simulated ``||z||/d_z`` changed."""
+    sim = cert.simulation
+    assert sim is not None
+    worst = sim.worst.model_copy(update={"ratio_to_d_z": ratio})
+    return cert.model_copy(update={"simulation": sim.model_copy(update={"worst": worst})})
+
+
+def with_evidence(cert: Certificate, level: str) -> Certificate:
+    """``cert`` with the verdict's evidence and that of every check on an evidence level."""
+    checks = [c.model_copy(update={"evidence": level})
+              if c.evidence in ("proven", "probabilistic", "estimate") else c
+              for c in cert.checks]
+    return cert.model_copy(update={"evidence": level, "checks": checks})
+
+
+def make_cert(**update: Any) -> Certificate:
+    """The real certified certificate with round numbers where the tests look.
+
+    Margins 0.5 / 1.0 / 2.0 of assumption-2 (value < 1), assumption-3 (value > -1) and
+    assumption-4 (value > 0); d_z = 0.2, R_z = 0.1 (lyapunov); worst simulated ratio 0.5. Every
+    other field is as fjm-verify wrote it; ``update`` changes top-level fields.
+    """
+    cert = ct_quick()
+    cert = with_check(cert, "assumption-2", margin=0.5)
+    cert = with_check(cert, "assumption-3", margin=1.0)
+    cert = with_check(cert, "assumption-4", margin=2.0)
+    cert = with_ratio(with_guarantee(cert, d_z=0.2, R_z=0.1), 0.5)
+    return cert.model_copy(update=update)
+
+
+def not_certified(cert: Certificate, reason: str = "fails: see the checks") -> Certificate:
+    """``cert`` with the verdict a failing check gives."""
+    return cert.model_copy(update={"verdict": "not-certified", "reason": reason})

@@ -162,6 +162,64 @@ def test_diff_of_identical_certificates_passes_gate_but_keeps_verdict(seed_run):
     assert result.exit_code == 1  # the seed is not certified, whatever the comparison
 
 
+def test_diff_reads_a_schema_2_certificate(tmp_path):
+    from certs import SEED_QUICK, raw
+
+    data = raw(SEED_QUICK)
+    data.update(schema="fjm-verify/certificate/2", reason="[quick run: reduced samples] "
+                + data["reason"])
+    del data["simulation_skipped"]
+    old = tmp_path / "v2.json"
+    old.write_text(json.dumps(data).replace('"Infinity"', '"inf"'))
+    result = _invoke(["diff", old, SEED_QUICK])
+    assert result.exit_code == 1, result.output    # the seed is not certified
+    assert "Gate passed" in result.output and "REGRESSED" not in result.output
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    ('{"schema": "fjm-verify/certificate/1", "verdict": "certified"}',
+     "written by an older fjm-verify; regenerate the baseline with this version"),
+    ("{", "not a certificate: invalid JSON at line 1"),
+    ('{"schema": "fjm-verify/certificate/3", "x": 1e999}', "beyond the range of floating"),
+    ("[" * 5000, "nested 5000 levels deep"),
+    (None, r"malformed certificate: checks[0] (assumption-2).holds: expected true or false"),
+    ("", "not a certificate"),
+])
+def test_diff_of_a_broken_certificate_is_exit_2_naming_it(tmp_path, content, message):
+    from certs import CT_QUICK, raw
+
+    broken = tmp_path / "broken.json"
+    if content is None:
+        data = raw(CT_QUICK)
+        data["checks"][0]["holds"] = "yes"
+        content = json.dumps(data)
+    broken.write_text(content)
+    for args in ([broken, CT_QUICK], [CT_QUICK, broken]):
+        result = _invoke(["diff", *args])
+        assert result.exit_code == 2, result.output
+        assert f"fjm-verify: error: {broken}: " in result.output
+        assert message in result.output
+        assert "Traceback" not in result.output and len(result.output.splitlines()) == 1
+
+
+def test_baseline_regression_through_the_cli(fake_verify, tmp_path):
+    """--baseline compares the stand-in certificate with a better baseline: exit 1, a diff
+    table, the regression in the JUnit file and the summary."""
+    from certs import CT_QUICK, raw
+
+    data = raw(CT_QUICK)
+    data["lyapunov"]["d_z"] /= 2             # the baseline had half the ultimate bound
+    base = tmp_path / "base.json"
+    base.write_text(json.dumps(data))
+    junit, summary = tmp_path / "j.xml", tmp_path / "s.md"
+    result = _invoke([LINK_CT, "--out", tmp_path / "o", "--format", "json", "-q",
+                      "--baseline", base, "--junit", junit, "--summary", summary])
+    assert result.exit_code == 1, result.output
+    assert "| `lyapunov.d_z` |" in result.output and "+100 %" in result.output
+    assert "regression:lyapunov.d_z" in junit.read_text()
+    assert "Gate failed" in summary.read_text()
+
+
 def test_reports_folder_default(tmp_path, monkeypatch):
     shutil.copy(SEED, tmp_path / "s.yaml")
     monkeypatch.chdir(tmp_path)
@@ -179,13 +237,14 @@ LINK_CT = ROOT / "specs" / "single_link_ct.yaml"
 
 
 def _fake_certificate(spec):
-    from fjm_verify.report.certificate import Certificate, Check, provenance
+    """The real certified certificate (tests/data), as if of ``spec``: a stand-in result."""
+    from certs import ct_quick
 
-    return Certificate(
-        verdict="certified", reason="stand-in certificate of a CLI test",
-        spec={"path": spec.path, "name": spec.name, "sha256": spec.sha256}, constants={},
-        checks=[Check("assumption-3", "stand-in", "(33)", True, 0.0, -1.0, ">", "exact", "ok")],
-        provenance=provenance(version="test", seed=1, command="fjm-verify"))
+    cert = ct_quick()
+    return cert.model_copy(update={
+        "spec": cert.spec.model_copy(update={"path": str(spec.path), "name": spec.name,
+                                             "sha256": spec.sha256}),
+        "reason": "stand-in certificate of a CLI test"})
 
 
 @pytest.fixture

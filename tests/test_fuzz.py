@@ -126,7 +126,7 @@ def test_expressions_parse_or_raise_expression_error(text: str) -> None:
 def _certificate_texts() -> st.SearchStrategy[str]:
     from certs import make_cert
 
-    base = json.dumps(make_cert())
+    base = make_cert().to_json()
     spans = [m.span() for m in re.finditer(r'(?<=: )[^,{}\[\]]+', base)]
 
     @st.composite
@@ -149,9 +149,9 @@ def test_certificates_read_or_raise_baseline_error(tmp_path_factory: pytest.Temp
     p.write_text(text, encoding="utf-8")
     try:
         cert = gate.load_certificate(p)
-        gate.check_baseline(cert, "arm", str(p))
+        gate.check_baseline(cert, "single_link_ct", str(p))
         decision = gate.compare(cert, cert, 0.0)
-        gate.exit_code(cert["verdict"], decision)
+        gate.exit_code(cert.verdict, decision)
     except FjmError:
         pass
 

@@ -1,35 +1,57 @@
-"""The merge gate (fjm_verify/gate.py): baseline comparison and exit codes.
+"""The merge gate (fjm_verify/gate.py): reading certificates, baseline comparison, exit codes.
 
-The certificates are small hand-built dicts of schema fjm-verify/certificate/1; the numbers in
-them are arbitrary test inputs, chosen so that each relative change is easy to compute by hand.
+The certificates are real ones (tests/data, see tests/certs.py) with the fields a test is about
+set to round numbers, so that each relative change is easy to compute by hand.
 """
 
 from __future__ import annotations
 
-import copy
 import json
 import math
 from typing import Any
 
 import pytest
-from certs import check as _check
-from certs import make_cert
-from certs import set_margin as _set_margin
+from certs import (
+    CT_QUICK,
+    SEED_QUICK,
+    ct_quick,
+    make_cert,
+    not_certified,
+    raw,
+    revalidated,
+    seed_quick,
+    with_check,
+    with_checks,
+    with_evidence,
+    with_guarantee,
+    with_ratio,
+    without_check,
+)
 
-from fjm_verify import gate
+from fjm_verify import gate, results
 from fjm_verify.errors import EXIT_INVALID, FjmError, UsageError
-from fjm_verify.gate import BaselineError, compare, exit_code, load_certificate
+from fjm_verify.gate import BaselineError, compare, exit_code, load_certificate, parse_certificate
+from fjm_verify.results import Certificate, check
 
 
 @pytest.fixture
-def base() -> dict[str, Any]:
+def base() -> Certificate:
     return make_cert()
-
-
 
 
 def _metrics(changes) -> set[str]:
     return {c.metric for c in changes}
+
+
+def _margins(cert: Certificate) -> set[str]:
+    """The margin rows of a comparison of ``cert`` with itself: one per check with a margin."""
+    return {f"checks.{c.id}.margin" for c in cert.checks if c.margin is not None}
+
+
+def _write(tmp_path, data: Any, name: str = "certificate.json"):
+    p = tmp_path / name
+    p.write_text(json.dumps(data), encoding="utf-8")
+    return p
 
 
 # ---------------------------------------------------------------- no baseline and exit codes
@@ -43,11 +65,9 @@ def test_no_baseline_exit_code_follows_verdict():
 
 
 def test_exit_code_with_decision(base):
-    same = compare(base, copy.deepcopy(base))
+    same = compare(base, base)
     assert exit_code("certified", same) == 0
-    worse = copy.deepcopy(base)
-    worse["lyapunov"]["d_z"] = 0.3
-    decision = compare(base, worse)
+    decision = compare(base, with_guarantee(base, d_z=0.3))
     assert exit_code("certified", decision) == 1
     assert exit_code("not-certified", same) == 1
 
@@ -61,60 +81,166 @@ def test_baseline_error_is_a_usage_error_with_exit_code_2():
     assert BaselineError.exit_code == EXIT_INVALID == 2
 
 
-def test_schema_mismatch_is_an_error(base):
-    old = make_cert(schema="fjm-verify/certificate/0")
-    with pytest.raises(BaselineError, match=r"base\.json.*fjm-verify/certificate/0"):
-        compare(old, base, old_label="base.json")
-    no_schema = make_cert()
-    del no_schema["schema"]
-    with pytest.raises(BaselineError, match="no schema field"):
-        compare(no_schema, base)
+def test_the_schema_is_the_one_the_writer_writes():
+    assert gate.READABLE_SCHEMAS == (results.SCHEMA, results.PREVIOUS_SCHEMA)
+    assert not hasattr(gate, "SCHEMA") or gate.SCHEMA is results.SCHEMA
+    assert ct_quick().schema_ == results.SCHEMA == "fjm-verify/certificate/3"
 
 
-def test_new_certificate_schema_is_checked_too(base):
-    with pytest.raises(BaselineError, match="new.json"):
-        compare(base, make_cert(schema="fjm-verify/certificate/3"), new_label="new.json")
+def test_a_schema_1_certificate_is_refused_with_what_to_do(tmp_path):
+    data = raw()
+    data["schema"] = "fjm-verify/certificate/1"
+    p = _write(tmp_path, data, "base.json")
+    with pytest.raises(BaselineError) as info:
+        load_certificate(p)
+    text = str(info.value)
+    assert text.startswith(f"{p}: ")
+    assert "'fjm-verify/certificate/1', written by an older fjm-verify" in text
+    assert "regenerate the baseline with this version" in text
+    assert "\n" not in text
 
 
-def test_version_1_baselines_are_still_read(base):
-    """Schema 2 adds evidence levels; a version-1 baseline compares with a version-2 run."""
-    new = make_cert(schema="fjm-verify/certificate/2")
-    new["evidence"] = "proven"
-    for chk in new["checks"]:
-        chk["evidence"] = "proven"
-    assert compare(base, new).passed
+@pytest.mark.parametrize(("schema", "pattern"), [
+    ("fjm-verify/certificate/0", "written by an older fjm-verify"),
+    ("fjm-verify/certificate/4", "written by a newer fjm-verify"),
+    ("x", r'not an fjm-verify certificate: schema "x"'),
+    (3, "not an fjm-verify certificate: schema 3"),
+    (None, "no schema field"),
+])
+def test_other_schemas_are_refused(schema, pattern):
+    data = raw()
+    if schema is None:
+        del data["schema"]
+    else:
+        data["schema"] = schema
+    with pytest.raises(BaselineError, match=pattern) as info:
+        parse_certificate(data, "base.json")
+    assert str(info.value).startswith("base.json: ")
+    assert "this version reads 'fjm-verify/certificate/3' and 'fjm-verify/certificate/2'" in \
+        str(info.value)
 
 
-def test_an_unknown_evidence_level_is_malformed(base):
-    new = make_cert(schema="fjm-verify/certificate/2")
-    new["checks"][0]["evidence"] = "certain"
-    with pytest.raises(BaselineError, match=r"checks\[0\]\.evidence"):
-        compare(base, new)
+def _as_schema_2(data: dict[str, Any], *, skipped: bool = False) -> dict[str, Any]:
+    """A schema-3 document as schema 2 wrote it: the modifiers in the reason, no
+    ``simulation_skipped`` field, infinities as "inf"."""
+    out = dict(data, schema="fjm-verify/certificate/2")
+    reason = out["reason"]
+    if skipped:
+        reason += " [simulation not run (--no-simulate): the guarantee was not tested]"
+    if out["quick"]:
+        reason = "[quick run: reduced samples] " + reason
+    out["reason"] = reason
+    del out["simulation_skipped"]
+    return json.loads(json.dumps(out).replace('"Infinity"', '"inf"'))
+
+
+def test_a_schema_2_certificate_is_read_and_compared(tmp_path):
+    data = raw(SEED_QUICK)
+    assert data["simulation"]["d_z"] == "Infinity"       # condition (54) fails: no finite bound
+    old = load_certificate(_write(tmp_path, _as_schema_2(data), "v2.json"))
+    new = seed_quick()
+    # read as schema 3: the modifiers are fields again, "inf" is infinity
+    assert old.schema_ == results.SCHEMA
+    assert old.reason == new.reason and not old.reason.startswith("[quick")
+    assert old.quick is True and old.simulation_skipped is False
+    assert old.reason_line() == new.reason_line()
+    assert old.simulation is not None and old.simulation.d_z == math.inf
+    assert old == new
+    decision = compare(old, new)
+    assert decision.passed and decision.regressions == ()
+    assert {c.status for c in decision.changes} == {"unchanged"}
+
+
+def test_a_schema_2_certificate_without_simulation_says_so(tmp_path):
+    data = raw(SEED_QUICK)
+    data["simulation"] = None
+    data["checks"] = [c for c in data["checks"] if c["id"] != "simulation-uub"]
+    old = load_certificate(_write(tmp_path, _as_schema_2(data, skipped=True)))
+    assert old.simulation_skipped is True and old.quick is True
+    assert old.reason == seed_quick().reason
+    assert old.reason_line().endswith("[simulation not run (--no-simulate): the guarantee "
+                                      "was not tested]")
 
 
 def test_other_spec_is_an_error(base):
-    other = make_cert(spec={"path": "specs/other.yaml", "name": "other", "sha256": "b" * 64})
-    with pytest.raises(BaselineError, match=r"'arm'.*'other'"):
+    other = base.model_copy(update={"spec": base.spec.model_copy(update={"name": "other"})})
+    with pytest.raises(BaselineError, match=r"'single_link_ct'.*'other'"):
         compare(base, other)
 
 
 def test_other_sha256_of_the_same_spec_is_the_change_under_test(base):
-    new = make_cert(spec={"path": "specs/arm.yaml", "name": "arm", "sha256": "c" * 64})
+    new = base.model_copy(update={"spec": base.spec.model_copy(update={"sha256": "c" * 64})})
     decision = compare(base, new)
     assert decision.passed
     assert not any("unchanged (same sha256)" in n for n in decision.notes)
     assert any("same sha256" in n for n in compare(base, make_cert()).notes)
 
 
-def test_malformed_certificate_is_an_error(base):
-    bad = make_cert()
-    bad["checks"][1]["holds"] = "yes"
-    with pytest.raises(BaselineError, match=r"checks\[1\]\.holds"):
-        compare(bad, base)
-    dup = make_cert()
-    dup["checks"].append(dict(dup["checks"][0]))
-    with pytest.raises(BaselineError, match="appears twice"):
-        compare(base, dup)
+@pytest.mark.parametrize(("edit", "pattern"), [
+    # the message names the field by path (and a check by its id), says what was expected
+    (lambda d: d["checks"][2].update(holds="yes"),
+     r'^c\.json: malformed certificate: checks\[2\] \(assumption-4\)\.holds: expected true or '
+     r'false, got "yes"$'),
+    (lambda d: d["checks"][0].update(evidence="certain"),
+     r"checks\[0\] \(assumption-2\)\.evidence: expected 'proven', 'probabilistic', "),
+    (lambda d: d["checks"][0].update(value="abc"), r"checks\[0\].*\.value: expected a number"),
+    (lambda d: d["checks"][0].update(value="0.5"), r"\.value: expected a number, got \"0.5\""),
+    (lambda d: d["checks"][0].update(limit=[1]), r"\.limit: expected a number, got \[1\]"),
+    (lambda d: d.update(lyapunov=[]), r"lyapunov: expected an object, got \[\]"),
+    (lambda d: d["lyapunov"].update(d_z="huge"), r"lyapunov\.d_z: expected a number"),
+    (lambda d: d["lyapunov"].update(d_z=-5), r"lyapunov\.d_z: expected a number >= 0 or null"),
+    (lambda d: d["simulation"]["worst"].update(ratio_to_d_z="NaN"),
+     r"simulation\.worst\.ratio_to_d_z: expected a number >= 0 or null"),
+    (lambda d: d.update(simulation=[1]), r"simulation: expected an object"),
+    (lambda d: d.update(quick="yes"), r"quick: expected true or false"),
+    (lambda d: d["provenance"].update(seed=1.5), r"provenance\.seed: expected an integer"),
+    (lambda d: d["spec"].update(sha256="x"), r"spec\.sha256: expected 64 hexadecimal digits"),
+    (lambda d: d.update(synthesis={"status": "gone"}),
+     r"synthesis: matches none of its forms \(closest, NotRun: synthesis\.status: expected "
+     r"'not run' or 'failed', got \"gone\"\)"),
+])
+def test_hand_edited_certificates_are_malformed_not_read(edit, pattern):
+    data = raw()
+    edit(data)
+    with pytest.raises(BaselineError, match=pattern) as info:
+        parse_certificate(data, "c.json")
+    assert "\n" not in str(info.value)
+
+
+def test_a_renamed_or_extra_key_is_refused_naming_the_key():
+    data = raw()
+    data["verdikt"] = data.pop("verdict")
+    with pytest.raises(BaselineError) as info:
+        parse_certificate(data, "c.json")
+    text = str(info.value)
+    assert "verdict: missing" in text
+    assert "verdikt: unknown key (not a field of schema 'fjm-verify/certificate/3')" in text
+    data = raw()
+    data["checks"][1]["note"] = "added by hand"
+    with pytest.raises(BaselineError, match=r"checks\[1\] \(assumption-3\)\.note: unknown key"):
+        parse_certificate(data, "c.json")
+
+
+def test_a_long_list_of_problems_names_the_first_few():
+    data = raw()
+    for chk in data["checks"]:
+        chk["holds"] = "yes"
+    with pytest.raises(BaselineError) as info:
+        parse_certificate(data, "c.json")
+    text = str(info.value)
+    assert text.count("expected true or false") == gate.MAX_PROBLEMS
+    assert text.endswith(f"and {len(data['checks']) - gate.MAX_PROBLEMS} more field(s)")
+
+
+@pytest.mark.parametrize(("edit", "pattern"), [
+    (lambda d: d["checks"].append(dict(d["checks"][0])), "assumption-2 appear twice"),
+    (lambda d: d["checks"][0].update(holds=False), "'certified' while check.* assumption-2 fail"),
+])
+def test_certificates_the_tool_could_not_have_written_are_refused(edit, pattern):
+    data = raw()
+    edit(data)
+    with pytest.raises(BaselineError, match=f"c.json: malformed certificate: .*{pattern}"):
+        parse_certificate(data, "c.json")
 
 
 @pytest.mark.parametrize("tol", [-1.0, math.inf, math.nan, "5"])
@@ -123,10 +249,11 @@ def test_invalid_tolerance_is_an_error(base, tol):
         compare(base, base, tol)
 
 
-def test_load_certificate_reads_json(tmp_path, base):
-    p = tmp_path / "certificate.json"
-    p.write_text(json.dumps(base), encoding="utf-8")
-    assert load_certificate(p) == base
+def test_load_certificate_reads_what_the_tool_wrote():
+    for path in (CT_QUICK, SEED_QUICK):
+        cert = load_certificate(path)
+        assert isinstance(cert, Certificate)
+        assert cert.to_json() == path.read_text(encoding="utf-8")
 
 
 @pytest.mark.parametrize(
@@ -136,6 +263,11 @@ def test_load_certificate_reads_json(tmp_path, base):
         (b"{ not json", "invalid JSON at line 1"),
         (b"[1, 2]", "expected a JSON object, got list"),
         (b"\xff\xfe\x00garbage", "not UTF-8"),
+        (b'{"schema": NaN}', "NaN is not JSON"),
+        (b'{"schema": "fjm-verify/certificate/3", "x": 1e999}', "x is a number beyond"),
+        (b"[" * 5000 + b"]" * 5000, "nested 5000 levels deep"),
+        (b'{"a": 1, "a": 2}', "the key 'a' appears twice"),
+        (b'{"schema": "fjm-verify/certificate/3"}', "malformed certificate: verdict: missing"),
     ],
 )
 def test_load_certificate_errors_name_the_file(tmp_path, content, pattern):
@@ -145,7 +277,7 @@ def test_load_certificate_errors_name_the_file(tmp_path, content, pattern):
         p.write_bytes(content)
     with pytest.raises(BaselineError, match=pattern) as info:
         load_certificate(p)
-    assert str(p) in str(info.value)
+    assert str(info.value).startswith(f"{p}: ")
     assert "\n" not in str(info.value)
 
 
@@ -154,37 +286,48 @@ def test_load_certificate_of_a_directory(tmp_path):
         load_certificate(tmp_path)
 
 
+def test_a_duplicate_key_in_a_certificate_is_refused(tmp_path):
+    text = CT_QUICK.read_text(encoding="utf-8")
+    p = tmp_path / "c.json"
+    p.write_text(text.replace('"verdict": "certified"',
+                              '"verdict": "certified", "verdict": "not-certified"', 1))
+    with pytest.raises(BaselineError, match="'verdict' appears twice"):
+        load_certificate(p)
+
+
+def test_huge_integers_are_refused_not_computed_with(tmp_path):
+    data = raw()
+    data["provenance"]["seed"] = 10 ** 30
+    with pytest.raises(BaselineError, match=r"provenance\.seed: expected an integer"):
+        load_certificate(_write(tmp_path, data))
+
+
 # ---------------------------------------------------------------- comparisons
 
 
 def test_identical_passes_with_everything_unchanged(base):
-    decision = compare(base, copy.deepcopy(base))
+    decision = compare(base, make_cert())
     assert decision.passed
     assert decision.regressions == () and decision.improvements == ()
     assert decision.tolerated == ()
     assert _metrics(decision.unchanged) == {
-        "verdict", "lyapunov.d_z", "lyapunov.R_z", "checks.assumption-2.margin",
-        "checks.assumption-3.margin", "checks.assumption-4.margin",
-        "simulation.worst.ratio_to_d_z",
-    }
+        "verdict", "lyapunov.d_z", "lyapunov.R_z", "simulation.worst.ratio_to_d_z",
+    } | _margins(base)
+    assert "checks.assumption-2.margin" in _margins(base)
     assert [c.metric for c in decision.changes][0] == "verdict"
-    assert decision.spec_name == "arm"
+    assert decision.spec_name == "single_link_ct"
 
 
 def test_floating_point_noise_is_unchanged(base):
-    new = copy.deepcopy(base)
-    new["lyapunov"]["d_z"] = 0.2 * (1 + 1e-12)
-    decision = compare(base, new)
+    decision = compare(base, with_guarantee(base, d_z=0.2 * (1 + 1e-12)))
     assert decision.passed
     assert "lyapunov.d_z" in _metrics(decision.unchanged)
 
 
 def test_improved(base):
-    new = copy.deepcopy(base)
-    new["lyapunov"]["d_z"] = 0.1           # -50 %
-    new["lyapunov"]["R_z"] = 0.05
-    _set_margin(new, "assumption-2", 0.75)  # +50 %
-    new["simulation"]["worst"]["ratio_to_d_z"] = 0.4
+    new = with_guarantee(base, d_z=0.1, R_z=0.05)           # -50 %
+    new = with_check(new, "assumption-2", margin=0.75)      # +50 %
+    new = with_ratio(new, 0.4)
     decision = compare(base, new)
     assert decision.passed
     assert _metrics(decision.improvements) == {
@@ -199,16 +342,15 @@ def test_improved(base):
 @pytest.mark.parametrize(
     ("metric", "mutate", "pct"),
     [
-        ("lyapunov.d_z", lambda c: c["lyapunov"].update(d_z=0.21), 5.0),
-        ("lyapunov.R_z", lambda c: c["lyapunov"].update(R_z=0.105), 5.0),
-        ("checks.assumption-4.margin", lambda c: _set_margin(c, "assumption-4", 1.9), -5.0),
-        ("simulation.worst.ratio_to_d_z",
-         lambda c: c["simulation"]["worst"].update(ratio_to_d_z=0.525), 5.0),
+        ("lyapunov.d_z", lambda c: with_guarantee(c, d_z=0.21), 5.0),
+        ("lyapunov.R_z", lambda c: with_guarantee(c, R_z=0.105), 5.0),
+        ("checks.assumption-4.margin", lambda c: with_check(c, "assumption-4", margin=1.9),
+         -5.0),
+        ("simulation.worst.ratio_to_d_z", lambda c: with_ratio(c, 0.525), 5.0),
     ],
 )
 def test_regressed_within_and_beyond_the_tolerance(base, metric, mutate, pct):
-    new = copy.deepcopy(base)
-    mutate(new)
+    new = mutate(base)
     # 5 % worse: a regression with the default tolerance 0 and with 4.9 %, tolerated with 5.1 %
     for tol in (0.0, 4.9):
         decision = compare(base, new, tol)
@@ -224,12 +366,10 @@ def test_regressed_within_and_beyond_the_tolerance(base, metric, mutate, pct):
     assert decision.max_regression_pct == 5.1
 
 
-def test_margin_shrinking_is_relative_to_the_absolute_old_margin():
+def test_margin_shrinking_is_relative_to_the_absolute_old_margin(base):
     # A check that fails in both, by more now: margin -0.2 -> -0.3 is 50 % worse.
-    old = make_cert(verdict="not-certified")
-    _set_margin(old, "assumption-2", -0.2)
-    new = copy.deepcopy(old)
-    _set_margin(new, "assumption-2", -0.3)
+    old = not_certified(with_check(base, "assumption-2", margin=-0.2))
+    new = with_check(old, "assumption-2", margin=-0.3)
     decision = compare(old, new, 40.0)
     (reg,) = decision.regressions
     assert reg.metric == "checks.assumption-2.margin"
@@ -238,10 +378,7 @@ def test_margin_shrinking_is_relative_to_the_absolute_old_margin():
 
 
 def test_flipped_check_is_a_regression_whatever_the_tolerance(base):
-    new = copy.deepcopy(base)
-    _set_margin(new, "assumption-3", -0.01)
-    new["verdict"] = "not-certified"
-    new["reason"] = "assumption-3 fails"
+    new = not_certified(with_check(base, "assumption-3", margin=-0.01), "assumption-3 fails")
     decision = compare(base, new, 1e6)
     assert not decision.passed
     assert _metrics(decision.regressions) == {"verdict", "checks.assumption-3.holds"}
@@ -249,21 +386,21 @@ def test_flipped_check_is_a_regression_whatever_the_tolerance(base):
     assert (flip.old, flip.new, flip.change_pct) == (True, False, None)
     assert "held in the baseline and fails now" in flip.message
     assert "(33)" in flip.message
-    assert exit_code(new["verdict"], decision) == 1
+    verdict = next(r for r in decision.regressions if r.metric == "verdict")
+    assert verdict.message == ("verdict fell: certified -> not-certified: "
+                               "[quick run: reduced samples] assumption-3 fails")
+    assert exit_code(new.verdict, decision) == 1
 
 
-def test_check_that_now_holds_is_an_improvement():
-    old = make_cert(verdict="not-certified")
-    _set_margin(old, "assumption-2", -0.1)
-    decision = compare(old, make_cert())
+def test_check_that_now_holds_is_an_improvement(base):
+    old = not_certified(with_check(base, "assumption-2", margin=-0.1))
+    decision = compare(old, base)
     assert decision.passed
     assert {"verdict", "checks.assumption-2.margin"} <= _metrics(decision.improvements)
 
 
 def test_disappeared_check_is_a_regression(base):
-    new = copy.deepcopy(base)
-    new["checks"] = [c for c in new["checks"] if c["id"] != "assumption-4"]
-    decision = compare(base, new, 50.0)
+    decision = compare(base, without_check(base, "assumption-4"), 50.0)
     assert not decision.passed
     (reg,) = decision.regressions
     assert reg.metric == "checks.assumption-4"
@@ -271,125 +408,96 @@ def test_disappeared_check_is_a_regression(base):
 
 
 def test_new_check_is_a_note_not_a_regression(base):
-    new = copy.deepcopy(base)
-    new["checks"].append(_check("condition-54", 0.2, 1.0, "<", "(54)"))
-    decision = compare(base, new)
+    extra = check("extra-check", "an added check", "(99)", True, 0.2, 1.0, "<", "exact", "ok")
+    decision = compare(base, with_checks(base, extra))
     assert decision.passed
-    assert any("condition-54" in n and "new" in n for n in decision.notes)
+    assert any("extra-check" in n and "new" in n for n in decision.notes)
 
 
 def test_lost_lyapunov_and_simulation_sections_are_regressions(base):
-    new = copy.deepcopy(base)
-    del new["lyapunov"]
-    del new["simulation"]
+    new = base.model_copy(update={"lyapunov": None, "simulation": None})
     decision = compare(base, new, 99.0)
     assert _metrics(decision.regressions) == {
         "lyapunov.d_z", "lyapunov.R_z", "simulation.worst.ratio_to_d_z"}
-    # and a d_z that became null (non-finite in the writer) is lost as well
-    new = copy.deepcopy(base)
-    new["lyapunov"]["d_z"] = None
-    assert _metrics(compare(base, new).regressions) == {"lyapunov.d_z"}
+    assert any("it has no Lyapunov result now" in r.message for r in decision.regressions)
+    # and a d_z that became null (no finite bound) is lost as well
+    new = with_guarantee(base, d_z=None)
+    (reg,) = compare(base, new).regressions
+    assert reg.metric == "lyapunov.d_z" and "the new certificate has no value" in reg.message
     # the other way round is an improvement
     assert "lyapunov.d_z" in _metrics(compare(new, base).improvements)
 
 
-def test_growth_from_zero_is_an_infinite_change():
-    old = make_cert()
-    old["simulation"]["worst"]["ratio_to_d_z"] = 0.0
-    new = copy.deepcopy(old)
-    new["simulation"]["worst"]["ratio_to_d_z"] = 0.1
-    (reg,) = compare(old, new, 1000.0).regressions
+def test_an_infinite_bound_that_becomes_finite_is_an_improvement(base):
+    old = with_guarantee(base, d_z=math.inf)
+    decision = compare(old, base)
+    (dz,) = [c for c in decision.changes if c.metric == "lyapunov.d_z"]
+    assert (dz.status, dz.old, dz.new, dz.change_pct) == ("improved", math.inf, 0.2, -math.inf)
+    assert compare(old, old).passed
+
+
+def test_growth_from_zero_is_an_infinite_change(base):
+    old = with_ratio(base, 0.0)
+    (reg,) = compare(old, with_ratio(old, 0.1), 1000.0).regressions
     assert reg.change_pct == math.inf
 
 
 def test_quick_against_full_gives_a_note(base):
-    decision = compare(base, make_cert(quick=True))
+    full = make_cert(quick=False)
+    decision = compare(full, base)
     assert any("--quick" in n and "full" in n for n in decision.notes)
-    assert not any("--quick" in n for n in compare(base, make_cert()).notes)
+    assert not any("--quick" in n for n in compare(full, full).notes)
 
 
 def test_other_seed_and_method_give_notes(base):
-    new = make_cert()
-    new["provenance"]["seed"] = 8
-    new["constants"]["alpha"]["method"] = "rigorous"
+    alpha = base.constants.alpha.model_copy(update={"method": "rigorous"})
+    new = base.model_copy(update={
+        "provenance": base.provenance.model_copy(update={"seed": 8}),
+        "constants": base.constants.model_copy(update={"alpha": alpha})})
     notes = compare(base, new).notes
-    assert any("seeds differ" in n for n in notes)
+    assert any("seeds differ (baseline 1, new 8)" in n for n in notes)
     assert any("alpha" in n and "rigorous" in n for n in notes)
 
 
 def test_compare_is_pure(base):
-    new = copy.deepcopy(base)
-    new["lyapunov"]["d_z"] = 0.3
-    snap_old, snap_new = copy.deepcopy(base), copy.deepcopy(new)
+    new = with_guarantee(base, d_z=0.3)
+    snap_old, snap_new = base.to_json(), new.to_json()
     first = compare(base, new)
     assert compare(base, new) == first
-    assert base == snap_old and new == snap_new
-
-
-def test_schema_matches_the_certificate_writer():
-    from fjm_verify.report import certificate
-
-    assert gate.SCHEMA == certificate.SCHEMA
+    assert base.to_json() == snap_old and new.to_json() == snap_new
 
 
 def test_check_baseline_before_the_run(base):
-    gate.check_baseline(base, "arm", "old.json")
-    with pytest.raises(BaselineError, match=r"old\.json.*'arm'.*'other'"):
+    gate.check_baseline(base, "single_link_ct", "old.json")
+    with pytest.raises(BaselineError, match=r"old\.json.*'single_link_ct'.*'other'"):
         gate.check_baseline(base, "other", "old.json")
-    with pytest.raises(BaselineError, match="schema"):
-        gate.check_baseline(make_cert(schema="x"), "arm")
 
 
-@pytest.mark.parametrize("edit", [
-    lambda c: [chk.update(margin="x") for chk in c["checks"]],
-    lambda c: c["checks"][0].update(value="abc"),
-    lambda c: c["checks"][0].update(limit=[1]),
-    lambda c: c.update(lyapunov=[]),
-    lambda c: c.update(lyapunov="x"),
-    lambda c: c["lyapunov"].update(d_z="huge"),
-    lambda c: c["lyapunov"].update(d_z=-5),
-    lambda c: c["simulation"]["worst"].update(ratio_to_d_z="x"),
-    lambda c: c.update(simulation=[1]),
-])
-def test_hand_edited_certificates_are_malformed_not_compared(base, edit):
-    bad = copy.deepcopy(base)
-    edit(bad)
-    for old, new in ((base, bad), (bad, base)):
-        with pytest.raises(BaselineError, match="malformed certificate"):
-            compare(old, new)
-
-
-def test_a_duplicate_key_in_a_certificate_is_refused(tmp_path, base):
-    text = json.dumps(base)
-    p = tmp_path / "c.json"
-    p.write_text(text.replace('"verdict": "certified"',
-                              '"verdict": "certified", "verdict": "not-certified"', 1))
-    with pytest.raises(BaselineError, match="appears twice"):
-        load_certificate(p)
-
-
-@pytest.mark.parametrize(("edit", "pattern"), [
-    (lambda c: c["checks"].append(_check("zzz", 2.0, 1.0, "<")), "'certified' while"),
-    (lambda c: c["spec"].update(sha256="x"), "64 hexadecimal"),
-    (lambda c: c.update(quick="yes"), "quick"),
-])
-def test_certificates_the_tool_could_not_have_written_are_refused(base, edit, pattern):
-    bad = copy.deepcopy(base)
-    edit(bad)
-    with pytest.raises(BaselineError, match=pattern):
-        compare(base, bad)
-
-
-def test_weaker_evidence_is_a_regression(base):
+def test_weaker_evidence_is_a_regression():
     """The same numbers on weaker evidence (proven -> probabilistic) do not pass the gate."""
-    old = make_cert(schema="fjm-verify/certificate/2")
-    new = make_cert(schema="fjm-verify/certificate/2")
-    old["evidence"], new["evidence"] = "proven", "probabilistic"
-    for chk in old["checks"]:
-        chk["evidence"] = "proven"
-    for chk in new["checks"]:
-        chk["evidence"] = "probabilistic"
+    old = with_evidence(make_cert(), "proven")
+    new = with_evidence(make_cert(), "probabilistic")
     decision = compare(old, new)
     assert not decision.passed
-    assert any(r.metric == "evidence" for r in decision.regressions)
+    assert "evidence" in _metrics(decision.regressions)
+    assert "checks.assumption-2.evidence" in _metrics(decision.regressions)
+    (row,) = [r for r in decision.regressions if r.metric == "evidence"]
+    assert row.message == "evidence: weakened from proven to probabilistic"
     assert compare(new, old).passed   # stronger evidence is an improvement
+
+
+def test_the_real_certificates_compare_as_expected():
+    """The seed against the certified single-link arm: other specs; each with itself: equal."""
+    with pytest.raises(BaselineError, match="'seed_2link'.*'single_link_ct'"):
+        compare(seed_quick(), ct_quick())
+    for cert in (seed_quick(), ct_quick()):
+        decision = compare(cert, cert)
+        assert decision.passed and {c.status for c in decision.changes} == {"unchanged"}
+    # the seed has no finite bound (condition (54) fails): no d_z row, no ratio row
+    assert "lyapunov.d_z" not in _metrics(compare(seed_quick(), seed_quick()).changes)
+
+
+def test_the_test_certificates_are_certificates_the_tool_could_write():
+    for cert in (make_cert(), not_certified(with_check(make_cert(), "assumption-2",
+                                                      margin=-0.1))):
+        assert revalidated(cert) == cert

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import io
 import re
 import shlex
@@ -10,31 +9,43 @@ import shutil
 import subprocess
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import Any
 
 import pytest
 import yaml
-from certs import make_cert
-from certs import set_margin as _set_margin
+from certs import (
+    make_cert,
+    not_certified,
+    seed_quick,
+    with_check,
+    with_guarantee,
+    without_check,
+)
 
 from fjm_verify.gate import compare
-from fjm_verify.report import github, junit, markdown
+from fjm_verify.report import FORMATS, ReportContext, github, junit, markdown, render
+from fjm_verify.results import Certificate
 
 
 @pytest.fixture
-def certified() -> dict[str, Any]:
+def certified() -> Certificate:
+    """The certified single-link arm, --quick (tests/certs.py: margins 0.5 / 1.0 / 2.0)."""
     return make_cert()
 
 
 @pytest.fixture
-def failing() -> dict[str, Any]:
+def full() -> Certificate:
+    """The same, as if run without --quick."""
+    return make_cert(quick=False)
+
+
+@pytest.fixture
+def failing() -> Certificate:
     """assumption-3 fails (margin -0.25), quick run, a message with characters to escape."""
-    cert = make_cert(verdict="not-certified", reason="assumption-3 (33) fails", quick=True)
-    _set_margin(cert, "assumption-3", -0.25)
-    cert["checks"][1]["value"] = -1.25
-    cert["checks"][1]["message"] = "lambda_E2 = -1.25, needs > -1: 100% off, a: b\nrepair it"
-    cert["repairs"] = ["raise the nominal rotor inertia J̄ to within 20 % of J"]
-    return cert
+    cert = with_check(make_cert(), "assumption-3", margin=-0.25,
+                      message="lambda_E2 = -1.25, needs > -1: 100% off, a: b\nrepair it")
+    cert = not_certified(cert, "assumption-3 (33) fails")
+    return cert.model_copy(update={
+        "repairs": ["raise the nominal rotor inertia J̄ to within 20 % of J"]})
 
 
 # ---------------------------------------------------------------- JUnit
@@ -49,51 +60,55 @@ def test_junit_all_pass_counts(certified):
     root = _parse(junit.junit_xml(certified))
     assert root.tag == "testsuites"
     (suite,) = root.findall("testsuite")
-    assert suite.get("name") == "arm"
+    assert suite.get("name") == "single_link_ct"
     cases = suite.findall("testcase")
-    # three checks plus the verdict
-    assert [c.get("name") for c in cases] == [
-        "assumption-2", "assumption-3", "assumption-4", "verdict"]
-    assert {c.get("classname") for c in cases} == {"fjm-verify.arm"}
-    assert suite.get("tests") == "4" and suite.get("failures") == "0"
-    assert root.get("tests") == "4" and root.get("failures") == "0"
+    # every check plus the verdict
+    ids = [c.id for c in certified.checks]
+    assert [c.get("name") for c in cases] == [*ids, "verdict"]
+    assert ids[:3] == ["assumption-2", "assumption-3", "assumption-4"]
+    assert {c.get("classname") for c in cases} == {"fjm-verify.single_link_ct"}
+    n = str(len(ids) + 1)
+    assert suite.get("tests") == n and suite.get("failures") == "0"
+    assert root.get("tests") == n and root.get("failures") == "0"
     assert suite.findall(".//failure") == []
+    assert suite.get("timestamp") == certified.provenance.timestamp
 
 
 def test_junit_failing_check(failing):
     suite = _parse(junit.junit_xml(failing)).find("testsuite")
     assert suite is not None
-    assert suite.get("tests") == "4" and suite.get("failures") == "2"
+    assert suite.get("tests") == str(len(failing.checks) + 1) and suite.get("failures") == "2"
     fails = {c.get("name"): c.find("failure") for c in suite.findall("testcase")
              if c.find("failure") is not None}
     assert set(fails) == {"assumption-3", "verdict"}
     f = fails["assumption-3"]
-    assert f.get("message") == failing["checks"][1]["message"]
+    assert f.get("message") == failing.find("assumption-3").message
     text = f.text or ""
-    for needle in ("(33)", "-1.25", "-1.0", "-0.25", "limit:", "value:"):
+    for needle in ("(33)", "-1.25", "-1.0", "-0.25", "limit:", "value:", "evidence: proven"):
         assert needle in text
     props = {p.get("name"): p.get("value") for p in suite.iter("property")}
     assert props["quick"] == "true" and props["verdict"] == "not-certified"
+    assert props["schema"] == "fjm-verify/certificate/3"
+    assert props["simulation_skipped"] == "false"
+    verdict = fails["verdict"]
+    assert verdict.get("message") == "[quick run: reduced samples] assumption-3 (33) fails"
 
 
 def test_junit_regressions_become_testcases(certified):
-    new = copy.deepcopy(certified)
-    new["lyapunov"]["d_z"] = 0.3
-    _set_margin(new, "assumption-2", 0.4)
+    new = with_check(with_guarantee(certified, d_z=0.3), "assumption-2", margin=0.4)
     decision = compare(certified, new)
     suite = _parse(junit.junit_xml(new, decision)).find("testsuite")
     assert suite is not None
     names = [c.get("name") for c in suite.findall("testcase")]
     assert "regression:lyapunov.d_z" in names
     assert "regression:checks.assumption-2.margin" in names
-    assert suite.get("tests") == str(len(names)) == "6"
+    assert suite.get("tests") == str(len(names)) == str(len(new.checks) + 1 + 2)
     assert suite.get("failures") == "2"
 
 
 def test_junit_survives_control_characters(certified):
-    cert = copy.deepcopy(certified)
-    cert["checks"][0]["holds"] = False
-    cert["checks"][0]["message"] = "bad\x00byte\x1b[31m & <tag>"
+    cert = not_certified(with_check(certified, "assumption-2", holds=False,
+                                    message="bad\x00byte\x1b[31m & <tag>"))
     root = _parse(junit.junit_xml(cert))
     msg = root.find(".//failure").get("message")  # type: ignore[union-attr]
     assert "<tag>" in msg and "&" in msg and "\x00" not in msg
@@ -104,44 +119,63 @@ def test_junit_survives_control_characters(certified):
 
 def test_summary_contains_every_check_and_the_verdict(failing):
     text = markdown.summary(failing)
-    for chk in failing["checks"]:
-        assert f"`{chk['id']}`" in text
+    for chk in failing.checks:
+        assert f"`{chk.id}`" in text
     assert "NOT CERTIFIED" in text
     assert "quick run" in text
-    assert "d̄_z" in text and "0.2" in text
-    assert failing["repairs"][0] in text
+    assert "d̄_z" in text and "| lyapunov | 0.1 | 0.2 |" in text
+    assert "Worst simulated case: max ||z|| / d̄_z = 0.5." in text
+    assert failing.repairs[0] in text
     # a failing check's message is listed, flattened onto one line
     assert "needs > -1: 100% off, a: b repair it" in text
     # table rows: header + separator + one per check
-    rows = [ln for ln in text.splitlines() if ln.startswith("| `assumption-")]
-    assert len(rows) == 3
+    rows = [ln for ln in text.splitlines() if ln.startswith("| `")]
+    assert len(rows) == len(failing.checks)
+
+
+def test_summary_of_the_real_seed_certificate():
+    cert = seed_quick()
+    text = markdown.summary(cert)
+    assert text.startswith("## fjm-verify: seed_2link: NOT CERTIFIED (quick run: fewer samples")
+    assert f"\n{cert.reason_line()}\n" in text
+    assert "Spec `specs/seed_2link.yaml` (sha256 `1e5c5bf4cd83`)" in text
+    for chk in cert.failing:
+        assert f"- `{chk.id}`: " in text
+    # condition (54) fails: no finite bound, shown as a dash, never as a number
+    assert "| lyapunov | — | — | — |" in text
+    assert "max ||z|| / d̄_z = —." in text
 
 
 def test_summary_with_decision_includes_the_diff(certified):
-    new = copy.deepcopy(certified)
-    new["lyapunov"]["d_z"] = 0.3
+    new = with_guarantee(certified, d_z=0.3)
     text = markdown.summary(new, compare(certified, new))
     assert "Gate failed" in text and "`lyapunov.d_z`" in text and "+50 %" in text
 
 
-def test_verdict_line_never_hides_quick(certified):
-    assert "quick" not in markdown.verdict_line(certified)
-    assert "quick run" in markdown.verdict_line(make_cert(quick=True))
-    assert markdown.verdict_line(certified).startswith("arm: CERTIFIED")
+def test_verdict_line_never_hides_quick(full):
+    assert "quick" not in markdown.verdict_line(full)
+    quick = full.model_copy(update={"quick": True})
+    assert "quick run" in markdown.verdict_line(quick)
+    assert markdown.verdict_line(full).startswith("single_link_ct: CERTIFIED (probabilistic")
+
+
+def test_verdict_line_says_the_simulation_was_not_run(full):
+    skipped = full.model_copy(update={"simulation_skipped": True})
+    assert markdown.verdict_line(skipped).endswith(
+        "[simulation not run (--no-simulate): the guarantee was not tested]")
+    assert "simulation not run" not in markdown.verdict_line(full)
 
 
 def test_diff_table(certified):
-    new = copy.deepcopy(certified)
-    new["lyapunov"]["d_z"] = 0.3         # +50 %: regression
-    new["lyapunov"]["R_z"] = 0.09        # -10 %: improvement
-    _set_margin(new, "assumption-2", 0.49)  # -2 %: tolerated with 5 %
+    new = with_guarantee(certified, d_z=0.3, R_z=0.09)   # d_z +50 %: regression; R_z -10 %
+    new = with_check(new, "assumption-2", margin=0.49)    # -2 %: tolerated with 5 %
     decision = compare(certified, new, 5.0)
     text = markdown.diff_table(decision)
     lines = text.splitlines()
     header = next(i for i, ln in enumerate(lines) if ln.startswith("| Metric"))
     assert lines[header] == "| Metric | Old | New | Change | Status |"
     body = [ln for ln in lines[header + 2:] if ln.startswith("|")]
-    assert len(body) == len(decision.changes) == 7
+    assert len(body) == len(decision.changes)
     by_metric = {ln.split("|")[1].strip(): [c.strip() for c in ln.split("|")[2:-1]]
                  for ln in body}
     assert by_metric["`lyapunov.d_z`"] == ["0.2", "0.3", "+50 %", "REGRESSED"]
@@ -152,17 +186,15 @@ def test_diff_table(certified):
 
 
 def test_diff_table_flip_and_missing(certified):
-    new = copy.deepcopy(certified)
-    _set_margin(new, "assumption-2", -0.1)
-    new["verdict"] = "not-certified"
-    new["checks"].pop()  # assumption-4 disappears
+    new = not_certified(with_check(certified, "assumption-2", margin=-0.1))
+    new = without_check(new, "assumption-4")
     text = markdown.diff_table(compare(certified, new))
     assert "| `checks.assumption-2.holds` | holds | fails | — | REGRESSED |" in text
     assert "| `checks.assumption-4` | holds | absent | — | REGRESSED |" in text
 
 
 def test_diff_table_passed(certified):
-    text = markdown.diff_table(compare(certified, copy.deepcopy(certified)))
+    text = markdown.diff_table(compare(certified, make_cert()))
     assert "Gate passed" in text and "REGRESSED" not in text
 
 
@@ -187,27 +219,64 @@ def test_annotations_for_failing_checks(failing):
     assert "(33)" in message and "[quick run]" in message
 
 
+def test_annotations_of_the_real_seed_certificate():
+    cert = seed_quick()
+    lines = github.annotations(cert, "specs/seed_2link.yaml")
+    assert [ln.split("title=")[1].split("::")[0] for ln in lines] == [c.id for c in cert.failing]
+    assert all(ln.endswith("[quick run]") for ln in lines)
+
+
 def test_annotation_properties_are_escaped(failing):
-    cert = copy.deepcopy(failing)
-    cert["checks"][1]["id"] = "odd:id,x"
+    cert = with_check(failing, "assumption-3", id="odd:id,x")
     (line,) = github.annotations(cert, "specs\\odd,name.yaml")
     assert line.startswith("::error file=specs/odd%2Cname.yaml,title=odd%3Aid%2Cx::")
 
 
-def test_annotations_certified_is_silent_and_verdict_explained(certified):
-    assert github.annotations(certified, "specs/arm.yaml") == []
-    cert = make_cert(verdict="not-certified", reason="SDP solver status inaccurate")
+def test_annotations_certified_is_silent_and_verdict_explained(full):
+    assert github.annotations(full, "specs/arm.yaml") == []
+    cert = not_certified(full, "SDP solver status inaccurate")
     (line,) = github.annotations(cert, "specs/arm.yaml")
     assert line == "::error file=specs/arm.yaml,title=verdict::SDP solver status inaccurate"
+    # the verdict line of a quick run says it once, through the reason line
+    quick = cert.model_copy(update={"quick": True})
+    (line,) = github.annotations(quick, "specs/arm.yaml")
+    assert line.endswith("::[quick run: reduced samples] SDP solver status inaccurate")
 
 
 def test_annotations_for_regressions(certified):
-    new = copy.deepcopy(certified)
-    new["lyapunov"]["R_z"] = 0.2
+    new = with_guarantee(certified, R_z=0.2)
     lines = github.annotations(new, "specs/arm.yaml", compare(certified, new))
     (line,) = lines
     assert line.startswith("::error file=specs/arm.yaml,title=regression lyapunov.R_z::")
     assert "0.1" in line and "0.2" in line
+
+
+# ---------------------------------------------------------------- the reporter interface
+
+
+def test_each_ci_reporter_renders_through_the_interface(certified, failing):
+    new = with_guarantee(certified, R_z=0.2)
+    decision = compare(certified, new)
+    context = ReportContext(decision=decision, spec_path="specs/arm.yaml")
+    assert {"table", "junit", "markdown", "annotations"} <= set(FORMATS)
+    assert render("markdown", new, context) == markdown.summary(new, decision)
+    assert render("junit", new, context) == junit.junit_xml(new, decision)
+    assert render("annotations", new, context) == "\n".join(
+        github.annotations(new, "specs/arm.yaml", decision))
+    # without a spec path the annotations point at the certificate's spec
+    lines = str(render("annotations", failing)).splitlines()
+    assert lines and all(ln.startswith("::error file=specs/single_link_ct.yaml,") for ln in lines)
+    assert render("annotations", certified) == ""
+
+
+def test_the_table_renders_through_the_interface(certified):
+    from fjm_verify.report.table import render_table
+
+    plain = render("table", certified, ReportContext())
+    assert plain == render_table(certified) and "\033[" not in plain
+    coloured = render("table", certified, ReportContext(colour=True))
+    assert coloured == render_table(certified, colour=True)
+    assert coloured.startswith("\033[1;32mfjm-verify single_link_ct: CERTIFIED")
 
 
 def test_append_step_summary(tmp_path):
@@ -376,9 +445,10 @@ def test_cli_accepts_the_ci_options():
     assert spec_arg.nargs == -1
 
 
-def test_quick_notice_is_not_repeated_when_the_reason_has_it():
-    cert = make_cert(quick=True, reason="[quick run: reduced samples] all checks hold")
-    assert markdown.verdict_line(cert).count("quick") == 1
+def test_quick_notice_is_not_repeated(certified):
+    """The reason line states the quick run; the verdict line does not say it twice."""
+    assert markdown.verdict_line(certified).count("quick") == 1
     # the summary heading always says it, whatever the reason
-    heading = markdown.summary(cert).splitlines()[0]
-    assert heading.startswith("## fjm-verify: arm: CERTIFIED (quick run")
+    heading = markdown.summary(certified).splitlines()[0]
+    assert heading.startswith("## fjm-verify: single_link_ct: CERTIFIED (probabilistic")
+    assert "(quick run: fewer samples and scenarios; not a release certificate)" in heading

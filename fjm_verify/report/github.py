@@ -2,7 +2,7 @@
 
 * :func:`annotations`: ``::error file=...,title=...::message`` workflow commands, one per
   failing check and per regression, pointing at the spec so the pull request shows them on the
-  changed file.
+  changed file (:func:`render`, the reporter interface, joins them into lines).
 * :func:`append_step_summary`: append markdown to the file named by ``GITHUB_STEP_SUMMARY``.
 * :func:`colour_enabled`, :func:`progress_enabled`: colour and progress bars only on an
   interactive terminal outside CI.
@@ -21,6 +21,8 @@ from typing import Any, TextIO
 
 from ..errors import EXIT_INCOMPLETE, FjmError
 from ..gate import GateDecision
+from ..results import Certificate
+from . import ReportContext
 
 
 class OutputError(FjmError):
@@ -44,14 +46,12 @@ def _command(kind: str, props: Mapping[str, str], message: str) -> str:
     return f"::{kind} {inner}::{escape_data(message)}"
 
 
-def _fmt(x: Any) -> str:
-    if isinstance(x, bool) or not isinstance(x, int | float):
-        return "n/a" if x is None else str(x)
-    return f"{float(x):.6g}"
+def _fmt(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.6g}"
 
 
 def error_annotations(
-    certificate: Mapping[str, Any],
+    cert: Certificate,
     spec_path: str | os.PathLike[str],
     decision: GateDecision | None = None,
 ) -> list[str]:
@@ -59,8 +59,8 @@ def error_annotations(
 
     Parameters
     ----------
-    certificate
-        A certificate.json document.
+    cert
+        The certificate.
     spec_path
         The spec as a path relative to the repository root (what GitHub matches against the
         changed files); backslashes are turned into slashes.
@@ -73,27 +73,34 @@ def error_annotations(
         One ``::error file=<spec>,title=<check id>::<message>`` line per failing check, one
         ``title=regression <metric>`` line per regression, and one ``title=verdict`` line when
         the certificate is not certified although no check failed (so a red run is always
-        explained). Print them to stdout, each on its own line.
+        explained). Print them to stdout, each on its own line. Under ``--quick`` every line
+        says so.
     """
     file = os.fspath(spec_path).replace("\\", "/")
-    quick = " [quick run]" if certificate.get("quick") else ""
+    quick = " [quick run]" if cert.quick else ""
     lines: list[str] = []
-    failing = [c for c in certificate.get("checks") or [] if not c.get("holds")]
-    for chk in failing:
-        eq = f" {chk['equation']}" if chk.get("equation") else ""
-        detail = (f"needs value {chk.get('relation', '?')} {_fmt(chk.get('limit'))}, got "
-                  f"{_fmt(chk.get('value'))} (margin {_fmt(chk.get('margin'))}), "
-                  f"eq.{eq or ' n/a'}")
-        message = f"{chk.get('message', '')}\n{detail}{quick}".lstrip("\n")
-        lines.append(_command("error", {"file": file, "title": str(chk.get("id"))}, message))
-    if certificate.get("verdict") != "certified" and not failing:
-        reason = str(certificate.get("reason") or "not certified")
-        lines.append(_command("error", {"file": file, "title": "verdict"}, reason + quick))
+    for chk in cert.failing:
+        eq = f" {chk.equation}" if chk.equation else ""
+        detail = (f"needs value {chk.relation} {_fmt(chk.limit)}, got {_fmt(chk.value)} "
+                  f"(margin {_fmt(chk.margin)}), eq.{eq or ' n/a'}")
+        message = f"{chk.message}\n{detail}{quick}".lstrip("\n")
+        lines.append(_command("error", {"file": file, "title": chk.id}, message))
+    if not cert.certified and not cert.failing:
+        # the reason line states the quick run and a skipped simulation itself
+        reason = cert.reason_line() or "not certified"
+        lines.append(_command("error", {"file": file, "title": "verdict"}, reason))
     if decision is not None:
         for reg in decision.regressions:
             lines.append(_command("error", {"file": file, "title": f"regression {reg.metric}"},
                                   reg.message + quick))
     return lines
+
+
+def render(cert: Certificate, context: ReportContext) -> str:
+    """The reporter interface: the annotation lines, one per line, pointing at
+    ``context.spec_path`` (the certificate's ``spec.path`` when the context names none)."""
+    return "\n".join(error_annotations(cert, context.spec_path or cert.spec.path,
+                                        context.decision))
 
 
 def append_step_summary(markdown: str, env: Mapping[str, str] | None = None) -> Path | None:

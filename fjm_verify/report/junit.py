@@ -8,7 +8,7 @@ and ``tests``/``failures``/``errors``/``skipped`` counts on both levels.
 Besides the checks there is one ``verdict`` testcase (it fails when the certificate is not
 certified, so that a red run always shows a failing test, also when the cause is not a check)
 and, when a baseline decision is given, one failing ``regression:<metric>`` testcase per
-regression.
+regression. :func:`render` is the reporter interface.
 """
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ from __future__ import annotations
 import math
 import re
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping
-from typing import Any
 
 from ..gate import GateDecision
+from ..results import Certificate, Check
+from . import ReportContext
 
 # Characters XML 1.0 does not allow at all; ElementTree would write them and produce a file
 # that no parser reads.
@@ -30,35 +30,32 @@ def _clean(text: object) -> str:
     return _XML_INVALID.sub("\ufffd", str(text))
 
 
-def _num(x: Any) -> str:
-    if x is None or isinstance(x, bool) or not isinstance(x, int | float):
-        return "n/a" if x is None else str(x)
-    f = float(x)
-    return "n/a" if math.isnan(f) else repr(f)
+def _num(x: float | None) -> str:
+    return "n/a" if x is None or math.isnan(x) else repr(x)
 
 
-def _failure_text(check: Mapping[str, Any]) -> str:
+def _failure_text(check: Check) -> str:
     parts = [
-        str(check.get("message", "")),
+        check.message,
         "",
-        f"check:    {check.get('id')} {check.get('title', '')}".rstrip(),
-        f"equation: {check.get('equation', 'n/a')}",
-        f"value:    {_num(check.get('value'))}",
-        f"limit:    value {check.get('relation', '?')} {_num(check.get('limit'))}",
-        f"margin:   {_num(check.get('margin'))}",
-        f"method:   {check.get('method', 'n/a')}",
-        f"evidence: {check.get('evidence', 'n/a')}",
+        f"check:    {check.id} {check.title}".rstrip(),
+        f"equation: {check.equation or 'n/a'}",
+        f"value:    {_num(check.value)}",
+        f"limit:    value {check.relation} {_num(check.limit)}",
+        f"margin:   {_num(check.margin)}",
+        f"method:   {check.method}",
+        f"evidence: {check.evidence}",
     ]
     return "\n".join(parts) + "\n"
 
 
-def junit_xml(certificate: Mapping[str, Any], decision: GateDecision | None = None) -> str:
+def junit_xml(cert: Certificate, decision: GateDecision | None = None) -> str:
     """The certificate's checks as a JUnit XML document.
 
     Parameters
     ----------
-    certificate
-        A certificate.json document.
+    cert
+        The certificate.
     decision
         The baseline comparison; each regression becomes a failing ``regression:<metric>``
         testcase.
@@ -68,22 +65,22 @@ def junit_xml(certificate: Mapping[str, Any], decision: GateDecision | None = No
     str
         The XML document, with declaration, UTF-8, ending with a newline.
     """
-    spec = certificate.get("spec") or {}
-    name = str(spec.get("name", "spec"))
-    classname = f"fjm-verify.{name}"
+    spec, prov = cert.spec, cert.provenance
+    classname = f"fjm-verify.{spec.name}"
 
     suites = ET.Element("testsuites", name="fjm-verify")
-    suite = ET.SubElement(suites, "testsuite", name=_clean(name))
+    suite = ET.SubElement(suites, "testsuite", name=_clean(spec.name))
     props = ET.SubElement(suite, "properties")
-    prov = certificate.get("provenance") or {}
     for key, value in (
-        ("schema", certificate.get("schema")),
-        ("verdict", certificate.get("verdict")),
-        ("quick", str(bool(certificate.get("quick", False))).lower()),
-        ("spec.path", spec.get("path")),
-        ("spec.sha256", spec.get("sha256")),
-        ("seed", prov.get("seed")),
-        ("version", prov.get("version")),
+        ("schema", cert.schema_),
+        ("verdict", cert.verdict),
+        ("quick", str(cert.quick).lower()),
+        ("simulation_skipped", str(cert.simulation_skipped).lower()),
+        ("evidence", cert.evidence),
+        ("spec.path", spec.path),
+        ("spec.sha256", spec.sha256),
+        ("seed", prov.seed),
+        ("version", prov.version),
     ):
         if value is not None:
             ET.SubElement(props, "property", name=key, value=_clean(value))
@@ -101,20 +98,18 @@ def junit_xml(certificate: Mapping[str, Any], decision: GateDecision | None = No
             el.text = _clean(text)
             failures += 1
 
-    for chk in certificate.get("checks") or []:
+    for chk in cert.checks:
         failed = None
-        if not chk.get("holds"):
-            failed = (str(chk.get("message", "check failed")), "check-failed",
-                      _failure_text(chk))
-        case(str(chk.get("id")), failed)
+        if not chk.holds:
+            failed = (chk.message or "check failed", "check-failed", _failure_text(chk))
+        case(chk.id, failed)
 
-    verdict = certificate.get("verdict")
-    if verdict == "certified":
+    if cert.certified:
         case("verdict", None)
     else:
-        reason = str(certificate.get("reason") or "not certified")
-        quick = " (quick run)" if certificate.get("quick") else ""
-        case("verdict", (reason, "not-certified", f"verdict: {verdict}{quick}\n{reason}\n"))
+        reason = cert.reason_line() or "not certified"
+        quick = " (quick run)" if cert.quick else ""
+        case("verdict", (reason, "not-certified", f"verdict: {cert.verdict}{quick}\n{reason}\n"))
 
     if decision is not None:
         for reg in decision.regressions:
@@ -129,10 +124,13 @@ def junit_xml(certificate: Mapping[str, Any], decision: GateDecision | None = No
         el.set("errors", "0")
         el.set("skipped", "0")
     suite.set("time", "0")
-    stamp = prov.get("timestamp")
-    if isinstance(stamp, str):
-        suite.set("timestamp", _clean(stamp))
+    suite.set("timestamp", _clean(prov.timestamp))
 
     ET.indent(suites, space="  ")
     body = ET.tostring(suites, encoding="unicode")
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + body + "\n"
+
+
+def render(cert: Certificate, context: ReportContext) -> str:
+    """The reporter interface: the JUnit XML, with the regressions of context.decision."""
+    return junit_xml(cert, context.decision)

@@ -1,16 +1,19 @@
 """Markdown outputs: the run summary (``--summary``, GitHub step summary) and the diff table.
 
-Both render certificate data and a :class:`~fjm_verify.gate.GateDecision`; they compute
-nothing. GitHub-flavoured markdown: pipe tables, no HTML.
+Both render a :class:`~fjm_verify.results.Certificate` and a
+:class:`~fjm_verify.gate.GateDecision`; they compute nothing. GitHub-flavoured markdown: pipe
+tables, no HTML. :func:`render` is the reporter interface (the summary).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 from ..gate import Change, GateDecision
+from ..results import Certificate, NotRun
+from . import ReportContext
 
 _STATUS_MARK = {
     "regressed": "REGRESSED",
@@ -101,39 +104,32 @@ def diff_table(decision: GateDecision) -> str:
 _QUICK = "quick run: fewer samples and scenarios; not a release certificate"
 
 
-def _quick_shown(certificate: Mapping[str, Any]) -> bool:
-    """Whether the reason already says it was a quick run (the pipeline may prefix it)."""
-    return "quick" in str(certificate.get("reason") or "").lower()
+def _headline(cert: Certificate, quick_note: bool = True) -> str:
+    word = "CERTIFIED" if cert.certified else "NOT CERTIFIED"
+    if cert.certified and cert.evidence_detail:
+        word += f" ({cert.evidence_detail})"
+    line = f"{cert.spec.name}: {word}"
+    return f"{line} ({_QUICK})" if quick_note and cert.quick else line
 
 
-def _headline(certificate: Mapping[str, Any]) -> str:
-    name = (certificate.get("spec") or {}).get("name", "?")
-    word = "CERTIFIED" if certificate.get("verdict") == "certified" else "NOT CERTIFIED"
-    if word == "CERTIFIED" and certificate.get("evidence_detail"):
-        word += f" ({certificate['evidence_detail']})"
-    line = f"{name}: {word}"
-    return f"{line} ({_QUICK})" if certificate.get("quick") else line
+def verdict_line(cert: Certificate) -> str:
+    """The verdict in one line, with ``--quick`` and ``--no-simulate`` shown whenever they
+    apply (never silent: :meth:`~fjm_verify.results.Certificate.reason_line` states them).
 
-
-def verdict_line(certificate: Mapping[str, Any]) -> str:
-    """The verdict in one line, with ``--quick`` shown whenever it applies (never silent).
-
-    Plain text that is also valid markdown; the CLI may print it on the terminal. The quick
-    notice is not repeated when the reason already mentions the quick run.
+    Plain text that is also valid markdown; the CLI may print it on the terminal.
     """
-    line = _headline({**certificate, "quick": certificate.get("quick")
-                      and not _quick_shown(certificate)})
-    reason = certificate.get("reason")
+    reason = cert.reason_line()
+    line = _headline(cert, quick_note=False)
     return f"{line}: {reason}" if reason else line
 
 
-def summary(certificate: Mapping[str, Any], decision: GateDecision | None = None) -> str:
+def summary(cert: Certificate, decision: GateDecision | None = None) -> str:
     """The markdown summary of a run (``--summary FILE`` and the GitHub step summary).
 
     Parameters
     ----------
-    certificate
-        A certificate.json document.
+    cert
+        The certificate.
     decision
         The baseline comparison, or None when the run had no baseline.
 
@@ -144,59 +140,59 @@ def summary(certificate: Mapping[str, Any], decision: GateDecision | None = None
         method); the guarantee (R_z, d̄_z, T_z) and the worst simulated case when present;
         the baseline comparison; the repair suggestions. Ends with a newline.
     """
-    cert = certificate
-    spec = cert.get("spec") or {}
+    spec = cert.spec
     lines = [f"## fjm-verify: {_cell(_headline(cert))}", ""]
-    if cert.get("reason"):
-        lines += [_cell(cert["reason"]), ""]
-    if spec.get("path") or spec.get("sha256"):
-        sha = str(spec.get("sha256") or "")[:12]
-        lines += [f"Spec `{_cell(spec.get('path', '?'))}` (sha256 `{sha}`)", ""]
+    reason = cert.reason_line()
+    if reason:
+        lines += [_cell(reason), ""]
+    if spec.path or spec.sha256:
+        lines += [f"Spec `{_cell(spec.path or '?')}` (sha256 `{spec.sha256[:12]}`)", ""]
 
-    checks = cert.get("checks") or []
-    if checks:
+    if cert.checks:
         lines += _table(
             ("Check", "Eq.", "Value", "Rel.", "Limit", "Margin", "Holds", "Method"),
             (
                 (
-                    f"`{c.get('id')}` {c.get('title', '')}".rstrip(),
-                    c.get("equation", ""),
-                    _num(c.get("value")),
-                    c.get("relation", ""),
-                    _num(c.get("limit")),
-                    _num(c.get("margin")),
-                    "yes" if c.get("holds") else "**NO**",
-                    c.get("method", ""),
+                    f"`{c.id}` {c.title}".rstrip(),
+                    c.equation,
+                    _num(c.value),
+                    c.relation,
+                    _num(c.limit),
+                    _num(c.margin),
+                    "yes" if c.holds else "**NO**",
+                    c.method,
                 )
-                for c in checks
+                for c in cert.checks
             ),
         )
-        failing = [c for c in checks if not c.get("holds")]
-        if failing:
+        if cert.failing:
             lines += [""]
-            lines += [f"- `{c.get('id')}`: {_cell(c.get('message', ''))}" for c in failing]
+            lines += [f"- `{c.id}`: {_cell(c.message)}" for c in cert.failing]
     else:
         lines += ["No checks in this certificate."]
 
     guarantee = []
-    for section in ("lyapunov", "synthesis"):
-        data = cert.get(section)
-        if isinstance(data, Mapping):
-            guarantee.append((section, _num(data.get("R_z")), _num(data.get("d_z")),
-                              _num(data.get("T_z"))))
+    for section, design in (("lyapunov", cert.lyapunov), ("synthesis", cert.synthesis)):
+        if isinstance(design, NotRun):   # a stage that did not run or failed: no numbers
+            guarantee.append((section, "—", "—", "—"))
+        elif design is not None:
+            guarantee.append((section, _num(design.R_z), _num(design.d_z), _num(design.T_z)))
     if guarantee:
         lines += ["", "### Guarantee", ""]
         lines += _table(("Design", "R_z", "d̄_z", "T_z"), guarantee)
-    sim = cert.get("simulation")
-    if isinstance(sim, Mapping) and isinstance(sim.get("worst"), Mapping):
-        ratio = _num(sim["worst"].get("ratio_to_d_z"))
+    if cert.simulation is not None:
+        ratio = _num(cert.simulation.worst.ratio_to_d_z)
         lines += ["", f"Worst simulated case: max ||z|| / d̄_z = {ratio}."]
 
     if decision is not None:
         lines += ["", diff_table(decision).rstrip("\n")]
 
-    repairs = cert.get("repairs") or []
-    if repairs:
+    if cert.repairs:
         lines += ["", "### What would repair it", ""]
-        lines += [f"- {_cell(r)}" for r in repairs]
+        lines += [f"- {_cell(r)}" for r in cert.repairs]
     return "\n".join(lines) + "\n"
+
+
+def render(cert: Certificate, context: ReportContext) -> str:
+    """The reporter interface: the summary, with the baseline comparison when there is one."""
+    return summary(cert, context.decision)

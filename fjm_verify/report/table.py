@@ -6,6 +6,7 @@ import math
 from typing import Any
 
 from ..results import Bracket, Certificate, Constant, RhoK, Witness
+from . import ReportContext
 
 
 def _fmt(x: Any) -> str:
@@ -79,3 +80,8 @@ def render_table(cert: Certificate, colour: bool = False) -> str:
     if cert.repairs:
         lines += ["", "What would repair it:"] + [f"  - {r}" for r in cert.repairs]
     return "\n".join(lines)
+
+
+def render(cert: Certificate, context: ReportContext) -> str:
+    """The reporter interface: the table, in colour when ``context.colour``."""
+    return render_table(cert, colour=context.colour)
