@@ -1,7 +1,7 @@
 """Command line: parse arguments, call the stages, map errors to exit codes.
 
     fjm-verify SPEC [--out DIR] [--seed N] [--quick] [--quiet]
-    fjm-verify schema
+    fjm-verify schema [--certificate]
 """
 
 from __future__ import annotations
@@ -70,6 +70,7 @@ def main() -> None:
     fjm-verify SPEC [options]   verify SPEC and write its certificate (see 'verify --help')
     fjm-verify diff OLD NEW     compare two certificates (markdown table, gate exit code)
     fjm-verify schema           print the JSON Schema of the spec format
+                                (--certificate: of certificate.json)
     """
 
 
@@ -497,8 +498,20 @@ def _run_guarded(fn: Any, say: _Progress, debug: bool, reraise_interrupt: bool =
 
 
 @main.command("schema")
-def schema_cmd() -> None:
-    """Print the JSON Schema of the spec format (for editors)."""
+@click.option("--certificate", "certificate", is_flag=True,
+              help="Print the JSON Schema of certificate.json instead (schema "
+                   "fjm-verify/certificate/3, docs/certificate.md).")
+def schema_cmd(certificate: bool) -> None:
+    """Print the JSON Schema of the spec format, or of certificate.json (--certificate).
+
+    The spec's schema is for editors (completion and type checks while writing a spec); the
+    certificate's, for tools that read certificate.json.
+    """
+    if certificate:
+        from .results import certificate_schema
+
+        click.echo(json.dumps(certificate_schema(), indent=2))
+        return
     from .spec import json_schema
 
     click.echo(json.dumps(json_schema(), indent=2))

@@ -124,6 +124,31 @@ def test_schema_command_prints_json():
     assert "properties" in schema and "robot" in schema["properties"]
 
 
+def test_schema_of_the_certificate_validates_real_certificates():
+    import jsonschema
+    from certs import CT_QUICK, SEED_QUICK, raw
+
+    result = _run(["schema", "--certificate"])
+    assert result.exit_code == 0
+    schema = json.loads(result.output)
+    assert schema["$id"] == "fjm-verify/certificate/3"
+    assert "verdict" in schema["required"] and "checks" in schema["properties"]
+    validator = jsonschema.Draft202012Validator(schema)
+    validator.check_schema(schema)
+    for path in (CT_QUICK, SEED_QUICK):
+        errors = list(validator.iter_errors(raw(path)))
+        assert errors == [], (path, errors[:3])
+    # and it refuses what the gate refuses
+    for edit in (lambda d: d.update(verdict="maybe"), lambda d: d.update(extra=1),
+                 lambda d: d["checks"][0].update(holds="yes"),
+                 lambda d: d["lyapunov"].update(d_z="huge")):
+        data = raw(CT_QUICK)
+        edit(data)
+        assert not validator.is_valid(data)
+    help_text = _run(["schema", "--help"]).output
+    assert "--certificate" in help_text and "certificate.json" in help_text
+
+
 def test_help_documents_exit_codes():
     result = _run(["verify", "--help"])
     assert result.exit_code == 0
