@@ -635,18 +635,18 @@ def _degenerate(spec: RobotSpec, options: RunOptions, b: Budget, constants: Cons
         ("alpha", "alpha"), ("rho_E1", "rho_E1"), ("rho_E1_known_D", "rho_E1_known_D"),
         ("lambda_E2", "lambda_E2"), ("k_max", "k_max"), ("beta_DinvK", "beta"))}
     const["d_known"] = constants.d_known
-    return Certificate.model_validate(dict(
-        verdict="not-certified", reason=reason, evidence=None, evidence_detail="",
-        required=options.require, quick=options.quick,
-        simulation_skipped=not options.simulate,
-        spec={"path": spec.path, "name": spec.name, "sha256": spec.sha256},
-        coverage=coverage(spec, constants, None), constants=const, checks=checks,
-        repairs=["Assumption 4: D must be positive definite on the whole set: give every link "
-                 "a positive mass and inertia about its joint axes, or restrict the joint "
-                 "ranges and parameter ranges away from the singular point (see the witness "
-                 "of alpha)"],
-        provenance=Provenance.collect(version=__version__, seed=b.seed,
-                                      command=options.command)))
+    return Certificate.model_validate({
+        "verdict": "not-certified", "reason": reason, "evidence": None, "evidence_detail": "",
+        "required": options.require, "quick": options.quick,
+        "simulation_skipped": not options.simulate,
+        "spec": {"path": spec.path, "name": spec.name, "sha256": spec.sha256},
+        "coverage": coverage(spec, constants, None), "constants": const, "checks": checks,
+        "repairs": ["Assumption 4: D must be positive definite on the whole set: give every "
+                    "link a positive mass and inertia about its joint axes, or restrict the "
+                    "joint ranges and parameter ranges away from the singular point (see the "
+                    "witness of alpha)"],
+        "provenance": Provenance.collect(version=__version__, seed=b.seed,
+                                         command=options.command)})
 
 
 def lambda_min_d_figure(spec: RobotSpec, model: Any, alpha: float, seed: int
@@ -810,9 +810,9 @@ def evidence_floor(check: Check, count: int, minimum: int, what: str) -> Check:
     """
     if count >= minimum or not check.holds:
         return check
-    return check.model_copy(update=dict(holds=False, message=(
+    return check.model_copy(update={"holds": False, "message": (
         f"too few samples to hold: {count} {what}, fewer than the minimum {minimum} "
-        f"(docs/limits.md; raise verification.samples); what was found: {check.message}")))
+        f"(docs/limits.md; raise verification.samples); what was found: {check.message}")})
 
 
 def _bounding_check(cid: str, eq: str, chk: BoundCheck) -> Check:

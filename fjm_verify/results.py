@@ -462,10 +462,10 @@ def check(id: str, title: str, equation: str, holds: bool, value: float | None,
           limit: float | None, relation: str, method: str, message: str,
           evidence: str = "estimate", eps: float | None = None) -> Check:
     """A :class:`Check` from positional arguments (the order the stages write them in)."""
-    return Check.model_validate(dict(id=id, title=title, equation=equation, holds=holds,
-                                     value=value, limit=limit, relation=relation,
-                                     method=method, message=message, evidence=evidence,
-                                     eps=eps))
+    return Check.model_validate({"id": id, "title": title, "equation": equation,
+                                 "holds": holds, "value": value, "limit": limit,
+                                 "relation": relation, "method": method, "message": message,
+                                 "evidence": evidence, "eps": eps})
 
 
 # ---- bounding functions rho1, rho2 ------------------------------------------------------------
