@@ -110,15 +110,13 @@ def test_scenario_eps_matches_the_scenario_bound():
     ('{"a": 1' + "0" * 5000 + "}", "beyond the range"),
     ('{"a": 1e999}', "beyond the range"),
     ('{"a": NaN}', "NaN is not JSON"),
+    # brackets inside a string are not nesting: read, then refused for what it is
     ('{"a": "[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[["}',
-     "the certificate is of schema|schema"),
+     "not an fjm-verify certificate: no schema field"),
 ])
 def test_hostile_certificates_are_refused_as_input_errors(tmp_path, content, pattern):
     p = tmp_path / "c.json"
     p.write_text(content)
-    if pattern.startswith("the certificate"):  # brackets inside a string are not nesting
-        assert isinstance(load_certificate(p), dict)
-        return
     with pytest.raises(BaselineError, match=pattern):
         load_certificate(p)
 
