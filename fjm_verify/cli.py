@@ -1,7 +1,7 @@
 """Command line: parse arguments, call the stages, map errors to exit codes.
 
     fjm-verify SPEC [--out DIR] [--seed N] [--quick] [--quiet]
-    fjm-verify schema
+    fjm-verify schema [--certificate]
 """
 
 from __future__ import annotations
@@ -70,6 +70,7 @@ def main() -> None:
     fjm-verify SPEC [options]   verify SPEC and write its certificate (see 'verify --help')
     fjm-verify diff OLD NEW     compare two certificates (markdown table, gate exit code)
     fjm-verify schema           print the JSON Schema of the spec format
+                                (--certificate: of certificate.json)
     """
 
 
@@ -410,20 +411,20 @@ def _verify(spec: Any, out: Path, o: _Outputs, old: Any, seed: int | None, quick
     click.echo(f"manifest: {written[-1]} (the SHA-256 of every file of this run)")
     decision = None
     if old is not None:
-        decision = gate.compare(old, data, o.max_regression, old_label=str(o.baseline),
+        decision = gate.compare(old, cert, o.max_regression, old_label=str(o.baseline),
                                 new_label=str(path))
         click.echo("")
         click.echo(markdown.diff_table(decision))
     if o.junit_path is not None:
-        _write_text(o.junit_path, junit.junit_xml(data, decision))
-    md = markdown.summary(data, decision)
+        _write_text(o.junit_path, junit.junit_xml(cert, decision))
+    md = markdown.summary(cert, decision)
     if o.summary_path is not None:
         _write_text(o.summary_path, md)
     github.append_step_summary(md)
     if os.environ.get("GITHUB_ACTIONS") == "true":
-        for line in github.error_annotations(data, Path(spec.path).as_posix(), decision):
+        for line in github.error_annotations(cert, Path(spec.path).as_posix(), decision):
             click.echo(line)
-    return gate.exit_code(data["verdict"], decision)
+    return gate.exit_code(cert.verdict, decision)
 
 
 @main.command("diff", epilog=EXIT_CODES_HELP)
@@ -452,7 +453,7 @@ def diff_cmd(old: Path, new: Path, max_regression: float, debug: bool) -> None:
         say.enter("comparing")
         decision = gate.compare(a, b, max_regression, old_label=str(old), new_label=str(new))
         click.echo(markdown.diff_table(decision))
-        return gate.exit_code(b["verdict"], decision)
+        return gate.exit_code(b.verdict, decision)
 
     with _signals_as_interrupts():
         sys.exit(_run_guarded(run, say, debug))
@@ -497,8 +498,20 @@ def _run_guarded(fn: Any, say: _Progress, debug: bool, reraise_interrupt: bool =
 
 
 @main.command("schema")
-def schema_cmd() -> None:
-    """Print the JSON Schema of the spec format (for editors)."""
+@click.option("--certificate", "certificate", is_flag=True,
+              help="Print the JSON Schema of certificate.json instead (schema "
+                   "fjm-verify/certificate/3, docs/certificate.md).")
+def schema_cmd(certificate: bool) -> None:
+    """Print the JSON Schema of the spec format, or of certificate.json (--certificate).
+
+    The spec's schema is for editors (completion and type checks while writing a spec); the
+    certificate's, for tools that read certificate.json.
+    """
+    if certificate:
+        from .results import certificate_schema
+
+        click.echo(json.dumps(certificate_schema(), indent=2))
+        return
     from .spec import json_schema
 
     click.echo(json.dumps(json_schema(), indent=2))

@@ -33,9 +33,11 @@ def test_seed_is_not_certified_and_says_why(seed_run):
     assert "NOT-CERTIFIED" in result.output and "assumption-2" in result.output
     assert "What would repair it" in result.output
     cert = json.loads((out / "certificate.json").read_text())
-    assert cert["schema"] == "fjm-verify/certificate/2"
+    assert cert["schema"] == "fjm-verify/certificate/3"
     assert cert["verdict"] == "not-certified" and cert["quick"] is True
-    assert cert["reason"].startswith("[quick run")
+    assert cert["simulation_skipped"] is False
+    assert cert["reason"].startswith("fails: ")        # the quick run is a field, not a prefix
+    assert "[quick run: reduced samples] fails: " in result.output
     ids = [c["id"] for c in cert["checks"]]
     for cid in ("assumption-2", "assumption-3", "assumption-4", "condition-54",
                 "bounding-rho1", "bounding-rho2"):
@@ -83,9 +85,10 @@ def test_no_simulate_leaves_the_certificate_analytic(tmp_path):
                    tmp_path])
     assert result.exit_code == 1
     cert = json.loads((tmp_path / "certificate.json").read_text())
-    assert "simulation" not in cert
+    assert cert["simulation"] is None        # schema 3: null, not absent
     assert all(c["id"] != "simulation-uub" for c in cert["checks"])
-    assert "simulation not run" in cert["reason"]
+    assert cert["simulation_skipped"] is True
+    assert "simulation not run (--no-simulate)" in result.output
 
 
 def test_same_spec_and_seed_give_the_same_certificate(seed_run, tmp_path):
@@ -119,6 +122,31 @@ def test_schema_command_prints_json():
     assert result.exit_code == 0
     schema = json.loads(result.output)
     assert "properties" in schema and "robot" in schema["properties"]
+
+
+def test_schema_of_the_certificate_validates_real_certificates():
+    import jsonschema
+    from certs import CT_QUICK, SEED_QUICK, raw
+
+    result = _run(["schema", "--certificate"])
+    assert result.exit_code == 0
+    schema = json.loads(result.output)
+    assert schema["$id"] == "fjm-verify/certificate/3"
+    assert "verdict" in schema["required"] and "checks" in schema["properties"]
+    validator = jsonschema.Draft202012Validator(schema)
+    validator.check_schema(schema)
+    for path in (CT_QUICK, SEED_QUICK):
+        errors = list(validator.iter_errors(raw(path)))
+        assert errors == [], (path, errors[:3])
+    # and it refuses what the gate refuses
+    for edit in (lambda d: d.update(verdict="maybe"), lambda d: d.update(extra=1),
+                 lambda d: d["checks"][0].update(holds="yes"),
+                 lambda d: d["lyapunov"].update(d_z="huge")):
+        data = raw(CT_QUICK)
+        edit(data)
+        assert not validator.is_valid(data)
+    help_text = _run(["schema", "--help"]).output
+    assert "--certificate" in help_text and "certificate.json" in help_text
 
 
 def test_help_documents_exit_codes():
@@ -159,6 +187,64 @@ def test_diff_of_identical_certificates_passes_gate_but_keeps_verdict(seed_run):
     assert result.exit_code == 1  # the seed is not certified, whatever the comparison
 
 
+def test_diff_reads_a_schema_2_certificate(tmp_path):
+    from certs import SEED_QUICK, raw
+
+    data = raw(SEED_QUICK)
+    data.update(schema="fjm-verify/certificate/2", reason="[quick run: reduced samples] "
+                + data["reason"])
+    del data["simulation_skipped"]
+    old = tmp_path / "v2.json"
+    old.write_text(json.dumps(data).replace('"Infinity"', '"inf"'))
+    result = _invoke(["diff", old, SEED_QUICK])
+    assert result.exit_code == 1, result.output    # the seed is not certified
+    assert "Gate passed" in result.output and "REGRESSED" not in result.output
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    ('{"schema": "fjm-verify/certificate/1", "verdict": "certified"}',
+     "written by an older fjm-verify; regenerate the baseline with this version"),
+    ("{", "not a certificate: invalid JSON at line 1"),
+    ('{"schema": "fjm-verify/certificate/3", "x": 1e999}', "beyond the range of floating"),
+    ("[" * 5000, "nested 5000 levels deep"),
+    (None, r"malformed certificate: checks[0] (assumption-2).holds: expected true or false"),
+    ("", "not a certificate"),
+])
+def test_diff_of_a_broken_certificate_is_exit_2_naming_it(tmp_path, content, message):
+    from certs import CT_QUICK, raw
+
+    broken = tmp_path / "broken.json"
+    if content is None:
+        data = raw(CT_QUICK)
+        data["checks"][0]["holds"] = "yes"
+        content = json.dumps(data)
+    broken.write_text(content)
+    for args in ([broken, CT_QUICK], [CT_QUICK, broken]):
+        result = _invoke(["diff", *args])
+        assert result.exit_code == 2, result.output
+        assert f"fjm-verify: error: {broken}: " in result.output
+        assert message in result.output
+        assert "Traceback" not in result.output and len(result.output.splitlines()) == 1
+
+
+def test_baseline_regression_through_the_cli(fake_verify, tmp_path):
+    """--baseline compares the stand-in certificate with a better baseline: exit 1, a diff
+    table, the regression in the JUnit file and the summary."""
+    from certs import CT_QUICK, raw
+
+    data = raw(CT_QUICK)
+    data["lyapunov"]["d_z"] /= 2             # the baseline had half the ultimate bound
+    base = tmp_path / "base.json"
+    base.write_text(json.dumps(data))
+    junit, summary = tmp_path / "j.xml", tmp_path / "s.md"
+    result = _invoke([LINK_CT, "--out", tmp_path / "o", "--format", "json", "-q",
+                      "--baseline", base, "--junit", junit, "--summary", summary])
+    assert result.exit_code == 1, result.output
+    assert "| `lyapunov.d_z` |" in result.output and "+100 %" in result.output
+    assert "regression:lyapunov.d_z" in junit.read_text()
+    assert "Gate failed" in summary.read_text()
+
+
 def test_reports_folder_default(tmp_path, monkeypatch):
     shutil.copy(SEED, tmp_path / "s.yaml")
     monkeypatch.chdir(tmp_path)
@@ -176,13 +262,14 @@ LINK_CT = ROOT / "specs" / "single_link_ct.yaml"
 
 
 def _fake_certificate(spec):
-    from fjm_verify.report.certificate import Certificate, Check, provenance
+    """The real certified certificate (tests/data), as if of ``spec``: a stand-in result."""
+    from certs import ct_quick
 
-    return Certificate(
-        verdict="certified", reason="stand-in certificate of a CLI test",
-        spec={"path": spec.path, "name": spec.name, "sha256": spec.sha256}, constants={},
-        checks=[Check("assumption-3", "stand-in", "(33)", True, 0.0, -1.0, ">", "exact", "ok")],
-        provenance=provenance(version="test", seed=1, command="fjm-verify"))
+    cert = ct_quick()
+    return cert.model_copy(update={
+        "spec": cert.spec.model_copy(update={"path": str(spec.path), "name": spec.name,
+                                             "sha256": spec.sha256}),
+        "reason": "stand-in certificate of a CLI test"})
 
 
 @pytest.fixture
