@@ -457,6 +457,19 @@ class Check(Model):
                         float(v - lim)}
         return data
 
+    @model_validator(mode="after")
+    def _margin_agrees(self) -> Check:
+        """A stated margin is limit - value (or value - limit): a hand-edited one is refused."""
+        if self.margin is None or self.value is None or self.limit is None:
+            return self
+        want = self.limit - self.value if self.relation in ("<", "<=") else \
+            self.value - self.limit
+        if math.isfinite(want) and not math.isclose(self.margin, want, rel_tol=1e-9,
+                                                    abs_tol=1e-12 * max(1.0, abs(self.limit))):
+            raise ValueError(f"margin {self.margin!r} is not the difference of value and limit "
+                             f"({want!r}): a certificate the tool did not write")
+        return self
+
 
 def check(id: str, title: str, equation: str, holds: bool, value: float | None,
           limit: float | None, relation: str, method: str, message: str,
@@ -696,8 +709,8 @@ class Design(Model):
     @field_validator("R_z", "d_z", "T_z")
     @classmethod
     def _nonneg(cls, v: float | None) -> float | None:
-        if v is not None and v < 0:
-            raise ValueError("expected a number >= 0, 'Infinity', 'NaN' or null")
+        if v is not None and not v >= 0:
+            raise ValueError("expected a number >= 0 (or 'Infinity'), or null")
         return v
 
 
@@ -801,8 +814,8 @@ class WorstCase(Model):
     @field_validator("ratio_to_d_z")
     @classmethod
     def _nonneg(cls, v: float | None) -> float | None:
-        if v is not None and v < 0:
-            raise ValueError("expected a number >= 0, 'Infinity', 'NaN' or null")
+        if v is not None and not v >= 0:
+            raise ValueError("expected a number >= 0 (or 'Infinity'), or null")
         return v
 
 
@@ -1118,6 +1131,10 @@ class Certificate(Model):
         if self.verdict == "certified" and failing:
             raise ValueError(f"verdict 'certified' while check(s) {', '.join(failing)} fail: "
                              "a certificate the tool did not write")
+        if self.verdict == "certified" and self.evidence is not None and \
+                EVIDENCE_LEVELS.index(self.evidence) > EVIDENCE_LEVELS.index(self.required):
+            raise ValueError(f"verdict 'certified' on evidence '{self.evidence}', weaker than the "
+                             f"required '{self.required}': a certificate the tool did not write")
         return self
 
     # ---- reading ------------------------------------------------------------------------------
