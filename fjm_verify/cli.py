@@ -391,14 +391,14 @@ def _verify(spec: Any, out: Path, o: _Outputs, old: Any, seed: int | None, quick
         from .report.html import render_html
 
         say("report: drawing figures")
-        html = render_html(data)
+        html = render_html(cert)
         if "html" in o.formats:
             files[bundle.FILES["html"]] = html.encode("utf-8")
         if "pdf" in o.formats:
             from .report.pdf import render_pdf
 
             say("report: laying out the PDF")
-            files[bundle.FILES["pdf"]] = render_pdf(data, html=html, progress=say)
+            files[bundle.FILES["pdf"]] = render_pdf(cert, html=html, progress=say)
     say("report: writing the certificate set")
     written = bundle.write_set(out, files, data["spec"], int(data["provenance"]["seed"]),
                                say=say)

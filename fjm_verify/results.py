@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import re
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Final, Literal
 
 import numpy as np
 from pydantic import (
@@ -35,7 +35,7 @@ from pydantic import (
     model_validator,
 )
 
-SCHEMA = "fjm-verify/certificate/3"
+SCHEMA: Final = "fjm-verify/certificate/3"
 """The schema this version writes."""
 
 PREVIOUS_SCHEMA = "fjm-verify/certificate/2"

@@ -1,7 +1,9 @@
-"""Figures of the HTML/PDF certificate: certificate data -> inline SVG (matplotlib).
+"""Figures of the HTML/PDF certificate: a :class:`~fjm_verify.results.Certificate` -> inline
+SVG (matplotlib).
 
-The figures draw only what the certificate carries: the ``figures`` section the pipeline fills
-(docs/certificate.md, "figures") and the reaching-time curve of the Lyapunov sections. Nothing
+The figures draw only what the certificate carries: :attr:`Certificate.figures
+<fjm_verify.results.Certificate.figures>` (docs/certificate.md, "figures") and the
+reaching-time curve of the Lyapunov sections. Nothing
 is simulated or recomputed here; series longer than :data:`MAX_POINTS` are thinned for
 drawing only.
 
@@ -21,12 +23,26 @@ import html
 import io
 import math
 import re
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from ..results import (
+        Certificate,
+        ComparisonFigure,
+        Design,
+        Figures,
+        LambdaMinD,
+        ReachingCurve,
+        Trace,
+        VFigure,
+        ViolationFigure,
+        WorstZ,
+    )
 
 #: Longest series drawn; longer ones are thinned by a constant stride (drawing only).
 MAX_POINTS = 1500
@@ -61,7 +77,8 @@ _JOINT_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17bec
 
 
 class FigureDataError(ValueError):
-    """The figure data in a certificate is malformed (the figure is skipped with a note)."""
+    """The figure data cannot be drawn (series of different lengths, nothing finite): the
+    figure is skipped with a note."""
 
 
 @dataclass(frozen=True)
@@ -85,43 +102,27 @@ class RenderedFigure:
 
 # ---- data access --------------------------------------------------------------------------
 
-def _series(data: Mapping[str, Any], key: str, where: str) -> NDArray[np.float64]:
-    """A 1-D float array from ``data[key]`` (None entries become NaN)."""
-    if key not in data or data[key] is None:
-        raise FigureDataError(f"{where}.{key} is missing")
-    try:
-        arr = np.array([np.nan if v is None else v for v in data[key]], dtype=float)
-    except (TypeError, ValueError):
-        raise FigureDataError(f"{where}.{key}: expected a list of numbers") from None
-    if arr.ndim != 1 or arr.size == 0:
-        raise FigureDataError(f"{where}.{key}: expected a non-empty list of numbers")
-    return arr
+def _series(values: Sequence[float | None], where: str) -> NDArray[np.float64]:
+    """A 1-D float array (a None sample, one that does not exist, becomes NaN)."""
+    if not values:
+        raise FigureDataError(f"{where}: no values")
+    return np.array([np.nan if v is None else v for v in values], dtype=float)
 
 
-def _per_joint(data: Mapping[str, Any], key: str, where: str, length: int
+def _per_joint(rows: Sequence[Sequence[float]], where: str, length: int
                ) -> NDArray[np.float64]:
-    """A (joints, length) array from ``data[key]``, a list with one series per joint."""
-    raw = data.get(key)
-    if raw is None:
-        raise FigureDataError(f"{where}.{key} is missing")
-    try:
-        arr = np.array([[np.nan if v is None else v for v in row] for row in raw], dtype=float)
-    except (TypeError, ValueError):
-        raise FigureDataError(f"{where}.{key}: expected one list of numbers per joint") from None
-    if arr.ndim != 2 or arr.shape[0] == 0:
-        raise FigureDataError(f"{where}.{key}: expected one list of numbers per joint")
-    if arr.shape[1] != length:
-        raise FigureDataError(f"{where}.{key}: {arr.shape[1]} values per joint for "
-                              f"{length} times")
-    return arr
+    """A (joints, length) array from one series per joint."""
+    if not rows:
+        raise FigureDataError(f"{where}: no joint")
+    bad = [len(r) for r in rows if len(r) != length]
+    if bad:
+        raise FigureDataError(f"{where}: {bad[0]} values per joint for {length} times")
+    return np.array(rows, dtype=float)
 
 
-def _number(data: Mapping[str, Any], key: str) -> float | None:
-    v = data.get(key)
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        return None
-    f = float(v)
-    return f if math.isfinite(f) else None
+def _finite(x: float | None) -> float | None:
+    """``x`` when it is a finite number to draw (a line at an infinite bound is not)."""
+    return x if x is not None and math.isfinite(x) else None
 
 
 def _stride(length: int) -> int:
@@ -194,47 +195,27 @@ _COMPARISON = {
 }
 
 
-def _unit(data: Mapping[str, Any], key: str) -> str:
-    units = data.get("units")
-    if isinstance(units, Mapping) and isinstance(units.get(key), str):
-        return str(units[key])
-    return _COMPARISON[key][1]
-
-
-def _controllers(data: Mapping[str, Any]) -> list[tuple[str, str, Mapping[str, Any]]]:
-    """(key, label, data) of the baseline then the robust controller, those present."""
-    out = []
-    defaults = {"baseline": "feedback linearisation (nominal model)",
-                "robust": "robust control (23), (36)"}
-    for name in ("baseline", "robust"):
-        d = data.get(name)
-        if isinstance(d, Mapping):
-            out.append((name, str(d.get("label") or defaults[name]), d))
-    if not any(name == "robust" for name, _, _ in out):
-        raise FigureDataError("figures.comparison.robust is missing")
-    return out
-
-
-def _comparison(data: Mapping[str, Any], keys: Sequence[str], key: str) -> str:
+def _comparison(data: ComparisonFigure, keys: Sequence[str], key: str) -> str:
     from matplotlib.ticker import MaxNLocator
 
-    t = _series(data, "t", "figures.comparison")
-    ctrls = _controllers(data)
+    t = _series(data.t, "figures.comparison.t")
+    ctrls: list[tuple[str, Trace]] = [("baseline", data.baseline), ("robust", data.robust)]
     rows = len(keys)
     fig, axes = _new_figure(1.9 * rows + 0.5, cols=len(ctrls), rows=rows, sharey="row")
-    for col, (name, label, d) in enumerate(ctrls):
+    for col, (name, trace) in enumerate(ctrls):
         for row, q in enumerate(keys):
             ax = axes[row][col]
-            y = _per_joint(d, q, f"figures.comparison.{name}", t.size)
+            y = _per_joint(getattr(trace, q), f"figures.comparison.{name}.{q}", t.size)
             tt, yy = _thin(t, y)
             for j in range(yy.shape[0]):
                 ax.plot(tt, yy[j], color=_JOINT_COLOURS[j % len(_JOINT_COLOURS)],
                         label=f"joint {j + 1}")
             ax.axhline(0.0, color="black", linewidth=0.5)
             if row == 0:
-                ax.set_title(label)
+                ax.set_title(trace.label)
             if col == 0:
-                ax.set_ylabel(f"{_COMPARISON[q][0]} [{_unit(data, q)}]")
+                unit = data.units.get(q, _COMPARISON[q][1])
+                ax.set_ylabel(f"{_COMPARISON[q][0]} [{unit}]")
             if row == rows - 1:
                 ax.set_xlabel("time t [s]")
             ax.set_xlim(float(tt[0]), float(tt[-1]))
@@ -245,23 +226,20 @@ def _comparison(data: Mapping[str, Any], keys: Sequence[str], key: str) -> str:
     return _to_svg(fig, key)
 
 
-def _cases(data: Mapping[str, Any], field: str, where: str, t: NDArray[np.float64]
-           ) -> list[tuple[str, NDArray[np.float64], NDArray[np.float64]]]:
-    raw = data.get("cases")
-    if not isinstance(raw, Sequence) or isinstance(raw, str) or not raw:
-        raise FigureDataError(f"{where}.cases: expected a non-empty list of cases")
+def _cases(cases: Sequence[tuple[str, Sequence[float | None]]], where: str,
+           t: NDArray[np.float64]) -> list[tuple[str, NDArray[np.float64]]]:
+    """(label, series) of each case, every series as long as ``t``; the MAX_CASES with the
+    largest peaks when there are more."""
+    if not cases:
+        raise FigureDataError(f"{where}.cases: no case")
     out = []
-    for i, case in enumerate(raw):
-        if not isinstance(case, Mapping):
-            raise FigureDataError(f"{where}.cases[{i}]: expected an object")
-        tc = _series(case, "t", f"{where}.cases[{i}]") if case.get("t") is not None else t
-        y = _series(case, field, f"{where}.cases[{i}]")
-        if y.size != tc.size:
-            raise FigureDataError(f"{where}.cases[{i}].{field}: {y.size} values for "
-                                  f"{tc.size} times")
-        out.append((str(case.get("label") or f"case {i + 1}"), tc, y))
+    for i, (label, values) in enumerate(cases):
+        y = _series(values, f"{where}.cases[{i}]")
+        if y.size != t.size:
+            raise FigureDataError(f"{where}.cases[{i}]: {y.size} values for {t.size} times")
+        out.append((label or f"case {i + 1}", y))
     if len(out) > MAX_CASES:  # keep the cases with the largest peaks
-        order = np.argsort([-np.nanmax(y) for _, _, y in out], kind="stable")[:MAX_CASES]
+        order = np.argsort([-np.nanmax(y) for _, y in out], kind="stable")[:MAX_CASES]
         out = [out[k] for k in sorted(order)]
     return out
 
@@ -272,17 +250,17 @@ def _case_colour(i: int) -> str:
     return palette[i % len(palette)]
 
 
-def _worst_z(data: Mapping[str, Any], key: str) -> str:
+def _worst_z(data: WorstZ, key: str) -> str:
     where = "figures.worst_z"
-    t = _series(data, "t", where) if data.get("t") is not None else np.zeros(0)
-    cases = _cases(data, "z_norm", where, t)
-    d_z, r_z, t_z = _number(data, "d_z"), _number(data, "R_z"), _number(data, "T_z")
+    t = _series(data.t, f"{where}.t")
+    cases = _cases([(c.label, c.z_norm) for c in data.cases], where, t)
+    d_z, r_z, t_z = _finite(data.d_z), _finite(data.R_z), _finite(data.T_z)
     fig, axes = _new_figure(3.3)
     ax = axes[0][0]
-    peak = max(float(np.nanmax(y)) for _, _, y in cases)
+    peak = max(float(np.nanmax(y)) for _, y in cases)
     floor = max(peak, d_z or 0.0) * 1e-6
-    for i, (label, tc, y) in enumerate(cases):
-        tt, yy = _thin(tc, y)
+    for i, (label, y) in enumerate(cases):
+        tt, yy = _thin(t, y)
         ax.plot(tt, np.maximum(yy, floor), color=_case_colour(i), label=label)
     if d_z is not None:
         ax.axhline(d_z, color="black", linestyle="--", linewidth=1.2,
@@ -300,17 +278,17 @@ def _worst_z(data: Mapping[str, Any], key: str) -> str:
     return _to_svg(fig, key)
 
 
-def _lyapunov_v(data: Mapping[str, Any], key: str) -> str:
+def _lyapunov_v(data: VFigure, key: str) -> str:
     where = "figures.V"
-    t = _series(data, "t", where) if data.get("t") is not None else np.zeros(0)
-    cases = _cases(data, "V", where, t)
-    v_inf = _number(data, "V_inf")
+    t = _series(data.t, f"{where}.t")
+    cases = _cases([(c.label, c.V) for c in data.cases], where, t)
+    v_inf = _finite(data.V_inf)
     fig, axes = _new_figure(3.0)
     ax = axes[0][0]
-    peak = max(float(np.nanmax(y)) for _, _, y in cases)
+    peak = max(float(np.nanmax(y)) for _, y in cases)
     floor = max(peak, v_inf or 0.0) * 1e-8
-    for i, (label, tc, y) in enumerate(cases):
-        tt, yy = _thin(tc, y)
+    for i, (label, y) in enumerate(cases):
+        tt, yy = _thin(t, y)
         ax.plot(tt, np.maximum(yy, floor), color=_case_colour(i), label=label)
     if v_inf is not None:
         ax.axhline(v_inf, color="black", linestyle="--", linewidth=1.2,
@@ -322,15 +300,17 @@ def _lyapunov_v(data: Mapping[str, Any], key: str) -> str:
     return _to_svg(fig, key)
 
 
-def _violation(data: Mapping[str, Any], key: str) -> str:
+def _violation(data: ViolationFigure, key: str) -> str:
     where = "figures.violation"
-    values = _series(data, "values", where)
+    values = _series(data.values, f"{where}.values")
+    methods = data.methods
+    if methods and len(methods) != values.size:
+        raise FigureDataError(f"{where}: {len(methods)} methods for {values.size} values")
     ok = np.isfinite(values)
     finite = values[ok]
     if finite.size == 0:
         raise FigureDataError(f"{where}.values: no finite value (every scenario diverged?)")
-    limit = _number(data, "limit")
-    methods = data.get("methods")
+    limit = _finite(data.limit)
     fig, axes = _new_figure(2.8)
     ax = axes[0][0]
     lo, top = min(float(finite.min()), 0.0), float(finite.max())
@@ -339,9 +319,8 @@ def _violation(data: Mapping[str, Any], key: str) -> str:
     limit_on_axis = limit is not None and top >= 0.2 * limit
     hi = max(top, limit) * 1.05 if limit_on_axis and limit is not None else top * 1.05
     bins = np.linspace(lo, hi if hi > lo else lo + 1.0, 41)
-    if isinstance(methods, Sequence) and not isinstance(methods, str) \
-            and len(methods) == values.size:
-        labels = np.array([str(m) for m in methods])
+    if methods:
+        labels = np.array(methods)
         groups = sorted(set(labels[ok].tolist()))
         stacks = [values[(labels == g) & ok] for g in groups]
         ax.hist(stacks, bins=bins, stacked=True,
@@ -362,84 +341,87 @@ def _violation(data: Mapping[str, Any], key: str) -> str:
                       "is a violation")
     if titles:
         ax.set_title("\n".join(titles), color="#b00020" if dropped else "black")
-    ax.set_xlabel(str(data.get("label") or "violation measure") + " [-]")
+    ax.set_xlabel((data.label or "violation measure") + " [-]")
     ax.set_ylabel("scenarios [count]")
     _legend_below(fig, ax)
     return _to_svg(fig, key)
 
 
-def _lambda_min_d(data: Mapping[str, Any], key: str) -> str:
+def _lambda_min_d(data: LambdaMinD, key: str) -> str:
     where = "figures.lambda_min_D"
-    alpha = _number(data, "alpha")
+    alpha = _finite(data.alpha)
     fig, axes = _new_figure(2.8)
     ax = axes[0][0]
-    unit = str(data.get("unit") or "rad")
-    if data.get("q") is not None:
-        q = _series(data, "q", where)
-        lo = _series(data, "min", where)
-        hi = _series(data, "max", where) if data.get("max") is not None else lo
+    unit = data.unit or "rad"
+    if data.q is not None:
+        q = _series(data.q, f"{where}.q")
+        if data.min is None:
+            raise FigureDataError(f"{where}: q without min")
+        lo = _series(data.min, f"{where}.min")
+        hi = _series(data.max, f"{where}.max") if data.max is not None else lo
         if lo.size != q.size or hi.size != q.size:
-            raise FigureDataError(f"{where}: q, min and max must have the same length")
+            raise FigureDataError(f"{where}: q, min and max must have the same length "
+                                  f"({q.size}, {lo.size}, {hi.size})")
         q, lo, hi = _thin(q, lo, hi)
         ax.fill_between(q, lo, hi, color="#9ecae1", alpha=0.8,
                         label="range over the other coordinates and the parameter box")
         ax.plot(q, lo, color="#08519c", label="$\\min\\,\\lambda_{min}(D)$")
-        ax.set_xlabel(f"{data.get('axis') or 'q'} [{unit}]")
+        ax.set_xlabel(f"{data.axis or 'q'} [{unit}]")
         ax.set_xlim(float(q[0]), float(q[-1]))
-    elif data.get("samples") is not None:
-        s = _series(data, "samples", where)
+        ax.set_ylabel("$\\lambda_{min}(D)$ [kg m$^2$]")
+        if alpha is not None:
+            ax.axhline(alpha, color="#b00020", linestyle="--", linewidth=1.2,
+                       label=f"$\\alpha$ = {alpha:.4g} (Assumption 4)")
+    elif data.samples is not None:
+        s = _series(data.samples, f"{where}.samples")
         s = s[np.isfinite(s)]
         ax.hist(s, bins=40, color="#9ecae1", edgecolor="#08519c", linewidth=0.4,
                 label=f"{s.size} sampled configurations and parameters")
         ax.set_xlabel("$\\lambda_{min}(D(q, \\sigma))$ [kg m$^2$]")
         ax.set_ylabel("samples [count]")
-    else:
-        raise FigureDataError(f"{where}: needs either q/min/max or samples")
-    if alpha is not None:
-        if data.get("q") is not None:
-            ax.axhline(alpha, color="#b00020", linestyle="--", linewidth=1.2,
-                       label=f"$\\alpha$ = {alpha:.4g} (Assumption 4)")
-        else:
+        if alpha is not None:
             ax.axvline(alpha, color="#b00020", linestyle="--", linewidth=1.2,
                        label=f"$\\alpha$ = {alpha:.4g} (Assumption 4)")
-    if data.get("q") is not None:
-        ax.set_ylabel("$\\lambda_{min}(D)$ [kg m$^2$]")
+    else:
+        raise FigureDataError(f"{where}: needs either q/min/max or samples")
     _legend_below(fig, ax)
     return _to_svg(fig, key)
 
 
-def _curve_data(cert: Mapping[str, Any]) -> tuple[str, Mapping[str, Any]] | None:
+def _curve_data(cert: Certificate) -> tuple[str, Design, ReachingCurve] | None:
     """The reaching-time curve to draw: the first design whose curve is non-trivial."""
+    from ..results import Design
+
     for name in ("lyapunov", "synthesis"):
-        sec = cert.get(name)
-        curve = sec.get("curve") if isinstance(sec, Mapping) else None
-        if isinstance(curve, Mapping) and curve.get("d"):
-            return name, curve
+        sec = getattr(cert, name)
+        if isinstance(sec, Design) and sec.curve.d:
+            return name, sec, sec.curve
     return None
 
 
-def _reaching_time(cert: Mapping[str, Any], key: str) -> str:
+def _reaching_time(cert: Certificate, key: str) -> str:
     found = _curve_data(cert)
     if found is None:
         raise FigureDataError("no design has a reaching-time curve")
-    name, curve = found
+    name, design, curve = found
     where = f"{name}.curve"
-    d = _series(curve, "d", where)
+    d = _series(curve.d, f"{where}.d")
     fig, axes = _new_figure(2.8)
     ax = axes[0][0]
     styles = (("T_58", "(58) corrected", "-"), ("T_comparison", "comparison lemma", "--"),
               ("T_joint", "joint certificate", ":"))
     drawn = 0
     for field, label, ls in styles:
-        if curve.get(field):
-            y = _series(curve, field, where)
-            if y.size == d.size:
-                ax.plot(d, y, linestyle=ls, label=label)
-                drawn += 1
+        values = getattr(curve, field)
+        if values:
+            y = _series(values, f"{where}.{field}")
+            if y.size != d.size:
+                raise FigureDataError(f"{where}.{field}: {y.size} values for {d.size} radii")
+            ax.plot(d, y, linestyle=ls, label=label)
+            drawn += 1
     if not drawn:
         raise FigureDataError(f"{where}: no reaching-time series")
-    sec = cert[name]
-    d_z = _number(sec, "d_z")
+    d_z = _finite(design.d_z)
     if d_z is not None:
         ax.axvline(d_z, color="black", linestyle="--", linewidth=1.0,
                    label=f"$\\bar d_z$ = {d_z:.4g}")
@@ -461,12 +443,14 @@ class _Spec:
     title: str
     caption: str
     absent: str
-    draw: Callable[[Mapping[str, Any], str], str]
+    draw: Callable[[Any, str], str]
+    """Draws the part of ``Certificate.figures`` named by ``source`` (or, when not
+    ``from_figures``, the certificate)."""
     from_figures: bool = True
 
 
 def _specs() -> list[_Spec]:
-    def comp(keys: Sequence[str]) -> Callable[[Mapping[str, Any], str], str]:
+    def comp(keys: Sequence[str]) -> Callable[[ComparisonFigure, str], str]:
         return lambda data, key: _comparison(data, keys, key)
 
     absent_sim = ("not computed: no data in the certificate (the closed-loop simulation has "
@@ -535,16 +519,15 @@ def _specs() -> list[_Spec]:
     ]
 
 
-def _trivial_curve(cert: Mapping[str, Any]) -> str | None:
+def _trivial_curve(cert: Certificate) -> str | None:
     """A note when the reaching-time curve is identically zero (nothing to draw)."""
     found = _curve_data(cert)
     if found is None:
         return None
-    name, curve = found
-    values = [v for f in ("T_58", "T_comparison", "T_joint") for v in curve.get(f) or []]
-    if values and all(isinstance(v, int | float) and v == 0 for v in values):
-        r0 = _number(curve, "r0")
-        r0_text = f" (r0 = {r0:.4g})" if r0 is not None else ""
+    name, _, curve = found
+    values = [*curve.T_58, *curve.T_comparison, *curve.T_joint]
+    if values and all(v == 0 for v in values):
+        r0_text = f" (r0 = {curve.r0:.4g})" if math.isfinite(curve.r0) else ""
         design = {"lyapunov": "specified", "synthesis": "synthesised"}.get(name, name)
         return (f"not drawn: the reaching time of the {design} design is 0 for every target "
                 f"radius computed: the initial set{r0_text} already lies inside every ball "
@@ -552,19 +535,25 @@ def _trivial_curve(cert: Mapping[str, Any]) -> str | None:
     return None
 
 
-def render_figures(cert: Mapping[str, Any]) -> list[RenderedFigure]:
+def _figure_data(figures: Figures | None, source: str) -> Any:
+    """The part of ``figures`` a figure draws ('figures.worst_z' -> figures.worst_z)."""
+    return getattr(figures, source.split(".", 1)[1]) if figures is not None else None
+
+
+def render_figures(cert: Certificate) -> list[RenderedFigure]:
     """Draw every figure whose data the certificate carries.
 
     Parameters
     ----------
     cert
-        A certificate.json document.
+        The certificate.
 
     Returns
     -------
     list of RenderedFigure
-        In report order; a figure without data, or with malformed data, is returned with
-        ``svg=None`` and a ``note`` saying why (the report shows the note instead).
+        In report order; a figure without data, or whose data cannot be drawn (series of
+        different lengths), is returned with ``svg=None`` and a ``note`` saying why (the
+        report shows the note instead).
     """
     try:
         import matplotlib
@@ -572,19 +561,15 @@ def render_figures(cert: Mapping[str, Any]) -> list[RenderedFigure]:
         return [RenderedFigure(s.key, s.title, "", None,
                                "not drawn: matplotlib is not installed", s.source)
                 for s in _specs()]
-    figures = cert.get("figures")
-    figures = figures if isinstance(figures, Mapping) else {}
     out = []
     with matplotlib.rc_context(_RC):  # type: ignore[arg-type]
         for s in _specs():
             if s.from_figures:
-                name = s.source.split(".", 1)[1]
-                data = figures.get(name)
-                if not isinstance(data, Mapping):
+                arg = _figure_data(cert.figures, s.source)
+                if arg is None:
                     out.append(RenderedFigure(s.key, s.title, "", None,
                                               s.absent, s.source))
                     continue
-                arg: Mapping[str, Any] = data
             else:
                 trivial = _trivial_curve(cert)
                 if _curve_data(cert) is None or trivial is not None:

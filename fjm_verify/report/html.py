@@ -1,10 +1,11 @@
-"""The certificate a design review reads: certificate data -> one self-contained HTML file.
+"""The certificate a design review reads: a :class:`~fjm_verify.results.Certificate` -> one
+self-contained HTML file.
 
-:func:`render_html` turns a certificate.json document (the dict, nothing else) into a view
-of display strings and hands it to the jinja2 template ``templates/certificate.html.j2``,
-which only lays it out. Nothing is computed here beyond formatting, the signed margin a check
-already carries, and which numbers are estimates (from the ``method`` and ``estimate`` fields
-the stages record). docs/certificate.md describes every field read.
+:func:`render_html` turns the certificate (the typed object, nothing else) into a view of
+display strings and hands it to the jinja2 template ``templates/certificate.html.j2``, which
+only lays it out. Nothing is computed here beyond formatting and which numbers are estimates
+(from the ``method`` and ``estimate`` fields the stages record). docs/certificate.md
+describes every field read.
 
 The file is self-contained: CSS inline, figures inline as SVG (:mod:`.figures`), no script,
 no external reference of any kind, so it opens offline and prints as it looks. The PDF
@@ -18,18 +19,28 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .figures import RenderedFigure, render_figures
 
-#: Top-level keys the report renders in a section of its own; any other key goes to
-#: "Further data" so that nothing in a certificate is hidden from the reviewer.
-KNOWN_KEYS = frozenset({
-    "schema", "verdict", "reason", "quick", "spec", "coverage", "constants", "checks",
-    "repair_nominal", "bounding", "evidence", "evidence_detail", "required", "lyapunov",
-    "synthesis", "gain_search", "simulation", "figures", "repairs", "provenance", "controller",
-    "robot",
-})
+if TYPE_CHECKING:
+    from ..results import (
+        BoundingCheck,
+        Certificate,
+        Check,
+        Constant,
+        Coverage,
+        Design,
+        GainSearch,
+        NotRun,
+        RhoK,
+        Signal,
+        Simulation,
+        Soundness,
+        Witness,
+    )
+    from . import ReportContext
+
 
 #: Printed in the report: what the symbols mean, for a reviewer who has not read the paper.
 GLOSSARY = (
@@ -49,13 +60,6 @@ GLOSSARY = (
                  "‖z(t)‖ (57), (59)"),
     ("T_z", "time after which ‖z(t)‖ ≤ d is guaranteed, at the stated target d > d̄_z (58), "
             "corrected"),
-)
-
-_DESIGNS = (
-    ("lyapunov", "As specified", "the spec's gains and Q1, Q2 (or P1, P2)"),
-    ("synthesis", "Synthesised P1, P2", "SDP under the spec's gain budget, spec's gains"),
-    ("gain_search", "Searched gains", "gain search under the spec's pole budget, with its "
-                                      "own synthesis"),
 )
 
 
@@ -81,52 +85,39 @@ def num(x: Any, digits: int = 6) -> str:
     return str(x)
 
 
-def _vector(values: Any, digits: int = 4) -> str:
-    if not isinstance(values, Sequence) or isinstance(values, str):
-        return num(values)
+def _vector(values: Sequence[float | None], digits: int = 4) -> str:
     return "(" + ", ".join(num(v, digits) for v in values) + ")"
 
 
-def _assignments(values: Any, digits: int = 4) -> str:
-    if not isinstance(values, Mapping) or not values:
-        return ""
+def _assignments(values: Mapping[str, Any], digits: int = 4) -> str:
     return ", ".join(f"{k} = {num(v, digits)}" for k, v in values.items())
 
 
-def witness_text(w: Any) -> str:
+def witness_text(w: Witness | Mapping[str, Witness] | None) -> str:
     """A witness (the point where an extreme was found) as one line, '—' when there is none.
 
-    Reads the keys the stages write: ``q`` (configuration), ``sigma`` (parameter values),
-    ``sigma_rate``, ``z`` (error state), ``nominal`` and, for a derived constant, one witness
-    per ingredient (e.g. ``alpha``, ``beta``).
+    A derived constant (rho_k) has one witness per ingredient, e.g. ``alpha`` and ``beta``.
     """
-    if not isinstance(w, Mapping) or not w:
+    if w is None:
         return "—"
+    if isinstance(w, Mapping):
+        return "; ".join(f"{key} at {witness_text(sub)}" for key, sub in w.items()) or "—"
     parts = []
-    if isinstance(w.get("q"), Sequence):
-        parts.append("q = " + _vector(w["q"]))
-    if isinstance(w.get("z"), Sequence):
-        parts.append("z = " + _vector(w["z"], 3))
-    if w.get("sigma"):
-        parts.append("σ: " + _assignments(w["sigma"]))
-    if w.get("sigma_rate"):
-        parts.append("dσ/dt: " + _assignments(w["sigma_rate"]))
-    if w.get("nominal"):
-        parts.append("nominal: " + _assignments(w["nominal"]))
-    for key, sub in w.items():
-        if key in ("q", "z", "sigma", "sigma_rate", "nominal"):
-            continue
-        if isinstance(sub, Mapping):
-            parts.append(f"{key} at " + witness_text(sub))
-        elif sub is not None:
-            parts.append(f"{key} = {num(sub) if not isinstance(sub, list) else _vector(sub)}")
+    if w.q is not None:
+        parts.append("q = " + _vector(w.q))
+    if w.z is not None:
+        parts.append("z = " + _vector(w.z, 3))
+    if w.sigma:
+        parts.append("σ: " + _assignments(w.sigma))
+    if w.sigma_rate:
+        parts.append("dσ/dt: " + _assignments(w.sigma_rate))
+    if w.nominal:
+        parts.append("nominal: " + _assignments(w.nominal))
     return "; ".join(parts) or "—"
 
 
-def _section(cert: Mapping[str, Any], name: str) -> Mapping[str, Any]:
-    """``cert[name]`` when it is an object, else an empty one (absent or malformed)."""
-    v = cert.get(name)
-    return v if isinstance(v, Mapping) else {}
+def _finite(x: float | None) -> bool:
+    return x is not None and math.isfinite(x)
 
 
 # ---- evidence: which numbers are estimates ----------------------------------------------------
@@ -149,9 +140,11 @@ EVIDENCE = {
 }
 
 
-def evidence(method: Any, estimate: Any = None, rests_on_estimates: bool = True) -> str:
-    """The evidence class of a number from its recorded ``method`` and ``estimate`` flag."""
-    m = str(method or "").lower()
+def evidence(method: str, estimate: bool | None = None, rests_on_estimates: bool = True
+             ) -> str:
+    """The evidence class of a constant or bounding function from its recorded ``method`` and
+    ``estimate`` flag (checks state theirs: :attr:`~fjm_verify.results.Check.evidence`)."""
+    m = method.lower()
     if m.startswith("not run") or m == "skipped":
         return "not run"
     if m == "simulated":
@@ -165,43 +158,26 @@ def evidence(method: Any, estimate: Any = None, rests_on_estimates: bool = True)
     return "derived" if rests_on_estimates else "exact"
 
 
-# Where the witness of a check lives when the check itself carries none (certificates of
-# schema 1 before checks carried ``witness``).
-_WITNESS_SOURCE = {
-    "assumption-2": ("constants", "rho_E1"),
-    "assumption-3": ("constants", "lambda_E2"),
-    "assumption-4": ("constants", "alpha"),
-    "bounding-rho1": ("bounding", "rho1"),
-    "bounding-rho2": ("bounding", "rho2"),
-}
-
-
-def _check_witness(cert: Mapping[str, Any], chk: Mapping[str, Any]) -> str:
-    if "witness" in chk:
-        return witness_text(chk.get("witness"))
-    cid = str(chk.get("id"))
-    if cid == "assumption-2" and _section(cert, "constants").get("d_known"):
-        source: tuple[str, str] | None = ("constants", "rho_E1_known_D")
-    else:
-        source = _WITNESS_SOURCE.get(cid)
+def _check_witness(cert: Certificate, chk: Check) -> str:
+    """Where the value of a check was attained: the witness of the constant or bounding
+    function it checks, the initial state of r0, or the tau1 of (54)."""
+    const, bounding, lyap = cert.constants, cert.bounding, cert.lyapunov
+    witnessed: dict[str, Constant | BoundingCheck | None] = {
+        "assumption-2": const.rho_E1_known_D if const.d_known else const.rho_E1,
+        "assumption-3": const.lambda_E2,
+        "assumption-4": const.alpha,
+        "bounding-rho1": bounding.rho1 if bounding is not None else None,
+        "bounding-rho2": bounding.rho2 if bounding is not None else None,
+    }
+    source = witnessed.get(chk.id)
     if source is not None:
-        sec = _section(cert, source[0]).get(source[1])
-        if isinstance(sec, Mapping):
-            return witness_text(sec.get("witness"))
-    if cid == "operating-region":
-        x0 = _section(cert, "lyapunov").get("initial_state_of_r0")
-        if isinstance(x0, Sequence) and x0:
-            return "initial state of r0 (q − q_d, q̇, θ − q, θ̇) = " + _vector(x0, 3)
-    if cid == "condition-54":
-        lyap = _section(cert, "lyapunov")
-        if lyap.get("tau1") is not None:
-            return f"τ1 = {num(lyap.get('tau1'))} ({lyap.get('tau1_rule', 'rule not stated')})"
+        return witness_text(source.witness)
+    if chk.id == "operating-region" and lyap is not None and lyap.initial_state_of_r0:
+        return "initial state of r0 (q − q_d, q̇, θ − q, θ̇) = " + _vector(
+            lyap.initial_state_of_r0, 3)
+    if chk.id == "condition-54" and lyap is not None:
+        return f"τ1 = {num(lyap.tau1)} ({lyap.tau1_rule})"
     return "—"
-
-
-def _any_estimate(cert: Mapping[str, Any]) -> bool:
-    return any(isinstance(c, Mapping) and c.get("estimate") is True
-               for c in _section(cert, "constants").values())
 
 
 # ---- the view ---------------------------------------------------------------------------------
@@ -222,167 +198,145 @@ class Row:
     """False for labels taken from the certificate (spec keys such as 'link_acceleration')."""
 
 
-def _check_rows(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
-    rests = _any_estimate(cert)
+def _check_rows(cert: Certificate) -> list[dict[str, Any]]:
     rows = []
-    for chk in cert.get("checks") or []:
-        if not isinstance(chk, Mapping):
-            continue
-        # schema 2 states the evidence; schema 1 certificates get it from the method
-        ev = str(chk["evidence"]).replace("not-run", "not run") \
-            if isinstance(chk.get("evidence"), str) else \
-            evidence(chk.get("method"), chk.get("estimate"), rests)
-        if ev not in EVIDENCE:
-            ev = "estimate"
-        value = num(chk.get("value"))
-        if ev == "estimate" and chk.get("value") is not None:
+    for chk in cert.checks:
+        ev = chk.evidence.replace("not-run", "not run")
+        value = num(chk.value)
+        if ev == "estimate" and chk.value is not None:
             value = "≈ " + value
-        relation = str(chk.get("relation") or "")
         rows.append({
-            "id": str(chk.get("id", "?")),
-            "title": str(chk.get("title", "")),
-            "equation": str(chk.get("equation") or "—"),
+            "id": chk.id,
+            "title": chk.title,
+            "equation": chk.equation or "—",
             "value": value,
-            "limit": f"{relation} {num(chk.get('limit'))}".strip(),
-            "margin": num(chk.get("margin")),
-            "margin_negative": isinstance(chk.get("margin"), int | float)
-                               and not isinstance(chk.get("margin"), bool)
-                               and chk["margin"] < 0,
-            "method": str(chk.get("method") or "—"),
+            "limit": f"{chk.relation} {num(chk.limit)}".strip(),
+            "margin": num(chk.margin),
+            "margin_negative": chk.margin is not None and chk.margin < 0,
+            "method": chk.method or "—",
             "evidence": ev,
             "witness": _check_witness(cert, chk),
-            "holds": bool(chk.get("holds")),
-            "message": str(chk.get("message") or ""),
+            "holds": chk.holds,
+            "message": chk.message,
         })
     return rows
 
 
-def _constant_rows(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
-    rows = []
-    labels = {
-        "alpha": ("α", "min λ_min(D) over q and σ, Assumption 4 (38)"),
-        "rho_E1": ("ρ_E1", "max ‖E1‖, D uncertain, Assumption 2 (18)"),
-        "rho_E1_known_D": ("ρ_E1 (D known)", "max ‖K̄⁻¹ΔK‖, Remark after (18)"),
-        "lambda_E2": ("λ_E2", "min λ_min(E2), Assumption 3 (33)"),
-        "rho_k": ("ρ_k", "coupling bound ‖P1 B1‖, (46), (47)"),
-        "k_max": ("k_max", "max ‖K‖ over the box"),
-        "beta_DinvK": ("β", "max ‖D⁻¹K‖ over q and σ (tight ρ_k)"),
+#: Constant -> (symbol, meaning), in the order of the table.
+_CONSTANTS = {
+    "alpha": ("α", "min λ_min(D) over q and σ, Assumption 4 (38)"),
+    "rho_E1": ("ρ_E1", "max ‖E1‖, D uncertain, Assumption 2 (18)"),
+    "rho_E1_known_D": ("ρ_E1 (D known)", "max ‖K̄⁻¹ΔK‖, Remark after (18)"),
+    "lambda_E2": ("λ_E2", "min λ_min(E2), Assumption 3 (33)"),
+    "rho_k": ("ρ_k", "coupling bound ‖P1 B1‖, (46), (47)"),
+    "k_max": ("k_max", "max ‖K‖ over the box"),
+    "beta_DinvK": ("β", "max ‖D⁻¹K‖ over q and σ (tight ρ_k)"),
+}
+
+
+def _constant_row(name: str, c: Constant) -> dict[str, Any]:
+    symbol, meaning = _CONSTANTS[name]
+    ev = evidence(c.method, c.estimate, True)
+    value = num(c.value)
+    extra = []
+    bracket = c.bound
+    if bracket is not None:
+        if _finite(bracket.lower) and _finite(bracket.upper):
+            ev = "proven"
+            gap_text = (f", gap {100 * bracket.gap:.2g} %"
+                        if bracket.gap is not None and _finite(bracket.gap) and bracket.boxes
+                        else "")
+            extra.append(f"proven bracket [{num(bracket.lower)}, {num(bracket.upper)}]"
+                         + (f" by {bracket.method}, {num(bracket.boxes)} boxes"
+                            if bracket.boxes else "") + gap_text)
+        else:
+            extra.append("not proven: " + (bracket.note or "no finite bound"))
+    if ev == "estimate":
+        value = "≈ " + value
+    if c.note:
+        extra.append(c.note)
+    if c.best_sample is not None and c.best_sample != c.value:
+        extra.append(f"best sample before local optimisation: {num(c.best_sample)}")
+    return {
+        "name": name, "symbol": symbol, "meaning": meaning, "value": value,
+        "method": c.method or "—", "evidence": ev, "samples": num(c.samples),
+        "starts": num(c.optimizer_starts), "seed": num(c.seed),
+        "witness": witness_text(c.witness), "note": "; ".join(extra),
     }
-    for name, c in _section(cert, "constants").items():
-        if not isinstance(c, Mapping):
-            continue
-        symbol, meaning = labels.get(name, (name, ""))
-        ev = evidence(c.get("method"), c.get("estimate"), True)
-        value = num(c.get("value"))
-        extra = []
-        bracket = c.get("bound")
-        if isinstance(bracket, Mapping):
-            lo, hi = bracket.get("lower"), bracket.get("upper")
-            if isinstance(lo, int | float) and isinstance(hi, int | float):
-                ev = "proven"
-                gap = bracket.get("gap")
-                gap_text = (f", gap {100 * gap:.2g} %" if isinstance(gap, int | float)
-                            and not isinstance(gap, bool) and bracket.get("boxes") else "")
-                extra.append(f"proven bracket [{num(lo)}, {num(hi)}]"
-                             + (f" by {bracket.get('method')}" if bracket.get("boxes") else "")
-                             + (f", {num(bracket.get('boxes'))} boxes" if bracket.get("boxes")
-                                else "") + gap_text)
-            else:
-                extra.append("not proven: " + str(bracket.get("note") or "no finite bound"))
-        if ev == "estimate":
-            value = "≈ " + value
-        if c.get("note"):
-            extra.append(str(c["note"]))
-        if name == "rho_k":
-            if c.get("paper_47") is not None:
-                extra.append(f"paper's (47): {num(c.get('paper_47'))}; tight: "
-                             f"{num(c.get('tight'))}; used: {c.get('form', '?')}")
-        if c.get("best_sample") is not None and c.get("best_sample") != c.get("value"):
-            extra.append(f"best sample before local optimisation: {num(c.get('best_sample'))}")
-        rows.append({
-            "name": name, "symbol": symbol, "meaning": meaning, "value": value,
-            "method": str(c.get("method") or "—"), "evidence": ev,
-            "samples": num(c.get("samples")),
-            "starts": num(c.get("optimizer_starts")) if "optimizer_starts" in c else "—",
-            "seed": num(c.get("seed")) if "seed" in c else "—",
-            "witness": witness_text(c.get("witness")),
-            "note": "; ".join(extra),
-        })
+
+
+def _rho_k_row(c: RhoK) -> dict[str, Any]:
+    symbol, meaning = _CONSTANTS["rho_k"]
+    ev = evidence(c.method, c.estimate, True)
+    value = num(c.value)
+    if ev == "estimate":
+        value = "≈ " + value
+    note = (f"paper's (47): {num(c.paper_47)}; tight: {num(c.tight)}; used: {c.form}"
+            if c.paper_47 is not None else "")
+    return {
+        "name": "rho_k", "symbol": symbol, "meaning": meaning, "value": value,
+        "method": c.method or "—", "evidence": ev, "samples": num(c.samples),
+        "starts": "—", "seed": "—", "witness": witness_text(c.witness), "note": note,
+    }
+
+
+def _constant_rows(cert: Certificate) -> list[dict[str, Any]]:
+    const = cert.constants
+    rows = [_constant_row(name, getattr(const, name))
+            for name in ("alpha", "rho_E1", "rho_E1_known_D", "lambda_E2")]
+    if const.rho_k is not None:
+        rows.append(_rho_k_row(const.rho_k))
+    rows += [_constant_row(name, getattr(const, name)) for name in ("k_max", "beta_DinvK")]
     return rows
 
 
-def _parameter_rows(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
+def _parameter_rows(coverage: Coverage) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
-    params = _section(cert, "coverage").get("parameters")
-    if not isinstance(params, Mapping):
-        return rows
-    for name, p in params.items():
-        if not isinstance(p, Mapping):
-            continue
-        lo, hi, nominal = p.get("min"), p.get("max"), p.get("nominal")
-        outside = (isinstance(lo, int | float) and isinstance(hi, int | float)
-                   and isinstance(nominal, int | float) and not lo <= nominal <= hi)
-        if p.get("time_varying"):
-            variation = str(p.get("variation") or "time-varying (any signal in the range)")
-            rate = num(p.get("rate")) if p.get("rate") is not None else "not stated"
+    for name, p in coverage.parameters.items():
+        if p.time_varying:
+            variation = p.variation or "time-varying (any signal in the range)"
+            rate = num(p.rate) if p.rate is not None else "not stated"
         else:
             variation, rate = "constant (unknown)", "—"
         rows.append({
-            "name": str(name), "nominal": num(nominal), "min": num(lo), "max": num(hi),
-            "unit": str(p.get("unit") or ""), "variation": variation, "rate": rate,
-            "outside": outside,
+            "name": name, "nominal": num(p.nominal), "min": num(p.min), "max": num(p.max),
+            "variation": variation, "rate": rate,
+            "outside": not p.min <= p.nominal <= p.max,
         })
     return rows
 
 
-def _initial_rows(coverage: Mapping[str, Any]) -> list[Row]:
-    labels = {"q_error": "|q − q_d| ≤", "dq": "|q̇| ≤", "deflection": "|θ − q| ≤",
-              "dtheta": "|θ̇| ≤"}
-    init = coverage.get("initial_set")
-    rows: list[Row] = []
-    if isinstance(init, Mapping):
-        for key, value in init.items():
-            rows.append(Row(labels.get(key, str(key)), _vector(value, 6) if value is not None
-                            else "0 (at rest)", math=key in labels))
-    return rows
+def _initial_rows(coverage: Coverage) -> list[Row]:
+    init = coverage.initial_set
+    return [Row(label, _vector(value, 6) if value is not None else "0 (at rest)")
+            for label, value in (("|q − q_d| ≤", init.q_error), ("|q̇| ≤", init.dq),
+                                 ("|θ − q| ≤", init.deflection), ("|θ̇| ≤", init.dtheta))]
 
 
-def _controller_rows(cert: Mapping[str, Any]) -> list[Row]:
-    """Structure and gains: from ``controller`` when the pipeline records it, else from the
-    sections that carry parts of it."""
+def _gains(design: Design) -> list[tuple[str, str]]:
+    g = design.gains
+    return [(name, _vector(v, 6)) for name, v in
+            (("L11", g.L11), ("L21", g.L21), ("L12", g.L12), ("L22", g.L22))]
+
+
+def _controller_rows(cert: Certificate) -> list[Row]:
+    """Structure, gains, weighting and bounding functions of the controller as specified."""
     rows: list[Row] = []
-    ctl = cert.get("controller")
-    bounding = _section(cert, "bounding")
-    lyap = _section(cert, "lyapunov")
-    if isinstance(ctl, Mapping):
-        for key, value in ctl.items():
-            if isinstance(value, Mapping):
-                value = _assignments(value, 6) or "—"
-            elif isinstance(value, list):
-                value = _vector(value, 6)
-            else:
-                value = num(value)
-            rows.append(Row(str(key), str(value), math=False))
-        return rows
-    if bounding.get("structure"):
-        rows.append(Row("structure", str(bounding["structure"]),
+    bounding, lyap = cert.bounding, cert.lyapunov
+    if bounding is not None and bounding.structure:
+        rows.append(Row("structure", bounding.structure,
                         "robust-only: the paper's u1 (23) and u (36) as printed; "
                         "computed-torque+robust: nominal compensation plus robust terms"))
-    gains = lyap.get("gains")
-    if isinstance(gains, Mapping):
-        for key, value in gains.items():
-            rows.append(Row(f"gain {key}", _vector(value, 6), "per joint"))
-    given = lyap.get("given")
-    if isinstance(given, Mapping):
+    if lyap is not None:
+        rows += [Row(f"gain {key}", value, "per joint") for key, value in _gains(lyap)]
         rows.append(Row("weighting given as",
-                        ", ".join(f"subsystem {k}: {v}" for k, v in given.items())))
-    for key in ("rho1", "rho2"):
-        b = bounding.get(key)
-        if isinstance(b, Mapping) and isinstance(b.get("rho"), Mapping):
-            rows.append(Row(f"bounding function {key}", str(b["rho"].get("text") or "—"),
-                            f"source: {b.get('source', '?')}"))
-    if lyap.get("eps_bar") is not None:
-        rows.append(Row("ε̄ (boundary layers, (56))", num(lyap.get("eps_bar"))))
+                        ", ".join(f"subsystem {k}: {v}" for k, v in lyap.given.items())))
+    if bounding is not None:
+        for b in (bounding.rho1, bounding.rho2):
+            rows.append(Row(f"bounding function {b.name}", b.rho.text or "—",
+                            f"source: {b.source}"))
+    if lyap is not None:
+        rows.append(Row("ε̄ (boundary layers, (56))", num(lyap.eps_bar)))
     return rows
 
 
@@ -391,183 +345,193 @@ def _controller_rows(cert: Mapping[str, Any]) -> list[Row]:
 TINY = 1e-6
 
 
-def _matrix(m: Any) -> list[list[dict[str, Any]]] | None:
-    if not isinstance(m, Sequence) or not m or not all(isinstance(r, Sequence) for r in m):
+def _matrix(m: Sequence[Sequence[float]]) -> list[list[dict[str, Any]]] | None:
+    if not m:
         return None
-    flat = [abs(v) for r in m for v in r if isinstance(v, int | float)]
+    flat = [abs(v) for r in m for v in r]
     scale = max(flat) if flat else 0.0
     out = []
     for r in m:
         row = []
         for v in r:
-            tiny = (isinstance(v, int | float) and v != 0 and scale > 0
-                    and abs(v) < TINY * scale)
+            tiny = v != 0 and scale > 0 and abs(v) < TINY * scale
             row.append({"text": "≈0" if tiny else num(v, 4), "tiny": tiny,
                         "faint": tiny or v == 0})
         out.append(row)
     return out
 
 
-def _design(name: str, data: Mapping[str, Any]) -> dict[str, Any]:
+#: The Lyapunov sections, in the order of the table: (field, title, what it is).
+_DESIGNS = (
+    ("lyapunov", "As specified", "the spec's gains and Q1, Q2 (or P1, P2)"),
+    ("synthesis", "Synthesised P1, P2", "SDP under the spec's gain budget, spec's gains"),
+    ("gain_search", "Searched gains", "gain search under the spec's pole budget, with its "
+                                      "own synthesis"),
+)
+
+
+def _design(data: Design) -> dict[str, Any]:
     """One Lyapunov/SDP result as display values (section lyapunov, synthesis, or the design of
     gain_search)."""
-    matrices = [(k, m) for k in ("P1", "P2", "Q1", "Q2")
-                if (m := _matrix(data.get(k))) is not None]
-    cond = _section(data, "condition_54")
-    joint = _section(data, "joint")
-    solver = _section(data, "solver")
-    recheck = _section(data, "recheck")
-    tau = num(data.get("tau1"))
-    if data.get("tau1_rule"):
-        tau += f" ({data['tau1_rule']})"
-    dt = data.get("d_target")
-    t_z = num(data.get("T_z"))
-    if data.get("T_z") is not None and dt is not None:
-        t_z += f" at d = {num(dt)}"
-        if data.get("d_target_rule"):
-            t_z += f" ({data['d_target_rule']})"
+    matrices = [(k, m) for k, mat in (("P1", data.P1), ("P2", data.P2), ("Q1", data.Q1),
+                                      ("Q2", data.Q2))
+                if (m := _matrix(mat)) is not None]
+    cond, joint, solver, recheck = data.condition_54, data.joint, data.solver, data.recheck
+    tau = num(data.tau1)
+    if data.tau1_rule:
+        tau += f" ({data.tau1_rule})"
+    t_z = num(data.T_z)
+    if data.T_z is not None and data.d_target is not None:
+        t_z += f" at d = {num(data.d_target)}"
+        if data.d_target_rule:
+            t_z += f" ({data.d_target_rule})"
     return {
-        "holds54": cond.get("holds"),
         "values": {
-            "condition (54) holds": num(cond.get("holds")),
+            "condition (54) holds": num(cond.holds),
             "τ1": tau,
-            "ρ_k": num(data.get("rho_k")),
-            "λ_min(Q1), λ_min(Q2)": f"{num(cond.get('lam_min_Q1'))}, "
-                                    f"{num(cond.get('lam_min_Q2'))}",
-            "γ1": num(data.get("gamma1")),
-            "γ2": num(data.get("gamma2")),
-            "γ3": num(data.get("gamma3")),
-            "ε̄": num(data.get("eps_bar")),
-            "R_z": num(data.get("R_z")),
-            "d̄_z (ultimate bound)": num(data.get("d_z")),
-            "r0 = max ‖z(0)‖": num(data.get("r0")),
-            "d(r0): bound for all t": num(data.get("d_uniform")),
+            "ρ_k": num(data.rho_k),
+            "λ_min(Q1), λ_min(Q2)": f"{num(cond.lam_min_Q1)}, {num(cond.lam_min_Q2)}",
+            "γ1": num(data.gamma1),
+            "γ2": num(data.gamma2),
+            "γ3": num(data.gamma3),
+            "ε̄": num(data.eps_bar),
+            "R_z": num(data.R_z),
+            "d̄_z (ultimate bound)": num(data.d_z),
+            "r0 = max ‖z(0)‖": num(data.r0),
+            "d(r0): bound for all t": num(data.d_uniform),
             "T_z": t_z,
-            "T_z, comparison lemma": num(data.get("T_z_comparison")),
-            "joint certificate: holds, κ, d̄_z": (
-                f"{num(joint.get('holds'))}, {num(joint.get('kappa'))}, "
-                f"{num(joint.get('d_z'))}" if joint else "—"),
-            "solver status (see Reproducibility)": (
-                f"{solver.get('status', '?')}, "
-                f"{'verified' if solver.get('verified') else 'NOT verified'}"
-                if solver else "—"),
-            "independent re-check": (("passed" if recheck.get("passed") else "FAILED: "
-                                      + "; ".join(str(p) for p in recheck.get("problems")
-                                                  or []))
-                                     if recheck else "—"),
+            "T_z, comparison lemma": num(data.T_z_comparison),
+            "joint certificate: holds, κ, d̄_z":
+                f"{num(joint.holds)}, {num(joint.kappa)}, {num(joint.d_z)}",
+            "solver status (see Reproducibility)":
+                f"{solver.status}, {'verified' if solver.verified else 'NOT verified'}",
+            "independent re-check": ("passed" if recheck.passed else
+                                     "FAILED: " + "; ".join(recheck.problems)),
         },
-        "explanation": str(cond.get("explanation") or ""),
+        "explanation": cond.explanation,
         "matrices": matrices,
         "tiny_entries": any(c["tiny"] for _, m in matrices for row in m for c in row),
-        "gains": [(k, _vector(v, 6)) for k, v in (data.get("gains") or {}).items()]
-                 if isinstance(data.get("gains"), Mapping) else [],
-        "notes": [str(n) for n in data.get("notes") or []],
-        "coupling": (str(data["coupling"].get("method"))
-                     if isinstance(data.get("coupling"), Mapping)
-                     and data["coupling"].get("method") else ""),
-        "failed": data.get("status") == "failed",
-        "message": str(data.get("message") or ""),
+        "gains": _gains(data),
+        "notes": list(data.notes),
+        "coupling": data.coupling.method,
+        "failed": False,
+        "message": "",
         "budget": "",
         "search": [],
         "search_note": "",
     }
 
 
-def _designs(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
+def _not_run(section: NotRun) -> dict[str, Any]:
+    """A design stage that did not run or failed: its column is empty, its text says why."""
+    return {"values": {}, "explanation": "", "matrices": [], "tiny_entries": False,
+            "gains": [], "notes": [], "coupling": "", "failed": True,
+            "message": section.message, "budget": "", "search": [], "search_note": ""}
+
+
+def _search_rows(sec: GainSearch) -> list[Row]:
+    return [
+        Row("improvement of d̄_z over the synthesis", num(sec.improvement)),
+        Row("objective", sec.objective or "—"),
+        Row("evaluations, starts, seed",
+            f"{num(sec.evaluations)}, {num(sec.starts)}, {num(sec.seed)}"),
+        Row("stopped by", sec.stopped_by or "—"),
+    ]
+
+
+def _designs(cert: Certificate) -> list[dict[str, Any]]:
+    from ..results import GainSearch, NotRun, SynthesisedDesign
+
     out = []
     for key, title, what in _DESIGNS:
-        sec = cert.get(key)
-        if not isinstance(sec, Mapping):
+        sec = getattr(cert, key)
+        if sec is None:
             continue
-        data = _section(sec, "design") if key == "gain_search" and _section(sec, "design") \
-            else sec
-        d = _design(key, data)
+        if isinstance(sec, NotRun):
+            d = _not_run(sec)
+        elif isinstance(sec, GainSearch):
+            d = _design(sec.design)
+            d["search"] = _search_rows(sec)
+            d["search_note"] = sec.note
+        else:
+            d = _design(sec)
+            if isinstance(sec, SynthesisedDesign):
+                b = sec.budget
+                d["budget"] = (f"λ_max(P1) ≤ {num(b.lam_max_P1)}, λ_max(P2) ≤ "
+                               f"{num(b.lam_max_P2)} ({b.source})")
         d.update({"key": key, "title": title, "what": what})
-        if key == "gain_search":
-            d["search"] = [
-                Row("improvement of d̄_z over the synthesis", num(sec.get("improvement"))),
-                Row("objective", str(sec.get("objective") or "—")),
-                Row("evaluations, starts, seed",
-                    f"{num(sec.get('evaluations'))}, {num(sec.get('starts'))}, "
-                    f"{num(sec.get('seed'))}"),
-                Row("stopped by", str(sec.get("stopped_by") or "—")),
-            ]
-            d["search_note"] = str(sec.get("note") or "")
-            if sec.get("status") == "failed":
-                d["failed"], d["message"] = True, str(sec.get("message") or "")
-        if key == "synthesis" and isinstance(sec.get("budget"), Mapping):
-            b = sec["budget"]
-            d["budget"] = (f"λ_max(P1) ≤ {num(b.get('lam_max_P1'))}, λ_max(P2) ≤ "
-                           f"{num(b.get('lam_max_P2'))} ({b.get('source', '?')})")
         out.append(d)
     return out
 
 
-def _soundness_rows(sound: Any) -> list[Row]:
+def _soundness_rows(sound: Soundness | None) -> list[Row]:
     """Whether ρ itself is finite and >= 0 on the operating set (docs/limits.md)."""
-    if not isinstance(sound, Mapping):
+    if sound is None:
         return []
-    status = str(sound.get("status", "?"))
-    ev = "exact" if status == "proven" else ""
-    text = {"proven": f"proven: ρ in [{num(sound.get('lower'))}, {num(sound.get('upper'))}] "
-                      f"({num(sound.get('boxes'))} interval boxes)",
+    ev = "exact" if sound.status == "proven" else ""
+    text = {"proven": f"proven: ρ in [{num(sound.lower)}, {num(sound.upper)}] "
+                      f"({num(sound.boxes)} interval boxes)",
             "refuted": "REFUTED: see the witness", "undecided": "UNDECIDED: not proven"
-            }.get(status, status)
-    return [Row("ρ finite and ≥ 0 on the operating set", text,
-                str(sound.get("message") or ""), ev)]
+            }.get(sound.status, sound.status)
+    return [Row("ρ finite and ≥ 0 on the operating set", text, sound.message, ev)]
 
 
-def _bounding(cert: Mapping[str, Any]) -> list[dict[str, Any]]:
+def _bounding(cert: Certificate) -> list[dict[str, Any]]:
+    if cert.bounding is None:
+        return []
     out = []
-    for key, sec in _section(cert, "bounding").items():
-        if not isinstance(sec, Mapping):
-            continue
-        rho = _section(sec, "rho")
-        ev = evidence(sec.get("method"), sec.get("estimate"), True)
-        ratio = num(sec.get("ratio"))
-        if ev == "estimate" and sec.get("ratio") is not None:
+    for sec in (cert.bounding.rho1, cert.bounding.rho2):
+        ev = evidence(sec.method, sec.estimate, True)
+        ratio = num(sec.ratio)
+        if ev == "estimate" and sec.ratio is not None:
             ratio = "≈ " + ratio
         out.append({
-            "name": str(sec.get("name") or key),
-            "holds": bool(sec.get("holds")),
+            "name": sec.name,
+            "holds": sec.holds,
             "rows": [
-                Row("bounding function", str(rho.get("text") or "—"),
-                    f"source: {sec.get('source', '?')}; subsystem {rho.get('subsystem', '?')}"),
-                Row("division factor (1 − √n ρ_E1 or 1 + λ_E2)", num(sec.get("factor"))),
-                *_soundness_rows(sec.get("soundness")),
+                Row("bounding function", sec.rho.text or "—",
+                    f"source: {sec.source}; subsystem {sec.rho.subsystem}"),
+                Row("division factor (1 − √n ρ_E1 or 1 + λ_E2)", num(sec.factor)),
+                *_soundness_rows(sec.soundness),
                 Row("max ‖w‖ / (factor · |ρ|), must be ≤ 1", ratio),
-                Row("region", str(sec.get("region") or "—")),
-                Row("method, samples, seed", f"{sec.get('method', '?')}, "
-                    f"{num(sec.get('samples'))}, {num(sec.get('seed'))}", "", ev),
-                Row("witness (largest ratio found)", witness_text(sec.get("witness"))),
+                Row("region", sec.region or "—"),
+                Row("method, samples, seed", f"{sec.method}, "
+                    f"{num(sec.samples)}, {num(sec.seed)}", "", ev),
+                Row("witness (largest ratio found)", witness_text(sec.witness)),
             ],
-            "message": str(sec.get("message") or ""),
+            "message": sec.message,
         })
     return out
 
 
-def _signal_text(sig: Any) -> str:
-    """One parameter signal of a scenario (search.py's description) as text."""
-    if not isinstance(sig, Mapping) or len(sig) != 1:
-        return num(sig) if not isinstance(sig, Mapping) else _assignments(sig)
-    kind, data = next(iter(sig.items()))
-    if kind == "constant":
-        return f"constant {num(data)}"
-    if kind == "piecewise" and isinstance(data, Mapping):
-        levels = " → ".join(num(v) for v in data.get("levels", []))
-        starts = ", ".join(num(v) for v in data.get("ramp_start", []))
-        return f"piecewise {levels} (ramps from t = {starts} s, at the rate bound)"
-    if isinstance(data, Mapping):
-        return f"{kind}: {_assignments(data)}"
-    return f"{kind}: {num(data) if not isinstance(data, Sequence) else _vector(data)}"
+def _signal_text(sig: Signal) -> str:
+    """One parameter signal of a scenario (search.py's description) as text: its parts (an
+    expression, ramps, sinusoids, a constant or offset), joined by '+'."""
+    parts = []
+    if sig.expression is not None:
+        parts.append(f"expression: {sig.expression}")
+    if sig.piecewise is not None:
+        levels = " → ".join(num(v) for v in sig.piecewise.levels)
+        starts = ", ".join(num(v) for v in sig.piecewise.ramp_start)
+        parts.append(f"piecewise {levels} (ramps from t = {starts} s, at the rate bound)")
+    if sig.sinusoids is not None:
+        s = sig.sinusoids
+        parts.append(f"sinusoids: centre = {num(s.centre, 4)}, amplitude = "
+                     f"{_vector(s.amplitude)}, omega = {_vector(s.omega)}, phase = "
+                     f"{_vector(s.phase)}")
+    if sig.constant is not None:
+        parts.append(f"constant {num(sig.constant)}")
+    if sig.offset is not None:
+        parts.append(f"offset {num(sig.offset)}")
+    return " + ".join(parts) or "—"
 
 
 def tree(value: Any, depth: int = 0) -> dict[str, Any]:
-    """A nested value as a display tree: {'kind': 'scalar'|'list'|'map', ...}.
+    """A JSON value (a section's ``model_dump(mode="json")``) as a display tree:
+    {'kind': 'scalar'|'list'|'map', ...}.
 
-    Long numeric lists are summarised (first values and the count), so that a section the
-    report does not know in advance (e.g. a new ``simulation`` field) is still shown whole in
-    structure, and readable.
+    Long numeric lists are summarised (first values and the count), so that a whole section is
+    shown in structure, and readable.
     """
     if isinstance(value, Mapping):
         return {"kind": "map", "items": [(str(k), tree(v, depth + 1)) for k, v in value.items()]}
@@ -583,136 +547,99 @@ def tree(value: Any, depth: int = 0) -> dict[str, Any]:
     return {"kind": "scalar", "text": num(value)}
 
 
-def _scenario_bound_lines(coverage: Mapping[str, Any]) -> list[str]:
+def _scenario_bound_lines(coverage: Coverage) -> list[str]:
     """What a clean sample shows, one line per sampled family (docs/limits.md)."""
-    bound = coverage.get("scenario_bound")
-    if not isinstance(bound, Mapping):
-        return []
+    bound = coverage.scenario_bound
     out = []
-    for key, what in (("constants", "the assumption constants"),
-                      ("bounding", "the bounding functions")):
-        part = bound.get(key)
-        if isinstance(part, Mapping):
-            out.append(f"{what}: a check that holds on its {num(part.get('samples'))} "
-                       f"samples leaves, with confidence 1 − {num(bound.get('beta'))}, a "
-                       f"violating set of probability at most {num(part.get('eps'))} under the "
-                       f"sampling distribution ({part.get('distribution', '')}): not a "
+    for part, what in ((bound.constants, "the assumption constants"),
+                       (bound.bounding, "the bounding functions")):
+        if part is not None:
+            out.append(f"{what}: a check that holds on its {num(part.samples)} "
+                       f"samples leaves, with confidence 1 − {num(bound.beta)}, a "
+                       f"violating set of probability at most {num(part.eps)} under the "
+                       f"sampling distribution ({part.distribution}): not a "
                        "worst-case bound")
     return out
 
 
-def _simulation(cert: Mapping[str, Any]) -> dict[str, Any] | None:
-    sim = cert.get("simulation")
-    if not isinstance(sim, Mapping):
+def _simulation(sim: Simulation | None) -> dict[str, Any] | None:
+    if sim is None:
         return None
-    worst = _section(sim, "worst")
-    rows = []
-    if sim.get("scenarios") is not None:
-        rows.append(Row("scenarios simulated", num(sim.get("scenarios"))))
-    if sim.get("horizon") is not None:
-        rows.append(Row("horizon [s] (scenarios integrated to its end)",
-                        f"{num(sim.get('horizon'))} ({num(sim.get('integrated'))})"))
-    steps = sim.get("steps")
-    if isinstance(steps, Mapping):
-        rows.append(Row("integrator steps (accepted, rejected; fewest–most per scenario)",
-                        f"{num(steps.get('accepted'))}, {num(steps.get('rejected'))}; "
-                        f"{num(steps.get('fewest_per_scenario'))}–"
-                        f"{num(steps.get('most_per_scenario'))}"))
-    methods = sim.get("methods")
-    if isinstance(methods, Mapping):
-        counts = {k: (v.get("count") if isinstance(v, Mapping) else v)
-                  for k, v in methods.items()}
-        rows.append(Row("scenarios by method", _assignments(counts, 6)))
-    elif isinstance(methods, Sequence) and not isinstance(methods, str):
-        rows.append(Row("methods", ", ".join(str(m) for m in methods)))
-    for key, label in (("ratio_to_d_z", "worst max ‖z(t)‖ after T_z / d̄_z (must be ≤ 1)"),
-                       ("max_z_after_T_z", "worst max ‖z(t)‖ after T_z"),
-                       ("t_entry", "latest entry time into the ball ‖z‖ ≤ d̄_z [s]")):
-        if key in worst:
-            rows.append(Row(label, num(worst.get(key))))
-    if worst.get("sigma") is not None:
-        sigma = worst["sigma"]
-        rows.append(Row("worst scenario σ(t)", "; ".join(
-            f"{k}: {_signal_text(v)}" for k, v in sigma.items())
-            if isinstance(sigma, Mapping) else str(sigma)))
-    x0 = worst.get("x0")
-    if isinstance(x0, Mapping):
-        rows.append(Row("worst scenario x0", ", ".join(
-            f"{k} = {_vector(v) if isinstance(v, Sequence) else num(v)}"
-            for k, v in x0.items())))
-    for key, label in (("observed_ultimate_bound", "observed ultimate bound (largest tail "
-                        "‖z‖; a sampled value, a lower estimate)"),
-                       ("conservatism_ratio", "conservatism: observed bound / d̄_z")):
-        if key in sim:
-            rows.append(Row(label, num(sim.get(key))))
-    statuses = sim.get("statuses")
-    if isinstance(statuses, Mapping):
-        rows.append(Row("integration statuses", _assignments(statuses)))
-    mons = _section(sim, "monitors").get("monitors")
-    if isinstance(mons, Mapping):
-        for name, m in mons.items():
-            if isinstance(m, Mapping):
-                state = "holds" if m.get("holds") else (
-                    f"FAILS ({num(m.get('violations'))} of {num(m.get('points'))} points)")
-                rows.append(Row(f"monitor {name}: {m.get('inequality', '')}",
-                                f"{state}; {m.get('note', '')}"))
-    base = sim.get("baseline")
-    if isinstance(base, Mapping):
-        for who in ("robust", "baseline"):
-            perf = base.get(who)
-            if isinstance(perf, Mapping):
-                rows.append(Row(f"§V comparison, {perf.get('label', who)}",
-                                f"steady-state error {num(perf.get('steady_state_error'))} rad, "
-                                f"settling time {num(perf.get('settling_time'))} s, peak torque "
-                                f"{num(perf.get('peak_torque'))}"))
-        if base.get("verdict"):
-            rows.append(Row("§V comparison: does the paper's claim reproduce?",
-                            str(base.get("verdict"))))
-        if isinstance(base.get("assumptions"), Sequence):
-            rows.append(Row("§V comparison: assumptions chosen here",
-                            "; ".join(str(a) for a in base["assumptions"])))
-    for var in sim.get("baseline_variants") or []:
-        if isinstance(var, Mapping) and var.get("verdict"):
-            rows.append(Row(f"§V comparison, variant {var.get('structure', '')} (not the "
-                            "design under test)", str(var.get("verdict"))))
-    uub = sim.get("uub")
-    if isinstance(uub, Mapping) and uub.get("reason"):
-        rows.append(Row("simulation-uub", str(uub.get("reason"))))
-    return {"rows": rows, "tree": tree(sim)}
+    worst, steps = sim.worst, sim.steps
+    rows = [
+        Row("scenarios simulated", num(sim.scenarios)),
+        Row("horizon [s] (scenarios integrated to its end)",
+            f"{num(sim.horizon)} ({num(sim.integrated)})"),
+        Row("integrator steps (accepted, rejected; fewest–most per scenario)",
+            f"{num(steps.accepted)}, {num(steps.rejected)}; "
+            f"{num(steps.fewest_per_scenario)}–{num(steps.most_per_scenario)}"),
+        Row("scenarios by method",
+            _assignments({k: m.count for k, m in sim.methods.items()}, 6)),
+        Row("worst max ‖z(t)‖ after T_z / d̄_z (must be ≤ 1)", num(worst.ratio_to_d_z)),
+        Row("worst max ‖z(t)‖ after T_z", num(worst.max_z_after_T_z)),
+        Row("latest entry time into the ball ‖z‖ ≤ d̄_z [s]", num(worst.t_entry)),
+        Row("worst scenario σ(t)", "; ".join(f"{k}: {_signal_text(v)}"
+                                               for k, v in worst.sigma.items())),
+        Row("worst scenario x0", ", ".join(f"{k} = {_vector(v)}" for k, v in (
+            ("q", worst.x0.q), ("dq", worst.x0.dq), ("theta", worst.x0.theta),
+            ("dtheta", worst.x0.dtheta)))),
+        Row("observed ultimate bound (largest tail ‖z‖; a sampled value, a lower estimate)",
+            num(sim.observed_ultimate_bound)),
+        Row("conservatism: observed bound / d̄_z", num(sim.conservatism_ratio)),
+        Row("integration statuses", _assignments(sim.statuses)),
+    ]
+    for name, m in sim.monitors.monitors.items():
+        state = "holds" if m.holds else f"FAILS ({num(m.violations)} of {num(m.points)} points)"
+        rows.append(Row(f"monitor {name}: {m.inequality}", f"{state}; {m.note}"))
+    base = sim.baseline
+    if base is not None:
+        for perf in (base.robust, base.baseline):
+            rows.append(Row(f"§V comparison, {perf.label}",
+                            f"steady-state error {num(perf.steady_state_error)} rad, "
+                            f"settling time {num(perf.settling_time)} s, peak torque "
+                            f"{num(perf.peak_torque)}"))
+        if base.verdict:
+            rows.append(Row("§V comparison: does the paper's claim reproduce?", base.verdict))
+        rows.append(Row("§V comparison: assumptions chosen here", "; ".join(base.assumptions)))
+    for var in sim.baseline_variants:
+        if var.verdict:
+            rows.append(Row(f"§V comparison, variant {var.structure} (not the design under "
+                            "test)", var.verdict))
+    if sim.uub.reason:
+        rows.append(Row("simulation-uub", sim.uub.reason))
+    return {"rows": rows, "tree": tree(sim.model_dump(mode="json"))}
 
 
-def _solver_rows(cert: Mapping[str, Any]) -> list[dict[str, str]]:
+def _solver_rows(cert: Certificate) -> list[dict[str, str]]:
+    from ..results import GainSearch, NotRun
+
     rows = []
     for key, title, _ in _DESIGNS:
-        sec = cert.get(key)
-        if not isinstance(sec, Mapping):
+        sec = getattr(cert, key)
+        if sec is None:
             continue
-        data = _section(sec, "design") if key == "gain_search" and _section(sec, "design") \
-            else sec
-        s: Mapping[str, Any] | None = _section(data, "solver") or None
-        r = _section(data, "recheck")
-        if s is None:
-            if sec.get("status") == "failed":
+        if isinstance(sec, NotRun):
+            if sec.status == "failed":
                 rows.append({"design": title, "solver": "—", "status": "failed",
                              "raw": "—", "verified": "—", "residual": "—", "recheck": "—",
                              "solves": "—"})
             continue
+        data = sec.design if isinstance(sec, GainSearch) else sec
+        s, r = data.solver, data.recheck
         rows.append({
-            "design": title, "solver": str(s.get("name") or "?"),
-            "status": str(s.get("status") or "?"), "raw": str(s.get("raw_status") or "—"),
-            "verified": num(s.get("verified")), "residual": num(s.get("residual"), 3),
-            "recheck": "passed" if r.get("passed") else ("failed" if r else "—"),
-            "solves": num(s.get("solves")),
+            "design": title, "solver": s.name or "?", "status": s.status or "?",
+            "raw": s.raw_status or "—", "verified": num(s.verified),
+            "residual": num(s.residual, 3), "recheck": "passed" if r.passed else "failed",
+            "solves": num(s.solves),
         })
     return rows
 
 
-def _decision(cert: Mapping[str, Any], checks: list[dict[str, Any]]) -> dict[str, Any]:
-    certified = cert.get("verdict") == "certified"
-    failing = [c["id"] for c in checks if not c["holds"]]
+def _decision(cert: Certificate, checks: list[dict[str, Any]]) -> dict[str, Any]:
+    failing = [c.id for c in cert.failing]
     estimates = [c["id"] for c in checks if c["evidence"] in ("estimate", "derived")]
     probabilistic = [c["id"] for c in checks if c["evidence"] == "probabilistic" and c["holds"]]
-    if certified:
+    if cert.certified:
         line = (f"All {len(checks)} checks hold. The controller as specified meets the "
                 "assumptions and conditions of the guarantee over the region covered below.")
     elif failing:
@@ -722,104 +649,96 @@ def _decision(cert: Mapping[str, Any], checks: list[dict[str, Any]]) -> dict[str
     else:
         line = ("The certificate is not certified although no check failed: see the reason. "
                 "Do not ship on the strength of this certificate.")
-    return {"certified": certified, "line": line, "failing": failing,
+    return {"certified": cert.certified, "line": line, "failing": failing,
             "estimates": estimates, "probabilistic": probabilistic}
 
 
-def _split_reason(text: str) -> tuple[str, str]:
-    """The reason as (headline, detail): split at the first ' - ' the pipeline writes
-    between the list of failing checks and the first failure's message."""
-    head, _, rest = text.partition(" - ")
-    return head, rest
+def _headline(cert: Certificate) -> tuple[str, str]:
+    """The verdict line as (headline, detail): the failing checks and the first failure's
+    message, or the reason whole when no check fails."""
+    failing = cert.failing
+    if failing:
+        return "fails: " + ", ".join(c.id for c in failing), failing[0].message
+    return cert.reason, ""
 
 
-def build_view(cert: Mapping[str, Any]) -> dict[str, Any]:
+def build_view(cert: Certificate) -> dict[str, Any]:
     """Everything the template shows, as display strings (no computation beyond formatting).
 
     Parameters
     ----------
     cert
-        A certificate.json document.
+        The certificate.
 
     Returns
     -------
     dict
         The template's context; see templates/certificate.html.j2 for its use.
     """
-    if not isinstance(cert, Mapping):
-        raise TypeError(f"expected the certificate as a mapping (the JSON document), got "
-                        f"{type(cert).__name__}")
-    spec = _section(cert, "spec")
-    coverage = _section(cert, "coverage")
-    prov = _section(cert, "provenance")
+    spec, coverage, prov, rn = cert.spec, cert.coverage, cert.provenance, cert.repair_nominal
     checks = _check_rows(cert)
     figures: list[RenderedFigure] = render_figures(cert)
-    reason = str(cert.get("reason") or "")
-    packages = _section(prov, "packages")
-    other = {k: v for k, v in cert.items() if k not in KNOWN_KEYS}
-    repair_nominal = _section(cert, "repair_nominal")
+    head, rest = _headline(cert)
+    designs = _designs(cert)
+    verdict_word = "CERTIFIED" if cert.certified else "NOT CERTIFIED"
     return {
-        "schema": str(cert.get("schema") or "—"),
-        "spec_name": str(spec.get("name") or "unnamed spec"),
-        "spec_path": str(spec.get("path") or "—"),
-        "spec_sha256": str(spec.get("sha256") or "—"),
-        "robot_name": str(spec.get("robot") or _section(cert, "robot").get("name") or ""),
-        "description": str(spec.get("description") or ""),
-        "verdict": str(cert.get("verdict") or "unknown"),
-        "verdict_word": ("CERTIFIED" if cert.get("verdict") == "certified"
-                         else "NOT CERTIFIED"),
-        "verdict_evidence": (str(cert.get("evidence_detail") or "")
-                             if cert.get("verdict") == "certified" else ""),
-        "reason": reason,
-        "reason_head": _split_reason(reason)[0],
-        "reason_rest": _split_reason(reason)[1],
-        "quick": bool(cert.get("quick")),
+        "schema": cert.schema_,
+        "spec_name": spec.name or "unnamed spec",
+        "spec_path": spec.path or "—",
+        "spec_sha256": spec.sha256,
+        "verdict": cert.verdict,
+        "verdict_word": verdict_word,
+        "verdict_evidence": cert.evidence_detail if cert.certified else "",
+        "reason": cert.reason,
+        "reason_head": head,
+        "reason_rest": rest,
+        "quick": cert.quick,
+        "simulation_skipped": cert.simulation_skipped,
         "decision": _decision(cert, checks),
         "checks": checks,
         "evidence_legend": EVIDENCE,
         "constants": _constant_rows(cert),
-        "d_known": _section(cert, "constants").get("d_known"),
-        "parameters": _parameter_rows(cert),
+        "d_known": cert.constants.d_known,
+        "parameters": _parameter_rows(coverage),
         "controller": _controller_rows(cert),
-        "configuration": [str(c) for c in coverage.get("configuration") or []],
-        "prismatic_note": str(coverage.get("prismatic_note") or ""),
+        "configuration": list(coverage.configuration),
+        "prismatic_note": coverage.prismatic_note or "",
         "initial_set": _initial_rows(coverage),
-        "operating_set": (_assignments(coverage.get("operating_set"), 6)
-                          if isinstance(coverage.get("operating_set"), Mapping) else ""),
-        "sampled_not_proven": [str(s) for s in coverage.get("sampled_not_proven") or []]
-        + _scenario_bound_lines(coverage),
-        "designs": _designs(cert),
+        "operating_set": f"z_radius = {num(coverage.operating_set.z_radius)}",
+        "sampled_not_proven": [*coverage.sampled_not_proven, *_scenario_bound_lines(coverage)],
+        "designs": designs,
+        "design_labels": next((list(d["values"]) for d in designs if not d["failed"]), []),
         "bounding": _bounding(cert),
-        "simulation": _simulation(cert),
+        "simulation": _simulation(cert.simulation),
         "figures": figures,
-        "repairs": [str(r) for r in cert.get("repairs") or []],
+        "repairs": list(cert.repairs),
         "failing_checks": [c for c in checks if not c["holds"]],
         "repair_nominal": {
-            "values": _assignments(repair_nominal.get("nominal"), 6),
-            "rho_E1": num(repair_nominal.get("rho_E1")),
-            "limit": num(repair_nominal.get("limit")),
-            "holds": repair_nominal.get("holds"),
-            "rule": str(repair_nominal.get("rule") or ""),
-        } if repair_nominal else None,
+            "values": _assignments(rn.nominal, 6),
+            "rho_E1": num(rn.rho_E1),
+            "limit": num(rn.limit),
+            "holds": rn.holds,
+            "rule": rn.rule,
+        } if rn is not None else None,
         "provenance": [
-            Row("spec file", str(spec.get("path") or "—")),
-            Row("spec sha256", str(spec.get("sha256") or "—")),
-            Row("command line", str(prov.get("command") or "—")),
-            Row("seed", num(prov.get("seed"))),
-            Row("quick run", num(bool(cert.get("quick")))),
-            Row("fjm-verify", str(prov.get("version") or "—")),
-            Row("certificate schema", str(cert.get("schema") or "—")),
-            Row("python", str(prov.get("python") or "—")),
-            Row("platform", str(prov.get("platform") or "—")),
-            Row("date (UTC)", str(prov.get("timestamp") or "—")),
+            Row("spec file", spec.path or "—"),
+            Row("spec sha256", spec.sha256),
+            Row("command line", prov.command or "—"),
+            Row("seed", num(prov.seed)),
+            Row("quick run", num(cert.quick)),
+            Row("simulation run", "no (--no-simulate)" if cert.simulation_skipped else "yes"),
+            Row("fjm-verify", prov.version or "—"),
+            Row("certificate schema", cert.schema_),
+            Row("python", prov.python or "—"),
+            Row("platform", prov.platform or "—"),
+            Row("date (UTC)", prov.timestamp or "—"),
         ],
-        "packages": [(str(k), str(v) if v is not None else "not installed")
-                     for k, v in packages.items()],
+        "packages": [(k, v if v is not None else "not installed")
+                     for k, v in prov.packages.items()],
         "solvers": _solver_rows(cert),
-        "timestamp": str(prov.get("timestamp") or ""),
-        "version": str(prov.get("version") or ""),
+        "timestamp": prov.timestamp,
+        "version": prov.version,
         "glossary": GLOSSARY,
-        "other": [(k, tree(v)) for k, v in other.items()],
     }
 
 
@@ -851,13 +770,13 @@ def symbols(text: str) -> Any:
     return Markup(_SUB.sub(lambda m: f"{m.group(1)}<sub>{m.group(2)}</sub>", escaped))
 
 
-def render_html(cert: Mapping[str, Any]) -> str:
+def render_html(cert: Certificate) -> str:
     """The certificate as one self-contained HTML document.
 
     Parameters
     ----------
     cert
-        A certificate.json document (the parsed JSON, not the dataclass).
+        The certificate.
 
     Returns
     -------
@@ -868,13 +787,19 @@ def render_html(cert: Mapping[str, Any]) -> str:
     return str(_environment().get_template("certificate.html.j2").render(**view))
 
 
-def write_html(cert: Mapping[str, Any], path: Path, html: str | None = None) -> Path:
+def render(cert: Certificate, context: ReportContext) -> str:
+    """The reporter interface (:mod:`fjm_verify.report`): :func:`render_html` (the context
+    carries nothing the HTML needs)."""
+    return render_html(cert)
+
+
+def write_html(cert: Certificate, path: Path, html: str | None = None) -> Path:
     """Write certificate.html atomically.
 
     Parameters
     ----------
     cert
-        A certificate.json document.
+        The certificate.
     path
         The file to write (its folder is created).
     html

@@ -12,12 +12,16 @@ from __future__ import annotations
 
 import logging
 import re
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .html import _write, render_html
+
+if TYPE_CHECKING:
+    from ..results import Certificate
+    from . import ReportContext
 
 
 def _refuse(url: str, *args: Any, **kwargs: Any) -> Any:
@@ -87,14 +91,14 @@ def layout(html: str) -> Any:
                                media_type="print").render()
 
 
-def render_pdf(cert: Mapping[str, Any], html: str | None = None,
+def render_pdf(cert: Certificate, html: str | None = None,
                progress: Callable[[str], None] | None = None) -> bytes:
     """The certificate as a PDF document.
 
     Parameters
     ----------
     cert
-        A certificate.json document (the parsed JSON).
+        The certificate.
     html
         Its HTML, when already rendered by :func:`~fjm_verify.report.html.render_html`
         (saves drawing the figures twice); rendered from ``cert`` when None.
@@ -126,7 +130,7 @@ def render_pdf(cert: Mapping[str, Any], html: str | None = None,
     return data
 
 
-def write_pdf(cert: Mapping[str, Any], path: Path, html: str | None = None,
+def write_pdf(cert: Certificate, path: Path, html: str | None = None,
               progress: Callable[[str], None] | None = None) -> Path:
     """Write certificate.pdf atomically (see :func:`render_pdf`).
 
@@ -136,3 +140,9 @@ def write_pdf(cert: Mapping[str, Any], path: Path, html: str | None = None,
         When WeasyPrint is missing or the file cannot be written.
     """
     return _write(path, render_pdf(cert, html=html, progress=progress))
+
+
+def render(cert: Certificate, context: ReportContext) -> bytes:
+    """The reporter interface (:mod:`fjm_verify.report`): :func:`render_pdf` of
+    ``context.html`` when the HTML is already rendered, reporting to ``context.progress``."""
+    return render_pdf(cert, html=context.html, progress=context.progress)
