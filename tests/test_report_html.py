@@ -1,14 +1,13 @@
 """The HTML and PDF certificates (fjm_verify/report/html.py, pdf.py, figures.py).
 
-Fixtures are TEST FIXTURE certificates in tests/gold/ (tests/gold/README.md): a real
-certificate of specs/seed_2link.yaml with synthetic figure data, and a certified variant with
-every section and figure filled by synthetic curves.
+The inputs are real certificates in tests/gold/ (tests/gold/README.md): ``--quick`` runs of
+specs/single_link_ct.yaml (certified) and specs/seed_2link.yaml (not certified), read as
+:class:`~fjm_verify.results.Certificate`; a test that needs a variant makes one with
+``model_copy(update=...)``.
 """
 
 from __future__ import annotations
 
-import copy
-import json
 import os
 import re
 import shutil
@@ -19,8 +18,10 @@ from typing import Any
 
 import pytest
 
+from fjm_verify.report import ReportContext
 from fjm_verify.report import figures as figs
 from fjm_verify.report.html import build_view, evidence, num, render_html, write_html
+from fjm_verify.results import Certificate
 
 GOLD = Path(__file__).parent / "gold"
 REGEN = os.environ.get("FJM_REGEN_GOLD") == "1"
@@ -29,28 +30,47 @@ VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "met
         "track", "wbr"}
 
 
-def _load(name: str) -> dict[str, Any]:
-    return json.loads((GOLD / name).read_text(encoding="utf-8"))
+def _load(name: str) -> Certificate:
+    return Certificate.model_validate_json((GOLD / name).read_text(encoding="utf-8"))
 
 
 @pytest.fixture(scope="module")
-def certified() -> dict[str, Any]:
-    return _load("fixture_certified.json")
+def certified() -> Certificate:
+    return _load("certified.json")
 
 
 @pytest.fixture(scope="module")
-def not_certified() -> dict[str, Any]:
-    return _load("fixture_not_certified.json")
+def not_certified() -> Certificate:
+    return _load("not_certified.json")
 
 
 @pytest.fixture(scope="module")
-def html_certified(certified: dict[str, Any]) -> str:
+def html_certified(certified: Certificate) -> str:
     return render_html(certified)
 
 
 @pytest.fixture(scope="module")
-def html_not_certified(not_certified: dict[str, Any]) -> str:
+def html_not_certified(not_certified: Certificate) -> str:
     return render_html(not_certified)
+
+
+def _with_check(cert: Certificate, index: int, **update: Any) -> Certificate:
+    """``cert`` with ``checks[index]`` updated."""
+    checks = list(cert.checks)
+    checks[index] = checks[index].model_copy(update=update)
+    return cert.model_copy(update={"checks": checks})
+
+
+def _figures(cert: Certificate, **update: Any) -> Certificate:
+    """``cert`` with its figures updated (``None`` removes one; drawing fewer is faster)."""
+    assert cert.figures is not None
+    return cert.model_copy(update={"figures": cert.figures.model_copy(update=update)})
+
+
+def _only(cert: Certificate, *fields: str) -> Certificate:
+    """``cert`` with only the figures ``fields`` (lambda_min_D is required, it stays)."""
+    return _figures(cert, **{k: None for k in ("worst_z", "V", "violation", "comparison")
+                             if k not in fields})
 
 
 class Document(HTMLParser):
@@ -121,41 +141,131 @@ def _words(text: str) -> str:
     return " ".join(text.split())
 
 
+# ---- the gold inputs are the certificates the pipeline writes ----------------------------------
+
+def _key_paths(raw: Any, model: Any, prefix: str = "") -> tuple[set[str], set[str]]:
+    """(paths of the keys of the JSON ``raw``, paths whose value is null), walking the
+    validated ``model`` alongside to tell a model's fields (kept) from a mapping's data keys
+    (parameter names, monitor names: written '*'). Below a Sparse part (whose keys say which
+    alternative it is) only the part itself is recorded; an empty list counts as null, and the
+    entries of a list of numbers or strings are data, not keys."""
+    from pydantic import BaseModel
+
+    from fjm_verify.results import Sparse
+
+    paths: set[str] = set()
+    nulls: set[str] = set()
+    if isinstance(model, Sparse):
+        return paths, nulls
+    if isinstance(model, BaseModel):
+        names = {f.alias or name: name for name, f in type(model).model_fields.items()}
+        items = [(key, key, getattr(model, names[key])) for key in raw]
+    elif isinstance(model, dict):
+        items = [("*", key, model[key]) for key in raw]
+    elif isinstance(model, list):
+        items = [("[]", i, sub) for i, sub in enumerate(model)
+                 if isinstance(sub, BaseModel | dict | list)]
+    else:
+        return paths, nulls
+    for label, key, sub in items:
+        path = f"{prefix}.{label}"
+        paths.add(path)
+        if raw[key] is None or raw[key] == []:
+            nulls.add(path)
+            continue
+        p, n = _key_paths(raw[key], sub, path)
+        paths |= p
+        nulls |= n
+    return paths, nulls
+
+
+@pytest.fixture(scope="session")
+def pipeline_json() -> str:
+    """certificate.json as the pipeline writes it in this session (a small, fast run)."""
+    from fjm_verify import load_spec
+    from fjm_verify.pipeline import RunOptions, verify
+
+    spec = load_spec(Path(__file__).resolve().parent.parent / "specs" / "single_link_ct.yaml")
+    return verify(spec, RunOptions(quick=True, simulate=False)).to_json()
+
+
+@pytest.mark.parametrize("which", ["certified", "not_certified"])
+def test_gold_inputs_have_the_keys_the_pipeline_writes(which: str, pipeline_json: str) -> None:
+    """A gold input is a certificate of the current schema (strict: an unknown or renamed key
+    fails), and has every key a certificate of this pipeline has, and no other; parts that are
+    null on one side (a stage that did not run) are compared only where both have them."""
+    import json
+
+    text = (GOLD / f"{which}.json").read_text(encoding="utf-8")
+    gold = Certificate.model_validate_json(text)
+    fresh = Certificate.model_validate_json(pipeline_json)
+    gold_paths, gold_nulls = _key_paths(json.loads(text), gold)
+    fresh_paths, fresh_nulls = _key_paths(json.loads(pipeline_json), fresh)
+    nulls = gold_nulls | fresh_nulls
+
+    def explained(path: str) -> bool:  # under a part that is null on one side
+        return any(path.startswith(n + ".") for n in nulls)
+
+    assert sorted(p for p in gold_paths - fresh_paths if not explained(p)) == []
+    assert sorted(p for p in fresh_paths - gold_paths if not explained(p)) == []
+    assert len(gold_paths & fresh_paths) > 200
+
+
+def test_a_renamed_key_is_refused(certified: Certificate) -> None:
+    import json
+
+    from pydantic import ValidationError
+
+    data = json.loads(certified.to_json())
+    data["simulation"]["worst"]["ratio_to_dz"] = data["simulation"]["worst"].pop("ratio_to_d_z")
+    with pytest.raises(ValidationError, match="ratio_to_dz"):
+        Certificate.model_validate_json(json.dumps(data))
+
+
 # ---- structure and content --------------------------------------------------------------------
 
 @pytest.mark.parametrize("which", ["certified", "not_certified"])
 def test_html_parses_and_shows_verdict_and_every_check(which: str, request: Any) -> None:
-    cert = request.getfixturevalue(which)
+    cert: Certificate = request.getfixturevalue(which)
     doc = _parse(request.getfixturevalue(f"html_{which}"))
     assert doc.errors == []
     assert doc.stack == [], f"unclosed elements: {doc.stack}"
     banner = _words("".join(doc.text_by_id["verdict"]))
-    word = "CERTIFIED" if cert["verdict"] == "certified" else "NOT CERTIFIED"
-    assert banner.startswith(word)
-    assert _words(cert["reason"].split(" - ")[0]) in banner
-    for chk in cert["checks"]:
-        row = _words("".join(doc.text_by_id[f"check-{chk['id']}"]))
-        assert row.startswith(chk["id"])
-        assert ("holds" if chk["holds"] else "FAILS") in row
-        assert chk["equation"] in row
-        assert _words(chk["message"]) in row
-    assert len(cert["checks"]) >= 7
+    assert banner.startswith("CERTIFIED" if cert.certified else "NOT CERTIFIED")
+    if cert.failing:  # the failing checks, then the first failure's message
+        assert "fails: " + ", ".join(c.id for c in cert.failing) in banner
+        assert _words(cert.failing[0].message) in banner
+    else:
+        assert _words(cert.reason) in banner
+    for chk in cert.checks:
+        row = _words("".join(doc.text_by_id[f"check-{chk.id}"]))
+        assert row.startswith(chk.id)
+        assert ("holds" if chk.holds else "FAILS") in row
+        assert chk.equation in row
+        assert _words(chk.message) in row
+    assert len(cert.checks) >= 8
 
 
-def test_check_rows_show_value_limit_margin_and_witness(not_certified: dict[str, Any],
+def test_check_rows_show_value_limit_margin_and_witness(not_certified: Certificate,
                                                         html_not_certified: str) -> None:
     doc = _parse(html_not_certified)
     row = _words("".join(doc.text_by_id["check-assumption-2"]))
-    chk = not_certified["checks"][0]
-    assert chk["id"] == "assumption-2"
-    assert f"≈ {chk['value']:.6g}" in row  # an optimised estimate, marked as such
-    assert f"< {chk['limit']:.6g}" in row
-    assert f"{chk['margin']:.6g}".replace("-", "−") in row
-    assert "estimate" in row
-    wq = not_certified["constants"]["rho_E1"]["witness"]["q"]
-    assert f"q = ({wq[0]:.4g}, " in row
-    rigorous = _words("".join(doc.text_by_id["check-assumption-3"]))
-    assert "≈" not in rigorous and "exact" in rigorous
+    chk = not_certified.checks[0]
+    assert chk.id == "assumption-2" and chk.evidence == "proven"
+    assert chk.value is not None and chk.limit is not None and chk.margin is not None
+    assert f"{chk.value:.6g} < {chk.limit:.6g}" in row and "≈" not in row
+    assert f"{chk.margin:.6g}".replace("-", "−") in row
+    assert "proven" in row
+    wq = not_certified.constants.rho_E1.witness.q
+    assert wq is not None and f"Witness: q = ({num(wq[0], 4)}, " in row
+    # a sampled estimate is marked as one
+    estimate = not_certified.find("bounding-rho2")
+    assert estimate is not None and estimate.evidence == "estimate"
+    rho2 = _words("".join(doc.text_by_id["check-bounding-rho2"]))
+    assert f"≈ {estimate.value:.6g}" in rho2 and "estimate" in rho2
+    # a check that was not evaluated says so, with no number
+    not_run = _words("".join(doc.text_by_id["check-bounding-rho1"]))
+    assert "not run" in not_run and "—" in not_run
 
 
 def test_evidence_classes() -> None:
@@ -166,56 +276,69 @@ def test_evidence_classes() -> None:
     assert evidence("closed form + numpy re-check", None, rests_on_estimates=True) == "derived"
     assert evidence("closed form + numpy re-check", None, rests_on_estimates=False) == "exact"
     assert num(-0.0) == "0" and num(None) == "—" and num(float("inf")) == "∞"
+    assert num(float("-inf")) == "−∞" and num(float("nan")) == "—"
     assert num(-1.5) == "−1.5" and num(True) == "yes" and num(3) == "3"
 
 
-def test_not_certified_shows_failures_and_repairs(not_certified: dict[str, Any],
+def test_infinite_numbers_show_as_infinity(not_certified: Certificate,
+                                           html_not_certified: str) -> None:
+    """certificate.json writes them as the string 'Infinity'; the page shows ∞."""
+    sim = not_certified.simulation
+    assert sim is not None and sim.d_z == float("inf")
+    assert sim.baseline is not None and sim.baseline.robust.settling_time == float("inf")
+    section = _words("".join(_parse(html_not_certified).text_by_id["simulation"]))
+    assert "settling time ∞ s" in section
+    assert "Infinity" not in section.split("All simulation data")[0]
+
+
+def test_not_certified_shows_failures_and_repairs(not_certified: Certificate,
                                                   html_not_certified: str) -> None:
     doc = _parse(html_not_certified)
     section = _words("".join(doc.text_by_id["repairs"]))
-    failing = [c for c in not_certified["checks"] if not c["holds"]]
-    assert failing
-    for chk in failing:
-        assert chk["id"] in section
-    assert len(not_certified["repairs"]) >= 2
-    for r in not_certified["repairs"]:
+    assert not_certified.failing
+    for chk in not_certified.failing:
+        assert chk.id in section
+    assert len(not_certified.repairs) >= 2
+    for r in not_certified.repairs:
         assert _words(r) in section
-    nominal = not_certified["repair_nominal"]["nominal"]
-    for name, value in nominal.items():
+    assert not_certified.repair_nominal is not None
+    for name, value in not_certified.repair_nominal.nominal.items():
         assert f"{name} = {value:.6g}" in section
     assert "do not ship" in _words("".join(doc.text_by_id["verdict"]))
 
 
-def test_certified_has_no_repair_section_and_says_so(html_certified: str) -> None:
+def test_certified_has_no_repair_section_and_says_so(certified: Certificate,
+                                                     html_certified: str) -> None:
     doc = _parse(html_certified)
     assert "repairs" not in doc.ids
     banner = _words("".join(doc.text_by_id["verdict"]))
-    assert "All 8 checks hold" in banner
+    assert f"All {len(certified.checks)} checks hold" in banner
+    assert certified.evidence_detail and f"evidence: {certified.evidence_detail}" in banner
 
 
-def test_spec_lyapunov_bounding_and_reproducibility(not_certified: dict[str, Any],
+def test_spec_lyapunov_bounding_and_reproducibility(not_certified: Certificate,
                                                     html_not_certified: str) -> None:
     doc = _parse(html_not_certified)
     spec = _words("".join(doc.text_by_id["spec"]))
-    for name in not_certified["coverage"]["parameters"]:
+    for name in not_certified.coverage.parameters:
         assert name in spec
     assert "outside range" in spec  # the seed's biased nominal stiffness
     assert "1 + 0.2*sin(t)" in spec
-    for line in not_certified["coverage"]["configuration"]:
+    for line in not_certified.coverage.configuration:
         assert line in spec
     lyap = _words("".join(doc.text_by_id["lyapunov"]))
-    syn = not_certified["synthesis"]
-    for key in ("gamma1", "gamma3", "R_z", "d_z"):
-        assert f"{syn[key]:.6g}" in lyap
-    p1 = syn["P1"]
-    assert f"{p1[0][0]:.4g}" in lyap
+    syn = not_certified.synthesis
+    assert syn is not None and not hasattr(syn, "status")
+    for value in (syn.gamma1, syn.gamma3, syn.R_z, syn.d_z):
+        assert value is not None and f"{value:.6g}" in lyap
+    assert f"{syn.P1[0][0]:.4g}" in lyap
     bounding = _words("".join(doc.text_by_id["bounding"]))
-    assert not_certified["bounding"]["rho2"]["rho"]["text"] in bounding
+    assert not_certified.bounding is not None
+    assert not_certified.bounding.rho2.rho.text in bounding
     repro = _words("".join(doc.text_by_id["reproducibility"]))
-    prov = not_certified["provenance"]
-    for value in (not_certified["spec"]["sha256"], prov["command"], prov["timestamp"],
-                  prov["python"], *prov["packages"].values(),
-                  not_certified["synthesis"]["solver"]["name"]):
+    prov = not_certified.provenance
+    for value in (not_certified.spec.sha256, prov.command, prov.timestamp, prov.python,
+                  *[v for v in prov.packages.values() if v], syn.solver.name):
         assert value in repro
     assert "optimal" in repro
 
@@ -249,25 +372,24 @@ def test_ids_unique_and_every_reference_resolves(html_certified: str) -> None:
     assert refs - ids == set()
 
 
-def test_html_escapes_certificate_text(not_certified: dict[str, Any]) -> None:
-    cert = copy.deepcopy(not_certified)
-    cert["reason"] = "fails: x - <script>alert(1)</script>"
-    cert["checks"][0]["message"] = 'a <b onclick="x()">bold</b> & "quoted"'
-    cert["spec"]["name"] = "<i>name</i>"
-    cert.pop("figures")
+def test_html_escapes_certificate_text(not_certified: Certificate) -> None:
+    cert = _with_check(not_certified, 0, message='x <script>alert(1)</script> & <b onclick="x()">')
+    cert = cert.model_copy(update={"spec": cert.spec.model_copy(update={"name": "<i>name</i>"}),
+                                   "figures": None})
     html = render_html(cert)
     doc = _parse(html)
-    assert "script" not in {t for t, _ in doc.tags}
-    assert "b" not in {t for t, _ in doc.tags if t == "b"} or all(
-        "onclick" not in a for t, a in doc.tags)
+    assert not {"script", "b", "i"} & {t for t, _ in doc.tags}
     assert "&lt;script&gt;alert(1)&lt;/script&gt;" in html
-    assert "<i>name</i>" not in html
+    assert "<i>name</i>" not in html and "&lt;i&gt;name&lt;/i&gt;" in html
 
 
 def test_figure_labels_from_the_certificate_cannot_inject_markup(
-        certified: dict[str, Any]) -> None:
-    cert = _only(certified, "worst_z")
-    cert["figures"]["worst_z"]["cases"][0]["label"] = "--><script>alert(1)</script><!--"
+        certified: Certificate) -> None:
+    assert certified.figures is not None and certified.figures.worst_z is not None
+    worst = certified.figures.worst_z
+    cases = [worst.cases[0].model_copy(update={"label": "--><script>alert(1)</script><!--"}),
+             *worst.cases[1:]]
+    cert = _figures(_only(certified, "worst_z"), worst_z=worst.model_copy(update={"cases": cases}))
     html = render_html(cert)
     doc = _parse(html)
     assert "script" not in {t for t, _ in doc.tags}
@@ -275,92 +397,106 @@ def test_figure_labels_from_the_certificate_cannot_inject_markup(
     assert "figure-worst-z" in doc.ids
 
 
-def test_rendering_is_deterministic(not_certified: dict[str, Any],
-                                    html_not_certified: str) -> None:
-    assert render_html(copy.deepcopy(not_certified)) == html_not_certified
+def test_rendering_is_deterministic(not_certified: Certificate, html_not_certified: str) -> None:
+    assert render_html(not_certified.model_copy(deep=True)) == html_not_certified
 
 
-def test_a_bare_certificate_renders_with_notes() -> None:
-    cert = {"verdict": "not-certified", "reason": "fails: everything", "checks": []}
+def test_reporter_interface(not_certified: Certificate, html_not_certified: str) -> None:
+    from fjm_verify.report import render
+
+    assert render("html", not_certified, ReportContext()) == html_not_certified
+
+
+def test_stages_that_did_not_run_are_noted(not_certified: Certificate) -> None:
+    cert = not_certified.model_copy(update={
+        "checks": [], "bounding": None, "lyapunov": None, "synthesis": None,
+        "gain_search": None, "simulation": None, "figures": None})
     doc = _parse(render_html(cert))
     assert doc.errors == []
     text = _words("".join(doc.text))
     assert "NOT CERTIFIED" in text
     assert "This certificate contains no checks." in text
     assert "Not computed: the certificate has no Lyapunov result." in text
+    assert "Not computed: the certificate has no bounding-function verification." in text
     assert "Not computed: this certificate has no closed-loop simulation" in text
-    with pytest.raises(TypeError, match="mapping"):
-        render_html([1, 2])  # type: ignore[arg-type]
+    assert text.count("not computed: no data in the certificate") == 7
 
 
-def test_unknown_sections_are_shown_not_dropped(not_certified: dict[str, Any]) -> None:
-    cert = dict(not_certified, future_stage={"answer": 42.5, "series": list(range(20))})
+def test_a_design_stage_that_did_not_run_says_why(certified: Certificate) -> None:
+    from fjm_verify.results import NotRun
+
+    why = "not run: condition (54) fails for the design as specified"
+    cert = certified.model_copy(update={"synthesis": NotRun(status="not run", message=why)})
     doc = _parse(render_html(cert))
-    other = _words("".join(doc.text_by_id["other"]))
-    assert "future_stage" in other and "42.5" in other and "(20 values)" in other
+    design = _words("".join(doc.text_by_id["design-synthesis"]))
+    assert f"Not available: {why}" in design
+    lyap = _words("".join(doc.text_by_id["lyapunov"]))
+    assert certified.lyapunov is not None and f"{certified.lyapunov.gamma3:.6g}" in lyap
 
 
-def test_quick_run_is_never_silent(not_certified: dict[str, Any]) -> None:
-    cert = dict(not_certified, quick=True)
+def test_quick_and_skipped_simulation_are_never_silent(certified: Certificate,
+                                                      html_certified: str) -> None:
+    assert certified.quick and not certified.simulation_skipped
+    banner = _words("".join(_parse(html_certified).text_by_id["verdict"]))
+    assert "Not a release certificate" in banner and "Simulation not run" not in banner
+    cert = certified.model_copy(update={"quick": False, "simulation_skipped": True})
     doc = _parse(render_html(cert))
-    assert "Not a release certificate" in _words("".join(doc.text_by_id["verdict"]))
+    banner = _words("".join(doc.text_by_id["verdict"]))
+    assert "Not a release certificate" not in banner
+    assert "Simulation not run (--no-simulate)" in banner
+    assert "no (--no-simulate)" in _words("".join(doc.text_by_id["reproducibility"]))
 
 
 # ---- figures ----------------------------------------------------------------------------------
 
-def test_every_figure_with_data_is_drawn_the_rest_noted(certified: dict[str, Any],
-                                                        not_certified: dict[str, Any],
-                                                        html_certified: str,
+_ALL = {"comparison-link", "comparison-motor", "comparison-torque", "worst-z", "lyapunov-v",
+        "violation", "lambda-min-d", "reaching-time"}
+
+
+def test_every_figure_with_data_is_drawn_the_rest_noted(html_certified: str,
                                                         html_not_certified: str) -> None:
-    drawn = {"comparison-link", "comparison-motor", "comparison-torque", "worst-z",
-             "lyapunov-v", "violation", "lambda-min-d"}
     doc = _parse(html_certified)
-    ids = set(doc.ids)
-    assert {f"figure-{k}" for k in drawn} <= ids
-    assert "figure-reaching-time" not in ids  # T(d) = 0 everywhere for this design
-    assert html_certified.count('<figure class="plot"') == len(drawn)
-    doc = _parse(html_not_certified)
-    assert html_not_certified.count('<figure class="plot"') == 1
-    assert "figure-lambda-min-d" in doc.ids
-    notes = _words("".join(doc.text_by_id["figures"]))
-    assert notes.count("not computed") == 6
-    for f in doc.text_by_id:
-        assert not f.startswith("figure-worst")
-    # Captions say what to look at; axes carry units; legends name the joints.
-    cap = _words("".join(_parse(html_certified).text_by_id["figure-worst-z"]))
+    assert {f"figure-{k}" for k in _ALL} <= set(doc.ids)
+    assert html_certified.count('<figure class="plot"') == len(_ALL)
+    cap = _words("".join(doc.text_by_id["figure-worst-z"]))
     assert "breaks the certificate" in cap and "Data: figures.worst_z." in cap
+    # the seed's synthesised design reaches every ball at once: nothing to draw, and it says so
+    doc = _parse(html_not_certified)
+    assert html_not_certified.count('<figure class="plot"') == len(_ALL) - 1
+    assert "figure-reaching-time" not in doc.ids
+    notes = _words("".join(doc.text_by_id["figures"]))
+    assert "Figures not drawn" in notes and "the reaching time of the synthesised design is 0" \
+        in notes
 
 
-def _only(cert: dict[str, Any], *fields: str) -> dict[str, Any]:
-    """A copy of ``cert`` whose figures section keeps only ``fields`` (faster to draw)."""
-    out = copy.deepcopy(cert)
-    out["figures"] = {k: v for k, v in out["figures"].items() if k in fields}
-    return out
+def test_figures_without_data_are_noted(certified: Certificate) -> None:
+    out = {f.key: f for f in figs.render_figures(_only(certified))}
+    absent = {"comparison-link", "comparison-motor", "comparison-torque", "worst-z",
+              "lyapunov-v", "violation"}
+    assert {k for k, f in out.items() if f.svg is None} == absent
+    assert all((out[k].note or "").startswith("not computed") for k in absent)
 
 
-def test_figures_are_deterministic_and_carry_no_date(certified: dict[str, Any],
+def test_figures_are_deterministic_and_carry_no_date(certified: Certificate,
                                                      html_certified: str) -> None:
     first = figs.render_figures(certified)
     drawn = [f for f in first if f.svg is not None]
-    assert len(drawn) == 7
+    assert len(drawn) == len(_ALL)
     for f in drawn:  # the same bytes as in the document rendered before
-        assert f.svg in html_certified
-    for f in first:
-        if f.svg is None:
-            continue
+        assert f.svg is not None and f.svg in html_certified
         assert f.svg.startswith("<svg ") and "<?xml" not in f.svg
         assert "<metadata" not in f.svg and "dc:date" not in f.svg
         assert f'id="fig-{f.key}-' in f.svg
         assert re.search(r'aria-label="[^"]+"', f.svg)
 
 
-def test_figures_use_the_data(certified: dict[str, Any]) -> None:
+def test_figures_use_the_data(certified: Certificate) -> None:
     """Changing the data changes the drawing; the guarantee lines follow d_z."""
-    small = _only(certified, "worst_z", "lambda_min_D", "violation")
+    small = _only(certified, "worst_z", "violation")
+    assert small.figures is not None and small.figures.worst_z is not None
     base = {f.key: f.svg for f in figs.render_figures(small)}
-    cert = copy.deepcopy(small)
-    cert["figures"]["worst_z"]["d_z"] = 1000.0
-    cert["figures"]["lambda_min_D"]["alpha"] = 0.3
+    cert = _figures(small, worst_z=small.figures.worst_z.model_copy(update={"d_z": 1000.0}),
+                    lambda_min_D=small.figures.lambda_min_D.model_copy(update={"alpha": 0.3}))
     changed = {f.key: f.svg for f in figs.render_figures(cert)}
     assert base["worst-z"] is not None and base["lambda-min-d"] is not None
     assert changed["worst-z"] != base["worst-z"]
@@ -368,49 +504,72 @@ def test_figures_use_the_data(certified: dict[str, Any]) -> None:
     assert changed["violation"] == base["violation"]
 
 
-@pytest.mark.parametrize(("field", "mutate", "expected"), [
-    ("worst_z", lambda d: d["cases"][0].update(z_norm=[1.0, 2.0]),
-     "figures.worst_z.cases[0].z_norm: 2 values for 401 times"),
-    ("comparison", lambda d: d["robust"].pop("u"), "figures.comparison.robust.u is missing"),
-    ("violation", lambda d: d.update(values="abc"), "figures.violation.values"),
-    ("lambda_min_D", lambda d: [d.pop("q"), d.pop("samples", None)],
-     "figures.lambda_min_D: needs either q/min/max or samples"),
+def _inconsistent(cert: Certificate, field: str) -> Certificate:
+    """``cert`` with figure ``field`` made inconsistent (series of different lengths)."""
+    f = cert.figures
+    assert f is not None and f.worst_z is not None and f.comparison is not None \
+        and f.violation is not None
+    if field == "worst_z":
+        case = f.worst_z.cases[0].model_copy(update={"z_norm": [1.0, 2.0]})
+        part: Any = f.worst_z.model_copy(update={"cases": [case, *f.worst_z.cases[1:]]})
+    elif field == "comparison":
+        robust = f.comparison.robust.model_copy(update={"u": [[1.0, 2.0]]})
+        part = f.comparison.model_copy(update={"robust": robust})
+    elif field == "violation":
+        part = f.violation.model_copy(update={"methods": ["vertex"]})
+    else:
+        part = f.lambda_min_D.model_copy(update={"q": None, "samples": None})
+    return _figures(_only(cert, field), **{field: part})
+
+
+@pytest.mark.parametrize(("field", "expected"), [
+    ("worst_z", "figures.worst_z.cases[0]: 2 values for 101 times"),
+    ("comparison", "figures.comparison.robust.u: 2 values per joint for"),
+    ("violation", "figures.violation: 1 methods for"),
+    ("lambda_min_D", "figures.lambda_min_D: needs either q/min/max or samples"),
 ])
-def test_malformed_figure_data_gives_a_note(certified: dict[str, Any], field: str, mutate: Any,
-                                            expected: str) -> None:
-    cert = _only(certified, field)
-    mutate(cert["figures"][field])
-    notes = [f.note or "" for f in figs.render_figures(cert) if f.source == f"figures.{field}"]
+def test_inconsistent_figure_data_gives_a_note(certified: Certificate, field: str,
+                                               expected: str) -> None:
+    notes = [f.note or "" for f in figs.render_figures(_inconsistent(certified, field))
+             if f.source == f"figures.{field}"]
     bad = [n for n in notes if "malformed data" in n]
     assert bad and all(expected in n for n in bad)
     if field == "comparison":  # only the torque figure needs u; the other two still draw
         assert len(bad) == 1 and len(notes) == 3
 
 
-def test_lambda_min_d_histogram_and_diverged_scenarios(certified: dict[str, Any]) -> None:
+def test_lambda_min_d_histogram_and_diverged_scenarios(certified: Certificate) -> None:
+    from fjm_verify.results import LambdaMinD
+
     cert = _only(certified, "violation")
-    cert["figures"]["lambda_min_D"] = {"samples": [0.5 + 0.01 * k for k in range(100)],
-                                       "alpha": 0.5}
-    values = cert["figures"]["violation"]["values"]
-    values[:3] = [None, None, None]
+    assert cert.figures is not None and cert.figures.violation is not None
+    violation = cert.figures.violation
+    values = [None, None, None, *violation.values[3:]]
+    cert = _figures(cert, violation=violation.model_copy(update={"values": values}),
+                    lambda_min_D=LambdaMinD(samples=[0.5 + 0.01 * k for k in range(100)],
+                                            alpha=0.5))
     out = {f.key: f for f in figs.render_figures(cert)}
     assert out["lambda-min-d"].svg is not None
     assert out["violation"].svg is not None
-    # Every scenario is far below the limit 1 here: the axis says so instead of drawing it.
-    cert["figures"]["violation"]["limit"] = 0.003
-    on_axis = {f.key: f for f in figs.render_figures(cert)}["violation"].svg
-    assert on_axis is not None and on_axis != out["violation"].svg
+    # every scenario far below the limit: the axis says so instead of drawing it
+    assert cert.figures is not None and cert.figures.violation is not None
+    far = _figures(cert, violation=cert.figures.violation.model_copy(update={"limit": 1e6}))
+    off_axis = {f.key: f for f in figs.render_figures(far)}["violation"].svg
+    assert off_axis is not None and off_axis != out["violation"].svg
     view = build_view(cert)
-    assert [f.key for f in view["figures"] if f.svg] == ["violation", "lambda-min-d"]
+    assert [f.key for f in view["figures"] if f.svg] == ["violation", "lambda-min-d",
+                                                         "reaching-time"]
 
 
-def test_reaching_time_figure_drawn_when_non_trivial(not_certified: dict[str, Any]) -> None:
-    cert = copy.deepcopy(not_certified)
+def test_reaching_time_figure_drawn_when_non_trivial(not_certified: Certificate) -> None:
+    from fjm_verify.results import ReachingCurve
+
+    assert not_certified.lyapunov is not None
     d = [300.0 + 10.0 * k for k in range(20)]
-    cert["lyapunov"]["curve"] = {"r0": 500.0, "d": d, "T_58": [40.0 - k for k in range(20)],
-                                 "T_comparison": [20.0 - 0.5 * k for k in range(20)],
-                                 "T_joint": []}
-    cert["lyapunov"]["d_z"] = 294.0
+    curve = ReachingCurve(r0=500.0, d=d, T_58=[40.0 - k for k in range(20)],
+                          T_comparison=[20.0 - 0.5 * k for k in range(20)], T_joint=[])
+    cert = not_certified.model_copy(update={"lyapunov": not_certified.lyapunov.model_copy(
+        update={"curve": curve, "d_z": 294.0})})
     out = {f.key: f for f in figs.render_figures(cert)}
     assert out["reaching-time"].svg is not None and out["reaching-time"].note is None
 
@@ -422,14 +581,13 @@ _VERSION = re.compile(r"\b\d+\.\d+\.\d+(?:[.\-+]?[A-Za-z0-9]+)*\b")
 _SVG = re.compile(r'(<svg role="img" aria-label="[^"]*")[^>]*>.*?</svg>', re.S)
 
 
-def scrub(html: str, cert: dict[str, Any]) -> str:
+def scrub(html: str, cert: Certificate) -> str:
     """The HTML without what changes between runs and machines: timestamps, versions (tool,
     python, packages, solvers), the platform string, and the SVG drawings (their bytes follow
     matplotlib's version; the figures have tests of their own)."""
-    prov = cert.get("provenance") or {}
-    for value in (prov.get("platform"), prov.get("python")):
+    for value in (cert.provenance.platform, cert.provenance.python):
         if value:
-            html = html.replace(str(value), "<SCRUBBED>")
+            html = html.replace(value, "<SCRUBBED>")
     html = _TIMESTAMP.sub("<TIMESTAMP>", html)
     html = _VERSION.sub("<VERSION>", html)
     return _SVG.sub(lambda m: m.group(1) + ">[figure]</svg>", html)
@@ -454,21 +612,22 @@ def test_gold(which: str, request: Any) -> None:
                     + diff)
 
 
-def test_scrub_removes_what_varies(not_certified: dict[str, Any],
+def test_scrub_removes_what_varies(not_certified: Certificate,
                                    html_not_certified: str) -> None:
-    cert = copy.deepcopy(not_certified)
-    cert["provenance"].update(timestamp="2031-01-02T03:04:05+00:00", python="3.12.9",
-                              platform="Linux-9.9-other")
-    cert["provenance"]["packages"]["numpy"] = "9.8.7"
+    prov = not_certified.provenance
+    other = prov.model_copy(update={
+        "timestamp": "2031-01-02T03:04:05+00:00", "python": "3.12.9",
+        "platform": "Linux-9.9-other", "packages": {**prov.packages, "numpy": "9.8.7"}})
+    cert = not_certified.model_copy(update={"provenance": other})
     assert scrub(render_html(cert), cert) == scrub(html_not_certified, not_certified)
-    cert["checks"][0]["message"] = "a different finding"
+    cert = _with_check(cert, 0, message="a different finding")
     assert scrub(render_html(cert), cert) != scrub(html_not_certified, not_certified)
 
 
 # ---- files, PDF, browser ----------------------------------------------------------------------
 
 def test_write_html_is_atomic_and_reports_errors(tmp_path: Path,
-                                                 not_certified: dict[str, Any]) -> None:
+                                                 not_certified: Certificate) -> None:
     from fjm_verify.report.github import OutputError
 
     out = write_html(not_certified, tmp_path / "sub" / "certificate.html")
@@ -510,20 +669,20 @@ def _pdf_pages(path: Path) -> list[str]:
 
 
 def test_pdf_text_has_verdict_checks_and_page_furniture(pdf_certified: Path,
-                                                        certified: dict[str, Any]) -> None:
+                                                        certified: Certificate) -> None:
     pages = _pdf_pages(pdf_certified)
     assert len(pages) >= 4
     text = "\n".join(pages)
     assert "CERTIFIED" in pages[0]
-    for chk in certified["checks"]:
-        assert chk["id"] in text, chk["id"]
+    for chk in certified.checks:
+        assert chk.id in text, chk.id
     for k, page in enumerate(pages, start=1):
-        assert "fixture_certified" in page, f"page {k}: no spec name in the header"
+        assert certified.spec.name in page, f"page {k}: no spec name in the header"
         assert "CERTIFIED" in page, f"page {k}: no verdict in the header"
         assert f"page {k} of {len(pages)}" in page
 
 
-def test_pdf_not_certified_verdict(tmp_path: Path, not_certified: dict[str, Any],
+def test_pdf_not_certified_verdict(tmp_path: Path, not_certified: Certificate,
                                    html_not_certified: str) -> None:
     pytest.importorskip("weasyprint", reason="PDF output needs WeasyPrint")
     from fjm_verify.report.pdf import write_pdf
@@ -531,8 +690,8 @@ def test_pdf_not_certified_verdict(tmp_path: Path, not_certified: dict[str, Any]
     pages = _pdf_pages(write_pdf(not_certified, tmp_path / "c.pdf", html=html_not_certified))
     assert all("NOT CERTIFIED" in p for p in pages)
     text = "\n".join(pages)
-    for chk in not_certified["checks"]:
-        assert chk["id"] in text
+    for chk in not_certified.checks:
+        assert chk.id in text
 
 
 def test_pdf_never_splits_a_figure_or_a_check(paged_certified: Any) -> None:
@@ -558,7 +717,18 @@ def test_pdf_never_splits_a_figure_or_a_check(paged_certified: Any) -> None:
     assert split == []
 
 
-def test_pdf_refuses_external_resources(caplog: Any) -> None:
+def test_pdf_reporter_lays_out_the_given_html_and_says_so(not_certified: Certificate) -> None:
+    pytest.importorskip("weasyprint", reason="PDF output needs WeasyPrint")
+    from fjm_verify.report import render
+
+    said: list[str] = []
+    html = "<!DOCTYPE html><html><body><p>the given page</p></body></html>"
+    pdf = render("pdf", not_certified, ReportContext(html=html, progress=said.append))
+    assert isinstance(pdf, bytes) and pdf.startswith(b"%PDF")
+    assert said == ["report: paging the certificate to PDF (WeasyPrint)"]  # no HTML rendered
+
+
+def test_pdf_refuses_external_resources(caplog: Any, not_certified: Certificate) -> None:
     pytest.importorskip("weasyprint", reason="PDF output needs WeasyPrint")
     from fjm_verify.report.pdf import render_pdf
 
@@ -566,7 +736,7 @@ def test_pdf_refuses_external_resources(caplog: Any) -> None:
             '<svg width="10" height="10"><rect style="fill: #ff0000" width="5" height="5"/>'
             "</svg></body></html>")
     with caplog.at_level("WARNING", logger="weasyprint"):
-        assert render_pdf({}, html=html).startswith(b"%PDF")  # rendered, not fetched
+        assert render_pdf(not_certified, html=html).startswith(b"%PDF")  # not fetched
     messages = [r.getMessage() for r in caplog.records]
     assert any("refused to fetch 'http://127.0.0.1:9/x.png'" in m for m in messages)
     assert not any("unknown property" in m for m in messages)  # SVG styles: not noise
