@@ -1,7 +1,8 @@
 """Certificates for the gate and CI-output tests, derived from real ones.
 
-``tests/data/certificate_ct_quick.json`` (certified) and ``certificate_seed_quick.json`` (not
-certified) are certificates fjm-verify wrote (tests/data/README.md says how). A test starts
+``tests/gold/certified.json`` (certified) and ``tests/gold/not_certified.json`` (not
+certified) are certificates the pipeline wrote (tests/gold/README.md says how; the HTML gold
+tests render the same two). A test starts
 from one of them and changes, with ``model_copy(update=...)``, only the fields it is about,
 to round numbers, so that each relative change is easy to compute by hand. Imported as
 ``from certs import ...`` (pytest puts tests/ on the path: it is not a package).
@@ -20,10 +21,10 @@ from typing import Any
 from fjm_verify.gate import load_certificate
 from fjm_verify.results import Certificate, Check
 
-DATA = Path(__file__).resolve().parent / "data"
-CT_QUICK = DATA / "certificate_ct_quick.json"
+GOLD = Path(__file__).resolve().parent / "gold"
+CT_QUICK = GOLD / "certified.json"
 """``fjm-verify specs/single_link_ct.yaml --quick``: certified."""
-SEED_QUICK = DATA / "certificate_seed_quick.json"
+SEED_QUICK = GOLD / "not_certified.json"
 """``fjm-verify specs/seed_2link.yaml --quick``: not certified (six checks fail)."""
 
 
