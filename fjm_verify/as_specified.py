@@ -60,6 +60,12 @@ def specified_design(spec: RobotSpec, constants: Constants, samples: int, seed: 
     samples, seed
         The constants' sample count and seed, named in the coupling bound's method when
         max ||D^-1 K|| is not proven.
+
+    Returns
+    -------
+    SpecifiedDesign
+        The spec's gains, the solutions of (25) and (37) (from the spec's Q, or its P), the
+        boundary layers, rho_k and the coupling bound.
     """
     n = spec.n
     ctl = spec.doc.controller

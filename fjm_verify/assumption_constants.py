@@ -261,6 +261,13 @@ def search_extreme(
         the generator.
     box_names
         Restrict sigma to these parameters (others stay nominal); default all uncertain ones.
+
+    Returns
+    -------
+    ConstantEstimate
+        The extreme found (a lower estimate of a maximum, an upper estimate of a minimum) with
+        its witness (q, sigma); value ±inf and method 'undefined' when the objective is NaN
+        (D singular) at every sample.
     """
     sign = 1.0 if maximise else -1.0
     cfg = configuration_set(spec)
@@ -416,6 +423,12 @@ def compute_constants(
         ``verification.brackets``; 0 skips it.
     progress
         Called with a short line before each long step.
+
+    Returns
+    -------
+    Constants
+        alpha, rho_E1, rho_E1_known_D, lambda_E2, k_max and beta, each with its witness and,
+        where the proof ran, its proven bracket.
     """
     ver = spec.doc.verification
     samples = ver.samples.constants if samples is None else samples
@@ -524,6 +537,18 @@ def rho_k(constants: Constants, P1: NDArray[np.float64]) -> RhoK:
     ||P1 [0; I]|| max ||D^-1 K||; the smaller is used. Each takes the proven end of its
     constants where they are proven (the lower bound of alpha, the upper bound of
     max ||D^-1 K||), else their sampled estimates (then ``estimate`` is True).
+
+    Parameters
+    ----------
+    constants
+        The assumption constants (alpha, k_max, beta; proven ends where proven).
+    P1
+        Lyapunov matrix of (25), shape (2n, 2n).
+
+    Returns
+    -------
+    RhoK
+        Both bounds, the smaller as ``value``, rounded up for the norm's floating-point error.
     """
     n2 = P1.shape[0]
     n = n2 // 2
@@ -593,6 +618,26 @@ def suggest_nominal(spec: RobotSpec, model: RobotModel, constants: Constants, *,
     ranges, Nelder-Mead (scipy) minimises the largest ||E1|| over one fixed sample of (q, sigma)
     (common random numbers, so the search is deterministic); the result is re-checked on fresh
     samples and, with ``boxes`` > 0, by the proven bracket of fjm_verify.brackets.
+
+    Parameters
+    ----------
+    spec, model
+        The validated spec and its dynamics.
+    constants
+        The assumption constants (whether D is known, the limit of Assumption 2).
+    samples, seed
+        Sample count and seed of the re-check (the fixed search sample has at most 2000
+        points).
+    boxes
+        Box budget of the proven re-check (D uncertain only); 0 skips it.
+    gap
+        Relative gap the proven bracket aims for.
+
+    Returns
+    -------
+    NominalRepair
+        The nominal values that change, rho_E1 with them and whether it is under the limit
+        (by the proven upper end when the proof ran).
     """
     from scipy.optimize import minimize
 

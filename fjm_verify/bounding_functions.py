@@ -189,7 +189,22 @@ def _witness(sp: _Space, x: Array, n: int) -> dict[str, Any]:
 
 
 def w1_norm(ctrl: RobustController, z1: Array, params: Mapping[str, Array]) -> Array:
-    """||w1||: ||h1|| (robust-only) or ||h1 − (I + E1) h̄1|| (computed torque + robust)."""
+    """||w1||: ||h1|| (robust-only) or ||h1 − (I + E1) h̄1|| (computed torque + robust).
+
+    Parameters
+    ----------
+    ctrl
+        The controller (its nominal model, gains and structure).
+    z1
+        Error coordinates of subsystem 1, shape (B, 2n).
+    params
+        True parameter values by name, arrays of shape (B,).
+
+    Returns
+    -------
+    ndarray
+        ||w1|| per row, shape (B,) [rad or m].
+    """
     n = ctrl.n
     q = z1[:, :n] + ctrl.qd
     dq = z1[:, n:]
@@ -208,7 +223,24 @@ def w1_norm(ctrl: RobustController, z1: Array, params: Mapping[str, Array]) -> A
 
 def w2_norm(ctrl: RobustController, z: Array, params: Mapping[str, Array],
             rates: Mapping[str, Array]) -> Array:
-    """||w2||: ||h2|| or ||h2 − (I + E2) h̄2||, h2 with ü1 and dσ/dt (pitfall 2)."""
+    """||w2||: ||h2|| or ||h2 − (I + E2) h̄2||, h2 with ü1 and dσ/dt (pitfall 2).
+
+    Parameters
+    ----------
+    ctrl
+        The controller.
+    z
+        Error coordinates z = (z1, z2), shape (B, 4n).
+    params
+        True parameter values by name, arrays of shape (B,).
+    rates
+        dσ/dt of the time-varying parameters by name, arrays of shape (B,) [per s].
+
+    Returns
+    -------
+    ndarray
+        ||w2|| per row, shape (B,) [N m or N].
+    """
     n2 = 2 * ctrl.n
     z1, z2 = z[:, :n2], z[:, n2:]
     s = state_from_z(ctrl, z1, z2, params, rates)
@@ -235,7 +267,22 @@ POLE_ITERS = 200
 
 def dominance(w: Array, c: float, rho: Array) -> Array:
     """||w|| / (c |ρ|): the controller uses |ρ| (u1 (23) and u (36) are odd in ρ), so that
-    is what has to dominate; 0 where ||w|| = 0, +inf where ρ = 0 < ||w||."""
+    is what has to dominate; 0 where ||w|| = 0, +inf where ρ = 0 < ||w||.
+
+    Parameters
+    ----------
+    w
+        ||w|| per point, shape (B,).
+    c
+        The factor c1 (17) or c2 (32).
+    rho
+        The bounding function at the same points, shape (B,).
+
+    Returns
+    -------
+    ndarray
+        The ratio per point, shape (B,); the bound holds where it is <= 1.
+    """
     with np.errstate(divide="ignore", invalid="ignore"):
         r = np.asarray(w, dtype=float) / (c * np.abs(np.asarray(rho, dtype=float)))
     return np.where(np.asarray(w) == 0, 0.0, r)
@@ -285,6 +332,27 @@ def rho_soundness(name: str, rho: RhoFunction, sp: _Space, rng: np.random.Genera
     'undecided', and the check cannot hold: the certificate does not rest on a bounding
     function it could not show to be one. ρ = 0 is allowed (an exactly known model has
     nothing to dominate); where ||w|| > 0 there the dominance ratio is infinite and fails.
+
+    Parameters
+    ----------
+    name
+        'rho1' or 'rho2', for messages.
+    rho
+        The bounding function.
+    sp
+        The sampled space (operating ball of z, parameter box, rate box).
+    rng
+        Generator of the samples.
+    samples
+        Fresh samples of the counterexample hunt.
+    starts
+        Local searches started from the lowest and from the highest samples.
+
+    Returns
+    -------
+    RhoSoundness
+        'proven' (with proven lower and upper bounds), 'refuted' (with a witness) or
+        'undecided'; ``holds`` only when proven and below ``limits.MAX_RHO``.
     """
     d = sp.dim_z
     n = d // 2 if rho.subsystem == 1 else d // 4
@@ -481,7 +549,26 @@ def _check(name: str, rho: RhoFunction, source: str, factor: float, ratio: Ratio
 def not_run(cause: BoundCheck, name: str, rho: RhoFunction, factor: float, source: str
             ) -> BoundCheck:
     """The check of ``name``, not run because the bounding function of ``cause`` is not one
-    (u1 is built from rho1: where rho1 is undefined, so are u1, z2 and h2)."""
+    (u1 is built from rho1: where rho1 is undefined, so are u1, z2 and h2).
+
+    Parameters
+    ----------
+    cause
+        The failed check of the bounding function the other one depends on (rho1).
+    name
+        The check that is not run ('rho2').
+    rho
+        Its bounding function.
+    factor
+        Its factor (c2).
+    source
+        'auto' or 'spec'.
+
+    Returns
+    -------
+    BoundCheck
+        A failing check (ratio inf, no samples) whose message names the cause.
+    """
     return BoundCheck(name, rho.as_dict(), source,
                       factor, math.inf, False, {}, 0, cause.seed, "not run", cause.region,
                       f"{name} is not verified: {cause.name} is not a bounding function on the "
@@ -495,6 +582,25 @@ def bound_rho1(spec: RobotSpec, ctrl_factory: Callable[[RhoFunction], RobustCont
 
     ``ctrl_factory(rho1)`` builds the controller with that rho1 (only h1, which does not depend
     on rho1, is evaluated here).
+
+    Parameters
+    ----------
+    spec
+        The validated spec (operating radius, parameter box).
+    ctrl_factory
+        Builds the controller with a given rho1.
+    factor
+        c1 = 1 − √n ρ_E1 (17) (1 − ρ_E1 when D is known); <= 0 fails the check unrun.
+    samples, starts, seed
+        Samples of the fit and of each verification round, local ascents from the worst
+        samples, and the seed.
+    given
+        The spec's rho1; None: fit one ('auto').
+
+    Returns
+    -------
+    tuple
+        The rho1 used (fitted, and re-inflated when a round fails) and its check.
     """
     n = spec.n
     sp = _space(spec, 2 * n, with_rates=False)
@@ -522,7 +628,27 @@ def bound_rho2(spec: RobotSpec, ctrl: RobustController, factor: float, *, sample
                starts: int, seed: int, given: RhoFunction | None
                ) -> tuple[RhoFunction, BoundCheck]:
     """Fit (when ``given`` is None) and verify rho2 >= ||w2|| / c2 over the operating set,
-    with the rates of time-varying parameters in their rate box."""
+    with the rates of time-varying parameters in their rate box.
+
+    Parameters
+    ----------
+    spec
+        The validated spec (operating radius, parameter and rate boxes).
+    ctrl
+        The controller with the verified rho1.
+    factor
+        c2 = 1 + λ_E2 (32); <= 0 fails the check unrun.
+    samples, starts, seed
+        Samples of the fit and of each verification round, local ascents from the worst
+        samples, and the seed.
+    given
+        The spec's rho2; None: fit one ('auto').
+
+    Returns
+    -------
+    tuple
+        The rho2 used (fitted, and re-inflated when a round fails) and its check.
+    """
     n = spec.n
     sp = _space(spec, 4 * n, with_rates=True)
 

@@ -97,7 +97,18 @@ class RhoFunction:
 
     def enclose(self, lo: Array, hi: Array) -> tuple[Array, Array]:
         """An interval enclosure of ρ over boxes [lo, hi] (B, d) of z1 (d = 2n) or of
-        z = (z1, z2) (d = 4n), sound in floating point (:mod:`fjm_verify.interval`)."""
+        z = (z1, z2) (d = 4n), sound in floating point (:mod:`fjm_verify.interval`).
+
+        Parameters
+        ----------
+        lo, hi
+            Lower and upper corners of the boxes, shape (B, 2n) (z1) or (B, 4n) (z = (z1, z2)).
+
+        Returns
+        -------
+        tuple of ndarray
+            (lower, upper) bounds of ρ on each box, each of shape (B,).
+        """
         from . import interval
 
         n = self.n
@@ -145,7 +156,21 @@ class RhoFunction:
 
 
 def rho_from_spec(spec: RobotSpec, which: int) -> RhoFunction | None:
-    """The spec's rho1 (which=1) or rho2 (which=2); None when it is 'auto'."""
+    """The spec's rho1 (which=1) or rho2 (which=2); None when it is 'auto'.
+
+    Parameters
+    ----------
+    spec
+        The validated spec.
+    which
+        1 for ``controller.rho1``, 2 for ``controller.rho2``.
+
+    Returns
+    -------
+    RhoFunction or None
+        The bounding function as written in the spec; None when the spec says 'auto' (the
+        pipeline fits one).
+    """
     ctl = spec.doc.controller
     raw = ctl.rho1 if which == 1 else ctl.rho2
     consts = tuple(sorted(spec.constants.items()))
@@ -162,7 +187,22 @@ def rho_from_spec(spec: RobotSpec, which: int) -> RhoFunction | None:
 
 
 def unit_vector_sin(mu: Array, rho: Array, eps: float) -> Array:
-    """u1 of (23), componentwise: −sign(μ_i) ρ outside the layer, −sin(π μ_i / 2ε) ρ inside."""
+    """u1 of (23), componentwise: −sign(μ_i) ρ outside the layer, −sin(π μ_i / 2ε) ρ inside.
+
+    Parameters
+    ----------
+    mu
+        μ = α1 ρ1, shape (B, n).
+    rho
+        ρ1 per row, shape (B,).
+    eps
+        Boundary-layer width ε1 (> 0).
+
+    Returns
+    -------
+    ndarray
+        The robust part of u1, shape (B, n) [rad or m, a motor position].
+    """
     x = mu / eps
     inside = np.abs(x) <= 1.0
     return -np.where(inside, np.sin(0.5 * np.pi * np.clip(x, -1.0, 1.0)), np.sign(x)) * rho[:, None]
@@ -176,7 +216,22 @@ def _parsed(text: str) -> expr.Expression:
 
 
 def unit_vector_linear(mu: Array, rho: Array, eps: float) -> Array:
-    """u of (36): −μ/||μ|| ρ outside the layer, −μ ρ/ε inside."""
+    """u of (36): −μ/||μ|| ρ outside the layer, −μ ρ/ε inside.
+
+    Parameters
+    ----------
+    mu
+        μ = α2 ρ2, shape (B, n).
+    rho
+        ρ2 per row, shape (B,).
+    eps
+        Boundary-layer width ε2 (> 0).
+
+    Returns
+    -------
+    ndarray
+        The robust part of u, shape (B, n) [N m or N].
+    """
     norm = np.sqrt(np.einsum("bi,bi->b", mu, mu))
     scale = np.where(norm > eps, 1.0 / np.maximum(norm, 1e-300), 1.0 / eps)
     return -mu * (scale * rho)[:, None]
@@ -222,11 +277,36 @@ class RobustController:
     # ---- subsystem 1 ---------------------------------------------------------------------
 
     def z1(self, q: Array, dq: Array) -> Array:
-        """z1 = (q − q_d, q̇)."""
+        """z1 = (q − q_d, q̇).
+
+        Parameters
+        ----------
+        q, dq
+            Link positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+
+        Returns
+        -------
+        ndarray
+            z1, shape (B, 2n).
+        """
         return np.concatenate([q - self.qd, dq], axis=-1)
 
     def h1(self, q: Array, dq: Array, params: Params) -> Array:
-        """h1 of (15) at parameters ``params``: K̄⁻¹D̄ (L11 e + L21 q̇ − D⁻¹(C q̇ + G + K q))."""
+        """h1 of (15) at parameters ``params``: K̄⁻¹D̄ (L11 e + L21 q̇ − D⁻¹(C q̇ + G + K q)).
+
+        Parameters
+        ----------
+        q, dq
+            Link positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+        params
+            Parameter values by name (floats or arrays of shape (B,)); None: the spec's nominal
+            values.
+
+        Returns
+        -------
+        ndarray
+            h1, shape (B, n) [rad or m].
+        """
         m = self.model
         d = m.inertia(q, params)
         k = _diag(m.stiffness(params), q.shape[0])
@@ -237,27 +317,72 @@ class RobustController:
         return np.einsum("bij,bj->bi", dbar, inner) / self.kbar
 
     def alpha1(self, q: Array, dq: Array) -> Array:
-        """α1 = B̄1ᵀ P1 z1 = K̄ D̄⁻¹ (P1 z1)_lower."""
+        """α1 = B̄1ᵀ P1 z1 = K̄ D̄⁻¹ (P1 z1)_lower.
+
+        Parameters
+        ----------
+        q, dq
+            Link positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+
+        Returns
+        -------
+        ndarray
+            α1, shape (B, n), with the controller's nominal D̄ and K̄.
+        """
         n = self.n
         w = (self.z1(q, dq) @ self.P1.T)[:, n:]
         dbar = self.model.inertia(q, self.nominal)
         return self.kbar * np.linalg.solve(dbar, w[..., None])[..., 0]
 
     def u1_robust(self, q: Array, dq: Array) -> Array:
-        """The robust part of u1 (23)."""
+        """The robust part of u1 (23).
+
+        Parameters
+        ----------
+        q, dq
+            Link positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+
+        Returns
+        -------
+        ndarray
+            Robust part of the desired motor position, shape (B, n) [rad or m].
+        """
         rho = self.rho1(self.z1(q, dq))
         mu = self.alpha1(q, dq) * rho[:, None]
         return unit_vector_sin(mu, rho, self.eps1)
 
     def u1(self, q: Array, dq: Array) -> Array:
-        """Implanted control u1: (23), plus −h̄1 in the computed-torque structure."""
+        """Implanted control u1: (23), plus −h̄1 in the computed-torque structure.
+
+        Parameters
+        ----------
+        q, dq
+            Link positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+
+        Returns
+        -------
+        ndarray
+            Desired motor position u1, shape (B, n) [rad or m].
+        """
         v = self.u1_robust(q, dq)
         if self.structure == "computed-torque+robust":
             v = v - self.h1(q, dq, self.nominal)
         return v
 
     def u1_dot(self, q: Array, dq: Array, ddq: Array) -> Array:
-        """du1/dt along (q̇, q̈), by a central directional difference."""
+        """du1/dt along (q̇, q̈), by a central directional difference.
+
+        Parameters
+        ----------
+        q, dq, ddq
+            Link positions [rad or m], velocities [rad/s or m/s] and accelerations [rad/s² or m/s²],
+            shape (B, n).
+
+        Returns
+        -------
+        ndarray
+            u̇1, shape (B, n) [rad/s or m/s].
+        """
         h = _step(STEP1, np.concatenate([q, dq], -1), np.concatenate([dq, ddq], -1))
         hc = h[:, None]
         up = self.u1(q + hc * dq, dq + hc * ddq)
@@ -265,7 +390,19 @@ class RobustController:
         return (up - dn) / (2 * hc)
 
     def u1_ddot(self, q: Array, dq: Array, ddq: Array, dddq: Array) -> Array:
-        """d²u1/dt² along the motion: u1(z1(t ± h)) with z1(t ± h) to second order in h."""
+        """d²u1/dt² along the motion: u1(z1(t ± h)) with z1(t ± h) to second order in h.
+
+        Parameters
+        ----------
+        q, dq, ddq, dddq
+            Link positions [rad or m], velocities, accelerations and jerks (per s, s², s³), shape
+            (B, n).
+
+        Returns
+        -------
+        ndarray
+            ü1, shape (B, n) [rad/s² or m/s²].
+        """
         h = _step(STEP2, np.concatenate([q, dq], -1), np.concatenate([dq, ddq], -1))
         hc = h[:, None]
         qp = q + hc * dq + 0.5 * hc**2 * ddq
@@ -277,11 +414,37 @@ class RobustController:
     # ---- subsystem 2 ---------------------------------------------------------------------
 
     def z2(self, q: Array, dq: Array, theta: Array, dtheta: Array, ddq: Array) -> Array:
-        """z2 = (θ − u1, θ̇ − u̇1) (11), with the link acceleration ``ddq`` the controller uses."""
+        """z2 = (θ − u1, θ̇ − u̇1) (11), with the link acceleration ``ddq`` the controller uses.
+
+        Parameters
+        ----------
+        q, dq
+            Link positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+        theta, dtheta
+            Motor positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+        ddq
+            The link acceleration the controller uses [rad/s² or m/s²], shape (B, n).
+
+        Returns
+        -------
+        ndarray
+            z2, shape (B, 2n).
+        """
         return np.concatenate([theta - self.u1(q, dq), dtheta - self.u1_dot(q, dq, ddq)], -1)
 
     def u_robust(self, z1: Array, z2: Array) -> Array:
-        """The robust part of u (36)."""
+        """The robust part of u (36).
+
+        Parameters
+        ----------
+        z1, z2
+            Error coordinates of subsystems 1 and 2, each of shape (B, 2n).
+
+        Returns
+        -------
+        ndarray
+            Robust part of the motor input, shape (B, n) [N m or N].
+        """
         n = self.n
         rho = self.rho2(z1, z2)
         alpha2 = (z2 @ self.P2.T)[:, n:] / self.jbar
@@ -294,6 +457,20 @@ class RobustController:
         ``ddq`` is the link acceleration the controller has (true or the nominal model's
         estimate, per the spec's information model); it enters through u̇1 in z2 (11) and,
         in the computed-torque structure, through ü1 in h̄2.
+
+        Parameters
+        ----------
+        q, dq
+            Link positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+        theta, dtheta
+            Motor positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+        ddq
+            The link acceleration the controller uses [rad/s² or m/s²], shape (B, n).
+
+        Returns
+        -------
+        ndarray
+            Motor input u, shape (B, n) [N m or N].
         """
         z1 = self.z1(q, dq)
         u1 = self.u1(q, dq)
@@ -322,7 +499,30 @@ def _step(rel: float, x: Array, v: Array) -> Array:
 def build_controller(spec: RobotSpec, model: RobotModel, P1: Array, P2: Array, rho1: RhoFunction,
                      rho2: RhoFunction, *, gains: Mapping[str, Array] | None = None,
                      nominal: Mapping[str, float] | None = None) -> RobustController:
-    """The controller of ``spec`` with the given Lyapunov matrices and bounding functions."""
+    """The controller of ``spec`` with the given Lyapunov matrices and bounding functions.
+
+    Parameters
+    ----------
+    spec
+        The validated spec (setpoint, gains L11 ... L22, ε1, ε2, structure).
+    model
+        Its dynamics, from :func:`fjm_verify.model.build_model`.
+    P1, P2
+        Lyapunov matrices of (25) and (37), shape (2n, 2n).
+    rho1, rho2
+        Bounding functions of (23) and (36).
+    gains
+        Gains that replace the spec's by name ('L11', 'L21', 'L12', 'L22'), each of shape (n,);
+        None: the spec's gains.
+    nominal
+        Parameter values of the controller's model by name (missing names: the spec's nominal
+        values; also used for K̄, J̄); None: the spec's nominal values.
+
+    Returns
+    -------
+    RobustController
+        The controller (23), (36).
+    """
     ctl = spec.doc.controller
     g = dict(gains or {})
     nom = dict(nominal or {})
@@ -351,7 +551,24 @@ def build_controller(spec: RobotSpec, model: RobotModel, P1: Array, P2: Array, r
 
 def link_acceleration(model: RobotModel, q: Array, dq: Array, theta: Array, params: Params
                       ) -> Array:
-    """q̈ = D⁻¹ (K(θ − q) − C q̇ − G), from the first line of (3)."""
+    """q̈ = D⁻¹ (K(θ − q) − C q̇ − G), from the first line of (3).
+
+    Parameters
+    ----------
+    model
+        The dynamics.
+    q, dq
+        Link positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+    theta
+        Motor positions [rad or m], shape (B, n).
+    params
+        Parameter values by name (floats or arrays of shape (B,)); None: the nominal values.
+
+    Returns
+    -------
+    ndarray
+        q̈, shape (B, n) [rad/s² or m/s²].
+    """
     d = model.inertia(q, params)
     k = _diag(model.stiffness(params), q.shape[0])
     rhs = k * (theta - q) - model.bias(q, dq, params)
@@ -374,6 +591,27 @@ def link_jerk(model: RobotModel, q: Array, dq: Array, theta: Array, dtheta: Arra
 
     ``rates`` maps parameter names to dσ/dt (time-varying parameters); those names must be in
     ``params``.
+
+    Parameters
+    ----------
+    model
+        The dynamics.
+    q, dq
+        Link positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+    theta, dtheta
+        Motor positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+    ddq
+        Link accelerations at this state [rad/s² or m/s²], shape (B, n).
+    params
+        Parameter values by name (floats or arrays of shape (B,)); None: the nominal values.
+    rates
+        dσ/dt by parameter name (per s), arrays of shape (B,) or floats; None: constant
+        parameters.
+
+    Returns
+    -------
+    ndarray
+        q⃛, shape (B, n) [rad/s³ or m/s³].
     """
     x = np.concatenate([q, dq, theta], -1)
     v = np.concatenate([dq, ddq, dtheta], -1)
@@ -407,6 +645,23 @@ def state_from_z(ctrl: RobustController, z1: Array, z2: Array, params: Params,
 
     θ = Z3 + u1(z1); q̈ from the plant; θ̇ = Z4 + u̇1 with the true q̈ (the analysis'
     information model); q⃛ along the motion, including dσ/dt.
+
+    Parameters
+    ----------
+    ctrl
+        The controller (its u1, u̇1, ü1 and setpoint).
+    z1, z2
+        Error coordinates, each of shape (B, 2n).
+    params
+        True parameter values by name (floats or arrays of shape (B,)); None: the nominal
+        values.
+    rates
+        dσ/dt by parameter name (per s); None: constant parameters.
+
+    Returns
+    -------
+    Subsystem2State
+        q, q̇, θ, θ̇, q̈, q⃛ and u1, u̇1, ü1, each of shape (B, n).
     """
     n = ctrl.n
     q = z1[:, :n] + ctrl.qd
@@ -422,7 +677,25 @@ def state_from_z(ctrl: RobustController, z1: Array, z2: Array, params: Params,
 
 
 def h2(ctrl: RobustController, s: Subsystem2State, z2: Array, params: Params) -> Array:
-    """h2 of (31), derived: J̄ (L12 Z3 + L22 Z4 − J⁻¹K(θ − q) − ü1) (docs/theory.md)."""
+    """h2 of (31), derived: J̄ (L12 Z3 + L22 Z4 − J⁻¹K(θ − q) − ü1) (docs/theory.md).
+
+    Parameters
+    ----------
+    ctrl
+        The controller (gains L12, L22, J̄).
+    s
+        The state reconstructed from (z1, z2) (:func:`state_from_z`, at the same ``params``).
+    z2
+        Error coordinates of subsystem 2, shape (B, 2n).
+    params
+        True parameter values by name (floats or arrays of shape (B,)); None: the nominal
+        values.
+
+    Returns
+    -------
+    ndarray
+        h2, shape (B, n) [N m or N].
+    """
     n = ctrl.n
     batch = z2.shape[0]
     k = _diag(ctrl.model.stiffness(params), batch)
@@ -432,7 +705,22 @@ def h2(ctrl: RobustController, s: Subsystem2State, z2: Array, params: Params) ->
 
 
 def h2_nominal(ctrl: RobustController, s: Subsystem2State, z2: Array) -> Array:
-    """h̄2: h2 as the controller computes it from its nominal model (σ̇ = 0)."""
+    """h̄2: h2 as the controller computes it from its nominal model (σ̇ = 0).
+
+    Parameters
+    ----------
+    ctrl
+        The controller (its nominal model, gains L12, L22, K̄, J̄).
+    s
+        The state (q, q̇, θ, θ̇ are used; q̈, q⃛ and ü1 are recomputed from the nominal model).
+    z2
+        Error coordinates of subsystem 2, shape (B, 2n).
+
+    Returns
+    -------
+    ndarray
+        h̄2, shape (B, n) [N m or N].
+    """
     nominal = ctrl.nominal
     ddq = link_acceleration(ctrl.model, s.q, s.dq, s.theta, nominal)
     dddq = link_jerk(ctrl.model, s.q, s.dq, s.theta, s.dtheta, ddq, nominal)
@@ -444,7 +732,22 @@ def h2_nominal(ctrl: RobustController, s: Subsystem2State, z2: Array) -> Array:
 
 
 def static_deflection(model: RobotModel, q: Array, params: Params = None) -> Array:
-    """θ − q at static equilibrium: K⁻¹ G(q) (the spring holds gravity, q̇ = q̈ = 0)."""
+    """θ − q at static equilibrium: K⁻¹ G(q) (the spring holds gravity, q̇ = q̈ = 0).
+
+    Parameters
+    ----------
+    model
+        The dynamics.
+    q
+        Link positions, shape (B, n) [rad or m].
+    params
+        Parameter values by name; None: the nominal values.
+
+    Returns
+    -------
+    ndarray
+        θ − q, shape (B, n) [rad or m].
+    """
     k = _diag(model.stiffness(params), q.shape[0])
     return model.gravity(q, params) / k
 
@@ -456,6 +759,20 @@ def initial_states(spec: RobotSpec, model: RobotModel, offsets: Array) -> tuple[
     Offsets are (q − q_d, q̇, θ − q − K̄⁻¹Ḡ(q), θ̇): the arm starts near rest with its springs
     pre-deflected to hold gravity in the nominal model, perturbed by at most the box's
     half-widths (docs/spec-format.md, region.initial).
+
+    Parameters
+    ----------
+    spec
+        The validated spec (setpoint q_d).
+    model
+        Its dynamics (the deflection uses the spec's nominal values).
+    offsets
+        Offsets from the rest state, shape (B, 4n), in the order above.
+
+    Returns
+    -------
+    tuple of ndarray
+        q, q̇, θ, θ̇, each of shape (B, n) [rad or m; rad/s or m/s].
     """
     n = spec.n
     q = np.asarray(spec.setpoint, dtype=float) + offsets[:, :n]

@@ -544,7 +544,20 @@ class RobotModel:
     def inertia(self, q: ArrayLike, params: Mapping[str, ArrayLike] | None = None
                 ) -> NDArray[np.float64]:
         """Link inertia matrix D(q, σ) of eq. (2), shape (..., n, n); symmetric positive
-        definite. Rotor inertia about the rotor axis is not included (it is J)."""
+        definite. Rotor inertia about the rotor axis is not included (it is J).
+
+        Parameters
+        ----------
+        q
+            Joint positions, shape (n,) or (B, n) [rad or m].
+        params
+            Parameter values by name (floats or arrays of shape (B,)); None: the nominal values.
+
+        Returns
+        -------
+        ndarray
+            D(q, σ), shape (B, n, n), or (n, n) without a batch [kg m², kg m or kg].
+        """
         return self._run(_inertia_kernel, params, [(q, "q")], (self.n, self.n))
 
     def coriolis(self, q: ArrayLike, dq: ArrayLike,
@@ -552,30 +565,95 @@ class RobotModel:
         """Coriolis/centrifugal matrix C(q, q̇, σ) of eq. (2), the Christoffel-symbol form
         C_kj = Σ_i ½ (∂D_kj/∂q_i + ∂D_ki/∂q_j − ∂D_ij/∂q_k) q̇_i, shape (..., n, n).
 
-        With this choice Ḋ − 2C is skew-symmetric."""
+        With this choice Ḋ − 2C is skew-symmetric.
+
+        Parameters
+        ----------
+        q, dq
+            Joint positions [rad or m] and velocities [rad/s or m/s], shape (n,) or (B, n).
+        params
+            Parameter values by name (floats or arrays of shape (B,)); None: the nominal values.
+
+        Returns
+        -------
+        ndarray
+            C(q, q̇, σ), shape (B, n, n), or (n, n) without a batch.
+        """
         return self._run(lambda ch, dqc: _coriolis_kernel(ch, dqc), params,
                          [(q, "q"), (dq, "dq")], (self.n, self.n))
 
     def gravity(self, q: ArrayLike, params: Mapping[str, ArrayLike] | None = None
                 ) -> NDArray[np.float64]:
-        """Gravity vector G(q, σ) = ∂P/∂q of eq. (2), P = −Σ m_i gᵀ p_ci; shape (..., n)."""
+        """Gravity vector G(q, σ) = ∂P/∂q of eq. (2), P = −Σ m_i gᵀ p_ci; shape (..., n).
+
+        Parameters
+        ----------
+        q
+            Joint positions, shape (n,) or (B, n) [rad or m].
+        params
+            Parameter values by name (floats or arrays of shape (B,)); None: the nominal values.
+
+        Returns
+        -------
+        ndarray
+            G(q, σ), shape (B, n), or (n,) without a batch [N m or N].
+        """
         return self._run(_gravity_kernel, params, [(q, "q")], (self.n,))
 
     def bias(self, q: ArrayLike, dq: ArrayLike,
              params: Mapping[str, ArrayLike] | None = None) -> NDArray[np.float64]:
-        """C(q, q̇) q̇ + G(q), shape (..., n), by recursive Newton-Euler (O(n), no matrix)."""
+        """C(q, q̇) q̇ + G(q), shape (..., n), by recursive Newton-Euler (O(n), no matrix).
+
+        Parameters
+        ----------
+        q, dq
+            Joint positions [rad or m] and velocities [rad/s or m/s], shape (n,) or (B, n).
+        params
+            Parameter values by name (floats or arrays of shape (B,)); None: the nominal values.
+
+        Returns
+        -------
+        ndarray
+            C(q, q̇, σ) q̇ + G(q, σ), shape (B, n), or (n,) without a batch [N m or N].
+        """
         return self._run(lambda ch, dqc: _bias_kernel(ch, dqc), params,
                          [(q, "q"), (dq, "dq")], (self.n,))
 
     def kinetic_energy(self, q: ArrayLike, dq: ArrayLike,
                        params: Mapping[str, ArrayLike] | None = None) -> NDArray[np.float64]:
-        """Link kinetic energy ½ q̇ᵀ D(q) q̇, shape (...,)."""
+        """Link kinetic energy ½ q̇ᵀ D(q) q̇, shape (...,).
+
+        Parameters
+        ----------
+        q, dq
+            Joint positions [rad or m] and velocities [rad/s or m/s], shape (n,) or (B, n).
+        params
+            Parameter values by name (floats or arrays of shape (B,)); None: the nominal values.
+
+        Returns
+        -------
+        ndarray
+            Kinetic energy of the links, shape (B,), or a 0-d array without a batch [J].
+        """
         return self._run(lambda ch, dqc: _kinetic_kernel(ch, dqc), params,
                          [(q, "q"), (dq, "dq")], ())
 
     def potential_energy(self, q: ArrayLike, params: Mapping[str, ArrayLike] | None = None
                          ) -> NDArray[np.float64]:
-        """Gravity potential energy P = −Σ m_i gᵀ p_ci (base-frame origin as datum), (...,)."""
+        """Gravity potential energy P = −Σ m_i gᵀ p_ci (base-frame origin as datum), (...,).
+
+        Parameters
+        ----------
+        q
+            Joint positions, shape (n,) or (B, n) [rad or m].
+        params
+            Parameter values by name (floats or arrays of shape (B,)); None: the nominal values.
+
+        Returns
+        -------
+        ndarray
+            Gravity potential energy, shape (B,), or a 0-d array without a batch [J].
+        """
         return self._run(_potential_kernel, params, [(q, "q")], ())
 
     def stiffness(self, params: Mapping[str, ArrayLike] | None = None) -> NDArray[np.float64]:
