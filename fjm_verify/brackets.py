@@ -147,7 +147,20 @@ class Layout:
         return q, params
 
     def boxes(self, lo: Array, hi: Array) -> tuple[tuple[Array, Array], dict[str, Any]]:
-        """Boxes (B, d) -> q intervals and parameter intervals."""
+        """Boxes (B, d) -> q intervals and parameter intervals.
+
+        Parameters
+        ----------
+        lo, hi
+            Lower and upper corners of the boxes, shape (B, d) (d = len(:attr:`variables`)).
+
+        Returns
+        -------
+        tuple
+            ((q_lo, q_hi), {name: (lo, hi)}): the joint-position intervals, each of shape (B, n)
+            [rad or m] (q1 and every joint not split held at its lower end), and each box
+            parameter's interval, arrays of shape (B,).
+        """
         q_lo, p_lo = self.split(lo)
         q_hi, p_hi = self.split(hi)
         return (q_lo, q_hi), {nm: (p_lo[nm], p_hi[nm]) for nm in self.box_params}
@@ -163,7 +176,24 @@ def _vertex_grid(spec: Any, names: Sequence[str]) -> Array:
 def layout(spec: Any, model: RobotModel, box_names: Sequence[str],
            vertex_names: Sequence[str] = ()) -> Layout:
     """The branch-and-bound variables for ``spec``: q2..qn over the configuration set,
-    ``box_names`` over their ranges, ``vertex_names`` enumerated at their ends."""
+    ``box_names`` over their ranges, ``vertex_names`` enumerated at their ends.
+
+    Parameters
+    ----------
+    spec
+        The validated spec (configuration set, parameter ranges).
+    model
+        Its dynamics.
+    box_names
+        Uncertain parameters that become box variables.
+    vertex_names
+        Those of ``box_names`` enumerated at the ends of their ranges instead.
+
+    Returns
+    -------
+    Layout
+        The variables, with the spec's nominal stiffness (``kbar`` None).
+    """
     from .assumption_constants import configuration_set  # bounds imports this module
 
     cfg = configuration_set(spec)
@@ -421,6 +451,20 @@ def alpha_lower(lay: Layout, lo: Array, hi: Array) -> tuple[Array, Array, Array]
     form D(x) = D(c) + sum_i G_i (x_i - c_i) with G_i in the enclosure of dD/dx_i: the
     affine part's lambda_min is concave, so its minimum is at a vertex of the box, and the
     rest is a symmetric perturbation bounded by Weyl.
+
+    Parameters
+    ----------
+    lay
+        The branch-and-bound variables.
+    lo, hi
+        Lower and upper corners of the boxes, shape (B, d).
+
+    Returns
+    -------
+    tuple of ndarray
+        The proven lower bound of lambda_min(D) (-inf where an enclosure is not finite), the
+        condition number of D at the box centres and the smear per variable, shapes (B,),
+        (B,) and (B, d).
     """
     b = lo.shape[0]
     out = np.full(b, np.inf)
@@ -496,7 +540,23 @@ def beta_upper(lay: Layout, spec: Any, lo: Array, hi: Array
                ) -> tuple[Array, Array, Array]:
     """Proven upper bound of max ||D^-1 K|| on each box (K over its box, exactly at its
     vertices), and the condition numbers at the centres: the smaller of the bound from the
-    enclosure of D^-1 and the slope form with d(D^-1 K)/dx_i = -Y dD_i Y K."""
+    enclosure of D^-1 and the slope form with d(D^-1 K)/dx_i = -Y dD_i Y K.
+
+    Parameters
+    ----------
+    lay
+        The branch-and-bound variables.
+    spec
+        The validated spec (stiffness ranges and nominal values).
+    lo, hi
+        Lower and upper corners of the boxes, shape (B, d).
+
+    Returns
+    -------
+    tuple of ndarray
+        The proven upper bound (inf where D^-1 cannot be enclosed), the condition number of
+        D at the box centres and the smear per variable, shapes (B,), (B,) and (B, d).
+    """
     b = lo.shape[0]
     e = _enclose(lay, lo, hi)
     inv, cinv = _inverse(e.lo, e.hi), _inverse(e.c_lo, e.c_hi)
@@ -529,7 +589,24 @@ def e1_upper(lay: Layout, spec: Any, lo: Array, hi: Array) -> tuple[Array, Array
     """Proven upper bound of max ||Kbar^-1 Dbar D^-1 K - I|| on each box (Dbar: D at the
     nominal parameters), and the condition numbers at the centres: the smaller of the
     bound from the enclosures and the slope form with
-    dE1/dx_i = Kbar^-1 (dDbar_i - Dbar Y dD_i) Y K."""
+    dE1/dx_i = Kbar^-1 (dDbar_i - Dbar Y dD_i) Y K.
+
+    Parameters
+    ----------
+    lay
+        The branch-and-bound variables (``lay.kbar``: a suggested nominal stiffness).
+    spec
+        The validated spec (stiffness ranges and nominal values).
+    lo, hi
+        Lower and upper corners of the boxes, shape (B, d).
+
+    Returns
+    -------
+    tuple of ndarray
+        The proven upper bound (inf where D^-1 or Dbar cannot be enclosed), the condition
+        number of D at the box centres and the smear per variable, shapes (B,), (B,) and
+        (B, d).
+    """
     b = lo.shape[0]
     n = spec.n
     eye = IM(np.broadcast_to(np.eye(n), (b, n, n)), np.zeros((b, n, n)))
@@ -601,6 +678,13 @@ def maximise(bound: BoundFn, value: ValueFn, lower: Array, upper: Array, *, gap:
         A value already found (the sampled estimate) and its point.
     per_round
         Boxes split per round (vectorisation).
+
+    Returns
+    -------
+    Search
+        The best value found and its point (``start``, ``start_x`` when no centre beats
+        them), the proven upper bound (the largest bound of the boxes left), the boxes
+        evaluated and the largest condition number met.
     """
     lo0 = np.asarray(lower, dtype=float)
     hi0 = np.asarray(upper, dtype=float)
@@ -657,7 +741,20 @@ def _clean(ub: Array, cond: Array, smear: Array) -> tuple[Array, Array, Array]:
 
 def relative_gap(bound: float, estimate: float) -> float:
     """|bound - estimate| / |estimate| (0 when both are equal, inf when the bound is not
-    finite or the estimate is 0 and the bound is not)."""
+    finite or the estimate is 0 and the bound is not).
+
+    Parameters
+    ----------
+    bound
+        A proven end.
+    estimate
+        The attained value it brackets.
+
+    Returns
+    -------
+    float
+        The relative gap (>= 0, possibly inf).
+    """
     if not math.isfinite(bound) or not math.isfinite(estimate):
         return math.inf
     if bound == estimate:
@@ -688,7 +785,32 @@ def _points(lay: Layout, x: Array, extra: dict[str, Array] | None = None
 def prove_alpha(spec: Any, model: RobotModel, d_names: Sequence[str], estimate: float,
                 witness_x: Array | None, *, gap: float, max_boxes: int) -> Bracket:
     """Proven lower bound of alpha = min lambda_min(D) (``d_names``: the uncertain
-    parameters that enter D)."""
+    parameters that enter D).
+
+    Parameters
+    ----------
+    spec
+        The validated spec.
+    model
+        Its dynamics.
+    d_names
+        Uncertain parameters that enter D or K (stiffnesses are dropped here).
+    estimate
+        The sampled minimum; the bracket's upper end is the smaller of it and any value the
+        search attains.
+    witness_x
+        The point of the estimate (not used).
+    gap
+        Target relative gap between the ends.
+    max_boxes
+        Box budget.
+
+    Returns
+    -------
+    Bracket
+        [proven lower bound, attained value] of alpha, with the witness of the attained value
+        when the search beat ``estimate`` (else None).
+    """
     d_names = [nm for nm in d_names if spec.parameter_info(nm).role != "stiffness"]
     affine = [nm for nm in d_names if _is_affine_in_d(spec.parameter_info(nm))]
     vertex = affine if len(affine) <= 8 else []
@@ -771,7 +893,20 @@ def trusted_solve(d: Array, k: Array) -> Array:
     """D^-1 K for a batch, NaN where D is exactly singular in floating point (LAPACK then
     refuses the whole batch) or its condition number exceeds MAX_CONDITION_D: there the float
     solve is not an attained value (a value found there must not become the attained end of
-    a bracket), as everywhere else in the tool."""
+    a bracket), as everywhere else in the tool.
+
+    Parameters
+    ----------
+    d
+        D, shape (B, n, n).
+    k
+        Right-hand sides (K), shape (B, n, n).
+
+    Returns
+    -------
+    ndarray
+        D^-1 K, shape (B, n, n), NaN in the rows of the batch where D is untrusted.
+    """
     with np.errstate(all="ignore"):
         cond = np.linalg.cond(d)
     bad = ~(np.isfinite(cond) & (cond <= limits.MAX_CONDITION_D))
@@ -798,7 +933,35 @@ def prove_max(which: str, spec: Any, model: RobotModel, d_names: Sequence[str],
               nominal: Mapping[str, float] | None = None) -> Bracket:
     """Proven upper bound of beta = max ||D^-1 K|| (``which='beta'``) or of
     rho_E1 = max ||Kbar^-1 Dbar D^-1 K - I|| (``which='rho_E1'``); ``nominal`` replaces
-    nominal values (Kbar and Dbar of a suggested repair)."""
+    nominal values (Kbar and Dbar of a suggested repair).
+
+    Parameters
+    ----------
+    which
+        'beta' or 'rho_E1'.
+    spec
+        The validated spec.
+    model
+        Its dynamics.
+    d_names
+        Uncertain parameters that enter D or K (stiffnesses are enumerated at their vertices,
+        the others become box variables).
+    estimate
+        The sampled maximum; the bracket's lower end is the larger of it and any value the
+        search attains.
+    gap
+        Target relative gap between the ends.
+    max_boxes
+        Box budget.
+    nominal
+        Nominal values that replace the spec's by name; None: the spec's.
+
+    Returns
+    -------
+    Bracket
+        [attained value, proven upper bound], with the witness of the attained value when the
+        search beat ``estimate`` (else None).
+    """
     inertial = [nm for nm in d_names if spec.parameter_info(nm).role != "stiffness"]
     kbar = None
     if nominal:

@@ -42,6 +42,18 @@ def assumption_checks(spec: RobotSpec, c: Constants) -> list[Check]:
     A check holds as 'proven' when the proven end of its constant's bracket is within the
     limit; it fails as 'proven' when the attained estimate is already beyond it; in between
     (the bracket straddles the limit, or no proof) it rests on the samples: 'probabilistic'.
+
+    Parameters
+    ----------
+    spec
+        The validated spec (n, for the limit 1/sqrt(n)).
+    c
+        The assumption constants, with their proven brackets where the proof ran.
+
+    Returns
+    -------
+    list of Check
+        The checks 'assumption-2', 'assumption-3' and 'assumption-4', in that order.
     """
     n = spec.n
     rho = c.rho_E1_applicable
@@ -132,6 +144,22 @@ def evidence_floor(chk: Check, count: int, minimum: int, what: str) -> Check:
 
     A sampled check that holds on a handful of samples shows nothing: with N clean samples
     the violating set is only bounded by eps = ln(1/beta)/N in probability.
+
+    Parameters
+    ----------
+    chk
+        The check as computed.
+    count
+        Samples it rests on.
+    minimum
+        The evidence minimum (``limits.MIN_SAMPLES_*``).
+    what
+        What was sampled, for the message (e.g. 'samples of the operating set').
+
+    Returns
+    -------
+    Check
+        ``chk`` unchanged, or a copy that fails with the reason in front of its message.
     """
     if count >= minimum or not chk.holds:
         return chk
@@ -142,7 +170,23 @@ def evidence_floor(chk: Check, count: int, minimum: int, what: str) -> Check:
 
 def bounding_check(cid: str, eq: str, chk: BoundCheck) -> Check:
     """A dominance check: a clean sample of fresh points of the operating set (its scenario
-    bound), or a sampled point where it fails."""
+    bound), or a sampled point where it fails.
+
+    Parameters
+    ----------
+    cid
+        Check id ('bounding-rho1' or 'bounding-rho2').
+    eq
+        The equations it checks, e.g. '(17), (19)'.
+    chk
+        The stage's result (:func:`fjm_verify.bounding_functions.bound_rho1` / ``bound_rho2``).
+
+    Returns
+    -------
+    Check
+        Evidence 'probabilistic' with its eps when it holds, else 'estimate' ('not-run' when
+        the check was not run); value None when the ratio is not finite.
+    """
     if chk.holds:
         ev, eps = "probabilistic", limits.scenario_eps(chk.samples)
     else:
@@ -172,6 +216,12 @@ def condition54_check(holds: bool, gamma3: float, explanation: str,
         Whether rho_k rests on a sampled constant.
     samples
         Samples of that constant.
+
+    Returns
+    -------
+    Check
+        The check 'condition-54'; it holds only when (54) holds, the re-check passed and
+        P1, P2 are definite.
     """
     ok = bool(holds and verified and definite)
     msg = explanation + ("" if verified else "; the independent re-check failed") + (
@@ -203,6 +253,11 @@ def operating_region_check(d_all: float, rule: str, z_radius: float, holds54: bo
         Of those, the uniform samples.
     ev54
         The evidence of condition (54), which the bound rests on too.
+
+    Returns
+    -------
+    Check
+        The check 'operating-region', with the weaker of the evidence of r0 and of (54).
     """
     ev_r0 = "proven" if points == 1 else "probabilistic"  # one point, no uncertainty
     ev = max(ev_r0, ev54, key=lambda e: EVIDENCE_RANK[e])
@@ -251,6 +306,19 @@ def verdict(checks: list[Check], require: str) -> tuple[str, str, str | None, st
 
     Not certified when a check fails, or when every check holds on evidence weaker than
     ``require`` ('proven', 'probabilistic' or 'estimate').
+
+    Parameters
+    ----------
+    checks
+        Every check of the certificate.
+    require
+        The weakest evidence accepted ('proven', 'probabilistic' or 'estimate'; --require).
+
+    Returns
+    -------
+    tuple
+        ('certified' or 'not-certified', the reason, the weakest evidence level among the
+        checks that hold (None when none holds), that level in words for the verdict line).
     """
     failed = [c for c in checks if not c.holds]
     level, detail = verdict_evidence(checks)

@@ -17,6 +17,21 @@ def coverage(spec: RobotSpec, c: Constants, bounding_samples: int | None = None
     approach): with N independent samples none of which violates a check, the violating set
     has probability at most eps = ln(1/beta)/N under the sampling distribution, with
     confidence 1 - beta. It is a statement about that distribution, not about the worst case.
+
+    Parameters
+    ----------
+    spec
+        The validated spec (parameter box, initial and operating sets).
+    c
+        The assumption constants (configuration set, samples, proven brackets).
+    bounding_samples
+        Samples of the dominance checks of rho1, rho2; None: no ``bounding`` entry in
+        ``scenario_bound`` (the checks did not run).
+
+    Returns
+    -------
+    dict
+        The certificate's ``coverage`` section (JSON-ready).
     """
     scenario: dict[str, Any] = {
         "beta": limits.SCENARIO_BETA,

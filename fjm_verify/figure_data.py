@@ -19,6 +19,23 @@ def lambda_min_d_figure(spec: RobotSpec, model: RobotModel, alpha: float, seed: 
     n <= 2: a band over the last joint coordinate (the others at 0), min and max over the
     vertices of the box of the parameters that enter D (at most 64, random beyond); n > 2: a
     sample of values at random q and random vertices.
+
+    Parameters
+    ----------
+    spec
+        The validated spec.
+    model
+        Its dynamics.
+    alpha
+        The constant alpha, drawn as the reference line.
+    seed
+        Seed of the random vertices and configurations.
+
+    Returns
+    -------
+    dict
+        n <= 2: {'axis', 'unit' ('rad' or 'm'), 'q' (181 grid values), 'min', 'max' (of
+        lambda_min(D) per grid value), 'alpha'}; n > 2: {'samples' (2000 values), 'alpha'}.
     """
     n = spec.n
     box = [p for p in spec.uncertain if p.role not in ("rotor_inertia", "gravity")]

@@ -116,7 +116,20 @@ MIN_HORIZON_TIME_CONSTANTS = 3.0
 
 
 def scenario_eps(samples: int, beta: float = SCENARIO_BETA) -> float:
-    """eps = ln(1/beta) / N: the violation probability a clean sample of N leaves open."""
+    """eps = ln(1/beta) / N: the violation probability a clean sample of N leaves open.
+
+    Parameters
+    ----------
+    samples
+        N, the number of clean samples (or scenarios).
+    beta
+        The confidence parameter (default :data:`SCENARIO_BETA`).
+
+    Returns
+    -------
+    float
+        eps; inf when ``samples`` <= 0.
+    """
     return math.log(1.0 / beta) / samples if samples > 0 else math.inf
 
 
@@ -128,6 +141,22 @@ def read_limited(path: str | Path, limit: int, what: str,
     a FIFO would wait for a writer forever); the read itself stops after ``limit`` + 1 bytes,
     so a file that grows while it is read is refused too. ``error(message)`` builds the
     exception raised.
+
+    Parameters
+    ----------
+    path
+        The file.
+    limit
+        Largest accepted size [bytes].
+    what
+        What the file is, for the messages (e.g. 'spec').
+    error
+        Builds the exception from a message (e.g. ``SpecError`` bound to the path).
+
+    Returns
+    -------
+    bytes
+        The file's content.
     """
     try:
         st = os.stat(path)

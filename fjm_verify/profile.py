@@ -55,7 +55,23 @@ class RunProfile:
     @classmethod
     def of(cls, spec: RobotSpec, *, quick: bool = False, seed: int | None = None
            ) -> RunProfile:
-        """The profile of a run of ``spec`` (``seed`` None: the spec's)."""
+        """The profile of a run of ``spec`` (``seed`` None: the spec's).
+
+        Parameters
+        ----------
+        spec
+            The validated spec (its ``verification`` block).
+        quick
+            The reduced counts of ``--quick`` (a tenth of the samples, an eighth of the scenarios,
+            never below the evidence minimums of :mod:`fjm_verify.limits`).
+        seed
+            Seed of every draw; None: ``verification.seed``.
+
+        Returns
+        -------
+        RunProfile
+            Every count and tolerance of the run.
+        """
         v = spec.doc.verification
         s = v.samples
         seed = v.seed if seed is None else seed

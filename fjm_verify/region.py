@@ -44,6 +44,22 @@ def initial_radius(spec: RobotSpec, ctrl: RobustController, *, seed: int = 0,
     uniform initial states each with a random parameter point (half uniform in the box, half
     at a vertex). ||z(0)|| is not convex in either box, so the maximum is a sample maximum
     (probabilistic).
+
+    Parameters
+    ----------
+    spec
+        The validated spec (initial box, parameter box).
+    ctrl
+        The controller (its u1, u̇1 and nominal model).
+    seed
+        Seed of the random points.
+    samples
+        Uniform initial states besides the vertices and centre.
+
+    Returns
+    -------
+    InitialRadius
+        r0 (the largest ||z(0)||), where it is attained and every z(0), shape (points, 4n).
     """
     n = spec.n
     init = spec.doc.controller.region.initial

@@ -29,7 +29,20 @@ def nominal(fix: NominalRepair) -> str:
 
 def condition54(cond: lyap.Condition54, synth: lyap.LyapunovResult | None) -> list[str]:
     """Condition (54): the scaling of Q1, Q2 that would satisfy it, and the synthesised
-    design when it does."""
+    design when it does.
+
+    Parameters
+    ----------
+    cond
+        Condition (54) of the spec's design, with its repair (None: no scaling found).
+    synth
+        The synthesised design; None when synthesis did not run.
+
+    Returns
+    -------
+    list of str
+        Zero, one or two repair lines.
+    """
     out = []
     if cond.repair is not None:
         out.append("Condition (54): " + cond.repair.describe())

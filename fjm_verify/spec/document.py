@@ -74,6 +74,18 @@ def rho_variables(n: int, which: Literal["rho1", "rho2"]) -> frozenset[str]:
     bounds h2 (28), which depends on the whole error state, so it may also use ``s1..sn``
     (Z3 = theta - u1), ``ds1..dsn`` (Z4 = dtheta - du1), ``z2norm`` = ||z2|| and
     ``znorm`` = ||(z1, z2)||.
+
+    Parameters
+    ----------
+    n
+        Number of joints.
+    which
+        The bounding function, 'rho1' or 'rho2'.
+
+    Returns
+    -------
+    frozenset of str
+        The variable names allowed in its expression.
     """
     names = {f"{p}{i}" for p in ("e", "de") for i in range(1, n + 1)} | {"z1norm"}
     if which == "rho2":
@@ -796,7 +808,20 @@ class Brackets(_Model):
                        "estimate at which the branch and bound stops.")
 
     def budget(self, n: int, quick: bool = False) -> int:
-        """Boxes per constant for an n-link arm."""
+        """Boxes per constant for an n-link arm.
+
+        Parameters
+        ----------
+        n
+            Number of links.
+        quick
+            ``--quick``: a quarter of the boxes (at least 1, unless the budget is 0).
+
+        Returns
+        -------
+        int
+            The box budget; 0 skips the proof.
+        """
         boxes = self.boxes if self.boxes is not None else (20000 if n <= 3 else 200)
         return max(1, boxes // 4) if quick and boxes > 0 else boxes
 

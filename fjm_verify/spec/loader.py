@@ -227,7 +227,25 @@ def load_spec(path: str | Path) -> RobotSpec:
 
 
 def load_spec_text(text: str, path: str = "<string>") -> RobotSpec:
-    """Validate a spec given as YAML text (for tests and tools); ``sha256`` hashes its UTF-8."""
+    """Validate a spec given as YAML text (for tests and tools); ``sha256`` hashes its UTF-8.
+
+    Parameters
+    ----------
+    text
+        The YAML text.
+    path
+        The name its messages give the spec.
+
+    Returns
+    -------
+    RobotSpec
+        The validated spec.
+
+    Raises
+    ------
+    SpecError
+        With every problem found, each naming the file, line and field.
+    """
     if len(text) > limits.MAX_SPEC_BYTES:
         raise SpecError(path, [f"{path}: the spec is more than the limit of "
                                f"{limits.MAX_SPEC_BYTES} bytes (docs/limits.md)"])
