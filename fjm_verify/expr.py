@@ -113,6 +113,11 @@ def parse(text: str, allowed_names: frozenset[str] | set[str] | None = None) -> 
         Free names the expression may use besides :data:`CONSTANTS`; ``None`` allows any name
         (it must then be supplied at evaluation).
 
+    Returns
+    -------
+    Expression
+        The checked expression; call it with a mapping of its free names to numbers or arrays.
+
     Raises
     ------
     ExpressionError
@@ -273,6 +278,19 @@ def derivative(text: str, name: str) -> str | None:
     result dominates every one-sided derivative in magnitude: ``abs`` gives ``sign(u) du``,
     ``min``/``max`` give ``max(abs(da), abs(db))``; ``sign`` gives 0 (its jumps are values,
     which callers check as values).
+
+    Parameters
+    ----------
+    text
+        A whitelisted expression.
+    name
+        The variable to differentiate by (e.g. 't').
+
+    Returns
+    -------
+    str or None
+        The derivative as expression text (itself checked by the whitelist); None when
+        ``text`` does not depend on ``name``.
     """
     parse(text)  # the whitelist first
     tree = ast.parse(text.strip(), mode="eval").body
@@ -358,6 +376,20 @@ def slope(text: str, name: str, env: Mapping[str, Any]) -> Any:
     Where the expression is not differentiable (``abs`` at 0, ``min``/``max`` where the two
     agree) one of the one-sided derivatives is returned; at a jump of ``sign`` the slope is
     infinite but reported as 0, so a caller looking for steep changes also compares values.
+
+    Parameters
+    ----------
+    text
+        A whitelisted expression.
+    name
+        The variable to differentiate by.
+    env
+        Every free name: a number or an array (the points, broadcast together).
+
+    Returns
+    -------
+    float or ndarray
+        The derivative at each point, broadcast like the values of ``env``.
     """
     parse(text)  # the whitelist first
     tree = ast.parse(text.strip(), mode="eval").body

@@ -122,7 +122,18 @@ def _abs(a: Interval) -> Interval:
 
 def norm(lo: Array, hi: Array) -> Interval:
     """Enclosure of the Euclidean norm over boxes [lo, hi] (B, d): the distances from the
-    origin of the nearest and the farthest point of each box."""
+    origin of the nearest and the farthest point of each box.
+
+    Parameters
+    ----------
+    lo, hi
+        Lower and upper corners of the boxes, shape (B, d).
+
+    Returns
+    -------
+    Interval
+        (lower, upper) bounds of ||x|| on each box, arrays of shape (B,), both >= 0.
+    """
     near, far = _abs((lo, hi))
     with np.errstate(all="ignore"):
         s_lo, s_hi = np.sum(near**2, axis=1), np.sum(far**2, axis=1)
@@ -291,6 +302,12 @@ def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interv
         Every free name: an interval (lo, hi) of arrays of length ``size``, or a number.
     size
         The number of boxes.
+
+    Returns
+    -------
+    Interval
+        (lower, upper), arrays of shape (``size``,); -inf, inf where nothing is claimed (a
+        NaN in the evaluation).
     """
     expr.parse(text)  # the whitelist: anything outside it raises ExpressionError here
     tree = ast.parse(text.strip(), mode="eval").body
@@ -347,7 +364,20 @@ def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interv
 
 def bisect(lo: Array, hi: Array, axis: NDArray[np.intp]) -> Interval:
     """Boxes [lo, hi] (B, d) cut in two at the midpoint of side ``axis[b]`` of box b: the
-    lower halves, then the upper halves, (2B, d) each."""
+    lower halves, then the upper halves, (2B, d) each.
+
+    Parameters
+    ----------
+    lo, hi
+        Lower and upper corners of the boxes, shape (B, d).
+    axis
+        The side to cut per box, shape (B,).
+
+    Returns
+    -------
+    Interval
+        The lows and highs of the 2B halves, shape (2B, d) each.
+    """
     rows = np.arange(lo.shape[0])
     mid = 0.5 * (lo[rows, axis] + hi[rows, axis])
     hi_left = hi.copy()
@@ -398,6 +428,13 @@ def branch_and_bound_lower(enclosure: Callable[[Array, Array], Interval],
     max_boxes, max_active
         Budget: boxes evaluated in all, and undecided boxes allowed in one round; past
         either the answer is 'undecided'.
+
+    Returns
+    -------
+    Proof
+        'proven' with lower and upper bounds of f over the boxes that meet the set (0, 0 when
+        none does), 'refuted' with a box centre in the set where f < 0 or is not finite, or
+        'undecided'.
     """
     lo = np.asarray(lower, dtype=float)[None, :]
     hi = np.asarray(upper, dtype=float)[None, :]

@@ -41,7 +41,20 @@ class I:  # noqa: E742 - the conventional name of an interval in this module
 
     @staticmethod
     def const(x: float, b: int) -> I:
-        """A real constant the float model rounds: widened by its rounding."""
+        """A real constant the float model rounds: widened by its rounding.
+
+        Parameters
+        ----------
+        x
+            The constant.
+        b
+            Number of boxes.
+
+        Returns
+        -------
+        I
+            [x, x] for an integer x, else x widened outward by its rounding; arrays of shape (b,).
+        """
         v = np.full(b, float(x))
         if float(x).is_integer():
             return I(v, v)

@@ -71,6 +71,12 @@ def check(text: str, consts: Mapping[str, float], horizon: float, low: float, hi
         The parameter's [min, max] and rate bound (None: no rate check).
     label
         How to name the variation in messages.
+
+    Returns
+    -------
+    list of str
+        One line per problem: not finite, outside [min, max], faster than the rate (sampled,
+        found between the instants, or by the proof), or a rate the proof could not establish.
     """
     e = expr.parse(text)
     if rate is not None and any(isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
@@ -126,6 +132,25 @@ def prove_rate(text: str, consts: Mapping[str, float], horizon: float, rate: flo
     box of t bounds |dσ/dt| there (:func:`fjm_verify.interval.branch_and_bound_lower` on
     rate' - |dσ/dt|). Returns None when proven, else the problem: a point where the slope
     exceeds the rate (both numbers), or the budget that ran out.
+
+    Parameters
+    ----------
+    text
+        The expression in ``t``.
+    consts
+        The spec's constants.
+    horizon
+        The simulated horizon [s].
+    rate
+        The rate bound [parameter unit per s].
+    tol
+        Absolute slack added to the limit.
+
+    Returns
+    -------
+    str or None
+        None when proven (or the variation is constant), else the problem, to follow the
+        variation's label in a message.
     """
     d = expr.derivative(text, "t")
     if d is None:
