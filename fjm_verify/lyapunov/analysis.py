@@ -385,6 +385,12 @@ def analyse(
     curve_points
         Points of the T(d) curve.
 
+    Returns
+    -------
+    LyapunovResult
+        Condition (54), the ultimate bounds (young-46 and joint), reaching times and the T(d)
+        curve, with the numpy re-check ('as-specified').
+
     Raises
     ------
     LyapunovError

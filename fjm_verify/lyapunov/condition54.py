@@ -38,6 +38,13 @@ Decision = Literal["holds", "fails", "undecided"]
 def decide(value: float, roundoff: float) -> Decision:
     """Whether ``value > 0`` can be claimed, given ``|value - exact| <= roundoff``.
 
+    Parameters
+    ----------
+    value
+        The computed margin.
+    roundoff
+        Bound on its error (>= 0).
+
     Returns
     -------
     str
@@ -90,6 +97,13 @@ def best_tau1(lam_q1: float, lam_q2: float, rho_k: float) -> tuple[float, float]
     equals lambda_min([[lam_q1, -rho_k], [-rho_k, lam_q2]]) (see docs/lyapunov.md), computed
     as (l1 l2 - rho_k^2) / (mean + root) with the numerator exact, so that it keeps its
     relative accuracy however close l1 l2 is to rho_k^2.
+
+    Parameters
+    ----------
+    lam_q1, lam_q2
+        lambda_min(Q1), lambda_min(Q2).
+    rho_k
+        Coupling bound (47) or its tight form (>= 0).
 
     Returns
     -------
@@ -277,6 +291,13 @@ def condition_54(
         floats as exact up to their last places.
     rho_err
         Bound on the error of rho_k (e.g. :func:`rho_k_error`).
+
+    Returns
+    -------
+    Condition54
+        Both margins with their round-off bounds, gamma3 at tau1 and at the best tau1, the
+        status ('holds', 'fails', 'undecided'), the explanation and a repair (None when none
+        is needed or found).
     """
     l1, l2, r = float(lam_q1), float(lam_q2), float(rho_k)
     errs = (float(lam_err[0]), float(lam_err[1]), float(rho_err))

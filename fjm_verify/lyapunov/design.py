@@ -295,7 +295,20 @@ class GainBudget:
     def from_design(
         cls, P1: ArrayLike, P2: ArrayLike, source: str = "the spec's P1, P2"
     ) -> GainBudget:
-        """The budget equal to a given design's lambda_max(P1), lambda_max(P2)."""
+        """The budget equal to a given design's lambda_max(P1), lambda_max(P2).
+
+        Parameters
+        ----------
+        P1, P2
+            The design's Lyapunov matrices, shape (2n, 2n).
+        source
+            Where they come from, for the notes.
+
+        Returns
+        -------
+        GainBudget
+            lam_max_P1, lam_max_P2 equal to the design's largest eigenvalues.
+        """
         return cls(
             lam_max_P1=float(np.linalg.eigvalsh(np.asarray(P1, dtype=float))[-1]),
             lam_max_P2=float(np.linalg.eigvalsh(np.asarray(P2, dtype=float))[-1]),

@@ -35,6 +35,16 @@ def lyapunov_residual(A: ArrayLike, P: ArrayLike, Q: ArrayLike) -> float:
     """Relative residual ||A^T P + P A + Q||_F / (2 ||A||_F ||P||_F + ||Q||_F).
 
     A backward-error measure: rounding alone gives a few machine epsilons.
+
+    Parameters
+    ----------
+    A, P, Q
+        The Lyapunov triple, square matrices of one shape.
+
+    Returns
+    -------
+    float
+        The relative residual (the absolute one when every norm is 0).
     """
     a, p, q = (np.asarray(x, dtype=float) for x in (A, P, Q))
     num = np.linalg.norm(a.T @ p + p @ a + q)
@@ -103,6 +113,11 @@ def solve_lyapunov(A: ArrayLike, Q: ArrayLike, name: str = "1") -> LyapunovSolut
     name
         Subsystem, used in messages.
 
+    Returns
+    -------
+    LyapunovSolution
+        P, the symmetrised Q, their eigenvalues, those of A, and the residual (``given='Q'``).
+
     Raises
     ------
     LyapunovError
@@ -140,6 +155,21 @@ def solve_lyapunov(A: ArrayLike, Q: ArrayLike, name: str = "1") -> LyapunovSolut
 
 def lyapunov_from_p(A: ArrayLike, P: ArrayLike, name: str = "1") -> LyapunovSolution:
     """Given P_i, compute Q_i = -(A_i^T P_i + P_i A_i) and check Q_i > 0, (25)/(37).
+
+    Parameters
+    ----------
+    A
+        Hurwitz matrix A_i.
+    P
+        Symmetric positive definite P_i.
+    name
+        Subsystem, used in messages.
+
+    Returns
+    -------
+    LyapunovSolution
+        The symmetrised P, the Q it implies, their eigenvalues, those of A, and the residual
+        (``given='P'``).
 
     Raises
     ------
@@ -195,6 +225,11 @@ def lam_min_error(A: ArrayLike, P: ArrayLike, Q: ArrayLike, residual: float = 0.
         The Lyapunov triple.
     residual
         The relative residual of (A, P, Q); 0 when Q was computed from P here.
+
+    Returns
+    -------
+    float
+        The bound (>= 0), in the units of Q.
     """
     a, p, q = (np.asarray(x, dtype=float) for x in (A, P, Q))
     m = q.shape[0]
@@ -205,5 +240,18 @@ def lam_min_error(A: ArrayLike, P: ArrayLike, Q: ArrayLike, residual: float = 0.
 
 def rho_k_error(rho_k: float, dim: int) -> float:
     """Bound on the rounding error of rho_k = ||P1 S||_2 * c: the spectral norm comes from a
-    backward-stable SVD (relative error <= dim eps), then one multiplication."""
+    backward-stable SVD (relative error <= dim eps), then one multiplication.
+
+    Parameters
+    ----------
+    rho_k
+        The computed rho_k.
+    dim
+        Dimension of the matrix whose norm was taken (2n).
+
+    Returns
+    -------
+    float
+        The bound (>= 0).
+    """
     return float((dim + 2) * EPS * abs(rho_k))

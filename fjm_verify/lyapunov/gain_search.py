@@ -167,6 +167,12 @@ def search_gains(
     seed, starts, max_evals, time_limit
         Determinism and effort: ``max_evals`` gain candidates in all, shared equally by the
         starts; the search stops early at ``time_limit`` seconds.
+
+    Returns
+    -------
+    GainSearchResult
+        The best gains with their synthesised (and re-checked) result, the evaluations spent
+        and why the search stopped.
     """
     t_start = time.perf_counter()
     lim = limits or GainLimits.from_gains(spec_gains)

@@ -360,6 +360,37 @@ def synthesise(
     (:func:`recheck`) and the certificate's numbers are the recomputed ones, never the
     solver's.
 
+    Parameters
+    ----------
+    gains
+        L11, L21, L12, L22 (fixed: A1, A2 follow from them).
+    coupling
+        How rho_k follows from P1.
+    layers
+        eps1, eps2, lambda_E2 (for eps_bar of (56)).
+    budget
+        Upper bounds of lambda_max(P1), lambda_max(P2) (the normalisation).
+    objective
+        Which d_z to minimise: ``young-46`` (the paper's) or ``joint``.
+    structure
+        ``per-joint`` (P_i built from 2x2 blocks per joint) or ``dense``.
+    r0
+        Initial radius ||z(0)|| <= r0 for T_z.
+    d_target
+        Target radius for T_z; None takes ``target_ratio * d_z``.
+    target_ratio
+        See ``d_target``.
+    curve_points
+        Points of the T(d) curve.
+    solver_opts
+        Extra options passed to the solver; None: the defaults.
+
+    Returns
+    -------
+    LyapunovResult
+        The synthesised design ('sdp-synthesis'), its numbers recomputed with numpy and its
+        re-check; ``passed`` needs the solver's 'optimal', the re-check and (54).
+
     Raises
     ------
     SolverError

@@ -58,6 +58,12 @@ def reaching_time(
         Constant of (56).
     form
         ``linear`` or ``comparison``.
+
+    Returns
+    -------
+    ndarray
+        T per target radius, shape of ``d`` [s]; 0 where already inside, inf where not
+        guaranteed to be reached.
     """
     dd = np.asarray(d, dtype=float)
     if not rate > 0:
@@ -108,7 +114,22 @@ class UltimateBound:
         return math.sqrt(max(self.gamma2 * r0**2, self.V_inf) / self.gamma1)
 
     def T(self, d: ArrayLike, r0: float, form: Literal["linear", "comparison"]) -> FloatArray:
-        """Reaching time to radius d from radius r0, see :func:`reaching_time`."""
+        """Reaching time to radius d from radius r0, see :func:`reaching_time`.
+
+        Parameters
+        ----------
+        d
+            Target radius (scalar or array).
+        r0
+            Initial radius.
+        form
+            ``linear`` or ``comparison``.
+
+        Returns
+        -------
+        ndarray
+            T per target radius, shape of ``d`` [s].
+        """
         return reaching_time(
             d, r0, gamma1=self.gamma1, gamma2=self.gamma2, rate=self.rate,
             eps_bar=self.eps_bar, form=form,

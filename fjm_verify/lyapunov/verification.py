@@ -121,6 +121,25 @@ def recheck(
     ``gamma3``, ``kappa``, ``rho_k``; ``rho_k`` must not be exceeded, the others must be
     reached) reproduced to :data:`CLAIM_RTOL`.
 
+    Parameters
+    ----------
+    A1, A2
+        Closed-loop matrices of (25) and (37), shape (2n, 2n).
+    P1, P2
+        The candidate Lyapunov matrices.
+    coupling
+        How rho_k follows from P1.
+    tau1
+        The Young-inequality weight of (46); None: the optimal one.
+    Q1, Q2
+        The solver's own Q_i; None: not checked against the equation.
+    claimed
+        The solver's claimed values by name; None: nothing claimed.
+    require_condition
+        Whether (54) must hold beyond its round-off bounds for ``passed``.
+    residual_tol
+        Largest relative residual accepted.
+
     Returns
     -------
     Recheck
