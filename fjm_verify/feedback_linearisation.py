@@ -75,13 +75,39 @@ class FeedbackLinearisation:
         return int(self.qd.size)
 
     def acceleration(self, q: Array, dq: Array, theta: Array) -> Array:
-        """a(q, q̇, θ): the nominal model's link acceleration."""
+        """a(q, q̇, θ): the nominal model's link acceleration.
+
+        Parameters
+        ----------
+        q, dq
+            Link positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+        theta
+            Motor positions [rad or m], shape (B, n).
+
+        Returns
+        -------
+        ndarray
+            q̈ of the controller's model, shape (B, n) [rad/s² or m/s²].
+        """
         return link_acceleration(self.model, q, dq, theta, self.nominal)
 
     def derivatives(self, q: Array, dq: Array, theta: Array, dtheta: Array
                     ) -> tuple[Array, Array, Array]:
         """(q̈, q⃛, b) from the nominal model: acceleration, jerk and the θ̈-free part of the
-        fourth derivative."""
+        fourth derivative.
+
+        Parameters
+        ----------
+        q, dq
+            Link positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+        theta, dtheta
+            Motor positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+
+        Returns
+        -------
+        tuple of ndarray
+            q̈, q⃛ and b, each of shape (B, n) [per s², s³, s⁴].
+        """
         b = q.shape[0]
         ddq = self.acceleration(q, dq, theta)
         x = np.concatenate([q, dq, theta], -1)
@@ -106,7 +132,22 @@ class FeedbackLinearisation:
     def u(self, q: Array, dq: Array, theta: Array, dtheta: Array,
           ddq: Array | None = None) -> Array:
         """Motor torque. ``ddq`` (a measured acceleration) is ignored: the law uses the nominal
-        model's q̈ and q⃛, from (q, q̇, θ, θ̇) only."""
+        model's q̈ and q⃛, from (q, q̇, θ, θ̇) only.
+
+        Parameters
+        ----------
+        q, dq
+            Link positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+        theta, dtheta
+            Motor positions [rad or m] and velocities [rad/s or m/s], shape (B, n).
+        ddq
+            Ignored (the signature of :class:`fjm_verify.simulate.closedloop.Controller`).
+
+        Returns
+        -------
+        ndarray
+            Motor input, shape (B, n) [N m or N].
+        """
         acc, jerk, four = self.derivatives(q, dq, theta, dtheta)
         k = self.gains
         v = -(k[:, 3] * jerk + k[:, 2] * acc + k[:, 1] * dq + k[:, 0] * (q - self.qd))
@@ -161,6 +202,12 @@ def build_baseline(spec: RobotSpec, model: RobotModel, *, poles: ArrayLike | Non
     nominal
         Parameter values of the controller's model (name -> value); None: the spec's nominal
         values (the paper's setting: the baseline knows only the nominal model).
+
+    Returns
+    -------
+    FeedbackLinearisation
+        The baseline controller of section V, placing the poles of each joint's fourth-order
+        error dynamics.
     """
     pl = default_poles(spec) if poles is None else np.asarray(poles, dtype=complex)
     pl = np.broadcast_to(np.atleast_2d(pl), (spec.n, 4)).copy()

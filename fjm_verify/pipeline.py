@@ -88,6 +88,12 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     progress
         Receives one line per stage ("stage: what it does").
 
+    Returns
+    -------
+    Certificate
+        The certificate of the run (verdict, checks, every stage's numbers); nothing is
+        written to disk here.
+
     Raises
     ------
     fjm_verify.lyapunov.Condition54Undecided

@@ -251,7 +251,22 @@ class Provenance(Model):
 
     @classmethod
     def collect(cls, *, version: str, seed: int, command: str) -> Provenance:
-        """This run's: the tool, interpreter and dependency versions, the command, the time."""
+        """This run's: the tool, interpreter and dependency versions, the command, the time.
+
+        Parameters
+        ----------
+        version
+            The tool's version.
+        seed
+            Seed of every random draw.
+        command
+            The command line, as the certificate states it.
+
+        Returns
+        -------
+        Provenance
+            The provenance, timestamped now (UTC, to the second).
+        """
         import platform
         import sys
         from datetime import UTC, datetime
@@ -451,7 +466,36 @@ class Check(Model):
 def check(id: str, title: str, equation: str, holds: bool, value: float | None,
           limit: float | None, relation: str, method: str, message: str,
           evidence: str = "estimate", eps: float | None = None) -> Check:
-    """A :class:`Check` from positional arguments (the order the stages write them in)."""
+    """A :class:`Check` from positional arguments (the order the stages write them in).
+
+    Parameters
+    ----------
+    id
+        The check's id, e.g. 'assumption-2'.
+    title
+        One line saying what is checked.
+    equation
+        The paper's equation(s), e.g. '(18)'.
+    holds
+        Whether the check holds.
+    value, limit
+        The checked value and its limit; None where there is no number.
+    relation
+        How value must relate to limit ('<', '<=', '>', '>=', '=').
+    method
+        How the value was obtained.
+    message
+        The explanation shown in the certificate.
+    evidence
+        'proven', 'probabilistic', 'estimate', 'simulated' or 'not-run'.
+    eps
+        The scenario bound of a probabilistic check; None otherwise.
+
+    Returns
+    -------
+    Check
+        The validated check.
+    """
     return Check.model_validate({
         "id": id, "title": title, "equation": equation, "holds": holds, "value": value,
         "limit": limit, "relation": relation, "method": method, "message": message,
