@@ -37,7 +37,22 @@ class Controller(Protocol):
     """What the closed loop needs of a controller: the motor torque from measurements."""
 
     def u(self, q: Array, dq: Array, theta: Array, dtheta: Array, ddq: Array) -> Array:
-        """Motor torque (b, n); ``ddq`` is the link acceleration the controller has."""
+        """Motor torque (b, n); ``ddq`` is the link acceleration the controller has.
+
+        Parameters
+        ----------
+        q, dq
+            Link positions [rad or m] and velocities [rad/s or m/s], shape (b, n).
+        theta, dtheta
+            Motor positions [rad or m] and velocities [rad/s or m/s], shape (b, n).
+        ddq
+            Link accelerations [rad/s² or m/s²], shape (b, n).
+
+        Returns
+        -------
+        ndarray
+            Motor torque, shape (b, n) [N m or N].
+        """
         ...
 
 
@@ -79,7 +94,23 @@ class ClosedLoop:
 
     def controller_acceleration(self, q: Array, dq: Array, theta: Array,
                                 ddq_true: Array) -> Array:
-        """The link acceleration a controller has under the information model."""
+        """The link acceleration a controller has under the information model.
+
+        Parameters
+        ----------
+        q, dq
+            Link positions [rad or m] and velocities [rad/s or m/s], shape (b, n).
+        theta
+            Motor positions [rad or m], shape (b, n).
+        ddq_true
+            The true link acceleration [rad/s² or m/s²], shape (b, n).
+
+        Returns
+        -------
+        ndarray
+            ``ddq_true`` ('measured'), else the acceleration of the controllers' model, shape
+            (b, n).
+        """
         if self.information == "measured":
             return ddq_true
         return link_acceleration(self.model, q, dq, theta, self.controller_nominal)
@@ -104,7 +135,22 @@ class ClosedLoop:
 
     def evaluate(self, x: Array, params: Mapping[str, Array], idx: IntArray | None = None
                  ) -> tuple[Array, Array, Array]:
-        """(q̈ true, θ̈ true, u) at states ``x`` of scenarios ``idx`` and true parameters."""
+        """(q̈ true, θ̈ true, u) at states ``x`` of scenarios ``idx`` and true parameters.
+
+        Parameters
+        ----------
+        x
+            States (q, q̇, θ, θ̇), shape (b, 4n).
+        params
+            True parameter values by name, arrays of shape (b,) or floats.
+        idx
+            Scenario of each row, shape (b,); None: every row uses ``controllers[0]``.
+
+        Returns
+        -------
+        tuple of ndarray
+            q̈ [rad/s² or m/s²], θ̈ [rad/s² or m/s²] and u [N m or N], each of shape (b, n).
+        """
         q, dq, th, dth = self.split(x)
         b = x.shape[0]
         ddq = link_acceleration(self.model, q, dq, th, params)
@@ -126,13 +172,45 @@ class ClosedLoop:
                    idx: IntArray | None = None) -> Array:
         """dx/dt at states ``x`` (b, 4n) with the true parameters ``params`` (name -> (b,) or
         float) given explicitly; ``t`` is unused (σ is given), ``idx`` picks the controller
-        of mixed batches."""
+        of mixed batches.
+
+        Parameters
+        ----------
+        t
+            Times [s], shape (b,) (unused).
+        x
+            States (q, q̇, θ, θ̇), shape (b, 4n).
+        params
+            True parameter values by name.
+        idx
+            Scenario of each row, shape (b,); None: ``controllers[0]`` for every row.
+
+        Returns
+        -------
+        ndarray
+            dx/dt = (q̇, q̈, θ̇, θ̈), shape (b, 4n).
+        """
         ddq, ddth, _ = self.evaluate(x, params, idx)
         n = self.n
         return np.concatenate([x[:, n:2 * n], ddq, x[:, 3 * n:], ddth], axis=1)
 
     def rhs(self, t: Array, x: Array, idx: IntArray) -> Array:
-        """dx/dt for rows of scenarios ``idx`` at times ``t`` (the integrator's signature)."""
+        """dx/dt for rows of scenarios ``idx`` at times ``t`` (the integrator's signature).
+
+        Parameters
+        ----------
+        t
+            Times [s], shape (b,).
+        x
+            States (q, q̇, θ, θ̇), shape (b, 4n).
+        idx
+            Scenario of each row, shape (b,).
+
+        Returns
+        -------
+        ndarray
+            dx/dt, shape (b, 4n).
+        """
         return self.rhs_params(t, x, self.signals.params(t, idx), idx)
 
 
@@ -146,6 +224,20 @@ def error_coordinates(ctrl: RobustController, x: Array, ddq_true: Array) -> tupl
 
     These are the coordinates of Theorem 1 (V, d̄_z, T_z); with ``nominal-model`` information
     the controller's own z2 uses an estimated q̈ and differs from this one.
+
+    Parameters
+    ----------
+    ctrl
+        The robust controller (setpoint, u1, u̇1).
+    x
+        States (q, q̇, θ, θ̇), shape (b, 4n).
+    ddq_true
+        The true link acceleration, shape (b, n) [rad/s² or m/s²].
+
+    Returns
+    -------
+    tuple of ndarray
+        z1 and z2, each of shape (b, 2n).
     """
     n = ctrl.n
     q, dq, th, dth = x[:, :n], x[:, n:2 * n], x[:, 2 * n:3 * n], x[:, 3 * n:]
@@ -155,5 +247,18 @@ def error_coordinates(ctrl: RobustController, x: Array, ddq_true: Array) -> tupl
 
 
 def lyapunov_value(P1: Array, P2: Array, z1: Array, z2: Array) -> Array:
-    """V = z1ᵀ P1 z1 + z2ᵀ P2 z2 of (39)-(41)."""
+    """V = z1ᵀ P1 z1 + z2ᵀ P2 z2 of (39)-(41).
+
+    Parameters
+    ----------
+    P1, P2
+        Lyapunov matrices of (25) and (37), shape (2n, 2n).
+    z1, z2
+        Error coordinates, each of shape (b, 2n).
+
+    Returns
+    -------
+    ndarray
+        V per row, shape (b,).
+    """
     return (np.einsum("bi,ij,bj->b", z1, P1, z1) + np.einsum("bi,ij,bj->b", z2, P2, z2))

@@ -195,6 +195,12 @@ def compare_with_baseline(spec: RobotSpec, robust: RobustController, *,
         Extra statements for the report (e.g. how ρ2 was chosen); the function adds its own.
     progress
         Progress messages.
+
+    Returns
+    -------
+    Comparison
+        Both controllers' trajectories on the same scenarios, their measures, and the
+        statements (``setup``, ``assumptions``) the report repeats.
     """
     say = progress or (lambda msg: None)
     mdl = model if model is not None else robust.model
@@ -342,6 +348,12 @@ def trajectory_rho2(spec: RobotSpec, make: Callable[[float], RobustController], 
     model, margin, largest, candidates, options, progress
         Dynamics, safety factor, top rung, number of rungs, integrator settings (default rtol
         1e-3, at most 30 s), progress messages.
+
+    Returns
+    -------
+    Rho2Choice
+        The ρ2 chosen, what its trajectories require, the margin, every rung tried and
+        whether the last one dominates.
     """
     if c2 <= 0:
         raise ValueError(f"trajectory_rho2: c2 = 1 + lambda_E2 = {c2:g} is not positive")

@@ -93,7 +93,22 @@ class InitialBox:
 
     def vertices(self, cap: int, rng: np.random.Generator) -> tuple[Array, bool]:
         """Unit coordinates of the box's vertices (all when 2^k <= cap, else ``cap`` random
-        distinct ones), and whether the list is complete."""
+        distinct ones), and whether the list is complete.
+
+        Parameters
+        ----------
+        cap
+            Largest number of vertices returned.
+        rng
+            Generator of the random vertices.
+
+        Returns
+        -------
+        tuple
+            Unit coordinates (V, 4n) with entries ±1 on the free components (0 elsewhere; one
+            row of zeros when none is free), and whether every vertex is listed. Random vertices
+            are de-duplicated, so V may be below ``cap``.
+        """
         free = np.flatnonzero(self.free)
         k = free.size
         if k == 0:
@@ -111,7 +126,20 @@ class InitialBox:
         return u, complete
 
     def random(self, count: int, rng: np.random.Generator) -> Array:
-        """Uniform unit coordinates (count, 4n)."""
+        """Uniform unit coordinates (count, 4n).
+
+        Parameters
+        ----------
+        count
+            Number of points.
+        rng
+            The generator.
+
+        Returns
+        -------
+        ndarray
+            Unit coordinates, shape (count, 4n), uniform in [-1, 1] on the free components.
+        """
         return np.where(self.free, rng.uniform(-1.0, 1.0, size=(count, self.half.size)), 0.0)
 
     def describe(self, x: Array) -> dict[str, list[float]]:
@@ -128,6 +156,18 @@ def initial_box(spec: RobotSpec, model: RobotModel | None = None) -> InitialBox:
     As in the analysis (:func:`~fjm_verify.control.initial_states`), the springs start
     pre-deflected by K̄⁻¹Ḡ(q) of the nominal model (``model``; None: built from the spec), and
     the deflection half-width is around that.
+
+    Parameters
+    ----------
+    spec
+        The validated spec.
+    model
+        Its dynamics; None: built from the spec.
+
+    Returns
+    -------
+    InitialBox
+        Setpoint, half-widths (4n,) [rad or m; rad/s or m/s] and model of the initial set.
     """
     n = spec.n
     ini = spec.doc.controller.region.initial
@@ -169,7 +209,20 @@ class Scenarios:
         return Scenarios(self.x0[ii], self.signals.take(ii), tuple(self.method[i] for i in ii))
 
     def describe(self, s: int, box: InitialBox | None = None) -> dict[str, Any]:
-        """JSON-able description of scenario ``s``."""
+        """JSON-able description of scenario ``s``.
+
+        Parameters
+        ----------
+        s
+            Index of the scenario.
+        box
+            The initial box, to state x0 by name; None: x0 split into q, dq, theta, dtheta.
+
+        Returns
+        -------
+        dict
+            {'method', 'sigma' (its σ(t) per parameter), 'x0'}.
+        """
         x = self.x0[s]
         if box is None:
             n = x.size // 4
@@ -323,7 +376,20 @@ def _post(loop: ClosedLoop, zctrl: RobustController | None, t: Array, y: Array
 
 
 def output_times(horizon: float, outputs: int = DEFAULT_OUTPUTS) -> Array:
-    """Equally spaced output times on [0, horizon]."""
+    """Equally spaced output times on [0, horizon].
+
+    Parameters
+    ----------
+    horizon
+        End time [s].
+    outputs
+        Number of output times (at least 2).
+
+    Returns
+    -------
+    ndarray
+        The times [s], shape (outputs,).
+    """
     return np.linspace(0.0, float(horizon), max(2, int(outputs)))
 
 

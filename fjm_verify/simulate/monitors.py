@@ -250,7 +250,22 @@ def _vdot_rows(ctrl: RobustController, mdl: Any, x: Array, z: Array, u: Array, d
 
 def lyapunov_derivative(traj: Trajectories, ctrl: RobustController, model: RobotModel | None = None
                         ) -> Array:
-    """V̇ along the trajectories at their output points, (S, T) (NaN where not finite)."""
+    """V̇ along the trajectories at their output points, (S, T) (NaN where not finite).
+
+    Parameters
+    ----------
+    traj
+        Trajectories simulated with ``ctrl``, with z.
+    ctrl
+        The robust controller (P1, P2, u1 and its derivatives).
+    model
+        The dynamics; None: the controller's.
+
+    Returns
+    -------
+    ndarray
+        V̇ per scenario and output time, shape (S, T).
+    """
     if traj.z is None:
         raise ValueError("lyapunov_derivative: the trajectories carry no error coordinates z")
     mdl = model if model is not None else ctrl.model
@@ -293,6 +308,11 @@ def monitor(traj: Trajectories, ctrl: RobustController, guarantee: Guarantee, *,
         The initial box, only to describe states in findings.
     progress
         Progress messages.
+
+    Returns
+    -------
+    MonitorReport
+        The four monitors with their worst findings, and where they were evaluated.
     """
     if traj.z is None:
         raise ValueError("monitor: the trajectories carry no error coordinates z")

@@ -32,6 +32,27 @@ def evolve(rng: np.random.Generator, pop_x: Array, pop_f: Array, generations: in
     least the last one's wall time (and 1 s) remains. A trial replaces its member when it
     scores at least as high. Returns the final population, its scores, the generations run
     and the trial vectors evaluated.
+
+    Parameters
+    ----------
+    rng
+        Generator of the mutations and crossovers.
+    pop_x
+        The population in [0, 1]^dim, shape (P, dim).
+    pop_f
+        Its scores, shape (P,).
+    generations
+        Most generations to run.
+    evaluate
+        Scores a batch of trial vectors (trial (P, dim), generation) -> (P,).
+    remaining
+        Time left [s]; None: no limit.
+
+    Returns
+    -------
+    tuple
+        The final population (P, dim), its scores (P,), the generations run and the trial
+        vectors evaluated.
     """
     gens_done = 0
     evaluated = 0
@@ -55,7 +76,22 @@ def evolve(rng: np.random.Generator, pop_x: Array, pop_f: Array, generations: in
 def de_trials(rng: np.random.Generator, x: Array, f: Array) -> Array:
     """Trial vectors of one generation of best/1/bin: x_best + F (x_r1 − x_r2), binomial
     crossover with probability DE_CR (one coordinate always from the mutant), clipped to
-    [0, 1]."""
+    [0, 1].
+
+    Parameters
+    ----------
+    rng
+        Generator of the random choices.
+    x
+        The population in [0, 1]^dim, shape (P, dim).
+    f
+        Its scores, shape (P,).
+
+    Returns
+    -------
+    ndarray
+        The trial vectors, shape (P, dim).
+    """
     p, d = x.shape
     best = x[int(np.argmax(f))]
     r = rng.random((p, p))

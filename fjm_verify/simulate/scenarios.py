@@ -81,7 +81,20 @@ class Layout:
         return Scenarios(self.ini.state(xu), bank, ("optimiser",) * s)
 
     def encode_constant(self, sigma: Array, x0: Array) -> Array:
-        """Decision vectors of constant-σ scenarios (σ (S, P), x0 (S, 4n))."""
+        """Decision vectors of constant-σ scenarios (σ (S, P), x0 (S, 4n)).
+
+        Parameters
+        ----------
+        sigma
+            Parameter values, shape (S, P).
+        x0
+            Initial states (q, q̇, θ, θ̇), shape (S, 4n).
+
+        Returns
+        -------
+        ndarray
+            Decision vectors in [0, 1], one row per scenario.
+        """
         span = np.where(self.box.free, self.box.upper - self.box.lower, 1.0)
         frac = np.clip((sigma - self.box.lower) / span, 0.0, 1.0)
         cols = [frac[:, j] for j, _ in self.sigma_slots]
@@ -102,7 +115,23 @@ def _pairs(a: int, b: int, cap: int, rng: np.random.Generator) -> tuple[Array, b
 
 def initial_scenarios(spec: RobotSpec, budget: SearchBudget, rng: np.random.Generator
                       ) -> tuple[Scenarios, dict[str, dict[str, Any]]]:
-    """The non-optimiser scenarios (methods 1-4) and their bookkeeping."""
+    """The non-optimiser scenarios (methods 1-4) and their bookkeeping.
+
+    Parameters
+    ----------
+    spec
+        The validated spec.
+    budget
+        The search budget (vertex caps, piecewise and smooth counts, knots).
+    rng
+        Generator of every random draw.
+
+    Returns
+    -------
+    tuple
+        The scenarios (vertex, spec-variation, piecewise, smooth, in that order) and per
+        method its count and a note.
+    """
     box = sg.param_box(spec)
     ini = initial_box(spec)
     horizon = float(spec.doc.verification.horizon)
@@ -155,6 +184,21 @@ def initial_scenarios(spec: RobotSpec, budget: SearchBudget, rng: np.random.Gene
 
 
 def latin(rng: np.random.Generator, count: int, dim: int) -> Array:
-    """A Latin-hypercube sample of ``count`` points in [0, 1]^dim."""
+    """A Latin-hypercube sample of ``count`` points in [0, 1]^dim.
+
+    Parameters
+    ----------
+    rng
+        The generator.
+    count
+        Number of points.
+    dim
+        Dimension.
+
+    Returns
+    -------
+    ndarray
+        The points, shape (count, dim).
+    """
     cells = np.argsort(rng.random((count, dim)), axis=0)
     return (cells + rng.random((count, dim))) / count

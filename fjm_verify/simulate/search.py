@@ -96,7 +96,20 @@ class SearchBudget:
 
     def sized(self, spec: RobotSpec, total: int) -> SearchBudget:
         """This budget with the random-signal counts (piecewise, smooth) set so that the
-        search simulates about ``total`` scenarios on ``spec`` (at least 4 of each)."""
+        search simulates about ``total`` scenarios on ``spec`` (at least 4 of each).
+
+        Parameters
+        ----------
+        spec
+            The validated spec (parameter and initial boxes).
+        total
+            Scenarios the whole search should simulate.
+
+        Returns
+        -------
+        SearchBudget
+            A copy with ``piecewise`` and ``smooth`` set.
+        """
         box = sg.param_box(spec)
         ini = initial_box(spec)
         pv = min(2 ** int(box.free.sum()), max(2, self.vertex_cap))
@@ -143,7 +156,21 @@ class Measure:
 
 
 def measure(traj: Trajectories, guarantee: Guarantee) -> Measure:
-    """The violation measure of every trajectory (see the module docstring)."""
+    """The violation measure of every trajectory (see the module docstring).
+
+    Parameters
+    ----------
+    traj
+        Trajectories with ||z|| available.
+    guarantee
+        d̄_z and T_z of the design.
+
+    Returns
+    -------
+    Measure
+        Per scenario the largest ||z|| after t_ref, its ratio to d̄_z, the peak, the entry
+        time and the optimiser's score.
+    """
     t = traj.t
     horizon = float(t[-1])
     if math.isfinite(guarantee.T_z) and guarantee.T_z < horizon:

@@ -18,7 +18,20 @@ from .search import SearchResult
 
 def simulation_section(result: SearchResult, comparison: Comparison | None = None
                        ) -> dict[str, Any]:
-    """``simulation``: scenarios, integrator, methods, worst, baseline, monitors, ..."""
+    """``simulation``: scenarios, integrator, methods, worst, baseline, monitors, ...
+
+    Parameters
+    ----------
+    result
+        The worst-case search.
+    comparison
+        The comparison with the baseline; None when it was not run.
+
+    Returns
+    -------
+    dict
+        The certificate's ``simulation`` part (``baseline`` None without a comparison).
+    """
     d = result.as_dict()
     w = result.worst
     worst = {"sigma": dict(w.sigma), "x0": dict(w.x0),
@@ -66,7 +79,20 @@ def uub_check(result: SearchResult) -> dict[str, Any]:
 
 def figures(result: SearchResult, comparison: Comparison | None = None) -> dict[str, Any]:
     """``figures.worst_z``, ``figures.V``, ``figures.violation`` and (with a comparison)
-    ``figures.comparison``."""
+    ``figures.comparison``.
+
+    Parameters
+    ----------
+    result
+        The worst-case search.
+    comparison
+        The comparison with the baseline; None: no ``comparison`` figure.
+
+    Returns
+    -------
+    dict
+        The figure data by name.
+    """
     g = result.guarantee
     t = [float(v) for v in result.series_t]
 

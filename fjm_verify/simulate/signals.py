@@ -142,7 +142,20 @@ class SignalBank:
         return np.stack(cols, axis=-1) if any_expr else None
 
     def values(self, t: Array, idx: IntArray) -> Array:
-        """σ at times ``t`` (b,) for scenarios ``idx`` (b,): shape (b, P)."""
+        """σ at times ``t`` (b,) for scenarios ``idx`` (b,): shape (b, P).
+
+        Parameters
+        ----------
+        t
+            Times [s], shape (b,).
+        idx
+            Scenario of each row, shape (b,).
+
+        Returns
+        -------
+        ndarray
+            σ, shape (b, P).
+        """
         t = np.asarray(t, dtype=float)
         out = self.const[idx].copy()
         if self.ramp_dl.shape[-1]:
@@ -159,7 +172,20 @@ class SignalBank:
 
     def rates(self, t: Array, idx: IntArray) -> Array:
         """dσ/dt at ``t`` for scenarios ``idx``: shape (b, P) (expressions by central
-        difference, the rest exactly)."""
+        difference, the rest exactly).
+
+        Parameters
+        ----------
+        t
+            Times [s], shape (b,).
+        idx
+            Scenario of each row, shape (b,).
+
+        Returns
+        -------
+        ndarray
+            dσ/dt [per s], shape (b, P).
+        """
         t = np.asarray(t, dtype=float)
         out = np.zeros((t.size, self.box.size))
         if self.ramp_dl.shape[-1]:
@@ -180,13 +206,39 @@ class SignalBank:
         return out
 
     def params(self, t: Array, idx: IntArray) -> dict[str, Array]:
-        """The model's ``params`` mapping at ``t`` for scenarios ``idx``."""
+        """The model's ``params`` mapping at ``t`` for scenarios ``idx``.
+
+        Parameters
+        ----------
+        t
+            Times [s], shape (b,).
+        idx
+            Scenario of each row, shape (b,).
+
+        Returns
+        -------
+        dict
+            Every parameter of the box by name, arrays of shape (b,).
+        """
         v = self.values(t, idx)
         return {name: v[:, j] for j, name in enumerate(self.box.names)}
 
     def param_rates(self, t: Array, idx: IntArray) -> dict[str, Array]:
         """dσ/dt of the time-varying parameters as a mapping (the ``rates`` of the control
-        stage's link_jerk / w2_norm)."""
+        stage's link_jerk / w2_norm).
+
+        Parameters
+        ----------
+        t
+            Times [s], shape (b,).
+        idx
+            Scenario of each row, shape (b,).
+
+        Returns
+        -------
+        dict
+            dσ/dt of each time-varying parameter by name, arrays of shape (b,) [per s].
+        """
         r = self.rates(t, idx)
         return {name: r[:, j] for j, name in enumerate(self.box.names) if self.box.varying[j]}
 
@@ -278,7 +330,24 @@ def concat(banks: Sequence[SignalBank]) -> SignalBank:
 def constant(box: ParamBox, values: Array, kind: str = "constant", *,
              clip: bool = True) -> SignalBank:
     """Constant σ per scenario, ``values`` (S, P), clipped into the box unless ``clip`` is
-    False (e.g. to run the plant at the nominal values of a biased nominal model)."""
+    False (e.g. to run the plant at the nominal values of a biased nominal model).
+
+    Parameters
+    ----------
+    box
+        The parameter box.
+    values
+        σ per scenario, shape (S, P) (or (P,) for one).
+    kind
+        Label of every scenario.
+    clip
+        Whether to clip ``values`` into the box.
+
+    Returns
+    -------
+    SignalBank
+        S constant signals.
+    """
     v = np.atleast_2d(np.asarray(values, dtype=float))
     if clip:
         v = np.clip(v, box.lower, box.upper)
@@ -294,6 +363,20 @@ def vertices(box: ParamBox, cap: int, rng: np.random.Generator) -> tuple[Array, 
     Returns (values (V, P), complete): all 2^k vertices when 2^k <= cap, else ``cap``
     distinct vertices drawn at random (complete = False), the all-min and all-max ones
     included.
+
+    Parameters
+    ----------
+    box
+        The parameter box.
+    cap
+        Largest number of vertices.
+    rng
+        Generator of the random vertices.
+
+    Returns
+    -------
+    tuple
+        The vertices' values, shape (V, P), and whether every vertex is listed.
     """
     free = np.flatnonzero(box.free)
     k = free.size
@@ -349,6 +432,24 @@ def piecewise(box: ParamBox, count: int, horizon: float, rng: np.random.Generato
     ΔL takes d = π|ΔL| / (2 rate) seconds, and the next change starts only after it ends (the
     slopes never add up). Changes that would not end within the horizon are dropped.
     Parameters that do not vary in time get a random constant level.
+
+    Parameters
+    ----------
+    box
+        The parameter box (ranges, rate bounds).
+    count
+        Number of signals.
+    horizon
+        Simulated horizon [s].
+    rng
+        The generator.
+    knots
+        Level changes per parameter.
+
+    Returns
+    -------
+    SignalBank
+        ``count`` signals.
     """
     lv = _levels(box, rng, (count, knots + 1))                     # (S, M+1, P)
     const = lv[:, 0, :]
@@ -383,6 +484,24 @@ def smooth(box: ParamBox, count: int, rng: np.random.Generator, terms: int = 3,
 
     Amplitude A = half-range · U(0.5, 1), split by random weights; frequencies are scaled so
     that Σ a_k ω_k <= rate (the largest possible slope), capped at ``omega_max``.
+
+    Parameters
+    ----------
+    box
+        The parameter box (ranges, rate bounds).
+    count
+        Number of signals.
+    rng
+        The generator.
+    terms
+        Sinusoids per parameter.
+    omega_max
+        Largest angular frequency [rad/s].
+
+    Returns
+    -------
+    SignalBank
+        ``count`` signals.
     """
     half = 0.5 * (box.upper - box.lower)
     amp = half * rng.uniform(0.5, 1.0, size=(count, box.size))
@@ -415,6 +534,24 @@ def piecewise_from_unit(box: ParamBox, u: Array, horizon: float, knots: int,
     is shortened (towards the previous level) when the ramp at the rate bound would not end
     before the next knot, so the rate bound always holds. Parameters constant in time use only
     the first level.
+
+    Parameters
+    ----------
+    box
+        The parameter box (ranges, rate bounds).
+    u
+        Decision variables, shape (S, P, knots + 1), clipped to [0, 1].
+    horizon
+        Simulated horizon [s].
+    knots
+        Level changes per parameter.
+    kind
+        Label of every scenario.
+
+    Returns
+    -------
+    SignalBank
+        S signals.
     """
     u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
     count = u.shape[0]

@@ -47,7 +47,26 @@ class SimulationStage:
 def guarantee_of(spec: RobotSpec, result: LyapunovResult, gains: Gains, c1: float, c2: float,
                  holds54: bool) -> Guarantee:
     """The guarantee the trajectories are compared with: (55)-(59) of the controller as
-    specified, infinite when condition (54) does not hold."""
+    specified, infinite when condition (54) does not hold.
+
+    Parameters
+    ----------
+    spec
+        The validated spec (operating radius).
+    result
+        The Lyapunov stage's result for the controller as specified.
+    gains
+        The spec's gains (the slowest closed-loop time constant).
+    c1, c2
+        The factors of (17) and (32).
+    holds54
+        Whether condition (54) holds; False makes d̄_z, T_z and R_z infinite.
+
+    Returns
+    -------
+    Guarantee
+        What the monitors and the worst-case search compare the trajectories with.
+    """
     return Guarantee(
         d_z=float(result.d_z) if holds54 else math.inf,
         T_z=float(result.T_z) if holds54 else math.inf,
