@@ -23,7 +23,7 @@ import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -37,6 +37,10 @@ from .errors import (
     SpecError,
     UsageError,
 )
+
+if TYPE_CHECKING:
+    from .results import Certificate
+    from .spec import RobotSpec
 
 EXIT_CODES_HELP = f"""
 \b
@@ -371,13 +375,13 @@ def _write_text(path: Path, text: str) -> None:
         raise OutputError(f"{path}: cannot write: {exc.strerror}") from None
 
 
-def _verify(spec: Any, out: Path, o: _Outputs, old: Any, seed: int | None, quick: bool,
-            simulate: bool, say: _Progress) -> int:
+def _verify(spec: RobotSpec, out: Path, o: _Outputs, old: Certificate | None,
+            seed: int | None, quick: bool, simulate: bool, say: _Progress) -> int:
+    """Verify one spec and write its certificate set and the CI outputs asked for."""
     from . import gate
     from .pipeline import RunOptions, verify
-    from .report import bundle, github, junit, markdown
+    from .report import ReportContext, bundle, github, markdown, reporter
     from .report.github import colour_enabled
-    from .report.table import render_table
 
     command = "fjm-verify " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:
@@ -385,46 +389,49 @@ def _verify(spec: Any, out: Path, o: _Outputs, old: Any, seed: int | None, quick
                                          simulate=simulate, require=o.require), progress=say)
     finally:
         say.done()
-    data = json.loads(cert.to_json())   # interim: the reporters still read the JSON document
+    ctx = ReportContext(spec_path=Path(spec.path).as_posix(), progress=say,
+                        colour=colour_enabled(sys.stdout))
     # every format is rendered in memory first; the set is written all at once, or not at all
-    files = {bundle.FILES["json"]: cert.to_json().encode("utf-8")}
+    files = {bundle.FILES["json"]: _bytes(reporter("json")(cert, ctx))}
     if {"html", "pdf"} & set(o.formats):
-        from .report.html import render_html
-
         say("report: drawing figures")
-        html = render_html(cert)
+        html = str(reporter("html")(cert, ctx))
         if "html" in o.formats:
             files[bundle.FILES["html"]] = html.encode("utf-8")
         if "pdf" in o.formats:
-            from .report.pdf import render_pdf
-
             say("report: laying out the PDF")
-            files[bundle.FILES["pdf"]] = render_pdf(cert, html=html, progress=say)
+            files[bundle.FILES["pdf"]] = _bytes(
+                reporter("pdf")(cert, dataclasses.replace(ctx, html=html)))
     say("report: writing the certificate set")
-    written = bundle.write_set(out, files, data["spec"], int(data["provenance"]["seed"]),
+    written = bundle.write_set(out, files, cert.spec.model_dump(), cert.provenance.seed,
                                say=say)
     say.done()
     path = written[0]
-    click.echo(render_table(cert, colour=colour_enabled(sys.stdout)))
+    click.echo(reporter("table")(cert, ctx))
     for item in written[:-1]:
         click.echo(f"certificate: {item}")
     click.echo(f"manifest: {written[-1]} (the SHA-256 of every file of this run)")
-    decision = None
     if old is not None:
         decision = gate.compare(old, cert, o.max_regression, old_label=str(o.baseline),
                                 new_label=str(path))
+        ctx = dataclasses.replace(ctx, decision=decision)
         click.echo("")
         click.echo(markdown.diff_table(decision))
     if o.junit_path is not None:
-        _write_text(o.junit_path, junit.junit_xml(cert, decision))
-    md = markdown.summary(cert, decision)
+        _write_text(o.junit_path, str(reporter("junit")(cert, ctx)))
+    md = str(reporter("markdown")(cert, ctx))
     if o.summary_path is not None:
         _write_text(o.summary_path, md)
     github.append_step_summary(md)
     if os.environ.get("GITHUB_ACTIONS") == "true":
-        for line in github.error_annotations(cert, Path(spec.path).as_posix(), decision):
-            click.echo(line)
-    return gate.exit_code(cert.verdict, decision)
+        annotations = str(reporter("annotations")(cert, ctx))
+        if annotations:
+            click.echo(annotations)
+    return gate.exit_code(cert.verdict, ctx.decision)
+
+
+def _bytes(text: str | bytes) -> bytes:
+    return text.encode("utf-8") if isinstance(text, str) else text
 
 
 @main.command("diff", epilog=EXIT_CODES_HELP)
