@@ -86,7 +86,7 @@ def specified_design(spec: RobotSpec, constants: Constants, samples: int, seed: 
         beta=constants.beta.sound_max * (1.0 + 128 * n * 2.0**-53), method=est)
     return SpecifiedDesign(
         gains=gains, lyap1=sol1, lyap2=sol2, q_given=(q1 is not None, q2 is not None),
-        layers=lyap.BoundaryLayers(ctl.eps1, ctl.eps2, constants.lambda_E2.value),
+        layers=lyap.BoundaryLayers(ctl.eps1, ctl.eps2, constants.lambda_E2.sound_min),
         rho_k=rho_k(constants, sol1.P), coupling=coupling)
 
 

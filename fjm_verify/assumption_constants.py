@@ -1,4 +1,4 @@
-"""Bounds stage: the assumption constants alpha, rho_E1, lambda_E2 and rho_k.
+"""The assumption constants alpha, rho_E1, lambda_E2 and rho_k, with their witnesses.
 
 Each constant is the extreme of a matrix function over the configuration set and the
 parameter box Sigma. Where the extreme has a closed form over the box (the diagonal E1 of the
@@ -150,8 +150,9 @@ class Constants:
 
     @property
     def c2(self) -> float:
-        """c2 of (32): 1 + lambda_E2 (exact over the box)."""
-        return 1.0 + self.lambda_E2.value
+        """c2 of (32): 1 + lambda_E2 at its proven lower end (the closed form over the box,
+        widened by its rounding), so that c2 is never overestimated."""
+        return 1.0 + self.lambda_E2.sound_min
 
 
 @dataclass(frozen=True)

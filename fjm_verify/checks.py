@@ -86,7 +86,7 @@ def assumption_checks(spec: RobotSpec, c: Constants) -> list[Check]:
         msg2 = (f"rho_E1 = {rho.value:.6g} < {limit2:.6g} ({variant}) on the samples; {why}; "
                 + _sampled(rho.samples))
     lam = c.lambda_E2
-    holds3 = lam.value > -1.0
+    holds3 = lam.sound_min > -1.0   # the proven lower end (the closed form widened by rounding)
     msg3 = (f"lambda_E2 = {lam.value:.6g} > -1 (E2 = Jbar J^-1 - I, exact over the box)"
             if holds3 else f"lambda_E2 = {lam.value:.6g} <= -1: the nominal rotor inertia is "
             "too small relative to the true one")
@@ -235,7 +235,8 @@ def condition54_check(holds: bool, gamma3: float, explanation: str,
 
 
 def operating_region_check(d_all: float, rule: str, z_radius: float, holds54: bool,
-                           points: int, uniform_points: int, ev54: str) -> Check:
+                           points: int, uniform_points: int, ev54: str,
+                           eps54: float | None = None) -> Check:
     """The guaranteed ball sup_t ||z(t)|| <= d_all inside the operating ball (57), on which
     rho1, rho2 were verified.
 
@@ -253,6 +254,8 @@ def operating_region_check(d_all: float, rule: str, z_radius: float, holds54: bo
         Of those, the uniform samples.
     ev54
         The evidence of condition (54), which the bound rests on too.
+    eps54
+        The scenario bound of condition (54) when it is probabilistic (its constant's sample).
 
     Returns
     -------
@@ -261,6 +264,9 @@ def operating_region_check(d_all: float, rule: str, z_radius: float, holds54: bo
     """
     ev_r0 = "proven" if points == 1 else "probabilistic"  # one point, no uncertainty
     ev = max(ev_r0, ev54, key=lambda e: EVIDENCE_RANK[e])
+    # the eps of each probabilistic part it rests on; the largest is the check's
+    parts = ([limits.scenario_eps(points)] if ev_r0 == "probabilistic" else []) + \
+        ([eps54] if ev54 == "probabilistic" and eps54 is not None else [])
     inside = d_all <= z_radius
     return check(
         "operating-region", "the guaranteed ball stays inside the operating set", "(57)",
@@ -273,7 +279,7 @@ def operating_region_check(d_all: float, rule: str, z_radius: float, holds54: bo
          "which rho1, rho2 were verified") if holds54 else
         "no guaranteed bound (condition (54) fails), so the trajectories are not shown to stay "
         "in the operating set", ev,
-        limits.scenario_eps(points) if ev == "probabilistic" else None)
+        max(parts) if ev == "probabilistic" and parts else None)
 
 
 def information_model_check(spec: RobotSpec) -> Check:

@@ -145,7 +145,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
                chk.bounding_check("bounding-rho1", "(17), (19)", bound1),
                chk.bounding_check("bounding-rho2", "(32), (34)", bound2),
                chk.operating_region_check(d_all, rule, z_op, c54.holds, r0.points,
-                                          p.r0_samples, c54.evidence),
+                                          p.r0_samples, c54.evidence, c54.eps),
                chk.information_model_check(spec)]
     parts["lyapunov"] = {**result.to_dict(), "rho_k_forms": design.rho_k,
                          "initial_state_of_r0": r0.initial_state,

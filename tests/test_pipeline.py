@@ -58,3 +58,16 @@ def test_gains_beyond_floating_point_do_not_certify_nor_crash():
     c54 = next(c for c in cert.checks if c.id == "condition-54")
     assert not c54.holds and "not numerically positive definite" in c54.message
     assert cert.synthesis is not None and cert.synthesis.status == "not run"
+
+
+def test_the_operating_region_states_the_eps_of_what_it_rests_on():
+    """One exact initial point and a probabilistic (54): the check's eps is (54)'s, not the
+    scenario bound of a single sample (ln(1e6) = 13.8, which would claim nothing)."""
+    from fjm_verify.checks import operating_region_check
+
+    one = operating_region_check(1.0, "rule", 2.0, True, 1, 1000, "probabilistic", 0.002)
+    assert one.holds and one.evidence == "probabilistic" and one.eps == 0.002
+    exact = operating_region_check(1.0, "rule", 2.0, True, 1, 1000, "proven", None)
+    assert exact.evidence == "proven" and exact.eps is None
+    sampled = operating_region_check(1.0, "rule", 2.0, True, 5000, 4000, "probabilistic", 0.002)
+    assert sampled.eps == max(limits.scenario_eps(5000), 0.002)

@@ -246,7 +246,7 @@ def load_spec_text(text: str, path: str = "<string>") -> RobotSpec:
     SpecError
         With every problem found, each naming the file, line and field.
     """
-    if len(text) > limits.MAX_SPEC_BYTES:
+    if len(text.encode("utf-8", "surrogatepass")) > limits.MAX_SPEC_BYTES:
         raise SpecError(path, [f"{path}: the spec is more than the limit of "
                                f"{limits.MAX_SPEC_BYTES} bytes (docs/limits.md)"])
     data, lines = _compose(text, path)
