@@ -205,6 +205,49 @@ def verify_cmd(spec_paths: tuple[Path, ...], out_dir: Path | None, seed: int | N
     Every input is checked before any work starts: the specs, the output folders and files
     (created and written to once), the baseline and the option values. With several specs
     the exit code is the worst of them.
+    \f
+
+    (click shows the help text above the form feed only.)
+
+    Parameters
+    ----------
+    spec_paths
+        The spec files, at least one (``SPEC...``).
+    out_dir
+        ``--out``: the folder of the certificate set with one spec, the parent of the
+        ``<spec name>/`` folders with several; None: under ``reports/``.
+    seed
+        ``--seed``; None: each spec's ``verification.seed``.
+    quick
+        ``--quick``: the reduced sample counts.
+    simulate
+        ``--simulate/--no-simulate``: whether to run the worst-case simulation stage.
+    formats
+        ``--format``: the certificate formats (json, html, pdf) to write; a repeated one is
+        written once.
+    baseline
+        ``--baseline``: a certificate.json to compare with (one spec only); None: no gate.
+    max_regression
+        ``--max-regression``: the tolerated regression in percent (>= 0, finite).
+    junit_path, summary_path
+        ``--junit``, ``--summary``: where to write the JUnit XML and the markdown summary
+        (one spec only); None: not written.
+    require
+        ``--require``: the weakest evidence (proven, probabilistic, estimate) a certified
+        verdict may rest on.
+    quiet
+        ``--quiet``: no progress on stderr.
+    debug
+        ``--debug``: print the traceback of an internal error, and keep numpy's
+        RuntimeWarnings (silenced otherwise).
+    timings
+        ``--timings``: print the wall time of every stage on stderr at the end.
+
+    Raises
+    ------
+    SystemExit
+        Always, with the exit code: 0 certified (and the gate passed), 1 not certified or
+        regressed, 2 invalid spec or usage, 3 incomplete; the worst over the specs.
     """
     say = _progress(quiet)
     if not debug:  # numpy's overflow warnings on hostile inputs: the checks say what matters
@@ -444,6 +487,28 @@ def diff_cmd(old: Path, new: Path, max_regression: float, debug: bool) -> None:
     """Compare two certificates of the same spec; print a markdown table.
 
     Exit 1 when NEW is not certified or regressed relative to OLD.
+    \f
+
+    (click shows the help text above the form feed only.)
+
+    Parameters
+    ----------
+    old
+        The baseline certificate.json (``OLD``).
+    new
+        The certificate.json under test (``NEW``).
+    max_regression
+        ``--max-regression``: the tolerated regression in percent (>= 0, finite).
+    debug
+        ``--debug``: print the traceback of an internal error.
+
+    Raises
+    ------
+    SystemExit
+        Always, with the exit code: 0 when NEW is certified and did not regress, 1 when it
+        is not certified or regressed, 2 when a certificate is unusable (unreadable, of
+        another schema or spec) or the tolerance is invalid, 3 on an interruption or an
+        internal error.
     """
     say = _progress(True)
 

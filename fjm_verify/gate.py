@@ -265,6 +265,13 @@ def parse_certificate(data: object, label: str = "certificate") -> Certificate:
     label
         How to name it in messages (the file path).
 
+    Returns
+    -------
+    Certificate
+        The document validated strictly (no coercion: ``true``, not ``"yes"``; ``0.5``, not
+        ``"0.5"``), in schema ``fjm-verify/certificate/3`` (a schema-2 document is upgraded
+        first).
+
     Raises
     ------
     BaselineError

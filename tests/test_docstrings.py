@@ -13,13 +13,6 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "fjm_verify"
 
-# Other engineers are rewriting these right now; they will be added once their rewrite lands.
-NOT_YET = (
-    "fjm_verify/report/",
-    "fjm_verify/gate.py",
-    "fjm_verify/cli.py",
-)
-
 _SKIP_DECORATORS = ("property", "model_validator", "field_validator", "model_serializer")
 
 
@@ -76,8 +69,6 @@ def test_public_functions_document_parameters_and_returns() -> None:
     assert files, f"no sources under {PACKAGE}"
     for path in files:
         rel = path.relative_to(PACKAGE.parent).as_posix()
-        if rel.startswith(NOT_YET):
-            continue
         missing.extend(_offenders(path, rel))
     assert not missing, ("public functions with more than one argument lacking numpydoc "
                          "sections:\n" + "\n".join(missing))

@@ -62,5 +62,23 @@ def reporter(name: str) -> Reporter:
 
 
 def render(name: str, cert: Certificate, context: ReportContext | None = None) -> str | bytes:
-    """Render ``cert`` in format ``name``."""
+    """Render ``cert`` in format ``name``.
+
+    Parameters
+    ----------
+    name
+        A format name, one of :data:`FORMATS` (``json``, ``html``, ``pdf``, ``table``,
+        ``junit``, ``markdown``, ``annotations``); any other name raises ``KeyError``.
+    cert
+        The certificate.
+    context
+        What the reporter may need besides the certificate; an empty
+        :class:`ReportContext` (no baseline decision, no spec path, no colour, no
+        pre-rendered HTML, no progress) when None.
+
+    Returns
+    -------
+    str or bytes
+        What the format's ``render`` returns: bytes for ``pdf``, text for every other format.
+    """
     return reporter(name)(cert, context or ReportContext())

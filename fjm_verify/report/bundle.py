@@ -53,7 +53,26 @@ def _signals_held() -> Iterator[None]:
 
 def manifest(files: Mapping[str, bytes], spec: Mapping[str, Any], seed: int
              ) -> dict[str, Any]:
-    """The manifest of a set of certificate files (name -> content)."""
+    """The manifest of a set of certificate files (name -> content).
+
+    Parameters
+    ----------
+    files
+        File name -> content of every file of the set, the manifest itself excluded.
+    spec
+        The certificate's ``spec`` section; only ``name`` and ``sha256`` are read (None in
+        the manifest when missing).
+    seed
+        The run's seed.
+
+    Returns
+    -------
+    dict
+        ``schema`` (:data:`MANIFEST_SCHEMA`), ``spec`` (name and sha256), ``seed``,
+        ``formats`` (the formats of :data:`FILES` whose file is in ``files``, in the order of
+        :data:`FILES`), ``files`` (name -> SHA-256 hex digest, sorted by name) and
+        ``certificate_sha256`` (the digest of certificate.json, None when the set has none).
+    """
     cert = files.get(FILES["json"])
     return {
         "schema": MANIFEST_SCHEMA,

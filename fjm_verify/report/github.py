@@ -98,7 +98,22 @@ def error_annotations(
 
 def render(cert: Certificate, context: ReportContext) -> str:
     """The reporter interface: the annotation lines, one per line, pointing at
-    ``context.spec_path`` (the certificate's ``spec.path`` when the context names none)."""
+    ``context.spec_path`` (the certificate's ``spec.path`` when the context names none).
+
+    Parameters
+    ----------
+    cert
+        The certificate.
+    context
+        ``spec_path`` names the file annotated (empty: ``cert.spec.path``); each regression
+        of ``decision`` (when not None) is annotated too.
+
+    Returns
+    -------
+    str
+        The lines of :func:`error_annotations` joined by newlines, without a trailing one;
+        the empty string when there is nothing to annotate.
+    """
     return "\n".join(error_annotations(cert, context.spec_path or cert.spec.path,
                                         context.decision))
 
@@ -156,6 +171,20 @@ def progress_enabled(stream: TextIO | Any, env: Mapping[str, str] | None = None)
     False when ``stream`` is not a terminal, when ``CI`` or ``GITHUB_ACTIONS`` is set (CI logs
     keep every redraw), or on a dumb terminal (``TERM=dumb``). Otherwise plain progress lines
     are the caller's fallback.
+
+    Parameters
+    ----------
+    stream
+        The stream progress would be drawn on (e.g. ``sys.stderr``); one without ``isatty``,
+        or closed or detached, counts as not a terminal.
+    env
+        The environment; ``os.environ`` when None. ``CI`` and ``GITHUB_ACTIONS`` count as set
+        when present and not empty, ``0``, ``false`` or ``no`` (in any case).
+
+    Returns
+    -------
+    bool
+        True only on an interactive terminal outside CI that is not ``TERM=dumb``.
     """
     environ = os.environ if env is None else env
     if not _is_tty(stream):
@@ -170,6 +199,18 @@ def colour_enabled(stream: TextIO | Any, env: Mapping[str, str] | None = None) -
 
     The rule of :func:`progress_enabled`, and also False when ``NO_COLOR`` is set to anything
     non-empty (https://no-color.org).
+
+    Parameters
+    ----------
+    stream
+        The stream the output goes to (e.g. ``sys.stdout``).
+    env
+        The environment; ``os.environ`` when None.
+
+    Returns
+    -------
+    bool
+        True when :func:`progress_enabled` is and ``NO_COLOR`` is unset or empty.
     """
     environ = os.environ if env is None else env
     if environ.get("NO_COLOR", ""):

@@ -66,7 +66,23 @@ GLOSSARY = (
 # ---- formatting -----------------------------------------------------------------------------
 
 def num(x: Any, digits: int = 6) -> str:
-    """A number for display: 6 significant digits, '—' for absent, yes/no for booleans."""
+    """A number for display: ``digits`` (6) significant digits, '—' for absent, yes/no for
+    booleans.
+
+    Parameters
+    ----------
+    x
+        The value: None, a bool, an int, a float, or anything else (shown as ``str(x)``).
+    digits
+        Significant digits of a finite, non-zero float.
+
+    Returns
+    -------
+    str
+        '—' for None and NaN; 'yes'/'no' for a bool; ``str(x)`` for an int; for a float '∞'
+        or '−∞', '0' for zero (also -0.0), else ``digits`` significant digits (``g``
+        format) with every '-' written as the minus sign '−'; ``str(x)`` for anything else.
+    """
     if x is None:
         return "—"
     if isinstance(x, bool):
@@ -143,7 +159,29 @@ EVIDENCE = {
 def evidence(method: str, estimate: bool | None = None, rests_on_estimates: bool = True
              ) -> str:
     """The evidence class of a constant or bounding function from its recorded ``method`` and
-    ``estimate`` flag (checks state theirs: :attr:`~fjm_verify.results.Check.evidence`)."""
+    ``estimate`` flag (checks state theirs: :attr:`~fjm_verify.results.Check.evidence`).
+
+    Parameters
+    ----------
+    method
+        The recorded method, compared case-insensitively: it starts with 'not run' or is
+        'skipped', is 'simulated' or 'rigorous', or names 'sampled', 'optimised' or
+        'optimized' (e.g. 'sampled+optimised').
+    estimate
+        The recorded estimate flag; None when the stage recorded none.
+    rests_on_estimates
+        For a method the rules below do not classify: whether it is computed from estimated
+        constants ('derived') or not ('exact').
+
+    Returns
+    -------
+    str
+        A key of :data:`EVIDENCE`, by the first rule that applies: 'not run'; 'simulated';
+        'estimate' when ``estimate`` is True and the method is sampled or optimised; 'exact'
+        when the method is 'rigorous' or ``estimate`` is False (even for a sampled method);
+        'estimate' when the method is sampled or optimised or ``estimate`` is True; else
+        'derived' or 'exact' by ``rests_on_estimates``.
+    """
     m = method.lower()
     if m.startswith("not run") or m == "skipped":
         return "not run"
@@ -532,6 +570,23 @@ def tree(value: Any, depth: int = 0) -> dict[str, Any]:
 
     Long numeric lists are summarised (first values and the count), so that a whole section is
     shown in structure, and readable.
+
+    Parameters
+    ----------
+    value
+        A JSON value: a mapping, a list (or other non-string sequence), or a scalar.
+    depth
+        Nesting level of ``value`` (0 at the top); passed on, one deeper, to the children,
+        and not otherwise used.
+
+    Returns
+    -------
+    dict
+        ``{'kind': 'map', 'items': [(key, subtree), ...]}`` for a mapping (keys as strings,
+        in order); ``{'kind': 'scalar', 'text': ...}`` for a scalar (:func:`num`), for a
+        list of scalars (any length: ``[v1, ..., v8, … (N values)]``, the first eight and,
+        beyond eight, the count) and for more than eight lists (``[N lists]``);
+        ``{'kind': 'list', 'items': [subtree, ...]}`` for any other list.
     """
     if isinstance(value, Mapping):
         return {"kind": "map", "items": [(str(k), tree(v, depth + 1)) for k, v in value.items()]}
@@ -789,7 +844,20 @@ def render_html(cert: Certificate) -> str:
 
 def render(cert: Certificate, context: ReportContext) -> str:
     """The reporter interface (:mod:`fjm_verify.report`): :func:`render_html` (the context
-    carries nothing the HTML needs)."""
+    carries nothing the HTML needs).
+
+    Parameters
+    ----------
+    cert
+        The certificate.
+    context
+        Not read.
+
+    Returns
+    -------
+    str
+        :func:`render_html` of ``cert``.
+    """
     return render_html(cert)
 
 
@@ -805,6 +873,12 @@ def write_html(cert: Certificate, path: Path, html: str | None = None) -> Path:
     html
         The document when already rendered by :func:`render_html` (the CLI renders once for
         both HTML and PDF); rendered from ``cert`` when None.
+
+    Returns
+    -------
+    Path
+        ``path``, as a :class:`~pathlib.Path`; written as UTF-8 to ``<path>.tmp`` first,
+        then renamed into place.
 
     Raises
     ------

@@ -12,5 +12,19 @@ from . import ReportContext
 
 
 def render(cert: Certificate, context: ReportContext) -> str:
-    """The certificate as JSON text."""
+    """The reporter interface: the certificate as JSON text.
+
+    Parameters
+    ----------
+    cert
+        The certificate.
+    context
+        Not read: the JSON is the certificate alone.
+
+    Returns
+    -------
+    str
+        :meth:`~fjm_verify.results.Certificate.to_json`: indented by two spaces, ending with
+        a newline.
+    """
     return cert.to_json()

@@ -132,5 +132,19 @@ def junit_xml(cert: Certificate, decision: GateDecision | None = None) -> str:
 
 
 def render(cert: Certificate, context: ReportContext) -> str:
-    """The reporter interface: the JUnit XML, with the regressions of context.decision."""
+    """The reporter interface: the JUnit XML, with the regressions of context.decision.
+
+    Parameters
+    ----------
+    cert
+        The certificate.
+    context
+        Only ``context.decision`` is read: each of its regressions (when not None) becomes a
+        failing testcase.
+
+    Returns
+    -------
+    str
+        :func:`junit_xml` of ``cert`` and ``context.decision``.
+    """
     return junit_xml(cert, context.decision)

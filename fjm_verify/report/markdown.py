@@ -194,5 +194,18 @@ def summary(cert: Certificate, decision: GateDecision | None = None) -> str:
 
 
 def render(cert: Certificate, context: ReportContext) -> str:
-    """The reporter interface: the summary, with the baseline comparison when there is one."""
+    """The reporter interface: the summary, with the baseline comparison when there is one.
+
+    Parameters
+    ----------
+    cert
+        The certificate.
+    context
+        Only ``context.decision`` is read (None: the run had no baseline).
+
+    Returns
+    -------
+    str
+        :func:`summary` of ``cert`` and ``context.decision``; ends with a newline.
+    """
     return summary(cert, context.decision)

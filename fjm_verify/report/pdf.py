@@ -134,6 +134,23 @@ def write_pdf(cert: Certificate, path: Path, html: str | None = None,
               progress: Callable[[str], None] | None = None) -> Path:
     """Write certificate.pdf atomically (see :func:`render_pdf`).
 
+    Parameters
+    ----------
+    cert
+        The certificate.
+    path
+        The file to write (its folder is created); written to ``<path>.tmp`` first, then
+        renamed into place.
+    html
+        The certificate's HTML when already rendered; rendered from ``cert`` when None.
+    progress
+        Called with one line before each long step; nothing is reported when None.
+
+    Returns
+    -------
+    Path
+        ``path``, as a :class:`~pathlib.Path`.
+
     Raises
     ------
     OutputError
@@ -144,5 +161,24 @@ def write_pdf(cert: Certificate, path: Path, html: str | None = None,
 
 def render(cert: Certificate, context: ReportContext) -> bytes:
     """The reporter interface (:mod:`fjm_verify.report`): :func:`render_pdf` of
-    ``context.html`` when the HTML is already rendered, reporting to ``context.progress``."""
+    ``context.html`` when the HTML is already rendered, reporting to ``context.progress``.
+
+    Parameters
+    ----------
+    cert
+        The certificate.
+    context
+        ``html``: the HTML to page (None: rendered from ``cert``); ``progress``: where the
+        long steps are reported (None: nowhere). Nothing else is read.
+
+    Returns
+    -------
+    bytes
+        The PDF file's content.
+
+    Raises
+    ------
+    OutputError
+        When WeasyPrint is not installed or returns no PDF.
+    """
     return render_pdf(cert, html=context.html, progress=context.progress)

@@ -55,7 +55,23 @@ def _grid(headers: list[str], rows: list[list[str]]) -> list[str]:
 
 def render_table(cert: Certificate, colour: bool = False) -> str:
     """Verdict, constants with witnesses, and one row per check (verdict in colour on a
-    terminal that wants it)."""
+    terminal that wants it).
+
+    Parameters
+    ----------
+    cert
+        The certificate.
+    colour
+        Wrap the headline in ANSI escapes: bold green when certified, bold red otherwise.
+
+    Returns
+    -------
+    str
+        The headline ``fjm-verify <spec name>: <VERDICT>`` (with the evidence detail when
+        certified) and the reason line; a table of the constants (value, proven bracket,
+        method, samples, witness; entries that are not constants are left out); a table of
+        the checks; the repair suggestions when there are any. No trailing newline.
+    """
     head = f"fjm-verify {cert.spec.name}: {cert.verdict.upper()}"
     if cert.verdict == "certified" and cert.evidence_detail:
         head += f" ({cert.evidence_detail})"
@@ -83,5 +99,18 @@ def render_table(cert: Certificate, colour: bool = False) -> str:
 
 
 def render(cert: Certificate, context: ReportContext) -> str:
-    """The reporter interface: the table, in colour when ``context.colour``."""
+    """The reporter interface: the table, in colour when ``context.colour``.
+
+    Parameters
+    ----------
+    cert
+        The certificate.
+    context
+        Only ``context.colour`` is read.
+
+    Returns
+    -------
+    str
+        :func:`render_table` of ``cert``.
+    """
     return render_table(cert, colour=context.colour)
