@@ -1,7 +1,11 @@
 """Command line: parse arguments, call the stages, map errors to exit codes.
 
-    fjm-verify SPEC [--out DIR] [--seed N] [--quick] [--quiet]
+    fjm-verify SPEC... [--out DIR] [--seed N] [--quick] [--no-simulate] [--require LEVEL]
+                       [--format FMT] [--baseline OLD.json] [--junit F] [--summary F] ...
+    fjm-verify diff OLD.json NEW.json [--max-regression PCT]
     fjm-verify schema [--certificate]
+
+``fjm-verify --help`` lists every option; docs/ci.md the exit codes.
 """
 
 from __future__ import annotations

@@ -838,6 +838,8 @@ class Confirmed(Model):
     ratio_to_d_z: Real | None
     t_entry: Real | None
     peak_z: Real
+    wall_s: Real | None = Field(default=None, exclude=True)
+    """Wall time of the re-integration [s] (a measurement: not in the JSON)."""
 
 
 class WorstCase(Model):

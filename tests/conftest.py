@@ -34,15 +34,16 @@ def link_model(link_spec):
 
 @pytest.fixture(scope="session", autouse=True)
 def every_written_certificate_matches_its_schema(tmp_path_factory):
-    """After the session: every certificate set the tests wrote (a certificate.json next to
-    its manifest.json, as the CLI writes them) validates against the JSON Schema that
-    ``fjm-verify schema --certificate`` publishes. Hand-made certificates of the gate tests
-    (no manifest) are not checked here."""
+    """After the session: every complete certificate set the tests wrote (a certificate.json
+    that its manifest.json lists with its hash, as the CLI writes them) validates against the
+    JSON Schema that ``fjm-verify schema --certificate`` publishes. Hand-made files of the
+    gate and bundle tests (no manifest, or one that does not match) are not checked here."""
     yield
     import json
 
     import jsonschema
 
+    from fjm_verify.report.bundle import IncompleteSetError, check_set
     from fjm_verify.results import certificate_schema
 
     validator = jsonschema.Draft202012Validator(certificate_schema())
@@ -50,7 +51,11 @@ def every_written_certificate_matches_its_schema(tmp_path_factory):
     problems = []
     for manifest in sorted(base.rglob("manifest.json")):
         cert = manifest.with_name("certificate.json")
-        if not cert.is_file():
+        try:
+            listed = "certificate.json" in check_set(manifest.parent).get("files", {})
+        except (IncompleteSetError, AttributeError, TypeError):
+            listed = False
+        if not listed:
             continue
         for err in validator.iter_errors(json.loads(cert.read_text(encoding="utf-8"))):
             where = "/".join(str(p) for p in err.absolute_path)

@@ -20,6 +20,7 @@ from fjm_verify.control import RhoFunction, build_controller, rho_from_spec
 from fjm_verify.errors import ModelError
 from fjm_verify.feedback_linearisation import build_baseline, default_poles, gains_from_poles
 from fjm_verify.model import build_model
+from fjm_verify.results import BaselineComparison, ComparisonFigure
 from fjm_verify.simulate import IntegratorOptions, Scenarios, compare_with_baseline, simulate
 from fjm_verify.simulate import signals as sg
 from fjm_verify.simulate.core import initial_box
@@ -136,5 +137,7 @@ def test_seed_comparison_structure(seed_spec: RobotSpec) -> None:
     # the series start at the initial state
     x0 = ini.state(np.array([[-1, 1, 0, 0, 0, 0, 0, 0]]))[0]
     np.testing.assert_allclose([s[0] for s in fig["robust"]["q_err"]], x0[:2] - spec.setpoint)
-    json.dumps(cmp.as_dict(), allow_nan=False)
-    json.dumps(fig, allow_nan=False)
+    # both enter the certificate as its typed parts, which write strict JSON
+    part = BaselineComparison.model_validate(cmp.as_dict())
+    json.dumps(part.model_dump(mode="json"), allow_nan=False)
+    json.dumps(ComparisonFigure.model_validate(fig).model_dump(mode="json"), allow_nan=False)

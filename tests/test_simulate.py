@@ -397,7 +397,9 @@ def test_monitor_catches_a_too_small_rho2(seed_spec: RobotSpec, seed_model: Any)
     h1 = rep2.get("h1-bound")
     assert not h1.holds and not h1.applicable and "c1" in h1.note
     assert rep2.get("h2-bound").applicable
-    json.dumps(rep.as_dict(), allow_nan=False)
+    from fjm_verify.results import Monitors
+
+    json.dumps(Monitors.model_validate(rep.as_dict()).model_dump(mode="json"), allow_nan=False)
 
 
 def test_monitor_operating_set(seed_spec: RobotSpec, seed_model: Any, robust: Any) -> None:
@@ -452,8 +454,11 @@ def test_search_section_and_check(short_setup: tuple[RobotSpec, Any, Any]) -> No
         assert key in sec
     for key in ("sigma", "x0", "max_z_after_T_z", "ratio_to_d_z", "t_entry"):
         assert key in sec["worst"]
-    json.dumps(sec, allow_nan=False)
-    json.dumps(figures(res), allow_nan=False)
+    from fjm_verify.results import Figures, Simulation
+
+    json.dumps(Simulation.model_validate(sec).model_dump(mode="json"), allow_nan=False)
+    figs = {"lambda_min_D": {"samples": [1.0], "alpha": 1.0}, **figures(res)}
+    json.dumps(Figures.model_validate(figs).model_dump(mode="json"), allow_nan=False)
     # the worst case is the largest score, and its confirmation agrees at 1e-4
     assert res.worst.ratio_to_d_z == pytest.approx(float(np.max(res.scores)))
     conf = res.worst.confirmed
@@ -535,7 +540,11 @@ def test_unresolvable_loop_stops_after_the_pilot(short_setup: tuple[RobotSpec, A
     assert sum(m["count"] for m in res.methods.values()) == 4
     assert not res.uub_holds and "max-steps" in res.uub_reason
     assert res.worst.confirmed is None
-    json.dumps(simulation_section(res), allow_nan=False)
+    # the section is a valid part of the certificate, and writes strict JSON
+    from fjm_verify.results import Simulation
+
+    part = Simulation.model_validate(simulation_section(res))
+    json.dumps(part.model_dump(mode="json"), allow_nan=False)
 
 
 def test_budget_sized_to_the_spec_count(seed_spec: RobotSpec) -> None:

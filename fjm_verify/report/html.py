@@ -890,14 +890,19 @@ def write_html(cert: Certificate, path: Path, html: str | None = None) -> Path:
 
 
 def _write(path: Path, data: bytes) -> Path:
+    import contextlib
+    import os
+
     from .github import OutputError
 
     path = Path(path)
-    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp.write_bytes(data)
         tmp.replace(path)
     except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
         raise OutputError(f"{path}: cannot write: {exc.strerror}") from None
     return path

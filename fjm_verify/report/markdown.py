@@ -29,6 +29,11 @@ def _cell(text: object) -> str:
     return s.replace("|", "\\|")
 
 
+def _bound(x: float | None) -> str:
+    """A guaranteed bound: a dash when there is none (absent, or infinite)."""
+    return "—" if x is None or not math.isfinite(x) else f"{x:.6g}"
+
+
 def _num(x: Any) -> str:
     if x is None:
         return "—"
@@ -176,7 +181,8 @@ def summary(cert: Certificate, decision: GateDecision | None = None) -> str:
         if isinstance(design, NotRun):   # a stage that did not run or failed: no numbers
             guarantee.append((section, "—", "—", "—"))
         elif design is not None:
-            guarantee.append((section, _num(design.R_z), _num(design.d_z), _num(design.T_z)))
+            guarantee.append((section, _bound(design.R_z), _bound(design.d_z),
+                              _bound(design.T_z)))
     if guarantee:
         lines += ["", "### Guarantee", ""]
         lines += _table(("Design", "R_z", "d̄_z", "T_z"), guarantee)
