@@ -69,16 +69,11 @@ def _number(x: float | None) -> float | None:
     return None if x is None or math.isnan(x) else float(x)
 
 
-def _bound(x: float | None) -> float | None:
-    """A guaranteed bound: None when there is none (absent, or infinite: (54) fails)."""
-    return None if x is None or not math.isfinite(x) else float(x)
-
-
 def _lyapunov(cert: Certificate, pick: Callable[[results.SpecifiedDesign], float | None]
               ) -> _Reading:
     if cert.lyapunov is None:
         return False, None
-    return True, _bound(pick(cert.lyapunov))
+    return True, _number(pick(cert.lyapunov))
 
 
 def _worst_ratio(cert: Certificate) -> _Reading:

@@ -84,7 +84,7 @@ def test_nonpositive_factor_fails_without_running(link_spec, link_model):
 
 
 # --------------------------------------------------------------------------------------------
-# The verdict is sound against the spec's own rho (issue 14)
+# The verdict is sound against the spec's own rho
 # --------------------------------------------------------------------------------------------
 
 

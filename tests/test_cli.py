@@ -255,7 +255,7 @@ def test_reports_folder_default(tmp_path, monkeypatch):
 
 
 # --------------------------------------------------------------------------------------------
-# Exit codes that mean one thing each; every input checked before the work (issue 14)
+# Exit codes that mean one thing each; every input checked before the work
 # --------------------------------------------------------------------------------------------
 
 LINK_CT = ROOT / "specs" / "single_link_ct.yaml"

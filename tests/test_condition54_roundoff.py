@@ -1,4 +1,4 @@
-"""Condition (54) in floating point: stable margins, round-off bounds, "undecided" (issue 10).
+"""Condition (54) in floating point: stable margins, round-off bounds, "undecided".
 
 The exact reference throughout is rational arithmetic on the float inputs (``Fraction``), and,
 for the square root in gamma3 at the best tau1, ``decimal`` at 80 digits.

@@ -493,8 +493,12 @@ def test_the_real_certificates_compare_as_expected():
     for cert in (seed_quick(), ct_quick()):
         decision = compare(cert, cert)
         assert decision.passed and {c.status for c in decision.changes} == {"unchanged"}
-    # the seed has no finite bound (condition (54) fails): no d_z row, no ratio row
-    assert "lyapunov.d_z" not in _metrics(compare(seed_quick(), seed_quick()).changes)
+    # the seed has no finite bound (condition (54) fails): d_z is infinite on both sides,
+    # unchanged; the ratio to it is not applicable (null): no ratio row
+    changes = compare(seed_quick(), seed_quick()).changes
+    (dz,) = [c for c in changes if c.metric == "lyapunov.d_z"]
+    assert dz.status == "unchanged" and dz.old == dz.new == math.inf
+    assert "simulation.worst.ratio_to_d_z" not in _metrics(changes)
 
 
 def test_the_test_certificates_are_certificates_the_tool_could_write():

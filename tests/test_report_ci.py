@@ -346,7 +346,7 @@ def test_colour_off_for_odd_streams():
 ROOT = Path(__file__).resolve().parents[1]
 WORKFLOW = ROOT / ".github" / "workflows" / "fjm-verify.yml"
 HOOKS = ROOT / ".pre-commit-hooks.yaml"
-#: The options the CLI contract of issue 6 promises (docs/ci.md).
+#: The options the CLI contract promises (docs/ci.md).
 CLI_OPTIONS = {"--baseline", "--max-regression", "--junit", "--summary", "--quick", "--out",
                "--seed", "--format", "--quiet"}
 

@@ -134,7 +134,7 @@ def test_invalid_spec(path: Path) -> None:
 
 
 REQUIRED_CASES = {
-    # the kinds of bad input issue 2 names, each kept as at least one file
+    # the kinds of bad input the spec format refuses, each kept as at least one file
     "yaml_syntax_error": "YAML syntax error",
     "unknown_key_nested": "unknown key",
     "missing_fields": "required field is missing",

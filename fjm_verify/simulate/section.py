@@ -58,7 +58,7 @@ def simulation_section(result: SearchResult, comparison: Comparison | None = Non
 
 
 def uub_check(result: SearchResult) -> dict[str, Any]:
-    """The check 'simulation-uub' as the fields of ``report.certificate.Check``.
+    """The check 'simulation-uub' as the fields of ``fjm_verify.results.Check``.
 
     value: the largest max ||z|| after T_z relative to d̄_z over all scenarios (None when no
     finite d̄_z); limit 1; relation '<='.
