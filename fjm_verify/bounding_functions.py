@@ -87,7 +87,9 @@ class BoundCheck:
     def as_dict(self) -> dict[str, Any]:
         return {
             "name": self.name, "rho": dict(self.rho), "source": self.source,
-            "factor": self.factor, "ratio": self.ratio, "holds": self.holds,
+            "factor": self.factor,
+            "ratio": None if self.method == "not run" else self.ratio,   # not computed
+            "holds": self.holds,
             "witness": dict(self.witness), "samples": self.samples, "seed": self.seed,
             "method": self.method, "estimate": True, "region": self.region,
             "message": self.message,

@@ -263,9 +263,11 @@ def operating_region_check(d_all: float, rule: str, z_radius: float, holds54: bo
         The check 'operating-region', with the weaker of the evidence of r0 and of (54).
     """
     ev_r0 = "proven" if points == 1 else "probabilistic"  # one point, no uncertainty
-    ev = max(ev_r0, ev54, key=lambda e: EVIDENCE_RANK[e])
-    # the eps of each probabilistic part it rests on; the largest is the check's
-    parts = ([limits.scenario_eps(points)] if ev_r0 == "probabilistic" else []) + \
+    ev = max(ev_r0, ev54, key=lambda e: EVIDENCE_RANK[e]) if holds54 else ev54
+    # the eps of each probabilistic part it rests on, the largest being the check's: of r0,
+    # the i.i.d. uniform samples only (the vertices are deterministic extra points); none
+    # when (54) fails (there is no bound, and no sample decides that)
+    parts = ([limits.scenario_eps(uniform_points)] if ev_r0 == "probabilistic" else []) + \
         ([eps54] if ev54 == "probabilistic" and eps54 is not None else [])
     inside = d_all <= z_radius
     return check(
@@ -279,7 +281,7 @@ def operating_region_check(d_all: float, rule: str, z_radius: float, holds54: bo
          "which rho1, rho2 were verified") if holds54 else
         "no guaranteed bound (condition (54) fails), so the trajectories are not shown to stay "
         "in the operating set", ev,
-        max(parts) if ev == "probabilistic" and parts else None)
+        max(parts) if holds54 and ev == "probabilistic" and parts else None)
 
 
 def information_model_check(spec: RobotSpec) -> Check:

@@ -42,7 +42,8 @@ def coverage(spec: RobotSpec, c: Constants, bounding_samples: int | None = None
     }
     if bounding_samples is not None:
         scenario["bounding"] = {
-            "samples": bounding_samples, "eps": limits.scenario_eps(bounding_samples),
+            "samples": bounding_samples,
+            "eps": limits.scenario_eps(bounding_samples) if bounding_samples > 0 else None,
             "distribution": "z in the operating ball (a quarter each uniform in volume, "
                             "uniform in radius, on the sphere and within 5 % of the centre), "
                             "sigma and its rate half uniform, half at vertices; fresh samples, "

@@ -201,7 +201,10 @@ def load_certificate(path: str | Path) -> Certificate:
     return parse_certificate(data, str(p))
 
 
-_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+# a string, or an unterminated one to the end of the text: every match consumes what it tried,
+# so the scan is linear (an unterminated string of escaped quotes made the plain pattern
+# retry from every quote: quadratic)
+_JSON_STRING = re.compile(r'"(?>[^"\\]+|\\.)*+(?:"|\Z)', re.S)
 _JSON_BRACKET = re.compile(r"[\[\]{}]")
 
 

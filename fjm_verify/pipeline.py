@@ -50,7 +50,7 @@ from .figure_data import lambda_min_d_figure
 from .model import RobotModel, build_model
 from .profile import RunProfile
 from .region import initial_radius
-from .results import Certificate, Check, Provenance, RhoKForms
+from .results import PARTS, SCHEMA, Certificate, Check, Provenance, RhoKForms
 from .spec import RobotSpec
 
 Progress = Callable[[str], None]
@@ -136,7 +136,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     c54 = chk.condition54_check(cond.holds, cond.gamma3, cond.explanation, verified, definite,
                                 result.gamma1, result.gamma2, design.rho_k.estimate,
                                 constants.beta.samples)
-    d_all, rule = (math.inf, "")
+    d_all, rule = (math.inf, "no bound: condition (54) does not hold")
     if c54.holds:
         d_all, rule = result.uniform_bound(result.initial_level(r0.z0))
         rule += " (max over the initial states and parameters sampled)"
@@ -150,8 +150,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     parts["lyapunov"] = {**result.to_dict(), "rho_k_forms": design.rho_k,
                          "initial_state_of_r0": r0.initial_state,
                          "parameters_of_r0": r0.parameters,
-                         "uniform_bound": {"value": d_all if math.isfinite(d_all) else None,
-                                           "rule": rule, "r0": r0.radius}}
+                         "uniform_bound": {"value": d_all, "rule": rule, "r0": r0.radius}}
 
     synth = _synthesis(design, r0.radius, p, parts, say)
     if not c54.holds:
@@ -178,7 +177,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         say("lyapunov: condition (54) is within its round-off bound")
         raise lyap.Condition54Undecided(cond)  # the verdict would rest on round-off: exit 3
     return _certificate(spec, options, p, constants, checks, parts, fixes,
-                        bounding_samples=bound1.samples)
+                        bounding_samples=max(bound1.samples, bound2.samples))
 
 
 def _bounding(spec: RobotSpec, model: RobotModel, design: SpecifiedDesign,
@@ -287,12 +286,13 @@ def _certificate(spec: RobotSpec, options: RunOptions, p: RunProfile, constants:
                  "witness": {"alpha": dict(constants.alpha.witness),
                              "beta": dict(constants.beta.witness)}}
     return Certificate.model_validate(dict(
-        verdict=verdict, reason=reason, evidence=level, evidence_detail=detail,
+        schema=SCHEMA, verdict=verdict, reason=reason, evidence=level, evidence_detail=detail,
         required=options.require, quick=options.quick,
         simulation_skipped=not options.simulate,
         spec={"path": spec.path, "name": spec.name, "sha256": spec.sha256},
         coverage=coverage(spec, constants, bounding_samples),
-        constants=_constants_part(constants, rho_k), checks=checks, **parts, repairs=fixes,
+        constants=_constants_part(constants, rho_k), checks=checks,
+        **{k: parts.get(k) for k in PARTS}, repairs=fixes,
         provenance=Provenance.collect(version=__version__, seed=p.seed,
                                       command=options.command)), from_attributes=True)
 

@@ -17,6 +17,7 @@ the same file apart from ``provenance.timestamp``.
 
 from __future__ import annotations
 
+import copy
 import math
 import re
 from typing import Annotated, Any, Final, Literal
@@ -28,10 +29,8 @@ from pydantic import (
     ConfigDict,
     Field,
     PlainSerializer,
-    SerializerFunctionWrapHandler,
     WithJsonSchema,
     field_validator,
-    model_serializer,
     model_validator,
 )
 
@@ -87,7 +86,7 @@ NON_FINITE: dict[str, float] = {"Infinity": math.inf, "-Infinity": -math.inf, "N
 def _real(value: Any) -> Any:
     value = _plain(value)
     if isinstance(value, bool):
-        raise ValueError("expected a number, got a boolean")
+        raise ValueError("expected a number")
     if isinstance(value, str) and value in NON_FINITE:
         # as float, so that strict validation (the gate's) accepts them too; lax validation
         # parsed these strings to the same floats already
@@ -103,7 +102,7 @@ Real = Annotated[float, BeforeValidator(_real),
                  WithJsonSchema(_REAL_SCHEMA)]
 """A float; non-finite values as 'Infinity', '-Infinity', 'NaN' in JSON."""
 
-Count = Annotated[int, BeforeValidator(_plain)]
+Count = Annotated[int, BeforeValidator(_plain), Field(ge=0)]
 """A non-negative integer count (numpy integers accepted)."""
 
 Vector = Annotated[list[Real], BeforeValidator(_plain)]
@@ -127,14 +126,13 @@ class Model(BaseModel):
                               validate_default=False, arbitrary_types_allowed=False)
 
 
-class Sparse(Model):
-    """A part whose absent (None) fields are left out of the JSON rather than written as null:
-    its keys say which of several alternatives it is."""
+def _absent(value: Any) -> bool:
+    return value is None
 
-    @model_serializer(mode="wrap")
-    def _drop_none(self, handler: SerializerFunctionWrapHandler) -> Any:
-        data = handler(self)
-        return {k: v for k, v in data.items() if v is not None}
+
+# The optional fields of a part whose keys say which of several alternatives it is (a
+# witness, a signal, a scenario method, lambda_min(D)) are left out of the JSON when absent,
+# rather than written as null: Field(default=None, exclude_if=_absent).
 
 
 # ---- the spec, the region, provenance --------------------------------------------------------
@@ -296,18 +294,18 @@ class Provenance(Model):
 
 # ---- the assumption constants ----------------------------------------------------------------
 
-class Witness(Sparse):
+class Witness(Model):
     """Where a value was attained (only the keys that apply are present)."""
 
-    q: Vector | None = None
+    q: Vector | None = Field(default=None, exclude_if=_absent)
     """Configuration."""
-    z: Vector | None = None
+    z: Vector | None = Field(default=None, exclude_if=_absent)
     """Error state (bounding functions)."""
-    sigma: Values | None = None
+    sigma: Values | None = Field(default=None, exclude_if=_absent)
     """True parameter values."""
-    sigma_rate: Values | None = None
+    sigma_rate: Values | None = Field(default=None, exclude_if=_absent)
     """Parameter rates (time-varying parameters)."""
-    nominal: Values | None = None
+    nominal: Values | None = Field(default=None, exclude_if=_absent)
     """Nominal values used (D-known variant)."""
 
 
@@ -451,39 +449,48 @@ class Check(Model):
     """Its limit."""
     relation: Relation
     """How value must relate to limit."""
-    margin: Real | None = None
-    """Signed slack in the value's units, > 0 when the check holds (computed)."""
+    margin: Real | None
+    """Signed slack in the value's units, > 0 when the check holds: limit - value for '<' and
+    '<=', value - limit for '>' and '>=' (None without both numbers)."""
     method: str
     """How the value was obtained."""
-    evidence: CheckEvidence = "estimate"
+    evidence: CheckEvidence
     """How the outcome was shown (docs/proof.md)."""
-    eps: Real | None = None
-    """For a 'probabilistic' check: the scenario bound of its clean sample."""
+    eps: Real | None
+    """For a 'probabilistic' check: the scenario bound of its clean sample (None otherwise)."""
     message: str
     """What was found, and for a failure why and what would repair it."""
 
-    @model_validator(mode="before")
-    @classmethod
-    def _margin(cls, data: Any) -> Any:
-        if isinstance(data, dict) and data.get("margin") is None:
-            v, lim, rel = (_plain(data.get(k)) for k in ("value", "limit", "relation"))
-            if isinstance(v, (int, float)) and isinstance(lim, (int, float)):
-                data = {**data, "margin": float(lim - v) if rel in ("<", "<=") else
-                        float(v - lim)}
-        return data
-
     @model_validator(mode="after")
-    def _margin_agrees(self) -> Check:
-        """A stated margin is limit - value (or value - limit): a hand-edited one is refused."""
-        if self.margin is None or self.value is None or self.limit is None:
-            return self
-        want = self.limit - self.value if self.relation in ("<", "<=") else \
-            self.value - self.limit
-        if math.isfinite(want) and not math.isclose(self.margin, want, rel_tol=1e-9,
-                                                    abs_tol=1e-12 * max(1.0, abs(self.limit))):
+    def _consistent(self) -> Check:
+        """The numbers agree with each other and with ``holds``: a hand-edited check that
+        contradicts itself is refused."""
+        for name in ("value", "limit", "margin", "eps"):
+            v = getattr(self, name)
+            if v is not None and math.isnan(v):
+                raise ValueError(f"{name} is NaN: a check states a number or null")
+        if self.eps is not None and not self.eps >= 0:
+            raise ValueError(f"eps {self.eps!r} is negative")
+        want = _margin(self.value, self.limit, self.relation)
+        if (self.margin is None) != (want is None):
+            raise ValueError("margin must be given exactly when value and limit are")
+        if self.margin is not None and want is not None and math.isfinite(want) and \
+                not math.isclose(self.margin, want, rel_tol=1e-9,
+                                 abs_tol=1e-12 * max(1.0, abs(self.limit or 0.0))):
             raise ValueError(f"margin {self.margin!r} is not the difference of value and limit "
                              f"({want!r}): a certificate the tool did not write")
+        if self.holds and self.margin is not None and (
+                self.margin < 0 or (self.margin == 0 and self.relation in ("<", ">"))):
+            raise ValueError(f"holds while its margin {self.margin!r} says it fails: a "
+                             "certificate the tool did not write")
         return self
+
+
+def _margin(value: float | None, limit: float | None, relation: str) -> float | None:
+    """The signed slack of ``value`` against ``limit``, > 0 when the relation holds."""
+    if value is None or limit is None or relation == "=":
+        return None
+    return float(limit - value) if relation in ("<", "<=") else float(value - limit)
 
 
 def check(id: str, title: str, equation: str, holds: bool, value: float | None,
@@ -519,10 +526,11 @@ def check(id: str, title: str, equation: str, holds: bool, value: float | None,
     Check
         The validated check.
     """
+    value = None if value is None or math.isnan(value) else float(value)   # NaN: not computed
     return Check.model_validate({
         "id": id, "title": title, "equation": equation, "holds": holds, "value": value,
-        "limit": limit, "relation": relation, "method": method, "message": message,
-        "evidence": evidence, "eps": eps})
+        "limit": limit, "relation": relation, "margin": _margin(value, limit, relation),
+        "method": method, "message": message, "evidence": evidence, "eps": eps})
 
 
 # ---- bounding functions rho1, rho2 ------------------------------------------------------------
@@ -819,14 +827,14 @@ class Sinusoids(Model):
     phase: Vector
 
 
-class Signal(Sparse):
+class Signal(Model):
     """One parameter's sigma(t) in a scenario (the keys present say its kind)."""
 
-    expression: str | None = None
-    piecewise: Piecewise | None = None
-    sinusoids: Sinusoids | None = None
-    constant: Real | None = None
-    offset: Real | None = None
+    expression: str | None = Field(default=None, exclude_if=_absent)
+    piecewise: Piecewise | None = Field(default=None, exclude_if=_absent)
+    sinusoids: Sinusoids | None = Field(default=None, exclude_if=_absent)
+    constant: Real | None = Field(default=None, exclude_if=_absent)
+    offset: Real | None = Field(default=None, exclude_if=_absent)
 
 
 class Confirmed(Model):
@@ -892,23 +900,23 @@ class IntegratorRun(Model):
     """Wall time [s] (a measurement: not in the JSON)."""
 
 
-class ScenarioMethod(Sparse):
+class ScenarioMethod(Model):
     """How many scenarios one generator produced, and its settings."""
 
     count: Count
     note: str
-    parameter_vertices: Count | None = None
-    parameter_vertices_total: Count | None = None
-    initial_vertices: Count | None = None
-    initial_vertices_total: Count | None = None
-    complete: bool | None = None
-    knots: Count | None = None
-    algorithm: str | None = None
-    population: Count | None = None
-    seeded_from_vertices: Count | None = None
-    generations_planned: Count | None = None
-    generations_run: Count | None = None
-    dimension: Count | None = None
+    parameter_vertices: Count | None = Field(default=None, exclude_if=_absent)
+    parameter_vertices_total: Count | None = Field(default=None, exclude_if=_absent)
+    initial_vertices: Count | None = Field(default=None, exclude_if=_absent)
+    initial_vertices_total: Count | None = Field(default=None, exclude_if=_absent)
+    complete: bool | None = Field(default=None, exclude_if=_absent)
+    knots: Count | None = Field(default=None, exclude_if=_absent)
+    algorithm: str | None = Field(default=None, exclude_if=_absent)
+    population: Count | None = Field(default=None, exclude_if=_absent)
+    seeded_from_vertices: Count | None = Field(default=None, exclude_if=_absent)
+    generations_planned: Count | None = Field(default=None, exclude_if=_absent)
+    generations_run: Count | None = Field(default=None, exclude_if=_absent)
+    dimension: Count | None = Field(default=None, exclude_if=_absent)
 
 
 class Performance(Model):
@@ -1052,15 +1060,15 @@ class Simulation(Model):
 
 # ---- figure data ------------------------------------------------------------------------------
 
-class LambdaMinD(Sparse):
+class LambdaMinD(Model):
     """lambda_min(D): a band over the last joint (n <= 2) or a sample of values (n > 2)."""
 
-    axis: str | None = None
-    unit: str | None = None
-    q: Vector | None = None
-    min: Vector | None = None
-    max: Vector | None = None
-    samples: Vector | None = None
+    axis: str | None = Field(default=None, exclude_if=_absent)
+    unit: str | None = Field(default=None, exclude_if=_absent)
+    q: Vector | None = Field(default=None, exclude_if=_absent)
+    min: Vector | None = Field(default=None, exclude_if=_absent)
+    max: Vector | None = Field(default=None, exclude_if=_absent)
+    samples: Vector | None = Field(default=None, exclude_if=_absent)
     alpha: Real
 
 
@@ -1129,8 +1137,7 @@ class Figures(Model):
 class Certificate(Model):
     """Everything a certificate says, before it is rendered."""
 
-    schema_: Literal["fjm-verify/certificate/3"] = Field(
-        default="fjm-verify/certificate/3", alias="schema")
+    schema_: Literal["fjm-verify/certificate/3"] = Field(alias="schema")
     """The schema version of this document."""
     verdict: Literal["certified", "not-certified"]
     """The verdict."""
@@ -1153,14 +1160,14 @@ class Certificate(Model):
     coverage: Coverage
     constants: Constants
     checks: list[Check]
-    repair_nominal: RepairNominal | None = None
+    repair_nominal: RepairNominal | None
     """A nominal model repairing Assumption 2 (only when it fails)."""
-    bounding: Bounding | None = None
-    lyapunov: SpecifiedDesign | None = None
-    synthesis: SynthesisedDesign | NotRun | None = None
-    gain_search: GainSearch | NotRun | None = None
-    figures: Figures | None = None
-    simulation: Simulation | None = None
+    bounding: Bounding | None
+    lyapunov: SpecifiedDesign | None
+    synthesis: SynthesisedDesign | NotRun | None
+    gain_search: GainSearch | NotRun | None
+    figures: Figures | None
+    simulation: Simulation | None
     repairs: list[str]
     """What would repair each failing check."""
     provenance: Provenance
@@ -1177,10 +1184,21 @@ class Certificate(Model):
         if self.verdict == "certified" and failing:
             raise ValueError(f"verdict 'certified' while check(s) {', '.join(failing)} fail: "
                              "a certificate the tool did not write")
+        if self.verdict == "certified" and not self.checks:
+            raise ValueError("verdict 'certified' without a check: a certificate the tool did "
+                             "not write")
         if self.verdict == "certified" and self.evidence is not None and \
                 EVIDENCE_LEVELS.index(self.evidence) > EVIDENCE_LEVELS.index(self.required):
             raise ValueError(f"verdict 'certified' on evidence '{self.evidence}', weaker than the "
                              f"required '{self.required}': a certificate the tool did not write")
+        weakest = weakest_evidence(self.checks)
+        if self.evidence != weakest:
+            raise ValueError(f"evidence {self.evidence!r} is not the weakest evidence of the "
+                             f"checks that hold ({weakest!r}): a certificate the tool did not "
+                             "write")
+        if failing and not self.reason.startswith("fails: " + ", ".join(failing)):
+            raise ValueError(f"the reason does not name the failing checks "
+                             f"({', '.join(failing)}): a certificate the tool did not write")
         return self
 
     # ---- reading ------------------------------------------------------------------------------
@@ -1225,15 +1243,42 @@ class Certificate(Model):
                           allow_nan=False) + "\n"
 
 
+def weakest_evidence(checks: list[Check]) -> str | None:
+    """The weakest evidence among the checks that hold, the simulation and checks not run
+    excluded (they can refute, never raise the level); None when no such check holds."""
+    ranks = [EVIDENCE_LEVELS.index(c.evidence) for c in checks
+             if c.holds and c.evidence in EVIDENCE_LEVELS]
+    return EVIDENCE_LEVELS[max(ranks)] if ranks else None
+
+
+#: The parts of the certificate that every document carries (null when not computed).
+PARTS = ("repair_nominal", "bounding", "lyapunov", "synthesis", "gain_search", "figures",
+         "simulation")
+
+
 def upgrade(data: Any) -> Any:
     """A schema-2 document in the form of schema 3 (the gate reads both).
 
-    Schema 2 carried the modifiers inside ``reason`` and wrote some infinities as "inf"; the
-    rest is the same.
+    Schema 2 carried the modifiers inside ``reason``, left out the parts it did not compute,
+    and wrote every non-finite number as null (some as "inf"): the bounds of a design that null
+    stood for are infinite, and become so; the rest is the same.
     """
     if not isinstance(data, dict) or data.get("schema") != PREVIOUS_SCHEMA:
         return data
-    out = dict(data)
+    out = {**dict.fromkeys(PARTS), **copy.deepcopy(data)}
+    designs = [out.get("lyapunov"), out.get("synthesis")]
+    if isinstance(out.get("gain_search"), dict):
+        designs.append(out["gain_search"].get("design"))
+    for d in designs:
+        if isinstance(d, dict) and "condition_54" in d:
+            for key in ("R_z", "d_z", "T_z", "T_z_comparison", "d_uniform"):
+                if key in d and d[key] is None:
+                    d[key] = math.inf
+            joint = d.get("joint")
+            if isinstance(joint, dict):
+                for key in ("d_z", "T_z", "d_uniform"):
+                    if key in joint and joint[key] is None:
+                        joint[key] = math.inf
     reason = str(out.get("reason", ""))
     skipped = "[simulation not run" in reason
     reason = reason.replace("[quick run: reduced samples] ", "", 1)
@@ -1246,6 +1291,7 @@ def upgrade(data: Any) -> Any:
 def certificate_schema() -> dict[str, Any]:
     """The JSON Schema of certificate.json (``fjm-verify schema --certificate``)."""
     schema = Certificate.model_json_schema(by_alias=True, mode="serialization")
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["$id"] = SCHEMA
     schema["title"] = "fjm-verify certificate"
     return schema

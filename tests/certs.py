@@ -117,6 +117,10 @@ def make_cert(**update: Any) -> Certificate:
     return cert.model_copy(update=update)
 
 
-def not_certified(cert: Certificate, reason: str = "fails: see the checks") -> Certificate:
-    """``cert`` with the verdict a failing check gives."""
+def not_certified(cert: Certificate, reason: str | None = None) -> Certificate:
+    """``cert`` with the verdict a failing check gives (the reason names the failing checks,
+    as the tool writes it, unless given)."""
+    if reason is None:
+        ids = ", ".join(c.id for c in cert.failing)
+        reason = f"fails: {ids} - see the checks" if ids else "see the checks"
     return cert.model_copy(update={"verdict": "not-certified", "reason": reason})

@@ -505,3 +505,42 @@ def test_the_test_certificates_are_certificates_the_tool_could_write():
     for cert in (make_cert(), not_certified(with_check(make_cert(), "assumption-2",
                                                       margin=-0.1))):
         assert revalidated(cert) == cert
+
+
+def _flip_to_holding(d: dict[str, Any], cid: str) -> None:
+    chk = next(c for c in d["checks"] if c["id"] == cid)
+    chk["holds"] = True
+
+
+@pytest.mark.parametrize(("path", "edit", "pattern"), [
+    # a check that holds while its own margin says it fails
+    (SEED_QUICK, lambda d: _flip_to_holding(d, "assumption-2"),
+     r"holds while its margin .* says it fails"),
+    # a NaN where a check states a number: it would hide a margin from the comparison
+    (CT_QUICK, lambda d: d["checks"][0].update(value="NaN", margin="NaN"), r"value is NaN"),
+    # the verdict's evidence is the weakest of the checks that hold, not what an editor likes
+    (CT_QUICK, lambda d: d.update(evidence="proven"),
+     r"evidence 'proven' is not the weakest evidence of the checks that hold"),
+    (CT_QUICK, lambda d: d.update(evidence=None), r"is not the weakest evidence"),
+    # every part is written (null when not computed): a missing one is not read as absent
+    (CT_QUICK, lambda d: d.pop("lyapunov"), r"lyapunov: missing"),
+    (CT_QUICK, lambda d: d["checks"][0].pop("evidence"), r"evidence: missing"),
+    (SEED_QUICK, lambda d: d.update(reason="fails: nothing much"),
+     r"the reason does not name the failing checks"),
+    (CT_QUICK, lambda d: d["provenance"].update(seed=-5), r"provenance\.seed"),
+    (CT_QUICK, lambda d: d["checks"][4].update(eps=-1.0), r"eps -1\.0 is negative"),
+])
+def test_a_certificate_that_contradicts_itself_is_refused(path, edit, pattern):
+    data = raw(path)
+    edit(data)
+    with pytest.raises(BaselineError, match=pattern):
+        parse_certificate(data, "c.json")
+
+
+def test_an_unterminated_string_of_escaped_quotes_is_refused_promptly(tmp_path):
+    """The depth scan before parsing is linear: a string of 200,000 escaped quotes that never
+    ends (the pattern that made the old scan quadratic) is refused as invalid JSON."""
+    bad = tmp_path / "quotes.json"
+    bad.write_text('{"a": "' + '\\"' * 200_000, encoding="utf-8")
+    with pytest.raises(BaselineError, match="not a certificate: invalid JSON"):
+        load_certificate(bad)

@@ -70,4 +70,7 @@ def test_the_operating_region_states_the_eps_of_what_it_rests_on():
     exact = operating_region_check(1.0, "rule", 2.0, True, 1, 1000, "proven", None)
     assert exact.evidence == "proven" and exact.eps is None
     sampled = operating_region_check(1.0, "rule", 2.0, True, 5000, 4000, "probabilistic", 0.002)
-    assert sampled.eps == max(limits.scenario_eps(5000), 0.002)
+    # the eps of r0 counts the 4000 i.i.d. samples, not the 1000 deterministic vertices
+    assert sampled.eps == max(limits.scenario_eps(4000), 0.002)
+    none = operating_region_check(float("inf"), "", 2.0, False, 5000, 4000, "proven", None)
+    assert not none.holds and none.evidence == "proven" and none.eps is None

@@ -146,16 +146,17 @@ def _words(text: str) -> str:
 def _key_paths(raw: Any, model: Any, prefix: str = "") -> tuple[set[str], set[str]]:
     """(paths of the keys of the JSON ``raw``, paths whose value is null), walking the
     validated ``model`` alongside to tell a model's fields (kept) from a mapping's data keys
-    (parameter names, monitor names: written '*'). Below a Sparse part (whose keys say which
-    alternative it is) only the part itself is recorded; an empty list counts as null, and the
+    (parameter names, monitor names: written '*'). Below a sparse part (a witness, a signal, a
+    scenario method, lambda_min(D): its keys say which alternative it is) only the part
+    itself is recorded; an empty list counts as null, and the
     entries of a list of numbers or strings are data, not keys."""
     from pydantic import BaseModel
 
-    from fjm_verify.results import Sparse
+    from fjm_verify.results import LambdaMinD, ScenarioMethod, Signal, Witness
 
     paths: set[str] = set()
     nulls: set[str] = set()
-    if isinstance(model, Sparse):
+    if isinstance(model, Witness | Signal | ScenarioMethod | LambdaMinD):
         return paths, nulls
     if isinstance(model, BaseModel):
         names = {f.alias or name: name for name, f in type(model).model_fields.items()}
