@@ -155,7 +155,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
     synth = _synthesis(design, r0.radius, p, parts, say)
     if not c54.holds:
         fixes += repairs.condition54(cond, synth)
-    fixes += repairs.bounding(bound1) + repairs.bounding(bound2)
+    fixes += repairs.bounding(bound1) + repairs.bounding(bound2, after=bound1)
 
     parts["figures"] = {"lambda_min_D": lambda_min_d_figure(spec, model,
                                                             constants.alpha.value, p.seed)}

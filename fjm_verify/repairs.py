@@ -54,8 +54,25 @@ def condition54(cond: lyap.Condition54, synth: lyap.LyapunovResult | None) -> li
     return out
 
 
-def bounding(chk: BoundCheck) -> list[str]:
-    """A bounding function that fails: how to repair it."""
+def bounding(chk: BoundCheck, after: BoundCheck | None = None) -> list[str]:
+    """A bounding function that fails: how to repair it.
+
+    Parameters
+    ----------
+    chk
+        Its check.
+    after
+        The bounding function it is built on (rho1 for rho2: u1 is built from rho1); when
+        that one fails too, the repair is to fix it first (a ratio measured with a u1 that
+        is not a bounding function says nothing about rho2).
+
+    Returns
+    -------
+    list of str
+        Nothing when it holds, else one line.
+    """
+    if after is not None and not after.holds and not chk.holds and chk.method != "not run":
+        return [f"{chk.name}: repair {after.name} first (u1 is built from it), then re-verify"]
     sound = chk.soundness
     if not chk.holds and sound is not None and not sound.get("holds"):
         return [f"{chk.name}: {sound.get('message')}; " + (
