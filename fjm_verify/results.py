@@ -24,6 +24,7 @@ from typing import Annotated, Any, Final, Literal
 
 import numpy as np
 from pydantic import (
+    AliasChoices,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -114,6 +115,16 @@ Matrix = Annotated[list[Vector], BeforeValidator(_plain)]
 Series = Annotated[list[Real | None], BeforeValidator(_plain)]
 """A list of floats in which null marks a sample that does not exist (a scenario that ended
 early)."""
+
+def _nan_none(value: Any) -> Any:
+    value = _real(value)
+    return None if isinstance(value, float) and math.isnan(value) else value
+
+
+Measure = Annotated[Real | None, BeforeValidator(_nan_none)]
+"""A measure of the simulation: a float, or null where it does not apply; the simulation
+marks "not applicable" (a ratio to an infinite d_z, an entry time never defined) with NaN,
+and this type turns it into null (the one place of that rule)."""
 
 Values = dict[str, Real]
 """Parameter name -> value (the names of docs/spec-format.md, e.g. 'links[0].mass')."""
@@ -896,7 +907,8 @@ class IntegratorRun(Model):
     outputs: Count
     rhs_rows: Count
     iterations: Count
-    wall_s: Real | None = Field(default=None, exclude=True)
+    wall_s: Real | None = Field(default=None, exclude=True,
+                                validation_alias=AliasChoices("wall_s", "wall"))
     """Wall time [s] (a measurement: not in the JSON)."""
 
 
@@ -961,11 +973,11 @@ class Finding(Model):
     scenario: Count
     method: str
     t: Real
-    value: Real
-    bound: Real
+    value: Measure
+    bound: Measure
     state: State
     sigma: Values
-    z_norm: Real
+    z_norm: Measure = Field(validation_alias=AliasChoices("z_norm", "znorm"))
 
 
 class MonitorResult(Model):
@@ -973,12 +985,15 @@ class MonitorResult(Model):
     inequality: str
     applicable: bool
     points: Count
-    inside_operating_set: Count
+    inside_operating_set: Count = Field(
+        validation_alias=AliasChoices("inside_operating_set", "inside"))
     violations: Count
-    scenarios_violating: Count
-    worst_ratio: Real | None
+    scenarios_violating: Count = Field(
+        validation_alias=AliasChoices("scenarios_violating", "scenarios"))
+    worst_ratio: Measure
     holds: bool
-    first_violation: Finding | None
+    first_violation: Finding | None = Field(
+        validation_alias=AliasChoices("first_violation", "first"))
     worst: Finding | None
     note: str
 
@@ -988,13 +1003,21 @@ class Monitors(Model):
     sampling: str
     monitors: dict[str, MonitorResult]
 
+    @field_validator("monitors", mode="before")
+    @classmethod
+    def _by_name(cls, value: Any) -> Any:
+        """The stage's sequence of monitor results, keyed by their names."""
+        if isinstance(value, list | tuple):
+            return {getattr(m, "name", None) or m["name"]: m for m in value}
+        return value
+
 
 class GuaranteeInfo(Model):
     """The guarantee the simulation is compared with."""
 
-    d_z: Real | None
-    T_z: Real | None
-    R_z: Real | None
+    d_z: Measure
+    T_z: Measure
+    R_z: Measure
     gamma1: Real
     gamma2: Real
     gamma3: Real

@@ -9,6 +9,7 @@ NaN-producing, too-small ρ) that the stage must report without raising.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -399,7 +400,8 @@ def test_monitor_catches_a_too_small_rho2(seed_spec: RobotSpec, seed_model: Any)
     assert rep2.get("h2-bound").applicable
     from fjm_verify.results import Monitors
 
-    json.dumps(Monitors.model_validate(rep.as_dict()).model_dump(mode="json"), allow_nan=False)
+    json.dumps(Monitors.model_validate(rep, from_attributes=True).model_dump(mode="json"),
+               allow_nan=False)
 
 
 def test_monitor_operating_set(seed_spec: RobotSpec, seed_model: Any, robust: Any) -> None:
@@ -446,7 +448,7 @@ def test_search_is_reproducible(short_setup: tuple[RobotSpec, Any, Any]) -> None
 
 def test_search_section_and_check(short_setup: tuple[RobotSpec, Any, Any]) -> None:
     spec, mdl, ctrl = short_setup
-    budget = SearchBudget(**(TINY.as_dict() | {"confirm_rtol": 1e-4}))
+    budget = dataclasses.replace(TINY, confirm_rtol=1e-4)
     g = Guarantee(**(GUARANTEE.__dict__ | {"d_z": 50.0}))
     res = search(spec, ctrl, g, model=mdl, budget=budget, seed=1)
     sec = simulation_section(res)
@@ -456,9 +458,11 @@ def test_search_section_and_check(short_setup: tuple[RobotSpec, Any, Any]) -> No
         assert key in sec["worst"]
     from fjm_verify.results import Figures, Simulation
 
-    json.dumps(Simulation.model_validate(sec).model_dump(mode="json"), allow_nan=False)
+    json.dumps(Simulation.model_validate(sec, from_attributes=True).model_dump(mode="json"),
+               allow_nan=False)
     figs = {"lambda_min_D": {"samples": [1.0], "alpha": 1.0}, **figures(res)}
-    json.dumps(Figures.model_validate(figs).model_dump(mode="json"), allow_nan=False)
+    json.dumps(Figures.model_validate(figs, from_attributes=True).model_dump(mode="json"),
+               allow_nan=False)
     # the worst case is the largest score, and its confirmation agrees at 1e-4
     assert res.worst.ratio_to_d_z == pytest.approx(float(np.max(res.scores)))
     conf = res.worst.confirmed
@@ -478,7 +482,7 @@ def test_search_section_and_check(short_setup: tuple[RobotSpec, Any, Any]) -> No
 def test_uub_fails_without_a_finite_bound(short_setup: tuple[RobotSpec, Any, Any]) -> None:
     spec, mdl, ctrl = short_setup
     g = Guarantee(d_z=math.inf, T_z=math.inf, c1=1.0, c2=0.5, z_radius=10.0)
-    budget = SearchBudget(**(TINY.as_dict() | {"generations": 0}))
+    budget = dataclasses.replace(TINY, generations=0)
     res = search(spec, ctrl, g, model=mdl, budget=budget, seed=1)
     assert not res.uub_holds and "no finite ultimate bound" in res.uub_reason
     assert math.isnan(res.conservatism)
@@ -490,7 +494,7 @@ def test_a_horizon_that_does_not_outlast_the_loop_cannot_hold(
         short_setup: tuple[RobotSpec, Any, Any]) -> None:
     spec, mdl, ctrl = short_setup  # horizon 1 s
     g = Guarantee(**(GUARANTEE.__dict__ | {"d_z": 50.0, "c1": 1.0, "time_constant": 1.0}))
-    budget = SearchBudget(**(TINY.as_dict() | {"generations": 0}))
+    budget = dataclasses.replace(TINY, generations=0)
     res = search(spec, ctrl, g, model=mdl, budget=budget, seed=1)
     assert not res.uub_holds and "shorter than 3 times" in res.uub_reason
     assert "at least 3 s" in res.uub_reason
@@ -505,8 +509,8 @@ def test_search_finds_the_violation_of_a_small_d_z(short_setup: tuple[RobotSpec,
     """With d_z far below the trajectories' size the check must fail on the ball itself."""
     spec, mdl, ctrl = short_setup
     g = Guarantee(d_z=1e-3, T_z=0.2, c1=1.0, c2=0.5, z_radius=1e3)
-    res = search(spec, ctrl, g, model=mdl, budget=SearchBudget(**(TINY.as_dict() | {
-        "generations": 0})), seed=1)
+    res = search(spec, ctrl, g, model=mdl, budget=dataclasses.replace(TINY, generations=0),
+                 seed=1)
     assert not res.uub_holds and "exceed d_z" in res.uub_reason
     assert res.worst.ratio_to_d_z > 1.0 and res.worst.t_entry == math.inf
     assert res.conservatism > 1.0
@@ -530,7 +534,7 @@ def test_unresolvable_loop_stops_after_the_pilot(short_setup: tuple[RobotSpec, A
     """A closed loop that needs more steps than the budget: the search simulates only the
     pilot, says why, and simulation-uub cannot hold; the budget is a count, not a clock."""
     spec, mdl, ctrl = short_setup
-    budget = SearchBudget(**(TINY.as_dict() | {"max_steps": 3, "confirm_rtol": 1e-4}))
+    budget = dataclasses.replace(TINY, max_steps=3, confirm_rtol=1e-4)
     g = Guarantee(**(GUARANTEE.__dict__ | {"d_z": 50.0}))
     res = search(spec, ctrl, g, model=mdl, budget=budget, seed=1)
     assert res.scenarios == 4
@@ -543,7 +547,7 @@ def test_unresolvable_loop_stops_after_the_pilot(short_setup: tuple[RobotSpec, A
     # the section is a valid part of the certificate, and writes strict JSON
     from fjm_verify.results import Simulation
 
-    part = Simulation.model_validate(simulation_section(res))
+    part = Simulation.model_validate(simulation_section(res), from_attributes=True)
     json.dumps(part.model_dump(mode="json"), allow_nan=False)
 
 

@@ -251,7 +251,7 @@ class IntegratorInfo:
 
     method: str
     """Name and properties of the scheme."""
-    options: Mapping[str, Any]
+    options: IntegratorOptions
     """Tolerances and limits."""
     outputs: int
     """Output points per trajectory (steps land on them exactly)."""
@@ -261,10 +261,6 @@ class IntegratorInfo:
     """Right-hand-side rows evaluated (a machine-independent work measure)."""
     iterations: int
     """Lock-step iterations of the batch."""
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"method": self.method, "options": dict(self.options), "outputs": self.outputs,
-                "wall_s": self.wall, "rhs_rows": self.rhs_rows, "iterations": self.iterations}
 
 
 METHOD_NAME = ("ROS34PW2 (Rang & Angermann 2005): 4-stage L-stable, stiffly accurate "
@@ -474,7 +470,7 @@ def simulate(spec: RobotSpec, scenarios: Scenarios, controller: Any, *,
         dtheta=y[..., 3 * n:], u=u, ddq=ddq, z=z, V=v,
         status=tuple(STATUS_NAMES[int(s)] for s in res.status), t_end=res.t_end,
         steps=res.steps, rejected=res.rejected,
-        integrator=IntegratorInfo(METHOD_NAME, opt.as_dict(), int(res.t.size), res.wall,
+        integrator=IntegratorInfo(METHOD_NAME, opt, int(res.t.size), res.wall,
                                   res.rhs_rows, res.iterations),
         controllers=tuple(_kind(ctrls[int(w)]) for w in which), information=info,
         scenarios=scenarios,

@@ -37,7 +37,6 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -105,11 +104,6 @@ class IntegratorOptions:
     the step control stays valid; a rejected step with a reused Jacobian refreshes it)."""
     time_limit: float | None = None
     """Wall-clock limit [s] of the whole batch; unfinished scenarios end as ``time-limit``."""
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"rtol": self.rtol, "atol": self.atol, "max_steps": self.max_steps,
-                "divergence_limit": self.divergence_limit, "h_min_rel": self.h_min_rel,
-                "jacobian_reuse": self.jacobian_reuse, "time_limit": self.time_limit}
 
 
 @dataclass(frozen=True)

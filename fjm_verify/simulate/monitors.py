@@ -72,19 +72,6 @@ class Guarantee:
     :data:`~fjm_verify.limits.MIN_HORIZON_TIME_CONSTANTS` of them for 'simulation-uub' to
     hold (0: no requirement)."""
 
-    def as_dict(self) -> dict[str, Any]:
-        return {k: _num(getattr(self, k)) for k in
-                ("d_z", "T_z", "R_z", "gamma1", "gamma2", "gamma3", "eps_bar", "c1", "c2",
-                  "z_radius", "time_constant")} | {
-                    "source": self.source}
-
-
-def _num(v: Any) -> Any:
-    """A float; NaN (no finite bound to compare with) as None, meaning not applicable."""
-    if isinstance(v, float | np.floating):
-        return None if math.isnan(v) else float(v)
-    return v
-
 
 @dataclass(frozen=True)
 class Finding:
@@ -106,11 +93,6 @@ class Finding:
     """True σ(t)."""
     znorm: float
     """||z(t)||."""
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"scenario": self.scenario, "method": self.method, "t": self.t,
-                "value": _num(self.value), "bound": _num(self.bound), "state": self.state,
-                "sigma": self.sigma, "z_norm": _num(self.znorm)}
 
 
 @dataclass(frozen=True)
@@ -142,16 +124,6 @@ class MonitorResult:
     applicable: bool = True
     """False when the inequality cannot hold by construction (its factor c <= 0)."""
 
-    def as_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "inequality": self.inequality, "applicable": self.applicable,
-                "points": self.points,
-                "inside_operating_set": self.inside, "violations": self.violations,
-                "scenarios_violating": self.scenarios, "worst_ratio": _num(self.worst_ratio),
-                "holds": self.holds,
-                "first_violation": None if self.first is None else self.first.as_dict(),
-                "worst": None if self.worst is None else self.worst.as_dict(),
-                "note": self.note}
-
 
 @dataclass(frozen=True)
 class MonitorReport:
@@ -171,10 +143,6 @@ class MonitorReport:
             if m.name == name:
                 return m
         raise KeyError(name)
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"holds": self.holds, "sampling": self.sampling,
-                "monitors": {m.name: m.as_dict() for m in self.monitors}}
 
 
 def _finding(traj: Trajectories, box: InitialBox | None, row: int, value: float, bound: float,

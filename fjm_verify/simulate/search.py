@@ -130,9 +130,6 @@ class SearchBudget:
         return (self.vertex_cap + self.initial_vertex_cap + self.piecewise + self.smooth
                 + self.population * (self.generations + 1))
 
-    def as_dict(self) -> dict[str, Any]:
-        return dict(self.__dict__)
-
 
 @dataclass(frozen=True)
 class Measure:
@@ -309,8 +306,8 @@ class SearchResult:
             "integrated": self.integrated,
             "steps": dict(self.steps),
             "methods": {k: dict(v) for k, v in self.methods.items()},
-            "integrator": self.integrator.as_dict(),
-            "guarantee": self.guarantee.as_dict(),
+            "integrator": self.integrator,
+            "guarantee": self.guarantee,
             "t_ref": self.t_ref, "t_ref_rule": self.t_ref_rule,
             "worst": self.worst.as_dict(),
             "worst_peak": self.worst_peak.as_dict(),
@@ -319,9 +316,9 @@ class SearchResult:
             "t_entry_max": _num(self.t_entry_max),
             "T_z": _num(self.guarantee.T_z), "d_z": _num(self.guarantee.d_z),
             "statuses": dict(self.statuses),
-            "monitors": self.monitors.as_dict(),
+            "monitors": self.monitors,
             "uub": {"holds": self.uub_holds, "reason": self.uub_reason},
-            "seed": self.seed, "budget": self.budget.as_dict(), "wall_s": self.wall,
+            "seed": self.seed, "budget": self.budget, "wall_s": self.wall,
         }
 
 
