@@ -29,7 +29,9 @@ Units are SI: m, kg, kg m², rad, N m (N for prismatic joints).
 from __future__ import annotations
 
 import difflib
+import hashlib
 import math
+from collections import OrderedDict
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -43,6 +45,13 @@ from .spec import RobotSpec
 
 #: Configurations evaluated per chunk; bounds the working memory (about 60 n² kB per chunk).
 CHUNK = 4096
+
+#: How many results of small evaluations of D and C q̇ + G the model keeps, keyed by their
+#: exact inputs: the closed loop's derivatives of u1 evaluate the model at the same point
+#: many times (58 % of the D evaluations of the computed-torque comparison are repeats).
+MEMO_SIZE = 32
+#: Batches larger than this are never kept (the samples of the constants: no repeats there).
+MEMO_MAX_ROWS = 512
 
 Scalar: TypeAlias = float | NDArray[np.float64]
 """A parameter value inside the model: a float, or an array of shape (B,) (one per sample)."""
@@ -417,6 +426,10 @@ class RobotModel:
     """Spec name, for messages."""
     _joints: tuple[_Joint, ...] = field(default=(), repr=False)
     _gravity_names: tuple[str, ...] = field(default=(), repr=False)
+    _memo: OrderedDict[bytes, NDArray[np.float64]] = field(
+        default_factory=OrderedDict, init=False, repr=False, compare=False)
+    """Recent small results by their inputs (not an init field: a copy made with
+    ``dataclasses.replace``, e.g. with other nominal values, starts with its own)."""
 
     # ---- parameters ------------------------------------------------------------------------
 
@@ -497,6 +510,24 @@ class RobotModel:
             raise ModelError(f"{label}: expected finite values")
         return arr
 
+    def _memoised(self, tag: str, arrays: Sequence[ArrayLike],
+                  params: Mapping[str, ArrayLike] | None,
+                  compute: Callable[[], NDArray[np.float64]]) -> NDArray[np.float64]:
+        """``compute()``, or a copy of its earlier result for exactly the same inputs (small
+        batches only; the result is a pure function of them, so this changes no number)."""
+        key = _memo_key(tag, arrays, params)
+        if key is None:
+            return compute()
+        hit = self._memo.get(key)
+        if hit is not None:
+            self._memo.move_to_end(key)
+            return hit.copy()
+        out = compute()
+        self._memo[key] = out.copy()
+        if len(self._memo) > MEMO_SIZE:
+            self._memo.popitem(last=False)
+        return out
+
     def _run(
         self,
         kernel: Callable[..., NDArray[np.float64]],
@@ -558,7 +589,8 @@ class RobotModel:
         ndarray
             D(q, σ), shape (B, n, n), or (n, n) without a batch [kg m², kg m or kg].
         """
-        return self._run(_inertia_kernel, params, [(q, "q")], (self.n, self.n))
+        return self._memoised("D", (q,), params, lambda: self._run(
+            _inertia_kernel, params, [(q, "q")], (self.n, self.n)))
 
     def coriolis(self, q: ArrayLike, dq: ArrayLike,
                  params: Mapping[str, ArrayLike] | None = None) -> NDArray[np.float64]:
@@ -616,8 +648,8 @@ class RobotModel:
         ndarray
             C(q, q̇, σ) q̇ + G(q, σ), shape (B, n), or (n,) without a batch [N m or N].
         """
-        return self._run(lambda ch, dqc: _bias_kernel(ch, dqc), params,
-                         [(q, "q"), (dq, "dq")], (self.n,))
+        return self._memoised("bias", (q, dq), params, lambda: self._run(
+            lambda ch, dqc: _bias_kernel(ch, dqc), params, [(q, "q"), (dq, "dq")], (self.n,)))
 
     def kinetic_energy(self, q: ArrayLike, dq: ArrayLike,
                        params: Mapping[str, ArrayLike] | None = None) -> NDArray[np.float64]:
@@ -705,3 +737,28 @@ def build_model(spec: RobotSpec) -> RobotModel:
         _joints=joints,
         _gravity_names=tuple(f"gravity[{k}]" for k in range(3)),
     )
+
+
+def _memo_key(tag: str, arrays: Sequence[ArrayLike], params: Mapping[str, ArrayLike] | None
+              ) -> bytes | None:
+    """A digest of the exact inputs of a small evaluation; None when it is not to be kept
+    (a large batch, or inputs that are not plain numbers: the evaluation checks those)."""
+    try:
+        values = [np.asarray(a) for a in arrays]
+        items = sorted((params or {}).items())
+        extra = [(k, np.asarray(v)) for k, v in items]
+    except (TypeError, ValueError):
+        return None
+    for arr in [*values, *(v for _, v in extra)]:
+        if arr.dtype.kind not in "fiu" or arr.size > MEMO_MAX_ROWS * 64 or \
+                (arr.ndim >= 1 and arr.shape[0] > MEMO_MAX_ROWS):
+            return None
+    h = hashlib.blake2b(tag.encode(), digest_size=20)
+    for arr in values:
+        h.update(repr(arr.shape).encode())
+        h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
+    for k, arr in extra:
+        h.update(k.encode())
+        h.update(repr(arr.shape).encode())
+        h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
+    return h.digest()

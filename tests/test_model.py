@@ -650,3 +650,29 @@ def test_prismatic_inertia_closed_form_and_bounded_over_range() -> None:
     assert far[1, 0, 0] / far[0, 0, 0] > 50   # quadratic growth beyond the stroke
     # gravity acts along the vertical joint axis only: no gravity torque
     np.testing.assert_allclose(model.gravity(q), 0.0, atol=1e-12)
+
+
+def test_the_memo_of_small_evaluations_changes_no_number(seed_spec):
+    """D and C q̇ + G of small batches are kept by their exact inputs: a repeated call returns
+    the same numbers as a fresh model, as a copy (a caller that writes into it changes
+    nothing), and a copy of the model with other nominal values does not share them."""
+    import dataclasses
+    from types import MappingProxyType
+
+    from fjm_verify import build_model
+
+    rng = np.random.default_rng(5)
+    q, dq = rng.normal(size=(6, 2)), rng.normal(size=(6, 2))
+    params = {"links[1].mass": rng.uniform(0.8, 1.2, 6)}
+    model, fresh = build_model(seed_spec), build_model(seed_spec)
+    first = model.inertia(q, params)
+    first[0, 0, 0] = 1e9                     # written into by a caller
+    again = model.inertia(q, params)
+    assert len(model._memo) > 0
+    np.testing.assert_array_equal(again, fresh.inertia(q, params))
+    np.testing.assert_array_equal(model.bias(q, dq, params), fresh.bias(q, dq, params))
+    np.testing.assert_array_equal(model.bias(q, dq, params), fresh.bias(q, dq, params))
+    other = dataclasses.replace(model, nominal=MappingProxyType(
+        {**model.nominal, "links[1].mass": 2.0}))
+    assert other._memo is not model._memo
+    assert not np.array_equal(other.inertia(q), model.inertia(q))
