@@ -14,11 +14,11 @@ import math
 from . import limits
 from .assumption_constants import Constants
 from .bounding_functions import BoundCheck
-from .results import Check, check
+from .results import EVIDENCE_LEVELS, Check, check, weakest_evidence
 from .spec import RobotSpec
 
 #: Evidence levels, strongest first; 'simulated' and 'not-run' never set the verdict's level.
-EVIDENCE_RANK = {"proven": 0, "probabilistic": 1, "estimate": 2}
+EVIDENCE_RANK = {level: rank for rank, level in enumerate(EVIDENCE_LEVELS)}
 
 
 def _sampled(samples: int) -> str:
@@ -125,12 +125,10 @@ def assumption_checks(spec: RobotSpec, c: Constants) -> list[Check]:
 def verdict_evidence(checks: list[Check]) -> tuple[str | None, str]:
     """The weakest evidence among the checks that hold (the simulation excluded: it can
     refute, never raise the level), and the verdict line's words for it."""
-    ranked = [c for c in checks if c.holds and c.evidence in EVIDENCE_RANK]
-    if not ranked:
+    level = weakest_evidence(checks)
+    if level is None:
         return None, ""
-    worst = max(EVIDENCE_RANK[c.evidence] for c in ranked)
-    level = next(k for k, v in EVIDENCE_RANK.items() if v == worst)
-    weakest = [c for c in ranked if c.evidence == level]
+    weakest = [c for c in checks if c.holds and c.evidence == level]
     if level == "proven":
         return level, "proven"
     eps = [c.eps for c in weakest if c.eps is not None]

@@ -409,17 +409,9 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
 
 
 def _write_text(path: Path, text: str) -> None:
-    from .report.github import OutputError
+    from .report.bundle import write_atomically
 
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp.write_text(text, encoding="utf-8")
-        tmp.replace(path)
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise OutputError(f"{path}: cannot write: {exc.strerror}") from None
+    write_atomically(path, text.encode("utf-8"))
 
 
 def _verify(spec: RobotSpec, out: Path, o: _Outputs, old: Certificate | None,

@@ -175,3 +175,37 @@ def check_set(out: Path) -> dict[str, Any]:
         if actual != digest:
             raise IncompleteSetError(f"{path}: differs from the manifest (another run?)")
     return dict(man)
+
+
+def write_atomically(path: Path, data: bytes) -> Path:
+    """Write one file whole or not at all: a per-process temporary file beside it, renamed
+    over it (removed again when writing fails).
+
+    Parameters
+    ----------
+    path
+        The file to write.
+    data
+        Its content.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    OutputError
+        When the file cannot be written (its folder, permissions, a full disk).
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_bytes(data)
+        tmp.replace(path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise OutputError(f"{path}: cannot write: {exc.strerror}") from None
+    return path

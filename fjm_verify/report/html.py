@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .bundle import write_atomically
 from .figures import RenderedFigure, render_figures
 
 if TYPE_CHECKING:
@@ -877,7 +878,7 @@ def write_html(cert: Certificate, path: Path, html: str | None = None) -> Path:
     Returns
     -------
     Path
-        ``path``, as a :class:`~pathlib.Path`; written as UTF-8 to ``<path>.tmp`` first,
+        ``path``, as a :class:`~pathlib.Path`; written as UTF-8 to a temporary file beside it first,
         then renamed into place.
 
     Raises
@@ -886,23 +887,4 @@ def write_html(cert: Certificate, path: Path, html: str | None = None) -> Path:
         When the file cannot be written (exit code 3).
     """
     text = render_html(cert) if html is None else html
-    return _write(path, text.encode("utf-8"))
-
-
-def _write(path: Path, data: bytes) -> Path:
-    import contextlib
-    import os
-
-    from .github import OutputError
-
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp.write_bytes(data)
-        tmp.replace(path)
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise OutputError(f"{path}: cannot write: {exc.strerror}") from None
-    return path
+    return write_atomically(path, text.encode("utf-8"))

@@ -17,7 +17,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .html import _write, render_html
+from .bundle import write_atomically
+from .html import render_html
 
 if TYPE_CHECKING:
     from ..results import Certificate
@@ -156,7 +157,7 @@ def write_pdf(cert: Certificate, path: Path, html: str | None = None,
     OutputError
         When WeasyPrint is missing or the file cannot be written.
     """
-    return _write(path, render_pdf(cert, html=html, progress=progress))
+    return write_atomically(path, render_pdf(cert, html=html, progress=progress))
 
 
 def render(cert: Certificate, context: ReportContext) -> bytes:
