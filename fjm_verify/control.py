@@ -18,7 +18,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal, cast
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -569,10 +569,7 @@ def link_acceleration(model: RobotModel, q: Array, dq: Array, theta: Array, para
     ndarray
         q̈, shape (B, n) [rad/s² or m/s²].
     """
-    d = model.inertia(q, params)
-    k = _diag(model.stiffness(params), q.shape[0])
-    rhs = k * (theta - q) - model.bias(q, dq, params)
-    return cast(Array, np.linalg.solve(d, rhs[..., None])[..., 0])
+    return model.acceleration(q, dq, theta, params)
 
 
 def _shift(params: Params, rates: Mapping[str, Array] | None, h: Array) -> Params:

@@ -29,6 +29,7 @@ Units are SI: m, kg, kg m², rad, N m (N for prismatic joints).
 from __future__ import annotations
 
 import difflib
+import functools
 import hashlib
 import math
 from collections import OrderedDict
@@ -40,6 +41,7 @@ from typing import Any, TypeAlias
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import dynamics_kernel as _kernel
 from .errors import ModelError
 from .spec import RobotSpec
 
@@ -398,6 +400,51 @@ def _potential_kernel(ch: _Chain) -> NDArray[np.float64]:
 
 
 # --------------------------------------------------------------------------------------------
+# The chain packed for the compiled kernel (fjm_verify.dynamics_kernel)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _Packed:
+    """The chain as the compiled kernel reads it: joint kinds, constant geometry, and which
+    parameter fills each slot of a parameter row (None: the constant 0)."""
+
+    kind: NDArray[np.int64]
+    const: NDArray[np.float64]
+    slots: tuple[str | None, ...]
+    columns: Mapping[str, tuple[int, ...]]
+    """Parameter name -> the slots it fills."""
+
+
+def _pack_chain(joints: Sequence[_Joint], gravity_names: Sequence[str]) -> _Packed:
+    n = len(joints)
+    kind = np.empty(n, dtype=np.int64)
+    const = np.zeros((n, _kernel.N_CONST))
+    slots: list[str | None] = []
+    for i, jt in enumerate(joints):
+        if jt.convention == "dh":
+            kind[i] = _kernel.DH_REVOLUTE if jt.revolute else _kernel.DH_PRISMATIC
+            const[i, :4] = (jt.cos_alpha, jt.sin_alpha, jt.theta, jt.offset)
+            geometry: list[str | None] = [jt.a_name, jt.d_name, None, None, None]
+        else:
+            kind[i] = _kernel.AXIS_REVOLUTE if jt.revolute else _kernel.AXIS_PRISMATIC
+            const[i, 4:13] = np.asarray(jt.rot).reshape(9)
+            const[i, 13:16] = jt.axis
+            const[i, 16:25] = np.asarray(jt.axis_cross).reshape(9)
+            const[i, 25:34] = np.asarray(jt.axis_cross2).reshape(9)
+            geometry = [None, None, *(jt.xyz_names or (None, None, None))]
+        slots += [*geometry, jt.mass_name, *jt.com_names,
+                  *(jt.inertia_names[k] for k in _INERTIA_KEYS), jt.stiffness_name]
+    slots += list(gravity_names)
+    columns: dict[str, list[int]] = {}
+    for col, name in enumerate(slots):
+        if name:
+            columns.setdefault(name, []).append(col)
+    return _Packed(kind=kind, const=const, slots=tuple(slots),
+                   columns=MappingProxyType({k: tuple(v) for k, v in columns.items()}))
+
+
+# --------------------------------------------------------------------------------------------
 # The model
 # --------------------------------------------------------------------------------------------
 
@@ -430,6 +477,16 @@ class RobotModel:
         default_factory=OrderedDict, init=False, repr=False, compare=False)
     """Recent small results by their inputs (not an init field: a copy made with
     ``dataclasses.replace``, e.g. with other nominal values, starts with its own)."""
+    compiled: bool = field(default=_kernel.AVAILABLE, repr=False, compare=False)
+    """Evaluate D, C q̇ + G and q̈ with the compiled kernel (:mod:`fjm_verify.dynamics_kernel`);
+    False: the numpy kernels below (the reference)."""
+    _base_row: list[NDArray[np.float64]] = field(
+        default_factory=list, init=False, repr=False, compare=False)
+    """The parameter row of the nominal values, packed once (per copy: see ``_memo``)."""
+
+    @functools.cached_property
+    def _packed(self) -> _Packed:
+        return _pack_chain(self._joints, self._gravity_names)
 
     # ---- parameters ------------------------------------------------------------------------
 
@@ -515,6 +572,9 @@ class RobotModel:
                   compute: Callable[[], NDArray[np.float64]]) -> NDArray[np.float64]:
         """``compute()``, or a copy of its earlier result for exactly the same inputs (small
         batches only; the result is a pure function of them, so this changes no number)."""
+        if self.compiled and params and any(
+                isinstance(v, np.ndarray) and v.size > 1 for v in params.values()):
+            return compute()        # per-row parameters: hashing them costs more than this
         key = _memo_key(tag, arrays, params)
         if key is None:
             return compute()
@@ -528,16 +588,9 @@ class RobotModel:
             self._memo.popitem(last=False)
         return out
 
-    def _run(
-        self,
-        kernel: Callable[..., NDArray[np.float64]],
-        params: Mapping[str, ArrayLike] | None,
-        configs: Sequence[tuple[ArrayLike, str]],
-        tail: tuple[int, ...],
-    ) -> NDArray[np.float64]:
-        """Evaluate ``kernel(chain, *extra)`` chunk by chunk; result shape (B,) + tail."""
-        values = self.resolve(params)
-        arrays = [self._as_config(x, label) for x, label in configs]
+    def _batch(self, values: Mapping[str, Scalar], arrays: Sequence[NDArray[np.float64]],
+               configs: Sequence[tuple[ArrayLike, str]]) -> tuple[bool, int]:
+        """(no batch at all, the common batch size) of the configurations and parameters."""
         batches = [a.shape[0] for a in arrays if a.ndim == 2]
         pb = self._param_batch(values)
         if pb is not None:
@@ -548,6 +601,19 @@ class RobotModel:
                              f"and params give {sorted(set(batches))}")
         single = not batches
         total = (big.pop() if big else 1) if batches else 1
+        return single, total
+
+    def _run(
+        self,
+        kernel: Callable[..., NDArray[np.float64]],
+        params: Mapping[str, ArrayLike] | None,
+        configs: Sequence[tuple[ArrayLike, str]],
+        tail: tuple[int, ...],
+    ) -> NDArray[np.float64]:
+        """Evaluate ``kernel(chain, *extra)`` chunk by chunk; result shape (B,) + tail."""
+        values = self.resolve(params)
+        arrays = [self._as_config(x, label) for x, label in configs]
+        single, total = self._batch(values, arrays, configs)
         out = np.empty((total,) + tail)
         for start in range(0, total, CHUNK):
             stop = min(start + CHUNK, total)
@@ -570,6 +636,60 @@ class RobotModel:
             out[start:stop] = kernel(chain, *cols[1:]) if cols else kernel(chunk_vals, b)
         return out[0] if single else out
 
+    def _parameter_rows(self, params: Mapping[str, ArrayLike] | None) -> NDArray[np.float64]:
+        """The kernel's parameter rows (1 or B, slots): the nominal row with ``params`` written
+        over it. Float arrays are taken as they are and checked once, all together; anything
+        else goes through :meth:`resolve` (which also gives every error its message)."""
+        pk = self._packed
+        if not self._base_row:
+            self._base_row.append(np.array(
+                [self.nominal[name] if name else 0.0 for name in pk.slots], dtype=np.float64))
+        base = self._base_row[0]
+        items = list((params or {}).items())
+        plain = all(type(v) is float or (type(v) is np.ndarray and v.dtype == np.float64
+                                         and v.ndim <= 1) for _, v in items) \
+            if isinstance(params, Mapping) or params is None else False
+        if not plain or any(k not in self.nominal for k, _ in items):
+            values = self.resolve(params)
+            items = [(k, values[k]) for k in (params or {})]
+        sizes = {v.shape[0] for _, v in items if isinstance(v, np.ndarray) and v.ndim == 1}
+        if len(sizes - {1}) > 1:
+            self.resolve(params)          # raises: lengths disagree
+        rows = max(sizes, default=1)
+        par = np.empty((rows, base.size))
+        par[:] = base
+        for name, val in items:
+            for col in pk.columns.get(name, ()):
+                par[:, col] = val
+        unpacked = [v for k, v in items if k not in pk.columns]
+        if not np.isfinite(par).all() or not all(np.isfinite(v).all() for v in unpacked):
+            self.resolve(params)          # raises with the parameter's name
+            raise ModelError(f"{self.name}: parameter values must be finite")
+        return par
+
+    def _run_compiled(self, what: int, params: Mapping[str, ArrayLike] | None,
+                      configs: Sequence[tuple[ArrayLike, str]]) -> NDArray[np.float64]:
+        """D (``WANT_D``), C q̇ + G (``WANT_BIAS``) or q̈ (``WANT_ACC``) by the compiled kernel;
+        ``configs`` are q, then dq and theta as the quantity needs; same shapes as
+        :meth:`_run`."""
+        arrays = [self._as_config(x, label) for x, label in configs]
+        par = self._parameter_rows(params)
+        values = {"": par[:, 0]} if par.shape[0] > 1 else {}
+        single, total = self._batch(values, arrays, configs)
+        pk = self._packed
+        rowed = [np.ascontiguousarray(a.reshape(-1, self.n)) for a in arrays]
+        while len(rowed) < 3:
+            rowed.append(rowed[0])
+        n = self.n
+        empty2 = np.empty((0, n))
+        out_d = np.empty((total, n, n)) if what == _kernel.WANT_D else np.empty((0, n, n))
+        out_b = np.empty((total, n)) if what == _kernel.WANT_BIAS else empty2
+        out_a = np.empty((total, n)) if what == _kernel.WANT_ACC else empty2
+        _kernel.evaluate(what, pk.kind, pk.const, par, rowed[0], rowed[1], rowed[2],
+                         out_d, out_b, out_a)
+        out = out_d if what == _kernel.WANT_D else out_b if what == _kernel.WANT_BIAS else out_a
+        return out[0] if single else out
+
     # ---- dynamics --------------------------------------------------------------------------
 
     def inertia(self, q: ArrayLike, params: Mapping[str, ArrayLike] | None = None
@@ -589,6 +709,9 @@ class RobotModel:
         ndarray
             D(q, σ), shape (B, n, n), or (n, n) without a batch [kg m², kg m or kg].
         """
+        if self.compiled:
+            return self._memoised("D", (q,), params, lambda: self._run_compiled(
+                _kernel.WANT_D, params, [(q, "q")]))
         return self._memoised("D", (q,), params, lambda: self._run(
             _inertia_kernel, params, [(q, "q")], (self.n, self.n)))
 
@@ -648,8 +771,38 @@ class RobotModel:
         ndarray
             C(q, q̇, σ) q̇ + G(q, σ), shape (B, n), or (n,) without a batch [N m or N].
         """
+        if self.compiled:
+            return self._memoised("bias", (q, dq), params, lambda: self._run_compiled(
+                _kernel.WANT_BIAS, params, [(q, "q"), (dq, "dq")]))
         return self._memoised("bias", (q, dq), params, lambda: self._run(
             lambda ch, dqc: _bias_kernel(ch, dqc), params, [(q, "q"), (dq, "dq")], (self.n,)))
+
+    def acceleration(self, q: ArrayLike, dq: ArrayLike, theta: ArrayLike,
+                     params: Mapping[str, ArrayLike] | None = None) -> NDArray[np.float64]:
+        """Link acceleration q̈ = D⁻¹ (K (θ − q) − C q̇ − G) of the first line of (3).
+
+        Parameters
+        ----------
+        q, dq
+            Joint positions [rad or m] and velocities [rad/s or m/s], shape (n,) or (B, n).
+        theta
+            Motor positions [rad or m], shape (n,) or (B, n).
+        params
+            Parameter values by name (floats or arrays of shape (B,)); None: the nominal values.
+
+        Returns
+        -------
+        ndarray
+            q̈, shape (B, n), or (n,) without a batch [rad/s² or m/s²].
+        """
+        if self.compiled:
+            return self._run_compiled(_kernel.WANT_ACC, params,
+                                      [(q, "q"), (dq, "dq"), (theta, "theta")])
+        qa, tha = np.asarray(q, dtype=float), np.asarray(theta, dtype=float)
+        d = self.inertia(q, params)
+        k = np.diagonal(self.stiffness(params), axis1=-2, axis2=-1)
+        rhs = k * (tha - qa) - self.bias(q, dq, params)
+        return np.asarray(np.linalg.solve(d, rhs[..., None])[..., 0])
 
     def kinetic_energy(self, q: ArrayLike, dq: ArrayLike,
                        params: Mapping[str, ArrayLike] | None = None) -> NDArray[np.float64]:

@@ -663,7 +663,7 @@ def test_the_memo_of_small_evaluations_changes_no_number(seed_spec):
 
     rng = np.random.default_rng(5)
     q, dq = rng.normal(size=(6, 2)), rng.normal(size=(6, 2))
-    params = {"links[1].mass": rng.uniform(0.8, 1.2, 6)}
+    params = {"links[1].mass": 1.1}   # per-row parameters are not kept (compiled: not worth it)
     model, fresh = build_model(seed_spec), build_model(seed_spec)
     first = model.inertia(q, params)
     first[0, 0, 0] = 1e9                     # written into by a caller
