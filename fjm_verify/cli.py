@@ -433,14 +433,16 @@ def _verify(spec: RobotSpec, out: Path, o: _Outputs, old: Certificate | None,
     # every format is rendered in memory first; the set is written all at once, or not at all
     files = {bundle.FILES["json"]: _bytes(reporter("json")(cert, ctx))}
     if {"html", "pdf"} & set(o.formats):
+        from .report.figures import render_figures
+
         say("report: drawing figures")
-        html = str(reporter("html")(cert, ctx))
+        ctx = dataclasses.replace(ctx, figures=tuple(render_figures(
+            cert, png="pdf" in o.formats)))
         if "html" in o.formats:
-            files[bundle.FILES["html"]] = html.encode("utf-8")
+            files[bundle.FILES["html"]] = _bytes(reporter("html")(cert, ctx))
         if "pdf" in o.formats:
             say("report: laying out the PDF")
-            files[bundle.FILES["pdf"]] = _bytes(
-                reporter("pdf")(cert, dataclasses.replace(ctx, html=html)))
+            files[bundle.FILES["pdf"]] = _bytes(reporter("pdf")(cert, ctx))
     say("report: writing the certificate set")
     written = bundle.write_set(out, files, cert.spec.model_dump(), cert.provenance.seed,
                                say=say)

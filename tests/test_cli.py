@@ -381,7 +381,7 @@ def test_an_interrupt_while_rendering_leaves_the_earlier_set_intact(fake_verify,
     assert first.exit_code == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
 
-    def interrupted(cert):
+    def interrupted(cert, *args, **kwargs):
         os.kill(os.getpid(), getattr(signal, signal_name))
         raise AssertionError("the signal did not stop the run")
 

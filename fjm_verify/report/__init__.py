@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Protocol
 if TYPE_CHECKING:
     from ..gate import GateDecision
     from ..results import Certificate
+    from .figures import RenderedFigure
 
 
 @dataclass(frozen=True)
@@ -29,7 +30,11 @@ class ReportContext:
     colour: bool = False
     """Whether the terminal wants colour (the table)."""
     html: str | None = None
-    """The HTML already rendered for this certificate (the PDF lays it out)."""
+    """HTML for the PDF to lay out as it is (None: the PDF renders its own, with the figures
+    as print-resolution images)."""
+    figures: tuple[RenderedFigure, ...] | None = None
+    """The figures already drawn for this certificate (the HTML and the PDF share one
+    drawing; with PNGs when the PDF is wanted); None: each reporter draws its own."""
     progress: Callable[[str], None] | None = None
     """Where long reporters say what they are doing."""
 

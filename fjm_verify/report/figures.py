@@ -19,6 +19,7 @@ pyplot: no global backend, no global figure registry, rcParams only inside a
 
 from __future__ import annotations
 
+import base64
 import html
 import io
 import math
@@ -98,6 +99,11 @@ class RenderedFigure:
     """Why the figure is not drawn ('not computed: ...'), or None when it is."""
     source: str
     """Which certificate field the figure draws, e.g. 'figures.worst_z'."""
+    png: str | None = None
+    """The same figure rasterised at :data:`PRINT_DPI`, base64 PNG (the PDF's figure: paging
+    inline SVG costs WeasyPrint seconds), or None when not drawn or not asked for."""
+    width_in: float = 0.0
+    """Printed width [in] of the figure."""
 
 
 # ---- data access --------------------------------------------------------------------------
@@ -144,6 +150,20 @@ def _thin(t: NDArray[np.float64], *ys: NDArray[np.float64]
 _ID = re.compile(r'\bid="([^"]+)"')
 _URL = re.compile(r"url\(#([^)]+)\)")
 _HREF = re.compile(r'href="#([^"]+)"')
+
+
+#: Resolution of the PDF's figures [dots per inch]: print quality for line plots.
+PRINT_DPI = 150
+
+
+def _to_png(fig: Any) -> str:
+    """The figure as a base64 PNG at :data:`PRINT_DPI` (no metadata: deterministic); called
+    after :func:`_to_svg`, whose drawing already placed everything, so the layout engine is
+    not run again."""
+    fig.set_layout_engine("none")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=PRINT_DPI, metadata={"Software": None})
+    return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
 def _to_svg(fig: Any, key: str) -> str:
@@ -195,7 +215,7 @@ _COMPARISON = {
 }
 
 
-def _comparison(data: ComparisonFigure, keys: Sequence[str], key: str) -> str:
+def _comparison(data: ComparisonFigure, keys: Sequence[str], key: str) -> Any:
     from matplotlib.ticker import MaxNLocator
 
     t = _series(data.t, "figures.comparison.t")
@@ -223,7 +243,7 @@ def _comparison(data: ComparisonFigure, keys: Sequence[str], key: str) -> str:
     handles, labels = axes[0][-1].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 6),
                frameon=False)
-    return _to_svg(fig, key)
+    return fig
 
 
 def _cases(cases: Sequence[tuple[str, Sequence[float | None]]], where: str,
@@ -250,7 +270,7 @@ def _case_colour(i: int) -> str:
     return palette[i % len(palette)]
 
 
-def _worst_z(data: WorstZ, key: str) -> str:
+def _worst_z(data: WorstZ, key: str) -> Any:
     where = "figures.worst_z"
     t = _series(data.t, f"{where}.t")
     cases = _cases([(c.label, c.z_norm) for c in data.cases], where, t)
@@ -275,10 +295,10 @@ def _worst_z(data: WorstZ, key: str) -> str:
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("$\\|z(t)\\|$ [rad, rad/s mixed]")
     _legend_below(fig, ax)
-    return _to_svg(fig, key)
+    return fig
 
 
-def _lyapunov_v(data: VFigure, key: str) -> str:
+def _lyapunov_v(data: VFigure, key: str) -> Any:
     where = "figures.V"
     t = _series(data.t, f"{where}.t")
     cases = _cases([(c.label, c.V) for c in data.cases], where, t)
@@ -297,10 +317,10 @@ def _lyapunov_v(data: VFigure, key: str) -> str:
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("$V(t) = z_1^T P_1 z_1 + z_2^T P_2 z_2$ [-]")
     _legend_below(fig, ax)
-    return _to_svg(fig, key)
+    return fig
 
 
-def _violation(data: ViolationFigure, key: str) -> str:
+def _violation(data: ViolationFigure, key: str) -> Any:
     where = "figures.violation"
     values = _series(data.values, f"{where}.values")
     methods = data.methods
@@ -344,10 +364,10 @@ def _violation(data: ViolationFigure, key: str) -> str:
     ax.set_xlabel((data.label or "violation measure") + " [-]")
     ax.set_ylabel("scenarios [count]")
     _legend_below(fig, ax)
-    return _to_svg(fig, key)
+    return fig
 
 
-def _lambda_min_d(data: LambdaMinD, key: str) -> str:
+def _lambda_min_d(data: LambdaMinD, key: str) -> Any:
     where = "figures.lambda_min_D"
     alpha = _finite(data.alpha)
     fig, axes = _new_figure(2.8)
@@ -385,7 +405,7 @@ def _lambda_min_d(data: LambdaMinD, key: str) -> str:
     else:
         raise FigureDataError(f"{where}: needs either q/min/max or samples")
     _legend_below(fig, ax)
-    return _to_svg(fig, key)
+    return fig
 
 
 def _curve_data(cert: Certificate) -> tuple[str, Design, ReachingCurve] | None:
@@ -399,7 +419,7 @@ def _curve_data(cert: Certificate) -> tuple[str, Design, ReachingCurve] | None:
     return None
 
 
-def _reaching_time(cert: Certificate, key: str) -> str:
+def _reaching_time(cert: Certificate, key: str) -> Any:
     found = _curve_data(cert)
     if found is None:
         raise FigureDataError("no design has a reaching-time curve")
@@ -431,7 +451,7 @@ def _reaching_time(cert: Certificate, key: str) -> str:
     ax.set_xlabel("target radius d of the ball $\\|z\\| \\leq d$ [-]")
     ax.set_ylabel("guaranteed reaching time T(d) [s]")
     _legend_below(fig, ax)
-    return _to_svg(fig, key)
+    return fig
 
 
 # ---- assembly -----------------------------------------------------------------------------
@@ -443,7 +463,7 @@ class _Spec:
     title: str
     caption: str
     absent: str
-    draw: Callable[[Any, str], str]
+    draw: Callable[[Any, str], Any]
     """Draws the part of ``Certificate.figures`` named by ``source`` (or, when not
     ``from_figures``, the certificate)."""
     from_figures: bool = True
@@ -540,13 +560,15 @@ def _figure_data(figures: Figures | None, source: str) -> Any:
     return getattr(figures, source.split(".", 1)[1]) if figures is not None else None
 
 
-def render_figures(cert: Certificate) -> list[RenderedFigure]:
+def render_figures(cert: Certificate, png: bool = False) -> list[RenderedFigure]:
     """Draw every figure whose data the certificate carries.
 
     Parameters
     ----------
     cert
         The certificate.
+    png
+        Also rasterise each figure (``RenderedFigure.png``, for the PDF).
 
     Returns
     -------
@@ -578,12 +600,15 @@ def render_figures(cert: Certificate) -> list[RenderedFigure]:
                     continue
                 arg = cert
             try:
-                svg = s.draw(arg, s.key)
+                fig = s.draw(arg, s.key)
+                svg = _to_svg(fig, s.key)
             except FigureDataError as exc:
                 out.append(RenderedFigure(s.key, s.title, "", None,
                                           f"not drawn: malformed data: {exc}", s.source))
                 continue
             label = html.escape(re.sub(r"<[^>]+>", "", s.title), quote=True)
             svg = svg.replace('<svg role="img" ', f'<svg role="img" aria-label="{label}" ', 1)
-            out.append(RenderedFigure(s.key, s.title, s.caption, svg, None, s.source))
+            out.append(RenderedFigure(s.key, s.title, s.caption, svg, None, s.source,
+                                      _to_png(fig) if png else None,
+                                      float(fig.get_size_inches()[0])))
     return out

@@ -718,13 +718,20 @@ def _headline(cert: Certificate) -> tuple[str, str]:
     return cert.reason, ""
 
 
-def build_view(cert: Certificate) -> dict[str, Any]:
+def build_view(cert: Certificate, figures: Sequence[RenderedFigure] | None = None,
+               raster: bool = False) -> dict[str, Any]:
     """Everything the template shows, as display strings (no computation beyond formatting).
 
     Parameters
     ----------
     cert
         The certificate.
+    figures
+        Its figures when already drawn (:func:`~fjm_verify.report.figures.render_figures`);
+        drawn here when None.
+    raster
+        Show the figures as their PNGs (the PDF) instead of inline SVG (drawn with PNGs here
+        when ``figures`` is None).
 
     Returns
     -------
@@ -733,7 +740,7 @@ def build_view(cert: Certificate) -> dict[str, Any]:
     """
     spec, coverage, prov, rn = cert.spec, cert.coverage, cert.provenance, cert.repair_nominal
     checks = _check_rows(cert)
-    figures: list[RenderedFigure] = render_figures(cert)
+    drawn = list(figures) if figures is not None else render_figures(cert, png=raster)
     head, rest = _headline(cert)
     designs = _designs(cert)
     verdict_word = "CERTIFIED" if cert.certified else "NOT CERTIFIED"
@@ -766,7 +773,8 @@ def build_view(cert: Certificate) -> dict[str, Any]:
         "design_labels": next((list(d["values"]) for d in designs if not d["failed"]), []),
         "bounding": _bounding(cert),
         "simulation": _simulation(cert.simulation),
-        "figures": figures,
+        "figures": drawn,
+        "raster": raster,
         "repairs": list(cert.repairs),
         "failing_checks": [c for c in checks if not c["holds"]],
         "repair_nominal": {
@@ -826,40 +834,45 @@ def symbols(text: str) -> Any:
     return Markup(_SUB.sub(lambda m: f"{m.group(1)}<sub>{m.group(2)}</sub>", escaped))
 
 
-def render_html(cert: Certificate) -> str:
+def render_html(cert: Certificate, figures: Sequence[RenderedFigure] | None = None,
+                raster: bool = False) -> str:
     """The certificate as one self-contained HTML document.
 
     Parameters
     ----------
     cert
         The certificate.
+    figures
+        Its figures when already drawn; drawn here when None.
+    raster
+        Figures as embedded PNG images (the PDF's HTML) instead of inline SVG.
 
     Returns
     -------
     str
-        HTML5 with inline CSS and inline SVG figures; no script, no external reference.
+        HTML5 with inline CSS and inline SVG (or PNG) figures; no script, no external
+        reference.
     """
-    view = build_view(cert)
+    view = build_view(cert, figures, raster)
     return str(_environment().get_template("certificate.html.j2").render(**view))
 
 
 def render(cert: Certificate, context: ReportContext) -> str:
-    """The reporter interface (:mod:`fjm_verify.report`): :func:`render_html` (the context
-    carries nothing the HTML needs).
+    """The reporter interface (:mod:`fjm_verify.report`): :func:`render_html`.
 
     Parameters
     ----------
     cert
         The certificate.
     context
-        Not read.
+        ``figures``: the figures when already drawn (None: drawn here); nothing else is read.
 
     Returns
     -------
     str
         :func:`render_html` of ``cert``.
     """
-    return render_html(cert)
+    return render_html(cert, context.figures)
 
 
 def write_html(cert: Certificate, path: Path, html: str | None = None) -> Path:

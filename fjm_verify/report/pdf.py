@@ -10,9 +10,11 @@ force.
 
 from __future__ import annotations
 
+import base64
+import binascii
 import logging
 import re
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -23,22 +25,50 @@ from .html import render_html
 if TYPE_CHECKING:
     from ..results import Certificate
     from . import ReportContext
+    from .figures import RenderedFigure
+
+
+_PNG_URI = "data:image/png;base64,"
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 def _refuse(url: str, *args: Any, **kwargs: Any) -> Any:
     raise ValueError(f"the certificate must be self-contained; refused to fetch {url!r}")
 
 
+def _embedded_png(url: str) -> bytes | None:
+    """The bytes of a figure the report embedded (a base64 PNG data URI), else None."""
+    if not url.startswith(_PNG_URI):
+        return None
+    try:
+        data = base64.b64decode(url[len(_PNG_URI):], validate=True)
+    except (ValueError, binascii.Error):
+        return None
+    return data if data.startswith(_PNG_SIGNATURE) else None
+
+
 def _fetcher(weasyprint: Any) -> Any:
-    """A URL fetcher that fetches nothing: a subclass of ``weasyprint.urls.URLFetcher`` where
-    it exists (WeasyPrint >= 68 requires one), the plain function before."""
+    """A URL fetcher that fetches nothing: the only resources it returns are the PNG figures
+    embedded in the document itself (decoded here, never through urllib). A subclass of
+    ``weasyprint.urls.URLFetcher`` where it exists (WeasyPrint >= 68 requires one), the plain
+    function before."""
     base = getattr(getattr(weasyprint, "urls", None), "URLFetcher", None)
     if base is None:
-        return _refuse
+        def fetch(url: str, *args: Any, **kwargs: Any) -> Any:
+            data = _embedded_png(url)
+            if data is None:
+                return _refuse(url)
+            return {"string": data, "mime_type": "image/png"}
+
+        return fetch
+    response = weasyprint.urls.URLFetcherResponse
 
     class Refuse(base):  # type: ignore[misc, valid-type]
         def fetch(self, url: str, headers: Any = None) -> Any:
-            return _refuse(url)
+            data = _embedded_png(url)
+            if data is None:
+                return _refuse(url)
+            return response(url, body=data, headers={"Content-Type": "image/png"})
 
     return Refuse(allowed_protocols=())
 
@@ -93,7 +123,8 @@ def layout(html: str) -> Any:
 
 
 def render_pdf(cert: Certificate, html: str | None = None,
-               progress: Callable[[str], None] | None = None) -> bytes:
+               progress: Callable[[str], None] | None = None,
+               figures: Sequence[RenderedFigure] | None = None) -> bytes:
     """The certificate as a PDF document.
 
     Parameters
@@ -101,10 +132,12 @@ def render_pdf(cert: Certificate, html: str | None = None,
     cert
         The certificate.
     html
-        Its HTML, when already rendered by :func:`~fjm_verify.report.html.render_html`
-        (saves drawing the figures twice); rendered from ``cert`` when None.
+        HTML to lay out as it is; None: the certificate's HTML with its figures as
+        print-resolution PNG images (WeasyPrint pages inline SVG slowly).
     progress
         Called with one line before each long step (the CLI's stderr reporter).
+    figures
+        The figures already drawn, with their PNGs (drawn here when None).
 
     Returns
     -------
@@ -122,7 +155,7 @@ def render_pdf(cert: Certificate, html: str | None = None,
     _weasyprint()
     if html is None:
         say("report: rendering the HTML certificate")
-        html = render_html(cert)
+        html = render_html(cert, figures, raster=True)
     say("report: paging the certificate to PDF (WeasyPrint)")
     with _quiet_svg_warnings():
         data = layout(html).write_pdf(pdf_identifier=b"fjm-verify-certificate")
@@ -169,8 +202,9 @@ def render(cert: Certificate, context: ReportContext) -> bytes:
     cert
         The certificate.
     context
-        ``html``: the HTML to page (None: rendered from ``cert``); ``progress``: where the
-        long steps are reported (None: nowhere). Nothing else is read.
+        ``html``: the HTML to page (None: rendered from ``cert``); ``figures``: the figures
+        already drawn with their PNGs (None: drawn here); ``progress``: where the long steps
+        are reported (None: nowhere). Nothing else is read.
 
     Returns
     -------
@@ -182,4 +216,5 @@ def render(cert: Certificate, context: ReportContext) -> bytes:
     OutputError
         When WeasyPrint is not installed or returns no PDF.
     """
-    return render_pdf(cert, html=context.html, progress=context.progress)
+    return render_pdf(cert, html=context.html, progress=context.progress,
+                      figures=context.figures)
