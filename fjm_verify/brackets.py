@@ -560,6 +560,12 @@ def maximise(bound: BoundFn, value: ValueFn, lower: Array, upper: Array, *, gap:
         if open_.size == 0 or lo.shape[1] == 0:
             break
         take = open_[np.argsort(-ub[open_], kind="stable")[:per_round]]
+        # few boxes open: cut each along its two most promising sides at once (4 pieces), so
+        # one bound call (whose cost is mostly fixed at this size) does two rounds' work
+        cuts = 1
+        while (cuts < min(2, lo.shape[1]) and take.size * 2 ** (cuts + 1) <= per_round // 4
+               and boxes + take.size * 2 ** (cuts + 1) <= max_boxes):
+            cuts += 1
         if boxes + 2 * take.size > max_boxes:
             take = take[: max(0, (max_boxes - boxes) // 2)]
             if take.size == 0:
@@ -567,8 +573,14 @@ def maximise(bound: BoundFn, value: ValueFn, lower: Array, upper: Array, *, gap:
         plo, phi_ = lo[take], hi[take]
         sm = smear[take]
         by_width = (phi_ - plo) / scale
-        k = np.where(np.any(sm > 0, axis=1), np.argmax(sm, axis=1), np.argmax(by_width, axis=1))
-        clo, chi = bisect(plo, phi_, k)
+        crit = np.where(np.any(sm > 0, axis=1)[:, None], sm, by_width)
+        clo, chi = plo, phi_
+        rows = np.arange(take.size)
+        for _ in range(cuts):
+            k = np.argmax(crit, axis=1)
+            crit[rows, k] = -np.inf
+            reps = clo.shape[0] // take.size
+            clo, chi = bisect(clo, chi, np.tile(k, reps))
         cub, ccond, csmear = _clean(*bound(clo, chi))
         boxes += clo.shape[0]
         max_cond = max(max_cond, float(np.max(ccond)))

@@ -331,8 +331,7 @@ class RobustController:
         """
         n = self.n
         w = (self.z1(q, dq) @ self.P1.T)[:, n:]
-        dbar = self.model.inertia(q, self.nominal)
-        return self.kbar * np.linalg.solve(dbar, w[..., None])[..., 0]
+        return self.kbar * self.model.solve_inertia(q, w, self.nominal)
 
     def u1_robust(self, q: Array, dq: Array) -> Array:
         """The robust part of u1 (23).

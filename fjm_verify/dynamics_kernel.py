@@ -45,8 +45,9 @@ N_SLOTS = 16
 SLOT_NAMES = ("a", "d", "x", "y", "z", "mass", "cx", "cy", "cz", "ixx", "iyy", "izz", "ixy",
               "ixz", "iyz", "stiffness")
 
-#: What :func:`evaluate` computes (``what`` bits).
-WANT_D, WANT_BIAS, WANT_ACC = 1, 2, 4
+#: What :func:`evaluate` computes (``what`` bits): D, C q̇ + G, q̈, or D⁻¹ b for a given b
+#: (passed as ``theta``, written to ``out_acc``).
+WANT_D, WANT_BIAS, WANT_ACC, WANT_SOLVE = 1, 2, 4, 8
 
 _ENV = "FJM_VERIFY_COMPILED"
 
@@ -72,13 +73,10 @@ def _cross3(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float
 
 
 @_njit
-def _kinematics(kind, const, p, q, s, mass, h, io):
+def _kinematics(kind, const, p, q, s, mass, h, io, r, nr, rj):
     """Twists s (n, 6) and body inertias (mass (n,), h (n, 3), io (n, 3, 3)) about the base
-    origin for one configuration q (n,) and parameter row p."""
+    origin for one configuration q (n,) and parameter row p; r, nr, rj are 3x3 work arrays."""
     n = q.shape[0]
-    r = np.empty((3, 3))
-    nr = np.empty((3, 3))
-    rj = np.empty((3, 3))
     for a in range(3):
         for b in range(3):
             r[a, b] = 1.0 if a == b else 0.0
@@ -192,7 +190,7 @@ def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
     Parameters
     ----------
     what
-        Bits :data:`WANT_D`, :data:`WANT_BIAS`, :data:`WANT_ACC`.
+        Bits :data:`WANT_D`, :data:`WANT_BIAS`, :data:`WANT_ACC` or :data:`WANT_SOLVE`.
     kind
         Joint kinds, shape (n,) int64.
     const
@@ -201,10 +199,11 @@ def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
         Parameter rows, shape (rows or 1, :data:`N_SLOTS` n + 3); one row broadcasts.
     q, dq, theta
         Joint positions, velocities and motor positions, shape (rows or 1, n) each (dq and
-        theta are read only for the quantities that need them).
+        theta are read only for the quantities that need them); with :data:`WANT_SOLVE`,
+        ``theta`` is the right-hand side b of D x = b.
     out_d, out_bias, out_acc
-        D (rows, n, n) [kg m²], C q̇ + G (rows, n) [N m] and q̈ (rows, n) [rad/s²]; the ones
-        not asked for may have 0 rows. A D that is not positive definite gives NaN q̈.
+        D (rows, n, n) [kg m²], C q̇ + G (rows, n) [N m] and q̈ (or D⁻¹ b) (rows, n); the
+        ones not asked for may have 0 rows. A D that is not positive definite gives NaN.
 
     Returns
     -------
@@ -214,6 +213,7 @@ def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
     n = kind.shape[0]
     rows = out_d.shape[0] if what & WANT_D else (
         out_bias.shape[0] if what & WANT_BIAS else out_acc.shape[0])
+    solve_given = (what & WANT_SOLVE) != 0
     s = np.empty((n, 6))
     mass = np.empty(n)
     h = np.empty((n, 3))
@@ -226,14 +226,16 @@ def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
     acc = np.empty((n, 6))
     force = np.zeros((n, 6))
     tmp = np.empty(6)
+    tot = np.empty(6)
+    r3, nr3, rj3 = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
     d = np.empty((n, n))
     bias = np.empty(n)
-    need_d = (what & (WANT_D | WANT_ACC)) != 0
+    need_d = (what & (WANT_D | WANT_ACC | WANT_SOLVE)) != 0
     need_bias = (what & (WANT_BIAS | WANT_ACC)) != 0
     for r in range(rows):
         p = par[r if par.shape[0] > 1 else 0]
         qr = q[r if q.shape[0] > 1 else 0]
-        _kinematics(kind, const, p, qr, s, mass, h, io)
+        _kinematics(kind, const, p, qr, s, mass, h, io, r3, nr3, rj3)
         if need_d:
             # composite bodies k..n (suffix sums), then D_kj = s_k · (I^C_j s_j), k <= j
             for k in range(n - 1, -1, -1):
@@ -279,7 +281,7 @@ def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
                 force[i, 3] = f[3] + l0
                 force[i, 4] = f[4] + l1
                 force[i, 5] = f[5] + l2
-            tot = np.zeros(6)
+            tot[:] = 0.0
             for k in range(n - 1, -1, -1):
                 v = 0.0
                 for a in range(6):
@@ -293,7 +295,7 @@ def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
         if what & WANT_BIAS:
             for a in range(n):
                 out_bias[r, a] = bias[a]
-        if what & WANT_ACC:
+        if what & (WANT_ACC | WANT_SOLVE):
             th = theta[r if theta.shape[0] > 1 else 0]
             qr2 = q[r if q.shape[0] > 1 else 0]
             # Cholesky D = L Lᵀ in place (lower triangle of d), then two triangular solves
@@ -311,7 +313,10 @@ def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
                         w -= d[i, k] * d[j, k]
                     d[i, j] = w / ljj
             for i in range(n):
-                w = p[N_SLOTS * i + 15] * (th[i] - qr2[i]) - bias[i]
+                if solve_given:
+                    w = th[i]
+                else:
+                    w = p[N_SLOTS * i + 15] * (th[i] - qr2[i]) - bias[i]
                 for k in range(i):
                     w -= d[i, k] * out_acc[r, k]
                 out_acc[r, i] = w / d[i, i]

@@ -556,6 +556,9 @@ class RobotModel:
     # ---- batching --------------------------------------------------------------------------
 
     def _as_config(self, x: ArrayLike, label: str) -> NDArray[np.float64]:
+        if type(x) is np.ndarray and x.dtype == np.float64 and x.ndim in (1, 2) \
+                and x.shape[-1] == self.n and np.isfinite(x).all():
+            return x            # the common case, checked in one operation
         arr = np.asarray(x)
         if np.iscomplexobj(arr) or not np.issubdtype(arr.dtype, np.number):
             raise ModelError(f"{label}: expected real numbers, got dtype {arr.dtype}")
@@ -684,7 +687,8 @@ class RobotModel:
         empty2 = np.empty((0, n))
         out_d = np.empty((total, n, n)) if what == _kernel.WANT_D else np.empty((0, n, n))
         out_b = np.empty((total, n)) if what == _kernel.WANT_BIAS else empty2
-        out_a = np.empty((total, n)) if what == _kernel.WANT_ACC else empty2
+        out_a = np.empty((total, n)) if what in (_kernel.WANT_ACC, _kernel.WANT_SOLVE) \
+            else empty2
         _kernel.evaluate(what, pk.kind, pk.const, par, rowed[0], rowed[1], rowed[2],
                          out_d, out_b, out_a)
         out = out_d if what == _kernel.WANT_D else out_b if what == _kernel.WANT_BIAS else out_a
@@ -776,6 +780,31 @@ class RobotModel:
                 _kernel.WANT_BIAS, params, [(q, "q"), (dq, "dq")]))
         return self._memoised("bias", (q, dq), params, lambda: self._run(
             lambda ch, dqc: _bias_kernel(ch, dqc), params, [(q, "q"), (dq, "dq")], (self.n,)))
+
+    def solve_inertia(self, q: ArrayLike, rhs: ArrayLike,
+                      params: Mapping[str, ArrayLike] | None = None) -> NDArray[np.float64]:
+        """x = D(q, σ)⁻¹ b, without forming the inverse.
+
+        Parameters
+        ----------
+        q
+            Joint positions, shape (n,) or (B, n) [rad or m].
+        rhs
+            The right-hand side b, shape (n,) or (B, n).
+        params
+            Parameter values by name (floats or arrays of shape (B,)); None: the nominal values.
+
+        Returns
+        -------
+        ndarray
+            D⁻¹ b, shape (B, n), or (n,) without a batch.
+        """
+        if self.compiled:
+            return self._run_compiled(_kernel.WANT_SOLVE, params, [(q, "q"), (q, "q"),
+                                                                   (rhs, "rhs")])
+        d = self.inertia(q, params)
+        b = np.asarray(rhs, dtype=float)
+        return np.asarray(np.linalg.solve(d, b[..., None])[..., 0])
 
     def acceleration(self, q: ArrayLike, dq: ArrayLike, theta: ArrayLike,
                      params: Mapping[str, ArrayLike] | None = None) -> NDArray[np.float64]:

@@ -68,6 +68,10 @@ def test_the_compiled_kernel_agrees_with_numpy_on_random_states(model: RobotMode
     _close(fast.inertia(q, params), ref.inertia(q, params))
     _close(fast.bias(q, dq, params), ref.bias(q, dq, params))
     _close(fast.acceleration(q, dq, theta, params), ref.acceleration(q, dq, theta, params))
+    rhs = rng.normal(size=q.shape)
+    _close(fast.solve_inertia(q, rhs, params), ref.solve_inertia(q, rhs, params))
+    np.testing.assert_allclose(np.einsum("bij,bj->bi", ref.inertia(q, params),
+                                         fast.solve_inertia(q, rhs, params)), rhs, atol=1e-9)
     # nominal parameters, and one scalar override
     _close(fast.inertia(q), ref.inertia(q))
     one = {model.param_names[0]: 1.3 * model.nominal[model.param_names[0]]}
