@@ -1,12 +1,17 @@
-"""Benchmark of the simulate stage: batched ROS34PW2 against a per-scenario solve_ivp loop.
+"""Benchmark of the simulate stage: the batched integrator against per-scenario solve_ivp
+loops, with the compiled dynamics kernel and with the numpy reference.
 
-Prints, for specs/seed_2link.yaml (and specs/puma560.yaml unless --skip-puma):
+Prints, for specs/seed_2link.yaml (and specs/puma560.yaml unless --skip-puma), in one run:
 
-* the wall time of one batched integration of N scenarios (default 256, the spec's horizon
-  for the seed) and of a per-scenario ``scipy.integrate.solve_ivp`` loop (LSODA, the fastest
-  solve_ivp method on these stiff loops: Radau and BDF were 20-100x slower in trials) on the
-  SAME right-hand side at the SAME rtol/atol, and the ratio;
-* the accuracy each reaches, against a tight LSODA reference on a few scenarios;
+* (a) one batched ROS34PW2 integration of N scenarios (default 256, the spec's horizon for the
+  seed) with the compiled dynamics kernel (fjm_verify.dynamics_kernel; the controller's own
+  arithmetic is numpy in every variant), and the same with the numpy model;
+* (b) a per-scenario ``scipy.integrate.solve_ivp`` loop, LSODA and Radau, over the SAME
+  right-hand side called one row at a time, with the compiled kernel: the fair peer, a user
+  who loops solve_ivp over a compiled model;
+* (c) the per-scenario LSODA loop over the numpy-model right-hand side (the old baseline);
+* the accuracy each reaches against a tight LSODA reference on a few scenarios, and the
+  batched run tightened until its error is no larger than loop (b)'s (matched accuracy);
 * the peak memory of the batched run (tracemalloc peak of a second run, and the process's
   maximum resident set size);
 * for the seed, the wall time of the default worst-case search and of the comparison with
@@ -14,20 +19,21 @@ Prints, for specs/seed_2link.yaml (and specs/puma560.yaml unless --skip-puma):
 
 The design simulated is the spec's gains with P1, P2 from the Lyapunov equations (Q = I),
 the seed's rho1 (65)-(67) and the spec's constant rho2 = 60 (--rho2 R to try another
-constant; 1000 makes a stiff high-gain robust term, closed-loop eigenvalues up to ~3e4
-rad/s). The PUMA 560 spec has rho 'auto'; it is run with constant rho1 = 1, rho2 = 10
+constant). The PUMA 560 spec has rho 'auto'; it is run with constant rho1 = 1, rho2 = 10
 (illustrative) and a short horizon (--puma-horizon): its robust-only design with eps = 1
 chatters (boundary layers ~1e-8 rad thick in link-error units), so every scenario needs ~1e4
-steps per 0.1 s with any integrator. When --loop / --puma-loop is smaller than N, the loop
-time is extrapolated from that many scenarios, and the output says so.
+steps per 0.1 s with any integrator. Loops run over --loop (--radau-loop, --puma-loop)
+scenarios spread over the N and are extrapolated to N; the output says so.
 
 Figures only; nothing is asserted. Run: ``python benchmarks/bench_simulate.py [--scenarios N]
-[--loop K] [--rho2 R] [--skip-puma] [--puma-horizon T] [--puma-loop K] [--skip-search]``.
+[--loop K] [--radau-loop K] [--rho2 R] [--skip-puma] [--puma-horizon T] [--puma-loop K]
+[--skip-search]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import platform
 import resource
@@ -93,8 +99,8 @@ def _scenarios(spec: RobotSpec, count: int, horizon: float, seed: int) -> Scenar
 
 
 def _loop(loop: ClosedLoop, sc: Scenarios, which: np.ndarray, t_out: np.ndarray, rtol: float,
-          atol: float) -> tuple[float, dict[int, np.ndarray], int]:
-    """solve_ivp(LSODA) scenario by scenario; (wall, states by scenario, failures)."""
+          atol: float, method: str = "LSODA") -> tuple[float, dict[int, np.ndarray], int]:
+    """solve_ivp(method) scenario by scenario; (wall, states by scenario, failures)."""
     out: dict[int, np.ndarray] = {}
     fails = 0
     start = time.perf_counter()
@@ -106,7 +112,7 @@ def _loop(loop: ClosedLoop, sc: Scenarios, which: np.ndarray, t_out: np.ndarray,
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res = solve_ivp(f, (t_out[0], t_out[-1]), sc.x0[i], method="LSODA", rtol=rtol,
+            res = solve_ivp(f, (t_out[0], t_out[-1]), sc.x0[i], method=method, rtol=rtol,
                             atol=atol, t_eval=t_out)
         if res.success:
             out[int(i)] = res.y.T
@@ -116,58 +122,81 @@ def _loop(loop: ClosedLoop, sc: Scenarios, which: np.ndarray, t_out: np.ndarray,
 
 
 def _bench(label: str, spec: RobotSpec, ctrl: Any, model: Any, count: int, horizon: float,
-           loop_count: int, ref_count: int, rtol: float, atol: float, outputs: int) -> None:
+           loop_count: int, radau_count: int, ref_count: int, rtol: float, atol: float,
+           outputs: int) -> None:
     n = spec.n
     print(f"\n{label}: n = {n}, state dimension {4 * n}, {count} scenarios of {horizon:g} s, "
           f"rtol {rtol:g}, atol {atol:g}, {outputs} output points")
     sc = _scenarios(spec, count, horizon, seed=11)
     opts = IntegratorOptions(rtol=rtol, atol=atol)
+    slow = dataclasses.replace(model, compiled=False)
+    slow_ctrl = dataclasses.replace(ctrl, model=slow)
+    simulate(spec, sc.take(np.arange(1)), ctrl, model=model, options=opts, horizon=horizon,
+             outputs=outputs)                     # the kernel's first call (cache load)
     t0 = time.perf_counter()
     tr = simulate(spec, sc, ctrl, model=model, options=opts, horizon=horizon, outputs=outputs)
     wall = time.perf_counter() - t0
     info = tr.integrator
     statuses = {s: tr.status.count(s) for s in set(tr.status)}
-    print(f"  batched ROS34PW2      {wall:8.2f} s  (integration {info.wall:.2f} s, "
-          f"{info.iterations} lock-step iterations, {info.rhs_rows} rhs rows, "
-          f"median {int(np.median(tr.steps))} steps + {int(np.median(tr.rejected))} rejected "
-          f"per scenario; {statuses})")
+    print(f"  (a) batched ROS34PW2, compiled kernel {wall:9.2f} s  ({info.iterations} lock-step "
+          f"iterations, {info.rhs_rows} rhs rows, median {int(np.median(tr.steps))} steps + "
+          f"{int(np.median(tr.rejected))} rejected per scenario; {statuses})")
+    t0 = time.perf_counter()
+    simulate(spec, sc, slow_ctrl, model=slow, options=opts, horizon=horizon, outputs=outputs)
+    wall_np = time.perf_counter() - t0
+    print(f"      batched ROS34PW2, numpy model     {wall_np:9.2f} s")
     tracemalloc.start()
     simulate(spec, sc, ctrl, model=model, options=opts, horizon=horizon, outputs=outputs)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    print(f"  peak memory           {peak / 2**20:8.1f} MiB traced (numpy buffers included); "
-          f"process max RSS {rss:.0f} MiB")
-    loop = ClosedLoop(model, (ctrl,), sc.signals, spec.doc.controller.link_acceleration)
-    k = min(loop_count, count)
-    which = np.linspace(0, count - 1, k).round().astype(int)
-    lwall, states, fails = _loop(loop, sc, which, tr.t, rtol, atol)
-    total = lwall * count / k
-    tag = "measured" if k == count else f"extrapolated from {k} scenarios"
-    print(f"  solve_ivp loop (LSODA) {total:8.1f} s  ({tag}: {lwall / k:.3f} s per scenario, "
-          f"{fails} failed)")
-    print(f"  speed-up              {total / wall:8.1f} x  (batched wall vs loop wall)")
+    print(f"      peak memory {peak / 2**20:.1f} MiB traced (numpy buffers included); process "
+          f"max RSS {rss:.0f} MiB")
+    info_model = spec.doc.controller.link_acceleration
+    loop = ClosedLoop(model, (ctrl,), sc.signals, info_model)
+    slow_loop = ClosedLoop(slow, (slow_ctrl,), sc.signals, info_model)
+    loops = {}
+    for key, lp, method, want in [("(b) LSODA loop, compiled kernel", loop, "LSODA", loop_count),
+                                  ("(b) Radau loop, compiled kernel", loop, "Radau", radau_count),
+                                  ("(c) LSODA loop, numpy model", slow_loop, "LSODA", loop_count)]:
+        k = min(want, count)
+        if k <= 0:
+            continue
+        which = np.linspace(0, count - 1, k).round().astype(int)
+        lwall, states, fails = _loop(lp, sc, which, tr.t, rtol, atol, method)
+        total = lwall * count / k
+        tag = "measured" if k == count else f"extrapolated from {k}"
+        loops[key] = (total, states, which)
+        print(f"  {key:37s} {total:9.1f} s  ({tag}: {lwall / k:.3f} s per scenario, "
+              f"{fails} failed); (a) is {total / wall:.1f}x faster")
     # accuracy against a tight reference
-    r = min(ref_count, k)
-    ref_which = which[np.linspace(0, k - 1, r).round().astype(int)]
+    total_b, states, which = loops["(b) LSODA loop, compiled kernel"]
+    r = min(ref_count, which.size)
+    ref_which = which[np.linspace(0, which.size - 1, r).round().astype(int)]
     _, ref, _ = _loop(loop, sc, ref_which, tr.t, 1e-8, 1e-10)
     eb = el = 0.0
     for i, y in ref.items():
         eb = max(eb, float(np.nanmax(np.abs(tr.state()[i] - y))))
         if i in states:
             el = max(el, float(np.nanmax(np.abs(states[i] - y))))
-    print(f"  accuracy vs LSODA(rtol 1e-8) on {len(ref)} scenarios: max state error batched "
-          f"{eb:.2e}, loop {el:.2e}")
+    print(f"  accuracy vs LSODA(rtol 1e-8) on {len(ref)} scenarios: max state error (a) "
+          f"{eb:.2e}, (b) LSODA {el:.2e}")
     # the same tolerance is not the same accuracy: tighten the batched run until its error
     # is no larger than the loop's, and time it again
-    for shrink in (4.0, 16.0, 64.0):
+    for shrink in (1.0, 4.0, 16.0, 64.0):
+        if shrink == 1.0:
+            if eb <= el:
+                print(f"  at matched accuracy (a) is {total_b / wall:.1f}x faster than (b) "
+                      "LSODA")
+                break
+            continue
         o2 = IntegratorOptions(rtol=rtol / shrink, atol=atol / shrink)
         t0 = time.perf_counter()
         tr2 = simulate(spec, sc, ctrl, model=model, options=o2, horizon=horizon, outputs=outputs)
         w2 = time.perf_counter() - t0
         e2 = max(float(np.nanmax(np.abs(tr2.state()[i] - y))) for i, y in ref.items())
-        print(f"  batched at rtol {rtol / shrink:.3g}: {w2:8.2f} s, max state error {e2:.2e}; "
-              f"speed-up at this accuracy {total / w2:.1f} x")
+        print(f"  (a) at rtol {rtol / shrink:.3g}: {w2:8.2f} s, max state error {e2:.2e}; "
+              f"{total_b / w2:.1f}x faster than (b) LSODA at this accuracy")
         if e2 <= el:
             break
 
@@ -175,8 +204,10 @@ def _bench(label: str, spec: RobotSpec, ctrl: Any, model: Any, count: int, horiz
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenarios", type=int, default=256)
-    parser.add_argument("--loop", type=int, default=256,
-                        help="scenarios run through the solve_ivp loop (extrapolated if < N)")
+    parser.add_argument("--loop", type=int, default=8,
+                        help="scenarios run through the LSODA loops (extrapolated if < N)")
+    parser.add_argument("--radau-loop", type=int, default=2,
+                        help="scenarios run through the Radau loop (extrapolated if < N)")
     parser.add_argument("--rho2", type=float, default=None,
                         help="constant rho2 for the seed [default: the spec's, 60]")
     parser.add_argument("--rtol", type=float, default=1e-3)
@@ -187,17 +218,20 @@ def main() -> None:
     parser.add_argument("--puma-loop", type=int, default=2)
     parser.add_argument("--skip-search", action="store_true")
     args = parser.parse_args()
+    from fjm_verify import dynamics_kernel
+
     print(f"fjm-verify simulate benchmark; python {platform.python_version()}, numpy "
           f"{np.__version__}, scipy {scipy.__version__}, {os.cpu_count()} CPU(s), "
-          f"{platform.machine()}")
+          f"{platform.machine()}; compiled kernel: "
+          f"{'yes' if dynamics_kernel.AVAILABLE else dynamics_kernel.UNAVAILABLE_REASON}")
 
     seed = load_spec(ROOT / "specs" / "seed_2link.yaml")
     sm = build_model(seed)
     sctrl = _design(seed, sm, None, args.rho2)
     r2txt = "the spec's 60" if args.rho2 is None else f"{args.rho2:g}"
     _bench(f"specs/seed_2link.yaml (rho2 = {r2txt})", seed, sctrl, sm, args.scenarios,
-           float(seed.doc.verification.horizon), args.loop, 4, args.rtol, args.atol,
-           args.outputs)
+           float(seed.doc.verification.horizon), args.loop, args.radau_loop, 4, args.rtol,
+           args.atol, args.outputs)
 
     if not args.skip_search:
         g = Guarantee(d_z=float("inf"), T_z=float("inf"), c1=-1.0, c2=0.5, z_radius=10.0)
@@ -227,8 +261,8 @@ def main() -> None:
         pm = build_model(puma)
         pctrl = _design(puma, pm, 1.0, 10.0)
         _bench("specs/puma560.yaml (rho1 = 1, rho2 = 10, short horizon)", puma, pctrl, pm,
-               args.scenarios, args.puma_horizon, args.puma_loop, 1, args.rtol, args.atol,
-               args.outputs)
+               args.scenarios, args.puma_horizon, args.puma_loop, min(args.puma_loop, 1), 1,
+               args.rtol, args.atol, args.outputs)
 
 
 if __name__ == "__main__":

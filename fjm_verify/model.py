@@ -484,6 +484,12 @@ class RobotModel:
         default_factory=list, init=False, repr=False, compare=False)
     """The parameter row of the nominal values, packed once (per copy: see ``_memo``)."""
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickled by its fields (the nominal values as a plain dict; memo and caches are
+        not sent): a worker process (fjm_verify.background) gets the same model."""
+        return (_restore_model, (self.n, self.joint_types, self.param_names, dict(self.nominal),
+                                 self.name, self._joints, self._gravity_names, self.compiled))
+
     @functools.cached_property
     def _packed(self) -> _Packed:
         return _pack_chain(self._joints, self._gravity_names)
@@ -887,6 +893,15 @@ def _diagonal(values: Mapping[str, Scalar], names: Sequence[str], b: int) -> NDA
     for i, name in enumerate(names):
         out[:, i, i] = values[name]
     return out
+
+
+def _restore_model(n: int, joint_types: tuple[str, ...], param_names: tuple[str, ...],
+                   nominal: dict[str, float], name: str, joints: tuple[_Joint, ...],
+                   gravity_names: tuple[str, ...], compiled: bool) -> RobotModel:
+    """The model of :meth:`RobotModel.__reduce__` (compiled only where the kernel is)."""
+    return RobotModel(n=n, joint_types=joint_types, param_names=param_names,
+                      nominal=MappingProxyType(nominal), name=name, _joints=joints,
+                      _gravity_names=gravity_names, compiled=compiled and _kernel.AVAILABLE)
 
 
 def build_model(spec: RobotSpec) -> RobotModel:

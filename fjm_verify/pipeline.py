@@ -41,7 +41,8 @@ from . import __version__, limits, repairs
 from . import checks as chk
 from . import lyapunov as lyap
 from .as_specified import SpecifiedDesign, specified_design
-from .assumption_constants import Constants, compute_constants, suggest_nominal
+from .assumption_constants import Constants, NominalRepair, compute_constants, suggest_nominal
+from .background import Pending
 from .bounding_functions import BoundCheck, bound_rho1, bound_rho2, not_run
 from .control import RhoFunction, RobustController, build_controller, rho_from_spec
 from .coverage import coverage
@@ -112,12 +113,15 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         return _degenerate(spec, options, p, constants, checks)
     parts: dict[str, Any] = {}
     fixes: list[str] = []
+    repair: Pending[NominalRepair] | None = None
     if not checks[0].holds:
-        say("repair: recomputing rho_E1 with suggested nominal values")
-        fix = suggest_nominal(spec, model, constants, samples=p.constants_samples,
-                              seed=p.seed, boxes=p.bracket_boxes, gap=p.bracket_gap)
-        parts["repair_nominal"] = fix
-        fixes.append(repairs.nominal(fix))
+        # nothing below depends on it: a second process computes it meanwhile
+        repair = Pending(suggest_nominal, spec, model, constants, samples=p.constants_samples,
+                         seed=p.seed, boxes=p.bracket_boxes, gap=p.bracket_gap)
+        say("repair: recomputing rho_E1 with suggested nominal values"
+            + (" (in a second process, meanwhile)" if repair.in_worker else ""))
+        if not repair.in_worker:
+            fixes.append(_nominal_fix(repair, parts))
 
     design = specified_design(spec, constants, p.constants_samples, p.seed)
     ctrl, bound1, bound2 = _bounding(spec, model, design, constants, p, say)
@@ -170,6 +174,9 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         parts["figures"].update(found.figures)
         checks.append(found.check)
 
+    if repair is not None and repair.in_worker:
+        say("repair: collecting the suggested nominal values from the second process")
+        fixes.insert(0, _nominal_fix(repair, parts))
     checks = _evidence_floors(checks, p, bound1.samples, bound2.samples)
     others = [c for c in checks if not c.holds and c.id not in ("condition-54",
                                                                 "operating-region")]
@@ -178,6 +185,13 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         raise lyap.Condition54Undecided(cond)  # the verdict would rest on round-off: exit 3
     return _certificate(spec, options, p, constants, checks, parts, fixes,
                         bounding_samples=max(bound1.samples, bound2.samples))
+
+
+def _nominal_fix(repair: Pending[NominalRepair], parts: dict[str, Any]) -> str:
+    """The nominal repair's result into ``parts``; its line of 'what would repair it'."""
+    fix = repair.result()
+    parts["repair_nominal"] = fix
+    return repairs.nominal(fix)
 
 
 def _bounding(spec: RobotSpec, model: RobotModel, design: SpecifiedDesign,

@@ -15,9 +15,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..background import Pending
 from ..errors import FjmError
 from ..results import Check, check
-from .compare import compare_with_baseline
+from .compare import Comparison, compare_with_baseline
 from .core import initial_box
 from .integrator import IntegratorOptions
 from .monitors import Guarantee
@@ -99,25 +100,83 @@ def run(spec: RobotSpec, model: RobotModel, ctrl: RobustController, guarantee: G
         The certificate's simulation section, its figures and the check 'simulation-uub'.
     """
     budget = profile.search_budget(spec)
+    # the comparison needs nothing of the search: a second process runs it meanwhile
+    pending = Pending(_comparisons, spec, model, ctrl, profile, budget.max_steps)
+    if pending.in_worker:
+        say("comparison: feedback linearisation (and the computed-torque variant) in a second "
+            "process, meanwhile")
     found = search(spec, ctrl, guarantee, model=model, budget=budget, seed=profile.seed,
                    progress=say)
     comparison = None
+    variants: list[dict[str, Any]] = []
     unresolved = sum(v for k, v in found.statuses.items() if k in UNRESOLVED_STATUSES)
     if unresolved:
+        pending.cancel()
         say(f"comparison with feedback linearisation skipped: {unresolved} search scenario(s) "
             "could not be resolved within the step budget")
     else:
-        try:
-            rtol, atol = profile.comparison_tolerance
-            opts = IntegratorOptions(rtol=rtol, atol=atol, max_steps=8 * budget.max_steps)
-            src = {1: _rho_source(spec, 1), 2: _rho_source(spec, 2)}
-            comparison = compare_with_baseline(
-                spec, ctrl, model=model, options=opts, progress=say,
-                assumptions=[f"rho1 = {ctrl.rho1.describe()} ({src[1]}), rho2 = "
-                             f"{ctrl.rho2.describe()} ({src[2]}); the paper states rho1 (65)-(67) "
-                             "but not rho2"])
-        except FjmError as exc:
-            say(f"comparison with feedback linearisation skipped: {exc}")
+        if not pending.in_worker:
+            pending = Pending(_comparisons, spec, model, ctrl, profile, budget.max_steps, say)
+        done = pending.result()
+        for line in done.skipped:
+            say(line)
+        comparison, variants = done.comparison, done.variants
+    section = simulation_section(found, comparison)
+    if variants:
+        section["baseline_variants"] = variants
+    c = uub_check(found)
+    return SimulationStage(
+        section=section, figures=figures(found, comparison),
+        check=check(c["id"], c["title"], c["equation"], c["holds"], c["value"], c["limit"],
+                    c["relation"], c["method"], c["message"], "simulated"))
+
+
+@dataclass(frozen=True)
+class _Comparisons:
+    """The section V comparison and its computed-torque variant, or why each was skipped."""
+
+    comparison: Comparison | None
+    variants: list[dict[str, Any]]
+    skipped: tuple[str, ...]
+
+
+def _comparisons(spec: RobotSpec, model: RobotModel, ctrl: RobustController,
+                 profile: RunProfile, max_steps: int,
+                 say: Callable[[str], None] | None = None) -> _Comparisons:
+    """The robust controller against feedback linearisation (section V) and, for a
+    robust-only design, the same design with the computed-torque structure.
+
+    Parameters
+    ----------
+    spec, model, ctrl
+        The spec, its model and the controller under test.
+    profile
+        The run's tolerances (comparison and variant).
+    max_steps
+        The search's step budget per scenario (the comparison allows eight times as many).
+    say
+        Progress messages (None: none, as in a worker process).
+
+    Returns
+    -------
+    _Comparisons
+        The comparison (None when skipped), the variant's part of the certificate, and the
+        progress lines that say what was skipped and why.
+    """
+    say = say or (lambda msg: None)
+    skipped: list[str] = []
+    comparison = None
+    try:
+        rtol, atol = profile.comparison_tolerance
+        opts = IntegratorOptions(rtol=rtol, atol=atol, max_steps=8 * max_steps)
+        src = {1: _rho_source(spec, 1), 2: _rho_source(spec, 2)}
+        comparison = compare_with_baseline(
+            spec, ctrl, model=model, options=opts, progress=say,
+            assumptions=[f"rho1 = {ctrl.rho1.describe()} ({src[1]}), rho2 = "
+                         f"{ctrl.rho2.describe()} ({src[2]}); the paper states rho1 (65)-(67) "
+                         "but not rho2"])
+    except FjmError as exc:
+        skipped.append(f"comparison with feedback linearisation skipped: {exc}")
     variants = []
     if comparison is not None and ctrl.structure == "robust-only":
         # the paper's title scheme: the same design plus the nominal compensation
@@ -125,7 +184,7 @@ def run(spec: RobotSpec, model: RobotModel, ctrl: RobustController, guarantee: G
         say("comparison: the same design with the computed-torque structure")
         try:
             rtol, atol = profile.variant_tolerance
-            opts = IntegratorOptions(rtol=rtol, atol=atol, max_steps=8 * budget.max_steps)
+            opts = IntegratorOptions(rtol=rtol, atol=atol, max_steps=8 * max_steps)
             corners, _ = initial_box(spec, model).vertices(4, np.random.default_rng(0))
             cmp2 = compare_with_baseline(
                 spec, variant, model=model, options=opts, progress=say,
@@ -138,15 +197,8 @@ def run(spec: RobotSpec, model: RobotModel, ctrl: RobustController, guarantee: G
                              + f"{rtol:.0e}".replace("e-0", "e-")])
             variants.append({"structure": "computed-torque+robust", **cmp2.as_dict()})
         except FjmError as exc:
-            say(f"computed-torque variant of the comparison skipped: {exc}")
-    section = simulation_section(found, comparison)
-    if variants:
-        section["baseline_variants"] = variants
-    c = uub_check(found)
-    return SimulationStage(
-        section=section, figures=figures(found, comparison),
-        check=check(c["id"], c["title"], c["equation"], c["holds"], c["value"], c["limit"],
-                    c["relation"], c["method"], c["message"], "simulated"))
+            skipped.append(f"computed-torque variant of the comparison skipped: {exc}")
+    return _Comparisons(comparison, variants, tuple(skipped))
 
 
 def _rho_source(spec: RobotSpec, i: int) -> str:
