@@ -93,7 +93,7 @@ class Pending(Generic[T]):
                 if self._proc.is_alive():
                     self._proc.terminate()
             if status == "ok":
-                return value  # type: ignore[no-any-return]
+                return value
         return self._fn(*self._args, **self._kwargs)
 
     def cancel(self) -> None:
