@@ -161,7 +161,18 @@ _DEBUG_HELP = ("On an internal error (a bug, exit 3), print the Python traceback
                "the one-line message.")
 
 
-@main.command("verify", epilog=EXIT_CODES_HELP)
+ENVIRONMENT_HELP = """
+\b
+Environment:
+  FJM_VERIFY_JOBS=N      processes a run may use (default: the cores it may run on); with 2
+                         or more, the nominal repair and the comparison run in a second
+                         process meanwhile; 1 keeps everything in one (same certificate)
+  FJM_VERIFY_COMPILED=0  use the numpy dynamics kernels instead of the compiled (numba) one
+                         (docs/performance.md)
+"""
+
+
+@main.command("verify", epilog=EXIT_CODES_HELP + ENVIRONMENT_HELP)
 @click.argument("spec_paths", metavar="SPEC...", nargs=-1, required=True,
                 type=_PathArg(dir_okay=False, path_type=Path))
 @click.option("--out", "out_dir", type=_PathArg(file_okay=False, path_type=Path), default=None,
