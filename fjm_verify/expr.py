@@ -425,3 +425,98 @@ def slope(text: str, name: str, env: Mapping[str, Any]) -> Any:
 
     with np.errstate(all="ignore"):
         return walk(tree)[1]
+
+
+# --------------------------------------------------------------------------------------------
+# Programs: an expression as postfix code for the compiled closed loop
+# --------------------------------------------------------------------------------------------
+
+#: Opcodes of :func:`program` (the compiled interpreter is fjm_verify.control_kernel).
+OP_CONST, OP_VAR, OP_ADD, OP_SUB, OP_MUL, OP_DIV, OP_POW, OP_NEG = 0, 1, 2, 3, 4, 5, 6, 7
+OP_FUNCTIONS = {"sin": 10, "cos": 11, "tan": 12, "exp": 13, "log": 14, "sqrt": 15, "abs": 16,
+                "tanh": 17, "atan": 18, "sign": 19, "min": 20, "max": 21}
+_OP_BIN = {ast.Add: OP_ADD, ast.Sub: OP_SUB, ast.Mult: OP_MUL, ast.Div: OP_DIV,
+           ast.Pow: OP_POW}
+
+
+def program(text: str, variables: tuple[str, ...], constants: Mapping[str, float] | None = None
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """``text`` as a postfix program over the variables ``variables`` (data, not code).
+
+    The expression is parsed and checked by the same whitelist as :func:`parse`; the program
+    evaluates the same operations in the same order as the numpy evaluator (a chain
+    ``a + b - c`` left to right), so the two agree to the last bits where the elementary
+    functions do.
+
+    Parameters
+    ----------
+    text
+        A whitelisted expression.
+    variables
+        The names a value vector provides, by position (``OP_VAR`` arguments index it).
+    constants
+        Further names with fixed values (the spec's constants), substituted as numbers.
+
+    Returns
+    -------
+    tuple of ndarray
+        Opcodes (int64) and their arguments (float64: the number of ``OP_CONST``, the index
+        of ``OP_VAR``, 0 otherwise), of equal length.
+
+    Raises
+    ------
+    ExpressionError
+        When the text is not a whitelisted expression or uses a name that is neither a
+        variable, a constant nor one of :data:`CONSTANTS`.
+    """
+    fixed = dict(constants or {})
+    parse(text, frozenset(variables) | frozenset(fixed))       # the whitelist first
+    tree = ast.parse(text.strip(), mode="eval").body
+    codes: list[int] = []
+    args: list[float] = []
+    index = {name: i for i, name in enumerate(variables)}
+
+    def emit(op: int, arg: float = 0.0) -> None:
+        codes.append(op)
+        args.append(arg)
+
+    def walk(node: ast.AST) -> None:
+        if isinstance(node, ast.Constant):
+            emit(OP_CONST, float(node.value))  # type: ignore[arg-type]  # parse(): a number
+        elif isinstance(node, ast.Name):
+            if node.id in index:
+                emit(OP_VAR, float(index[node.id]))
+            elif node.id in fixed:
+                emit(OP_CONST, float(fixed[node.id]))
+            else:
+                emit(OP_CONST, CONSTANTS[node.id])
+        elif isinstance(node, ast.BinOp) and not isinstance(node.op, ast.Pow):
+            # a chain a + b - c ... (or a * b / c ...) may be long: its spine iteratively
+            kinds = (ast.Add, ast.Sub) if isinstance(node.op, (ast.Add, ast.Sub)) \
+                else (ast.Mult, ast.Div)
+            tail: list[tuple[ast.operator, ast.AST]] = []
+            head: ast.AST = node
+            while isinstance(head, ast.BinOp) and isinstance(head.op, kinds):
+                tail.append((head.op, head.right))
+                head = head.left
+            walk(head)
+            for op, right in reversed(tail):
+                walk(right)
+                emit(_OP_BIN[type(op)])
+        elif isinstance(node, ast.BinOp):
+            walk(node.left)
+            walk(node.right)
+            emit(OP_POW)
+        elif isinstance(node, ast.UnaryOp):
+            walk(node.operand)
+            if isinstance(node.op, ast.USub):
+                emit(OP_NEG)
+        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+            for a in node.args:
+                walk(a)
+            emit(OP_FUNCTIONS[node.func.id])
+        else:  # pragma: no cover - parse() refused it already
+            raise ExpressionError(f"not allowed in an expression: {type(node).__name__}")
+
+    walk(tree)
+    return np.asarray(codes, dtype=np.int64), np.asarray(args, dtype=np.float64)

@@ -16,13 +16,16 @@ assumes) or the nominal model's estimate D̄⁻¹(K̄(θ − q) − C̄q̇ − �
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control import RobustController, link_acceleration
+from .. import control_kernel as ck
+from ..control import STEP1, RhoFunction, RobustController, link_acceleration
+from ..errors import ExpressionError
+from ..expr import parse, program
 from .signals import SignalBank
 
 if TYPE_CHECKING:
@@ -83,6 +86,10 @@ class ClosedLoop:
     """Controller index per scenario (S,); None: every scenario uses ``controllers[0]``."""
     controller_nominal: Mapping[str, float] | None = None
     """Parameters of the controllers' model (None: the spec's nominal values)."""
+    compiled: bool = True
+    """Use the compiled closed loop where it applies (False: numpy only, the reference)."""
+    _plans: dict[int, _CompiledRobust | None] = field(default_factory=dict, init=False,
+                                                      repr=False, compare=False)
 
     @property
     def n(self) -> int:
@@ -137,6 +144,9 @@ class ClosedLoop:
                  ) -> tuple[Array, Array, Array]:
         """(q̈ true, θ̈ true, u) at states ``x`` of scenarios ``idx`` and true parameters.
 
+        Rows of a robust-only controller go through the compiled closed loop
+        (:mod:`fjm_verify.control_kernel`) where it applies; every other row through numpy.
+
         Parameters
         ----------
         x
@@ -151,6 +161,45 @@ class ClosedLoop:
         tuple of ndarray
             q̈ [rad/s² or m/s²], θ̈ [rad/s² or m/s²] and u [N m or N], each of shape (b, n).
         """
+        b = x.shape[0]
+        mixed = self.assign is not None and len(self.controllers) > 1 and idx is not None
+        plans = [self._plan(c) for c in range(len(self.controllers) if mixed else 1)]
+        if not any(p is not None for p in plans):
+            return self._evaluate_numpy(x, params, idx)
+        which = self.assign[idx] if mixed else np.zeros(b, dtype=np.int64)  # type: ignore[index]
+        n = self.n
+        ddq, ddth, u = np.empty((b, n)), np.empty((b, n)), np.empty((b, n))
+        rest = np.zeros(b, dtype=bool)
+        for c, plan in enumerate(plans):
+            r = np.flatnonzero(which == c) if mixed else np.arange(b)
+            if r.size == 0:
+                continue
+            if plan is None:
+                rest[r] = True
+                continue
+            sub = params if r.size == b else _rows(params, r, b)
+            xs = x if r.size == b else np.ascontiguousarray(x[r])
+            out = plan.run(self.model, xs, sub, self._diagonal(sub, "rotor_inertia", r.size))
+            ddq[r], ddth[r], u[r] = out
+        if rest.any():
+            r = np.flatnonzero(rest)
+            sub_idx = None if idx is None else idx[r]
+            d1, d2, d3 = self._evaluate_numpy(np.ascontiguousarray(x[r]), _rows(params, r, b),
+                                              sub_idx)
+            ddq[r], ddth[r], u[r] = d1, d2, d3
+        return ddq, ddth, u
+
+    def _plan(self, c: int) -> _CompiledRobust | None:
+        """The compiled closed loop of controller ``c``, or None where it does not apply
+        (built once per controller)."""
+        cache = self._plans
+        if c not in cache:
+            cache[c] = _CompiledRobust.of(self, self.controllers[c])
+        return cache[c]
+
+    def _evaluate_numpy(self, x: Array, params: Mapping[str, Array], idx: IntArray | None
+                        ) -> tuple[Array, Array, Array]:
+        """:meth:`evaluate` by numpy (the reference)."""
         q, dq, th, dth = self.split(x)
         b = x.shape[0]
         ddq = link_acceleration(self.model, q, dq, th, params)
@@ -211,7 +260,123 @@ class ClosedLoop:
         ndarray
             dx/dt, shape (b, 4n).
         """
-        return self.rhs_params(t, x, self.signals.params(t, idx), idx)
+        return self.rhs_params(t, x, self._params(t, idx), idx)
+
+    def _params(self, t: Array, idx: IntArray) -> dict[str, Array]:
+        """σ(t) of every row; rows that repeat the (time, scenario) of the row before (the
+        integrator's Jacobian passes 4n + 1 copies of a state at one time) share one
+        evaluation."""
+        b = t.shape[0]
+        if b < 2:
+            return self.signals.params(t, idx)
+        new = np.empty(b, dtype=bool)
+        new[0] = True
+        np.not_equal(t[1:], t[:-1], out=new[1:])
+        new[1:] |= idx[1:] != idx[:-1]
+        first = np.flatnonzero(new)
+        if first.size == b:
+            return self.signals.params(t, idx)
+        runs = np.diff(np.append(first, b))
+        return {k: np.repeat(v, runs) for k, v in self.signals.params(t[first], idx[first]).items()}
+
+
+def _rows(params: Mapping[str, Any], r: IntArray, b: int) -> dict[str, Any]:
+    """The parameter mapping restricted to rows ``r`` of a batch of ``b``."""
+    out: dict[str, Any] = {}
+    for k, v in params.items():
+        a = np.asarray(v)
+        out[k] = a[r] if a.ndim == 1 and a.shape[0] == b else v
+    return out
+
+
+def _rho_program(rho: RhoFunction, n: int, subsystem: int) -> tuple[Array, Array] | None:
+    """ρ as a program of the compiled closed loop, or None where only numpy evaluates it as
+    the controller does (an expression that names what its subsystem does not have: the
+    numpy path then says so)."""
+    if rho.subsystem != subsystem:
+        return None
+    if rho.kind != "expression":
+        coeffs = tuple(float(c) for c in rho.data)
+        return ck.polynomial_program(coeffs, rho.kind == "norm2-polynomial", n)
+    names = ck.env_names(n)[:-1]
+    if subsystem == 1:
+        names = tuple(v for v in names if v[0] in "ed" or v in ("z1norm", "znorm"))
+    consts = dict(rho.constants)
+    try:
+        if not parse(str(rho.data)).names <= set(names) | set(consts):
+            return None
+        return program(str(rho.data), ck.env_names(n), consts)
+    except ExpressionError:
+        return None
+
+
+@dataclass(frozen=True, eq=False)
+class _CompiledRobust:
+    """A robust-only controller's data as :func:`fjm_verify.control_kernel.robust_only`
+    reads it."""
+
+    measured: bool
+    par_ctrl: Array
+    par_info: Array
+    qd: Array
+    p1: Array
+    p2: Array
+    kbar: Array
+    jbar: Array
+    eps1: float
+    eps2: float
+    rho1: tuple[Array, Array]
+    rho2: tuple[Array, Array]
+
+    @classmethod
+    def of(cls, loop: ClosedLoop, ctrl: Any) -> _CompiledRobust | None:
+        model = loop.model
+        if not (loop.compiled and ck.AVAILABLE and model.compiled
+                and isinstance(ctrl, RobustController) and ctrl.structure == "robust-only"
+                and ctrl.model._joints is model._joints and ctrl.model.compiled):
+            return None
+        n = model.n
+        r1, r2 = _rho_program(ctrl.rho1, n, 1), _rho_program(ctrl.rho2, n, 2)
+        if r1 is None or r2 is None:
+            return None
+        f = np.ascontiguousarray
+        return cls(measured=loop.information == "measured",
+                   par_ctrl=ctrl.model._parameter_rows(ctrl.nominal),
+                   par_info=model._parameter_rows(loop.controller_nominal),
+                   qd=f(ctrl.qd, dtype=float), p1=f(ctrl.P1, dtype=float),
+                   p2=f(ctrl.P2, dtype=float), kbar=f(ctrl.kbar, dtype=float),
+                   jbar=f(ctrl.jbar, dtype=float), eps1=float(ctrl.eps1),
+                   eps2=float(ctrl.eps2), rho1=r1, rho2=r2)
+
+    def run(self, model: RobotModel, x: Array, params: Mapping[str, Any], jdiag: Array
+            ) -> tuple[Array, Array, Array]:
+        """(q̈, θ̈, u) of the rows ``x`` at true parameters ``params``.
+
+        Parameters
+        ----------
+        model
+            The plant's dynamics (its chain and the packing of ``params``).
+        x
+            States, shape (b, 4n).
+        params
+            True parameter values by name (floats or arrays of shape (b,)).
+        jdiag
+            True rotor inertias, shape (b, n).
+
+        Returns
+        -------
+        tuple of ndarray
+            q̈, θ̈ and u, each of shape (b, n).
+        """
+        b, n = x.shape[0], model.n
+        pk = model._packed
+        out = np.empty((b, n)), np.empty((b, n)), np.empty((b, n))
+        ck.robust_only(pk.kind, pk.const, model._parameter_rows(params), self.par_ctrl,
+                       self.par_info, self.measured, np.ascontiguousarray(x, dtype=float),
+                       np.ascontiguousarray(jdiag, dtype=float), self.qd, self.p1, self.p2,
+                       self.kbar, self.jbar, self.eps1, self.eps2, self.rho1[0], self.rho1[1],
+                       self.rho2[0], self.rho2[1], STEP1, *out)
+        return out
 
 
 # --------------------------------------------------------------------------------------------

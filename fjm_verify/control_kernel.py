@@ -1,0 +1,357 @@
+"""The closed loop of the robust-only controller compiled: q̈, u and θ̈ of every row in one
+pass.
+
+The compiled twin of :meth:`fjm_verify.simulate.closedloop.ClosedLoop.evaluate` for a
+:class:`~fjm_verify.control.RobustController` with the ``robust-only`` structure (the numpy
+path stays the reference and the fallback; ``tests/test_control_kernel.py`` holds the two
+together on random states). Per row, with the dynamics of :mod:`fjm_verify.dynamics_kernel`:
+
+* q̈ = D⁻¹ (K (θ − q) − C q̇ − G) at the row's true parameters;
+* the link acceleration the controller has: that q̈ (``measured``) or its nominal model's;
+* u1 (23) = −ρ1 sin(π μ/2ε1) inside the layer, −ρ1 sign(μ) outside, μ = α1 ρ1,
+  α1 = K̄ D̄⁻¹ (P1 z1)_lower, at the current state and at the two points of the central
+  directional difference of u̇1 (the same steps as :meth:`RobustController.u1_dot`);
+* u (36) from z2 = (θ − u1, θ̇ − u̇1) and ρ2;
+* θ̈ = J⁻¹ (u − K (θ − q)).
+
+The bounding functions ρ1, ρ2 are postfix programs of :func:`fjm_verify.expr.program` (the
+spec's expression as data, never as code), evaluated by :func:`run_program`; a polynomial in
+‖z‖ or ‖z‖² is such a program too. Division by zero and the like follow IEEE arithmetic
+(numba's ``error_model="numpy"``), as numpy does.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from . import dynamics_kernel as dk
+from .expr import OP_FUNCTIONS
+
+AVAILABLE = dk.AVAILABLE
+
+if AVAILABLE:  # pragma: no cover - the machine has numba or not
+    import numba
+
+    _njit: Any = numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")
+else:  # pragma: no cover
+    def _njit(f: Any) -> Any:
+        return f
+
+_SIN, _COS, _TAN, _EXP, _LOG, _SQRT = (OP_FUNCTIONS[k] for k in
+                                       ("sin", "cos", "tan", "exp", "log", "sqrt"))
+_ABS, _TANH, _ATAN, _SIGN, _MIN, _MAX = (OP_FUNCTIONS[k] for k in
+                                         ("abs", "tanh", "atan", "sign", "min", "max"))
+
+
+@_njit
+def run_program(codes, args, values, stack):
+    """Evaluate a postfix program of :func:`fjm_verify.expr.program` on ``values``.
+
+    Parameters
+    ----------
+    codes, args
+        The program (opcodes and their arguments).
+    values
+        The variables, by the program's indices.
+    stack
+        Work space at least as long as the program.
+
+    Returns
+    -------
+    float
+        The value (NaN where numpy gives NaN).
+    """
+    top = 0
+    for i in range(codes.shape[0]):
+        op = codes[i]
+        if op == 0:
+            stack[top] = args[i]
+            top += 1
+        elif op == 1:
+            stack[top] = values[int(args[i])]
+            top += 1
+        elif op <= 6:
+            b = stack[top - 1]
+            a = stack[top - 2]
+            top -= 1
+            if op == 2:
+                stack[top - 1] = a + b
+            elif op == 3:
+                stack[top - 1] = a - b
+            elif op == 4:
+                stack[top - 1] = a * b
+            elif op == 5:
+                stack[top - 1] = a / b
+            elif b == 2.0:
+                stack[top - 1] = a * a         # what numpy's power does for a square
+            else:
+                stack[top - 1] = np.power(a, b)
+        elif op == 7:
+            stack[top - 1] = -stack[top - 1]
+        elif op == _MIN or op == _MAX:
+            b = stack[top - 1]
+            a = stack[top - 2]
+            top -= 1
+            if a != a or b != b:
+                stack[top - 1] = np.nan
+            elif op == _MIN:
+                stack[top - 1] = a if a <= b else b
+            else:
+                stack[top - 1] = a if a >= b else b
+        else:
+            a = stack[top - 1]
+            if op == _SIN:
+                r = np.sin(a)
+            elif op == _COS:
+                r = np.cos(a)
+            elif op == _TAN:
+                r = np.tan(a)
+            elif op == _EXP:
+                r = np.exp(a)
+            elif op == _LOG:
+                r = np.log(a)
+            elif op == _SQRT:
+                r = np.sqrt(a)
+            elif op == _ABS:
+                r = np.abs(a)
+            elif op == _TANH:
+                r = np.tanh(a)
+            elif op == _ATAN:
+                r = np.arctan(a)
+            else:
+                r = np.sign(a)
+            stack[top - 1] = r
+    return stack[0]
+
+
+@_njit
+def _fill_env(z1, z2, n, env, with_z2):
+    """The values a bounding function's program reads: e_i, de_i, ‖z1‖, s_i, ds_i, ‖z2‖,
+    ‖z‖, and Σ z_i² (the polynomials' base), in :data:`ENV_NAMES` order."""
+    s1 = 0.0
+    for i in range(2 * n):
+        s1 += z1[i] * z1[i]
+    for i in range(n):
+        env[i] = z1[i]
+        env[n + i] = z1[n + i]
+    r1 = np.sqrt(s1)
+    env[2 * n] = r1
+    if with_z2:
+        s2 = 0.0
+        for i in range(2 * n):
+            s2 += z2[i] * z2[i]
+        for i in range(n):
+            env[2 * n + 1 + i] = z2[i]
+            env[3 * n + 1 + i] = z2[n + i]
+        r2 = np.sqrt(s2)
+        env[4 * n + 1] = r2
+        env[4 * n + 2] = np.sqrt(r1 ** 2 + r2 ** 2)
+        env[4 * n + 3] = s1 + s2
+    else:
+        for i in range(2 * n):
+            env[2 * n + 1 + i] = 0.0
+        env[4 * n + 1] = 0.0
+        env[4 * n + 2] = r1
+        env[4 * n + 3] = s1
+
+
+def env_names(n: int) -> tuple[str, ...]:
+    """Names of the values a bounding function's program may read, by index (n joints).
+
+    Parameters
+    ----------
+    n
+        Number of joints.
+
+    Returns
+    -------
+    tuple of str
+        e1..en, de1..den, z1norm, s1..sn, ds1..dsn, z2norm, znorm, and the internal name
+        ``__r2`` (Σ z_i², the base of the norm polynomials).
+    """
+    return (tuple(f"e{i + 1}" for i in range(n)) + tuple(f"de{i + 1}" for i in range(n))
+            + ("z1norm",) + tuple(f"s{i + 1}" for i in range(n))
+            + tuple(f"ds{i + 1}" for i in range(n)) + ("z2norm", "znorm", "__r2"))
+
+
+@_njit
+def _u1_finish(q, qd, dq, p1, kbar, eps1, code1, arg1, kind, const, pc, out, z1, env, stack,
+               w, rho):
+    """u1 (23) for every row of (q, dq) into ``out``: ρ1 and (P1 z1)_lower per row, one
+    batched D̄⁻¹ solve, then the unit-vector law; z1, env, stack, w, rho are work space."""
+    rows, n = q.shape
+    for r in range(rows):
+        for i in range(n):
+            z1[i] = q[r, i] - qd[i]
+            z1[n + i] = dq[r, i]
+        _fill_env(z1, z1, n, env, False)
+        rho[r] = run_program(code1, arg1, env, stack)
+        for i in range(n):
+            s = 0.0
+            for j in range(2 * n):
+                s += p1[n + i, j] * z1[j]
+            w[r, i] = s
+    dk.evaluate(dk.WANT_SOLVE, kind, const, pc, q, q, w, np.empty((0, n, n)),
+                np.empty((0, n)), out)
+    for r in range(rows):
+        for i in range(n):
+            x = kbar[i] * out[r, i] * rho[r] / eps1
+            if abs(x) <= 1.0:
+                out[r, i] = -np.sin(0.5 * np.pi * x) * rho[r]
+            else:
+                out[r, i] = -np.sign(x) * rho[r]
+
+
+@_njit
+def robust_only(kind, const, par_true, par_ctrl, par_info, measured, x, jdiag, qd, p1, p2,
+                kbar, jbar, eps1, eps2, code1, arg1, code2, arg2, step1, out_ddq, out_ddth,
+                out_u):
+    """q̈, θ̈ and u of the robust-only closed loop for every row of ``x``.
+
+    Parameters
+    ----------
+    kind, const
+        The chain (:mod:`fjm_verify.dynamics_kernel`).
+    par_true
+        The true parameters per row, (rows or 1, slots).
+    par_ctrl
+        The controller's nominal parameters (D̄ of α1), (1, slots).
+    par_info
+        The parameters of the controller's acceleration estimate, (1, slots).
+    measured
+        True: the controller has the true q̈; False: its nominal model's estimate.
+    x
+        States (q, q̇, θ, θ̇), (rows, 4n).
+    jdiag
+        True rotor inertias per row, (rows or 1, n).
+    qd, p1, p2, kbar, jbar, eps1, eps2
+        The controller: setpoint, Lyapunov matrices, nominal K̄, J̄, boundary layers.
+    code1, arg1, code2, arg2
+        ρ1 and ρ2 as programs over :func:`env_names`.
+    step1
+        Relative step of the directional difference of u̇1 (``control.STEP1``).
+    out_ddq, out_ddth, out_u
+        q̈, θ̈ and u, (rows, n) each.
+
+    Returns
+    -------
+    None
+        The results are written into the output arrays.
+    """
+    rows = x.shape[0]
+    n = kind.shape[0]
+    q = np.ascontiguousarray(x[:, :n])
+    dq = np.ascontiguousarray(x[:, n:2 * n])
+    th = np.ascontiguousarray(x[:, 2 * n:3 * n])
+    none3 = np.empty((0, n, n))
+    none2 = np.empty((0, n))
+    dk.evaluate(dk.WANT_ACC, kind, const, par_true, q, dq, th, none3, none2, out_ddq)
+    if measured:
+        acc = out_ddq
+    else:
+        acc = np.empty((rows, n))
+        dk.evaluate(dk.WANT_ACC, kind, const, par_info, q, dq, th, none3, none2, acc)
+    # u1 at the state and at the two points of the central difference of u̇1 (the steps of
+    # RobustController.u1_dot), in one batch of 3 rows per state
+    qs = np.empty((3 * rows, n))
+    vs = np.empty((3 * rows, n))
+    hs = np.empty(rows)
+    for r in range(rows):
+        xn = 0.0
+        vn = 0.0
+        for i in range(n):
+            xn += q[r, i] * q[r, i]
+            vn += dq[r, i] * dq[r, i]
+        for i in range(n):
+            xn += dq[r, i] * dq[r, i]
+            vn += acc[r, i] * acc[r, i]
+        h = step1 * (1.0 + np.sqrt(xn)) / max(np.sqrt(vn), 1.0)
+        hs[r] = h
+        for i in range(n):
+            qs[r, i] = q[r, i]
+            vs[r, i] = dq[r, i]
+            qs[rows + r, i] = q[r, i] + h * dq[r, i]
+            vs[rows + r, i] = dq[r, i] + h * acc[r, i]
+            qs[2 * rows + r, i] = q[r, i] - h * dq[r, i]
+            vs[2 * rows + r, i] = dq[r, i] - h * acc[r, i]
+    z1 = np.empty(2 * n)
+    z2 = np.empty(2 * n)
+    env = np.empty(4 * n + 4)
+    stack = np.empty(max(code1.shape[0], code2.shape[0]) + 1)
+    u1s = np.empty((3 * rows, n))
+    _u1_finish(qs, qd, vs, p1, kbar, eps1, code1, arg1, kind, const, par_ctrl, u1s, z1, env,
+               stack, np.empty((3 * rows, n)), np.empty(3 * rows))
+    w = np.empty(n)
+    for r in range(rows):
+        h = hs[r]
+        for i in range(n):
+            z1[i] = q[r, i] - qd[i]
+            z1[n + i] = dq[r, i]
+            z2[i] = th[r, i] - u1s[r, i]
+            z2[n + i] = x[r, 3 * n + i] - (u1s[rows + r, i] - u1s[2 * rows + r, i]) / (2.0 * h)
+        _fill_env(z1, z2, n, env, True)
+        rho = run_program(code2, arg2, env, stack)
+        norm2 = 0.0
+        for i in range(n):
+            s = 0.0
+            for j in range(2 * n):
+                s += p2[n + i, j] * z2[j]
+            w[i] = s / jbar[i] * rho           # μ = α2 ρ2
+            norm2 += w[i] * w[i]
+        norm = np.sqrt(norm2)
+        scale = 1.0 / max(norm, 1e-300) if norm > eps2 else 1.0 / eps2
+        pt = par_true[r] if par_true.shape[0] > 1 else par_true[0]
+        jr = jdiag[r] if jdiag.shape[0] > 1 else jdiag[0]
+        for i in range(n):
+            u = -w[i] * (scale * rho)
+            out_u[r, i] = u
+            k = pt[dk.N_SLOTS * i + 15]
+            out_ddth[r, i] = (u - k * (th[r, i] - q[r, i])) / jr[i]
+
+
+def polynomial_program(coeffs: tuple[float, ...], squared: bool, n: int
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """A polynomial in ‖z‖ (or in ‖z‖², ``squared``) as a program over :func:`env_names`,
+    by Horner's rule as numpy's ``polyval`` evaluates it.
+
+    Parameters
+    ----------
+    coeffs
+        c0, c1, ... of c0 + c1 x + c2 x² + ...
+    squared
+        The variable is ‖z‖² (else ‖z‖ = its square root).
+    n
+        Number of joints.
+
+    Returns
+    -------
+    tuple of ndarray
+        Opcodes and arguments.
+    """
+    from .expr import OP_ADD, OP_CONST, OP_MUL, OP_VAR
+
+    r2 = float(len(env_names(n)) - 1)
+    codes: list[int] = []
+    args: list[float] = []
+
+    def base() -> None:
+        codes.append(OP_VAR)
+        args.append(r2)
+        if not squared:
+            codes.append(OP_FUNCTIONS["sqrt"])
+            args.append(0.0)
+
+    c = [float(v) for v in coeffs] or [0.0]
+    codes.append(OP_CONST)
+    args.append(c[-1])
+    for cj in reversed(c[:-1]):
+        base()
+        codes.append(OP_MUL)
+        args.append(0.0)
+        codes.append(OP_CONST)
+        args.append(cj)
+        codes.append(OP_ADD)
+        args.append(0.0)
+    return np.asarray(codes, dtype=np.int64), np.asarray(args, dtype=np.float64)

@@ -1,0 +1,166 @@
+"""The compiled closed loop (fjm_verify.control_kernel) against its numpy twin.
+
+The numpy closed loop (ClosedLoop with ``compiled=False``: RobustController, RhoFunction and
+the model's numpy kernels) is the reference. The compiled one must give the same q̈ to round-off
+and the same u, θ̈ to the round-off that the directional difference of u̇1 amplifies, on random
+states of the seed and of a random arm, for both information models, a repaired nominal
+model, and a batch shared with the feedback-linearisation baseline; its bounding-function
+programs must evaluate as the numpy evaluator does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+from test_model import _random_dh_robot, _spec_text
+
+from fjm_verify import build_model, expr
+from fjm_verify import control_kernel as ck
+from fjm_verify.control import RhoFunction, build_controller, rho_from_spec
+from fjm_verify.feedback_linearisation import build_baseline
+from fjm_verify.simulate import ClosedLoop, initial_box, param_box
+from fjm_verify.simulate import signals as sg
+from fjm_verify.spec import load_spec_text
+
+pytestmark = pytest.mark.skipif(not ck.AVAILABLE, reason="no compiled kernel (numba)")
+
+EXPRESSIONS = [
+    "sqrt((1 + 2*e1**2 + 3*de1**2)**2 + (0.5 + e2**2*de2)**2)",
+    "abs(e1) + abs(de2) - sign(e2)*2 + min(e1, de1) * max(e2, 3)",
+    "exp(-z1norm) + log(1 + z1norm**2) + tanh(e1) + atan(de1) + cos(e2)*sin(de2) + tan(0.1*e1)",
+    "1/e1 + sqrt(e2) + log(e1) + e1**0.5 + (-2)**de1",      # IEEE: inf and NaN as numpy
+    "c * znorm ** 3 - pi + e",
+    "s1 * ds2 + z2norm / (1 + znorm) - s2**2",
+    "+".join(["e1*de1"] * 200),
+]
+
+
+def test_programs_evaluate_as_the_numpy_evaluator() -> None:
+    names = ck.env_names(2)
+    rng = np.random.default_rng(3)
+    values = rng.normal(scale=2.0, size=(200, len(names)))
+    values[:5, 0] = [0.0, -0.0, np.inf, -1.0, 1e-300]
+    stack = np.empty(2000)
+    for text in EXPRESSIONS:
+        codes, args = expr.program(text, names, {"c": 1.5})
+        ref = expr.parse(text)({**{n: values[:, i] for i, n in enumerate(names)}, "c": 1.5})
+        ref = np.broadcast_to(np.asarray(ref, dtype=float), (values.shape[0],))
+        got = np.array([ck.run_program(codes, args, v, stack) for v in values])
+        np.testing.assert_array_equal(np.isnan(got), np.isnan(ref), err_msg=text)
+        ok = ~np.isnan(ref)
+        np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-14, atol=0, err_msg=text)
+
+
+def test_a_program_refuses_what_the_whitelist_refuses() -> None:
+    for bad in ("__import__('os')", "e1.real", "q1", "e1 if e1 else 0", "e1 % 2"):
+        with pytest.raises(expr.ExpressionError):
+            expr.program(bad, ck.env_names(2))
+
+
+@pytest.mark.parametrize("kind", ["norm-polynomial", "norm2-polynomial"])
+@pytest.mark.parametrize("subsystem", [1, 2])
+def test_polynomial_programs_are_numpy_polyval(kind: str, subsystem: int) -> None:
+    n = 3
+    rng = np.random.default_rng(4)
+    z1, z2 = rng.normal(size=(50, 2 * n)), rng.normal(size=(50, 2 * n))
+    rho = RhoFunction(kind, subsystem, (0.5, 2.0, -1.0, 0.25), n)   # type: ignore[arg-type]
+    ref = rho(z1, z2 if subsystem == 2 else None)
+    codes, args = ck.polynomial_program(rho.data, kind == "norm2-polynomial", n)  # type: ignore
+    env, stack = np.empty(4 * n + 4), np.empty(64)
+    got = []
+    for a, b in zip(z1, z2, strict=True):
+        ck._fill_env(a, b, n, env, subsystem == 2)
+        got.append(ck.run_program(codes, args, env, stack))
+    np.testing.assert_allclose(got, ref, rtol=1e-14)
+
+
+def _lyap(n: int) -> np.ndarray:
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-np.eye(n), -1.5 * np.eye(n)]])
+    return scipy.linalg.solve_continuous_lyapunov(a.T, -np.eye(2 * n))
+
+
+def _states(spec, model, b: int, seed: int):   # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(seed)
+    ini = initial_box(spec, model)
+    x = ini.state(ini.random(b, rng))
+    x += rng.normal(scale=0.3, size=x.shape)          # off the initial set too
+    return x, sg.smooth(param_box(spec), b, rng), np.arange(b), rng.uniform(0, 5, b)
+
+
+def _compare(loop: ClosedLoop, x: np.ndarray, t: np.ndarray, idx: np.ndarray) -> None:
+    ref = dataclasses.replace(loop, compiled=False)
+    assert any(loop._plan(c) is not None for c in range(len(loop.controllers)))
+    params = loop.signals.params(t, idx)
+    got = loop.evaluate(x, params, idx)
+    want = ref.evaluate(x, params, idx)
+    for name, a, b, tol in zip(("q''", "theta''", "u"), got, want, (1e-12, 1e-8, 1e-8),
+                               strict=True):
+        scale = np.maximum(np.abs(b).max(axis=0, keepdims=True), 1e-300)
+        err = float(np.max(np.abs(a - b) / scale))
+        assert err <= tol, f"{name}: {err:.3g}"
+    np.testing.assert_allclose(loop.rhs(t, x, idx), ref.rhs(t, x, idx), rtol=1e-8,
+                               atol=1e-8 * float(np.abs(ref.rhs(t, x, idx)).max()))
+
+
+@pytest.mark.parametrize("information", ["measured", "nominal-model"])
+def test_the_seed_closed_loop_compiled_agrees_with_numpy(seed_spec, seed_model, information
+                                                          ) -> None:
+    n = seed_spec.n
+    ctrl = build_controller(seed_spec, seed_model, _lyap(n), 2 * _lyap(n),
+                            rho_from_spec(seed_spec, 1), rho_from_spec(seed_spec, 2))
+    x, bank, idx, t = _states(seed_spec, seed_model, 300, 1)
+    _compare(ClosedLoop(seed_model, (ctrl,), bank, information), x, t, idx)
+    # a repaired nominal model: the controller's D̄ and the acceleration estimate move
+    nominal = {"links[0].mass": 1.05, "links[1].joint.stiffness": 1.1}
+    rep = build_controller(seed_spec, seed_model, _lyap(n), _lyap(n),
+                           rho_from_spec(seed_spec, 1), RhoFunction("norm2-polynomial", 2,
+                                                                    (3.0, 0.5), n),
+                           nominal=nominal)
+    _compare(ClosedLoop(seed_model, (rep,), bank, information, controller_nominal=nominal),
+             x, t, idx)
+
+
+def test_a_batch_shared_with_the_baseline_is_split_by_controller(seed_spec, seed_model
+                                                                 ) -> None:
+    n = seed_spec.n
+    ctrl = build_controller(seed_spec, seed_model, _lyap(n), _lyap(n),
+                            rho_from_spec(seed_spec, 1), rho_from_spec(seed_spec, 2))
+    base = build_baseline(seed_spec, seed_model)
+    x, bank, idx, t = _states(seed_spec, seed_model, 40, 2)
+    assign = np.arange(40) % 2
+    loop = ClosedLoop(seed_model, (ctrl, base), bank, "measured", assign)
+    assert loop._plan(0) is not None and loop._plan(1) is None
+    _compare(loop, x, t, idx)
+
+
+def test_a_random_arm_with_prismatic_joints() -> None:
+    spec = load_spec_text(_spec_text(_random_dh_robot(np.random.default_rng(31), "RPR"),
+                                     "random_RPR"))
+    model = build_model(spec)
+    n = model.n
+    ctrl = build_controller(spec, model, _lyap(n), _lyap(n),
+                            RhoFunction("norm-polynomial", 1, (0.5, 0.2), n),
+                            RhoFunction("norm2-polynomial", 2, (2.0, 0.1, 0.01), n))
+    x, bank, idx, t = _states(spec, model, 100, 3)
+    _compare(ClosedLoop(model, (ctrl,), bank, "measured"), x, t, idx)
+
+
+def test_where_the_compiled_loop_does_not_apply_numpy_runs(seed_spec, seed_model) -> None:
+    n = seed_spec.n
+    ctrl = build_controller(seed_spec, seed_model, _lyap(n), _lyap(n),
+                            rho_from_spec(seed_spec, 1), rho_from_spec(seed_spec, 2))
+    bank = sg.smooth(param_box(seed_spec), 2, np.random.default_rng(0))
+    ct = dataclasses.replace(ctrl, structure="computed-torque+robust")
+    assert ClosedLoop(seed_model, (ct,), bank, "measured")._plan(0) is None
+    # rho1 naming z2 (s1): numpy evaluates it and says what is missing, as before
+    odd = dataclasses.replace(ctrl, rho1=RhoFunction("expression", 1, "1 + s1**2", n))
+    assert ClosedLoop(seed_model, (odd,), bank, "measured")._plan(0) is None
+    off = dataclasses.replace(seed_model, compiled=False)
+    assert ClosedLoop(off, (dataclasses.replace(ctrl, model=off),), bank,
+                      "measured")._plan(0) is None
+    assert math.isfinite(float(ClosedLoop(seed_model, (ctrl,), bank, "measured").rhs(
+        np.zeros(2), np.zeros((2, 4 * n)) + 0.1, np.arange(2)).sum()))
