@@ -55,12 +55,35 @@ def _work(conn: Connection, fn: Callable[..., Any], args: tuple[Any, ...],
         conn.close()
 
 
+def _work_later(conn: Connection, fn: Callable[..., Any], imports: tuple[str, ...]) -> None:
+    """A worker started ahead of its input: import what ``fn`` needs while the parent works,
+    then wait for ("run", args, kwargs) and answer as :func:`_work` does."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        import importlib
+
+        for name in imports:
+            try:
+                importlib.import_module(name)
+            except Exception:   # noqa: BLE001 - fn meets it again, or the parent does
+                pass
+        msg = conn.recv()
+    except (EOFError, OSError):
+        conn.close()
+        return
+    if msg[0] == "run":
+        _work(conn, fn, msg[1], msg[2])
+    else:
+        conn.close()
+
+
 class Pending(Generic[T]):
     """``fn(*args, **kwargs)``, started in a worker process when the run may use two, else
     computed when :meth:`result` is first asked for."""
 
     def __init__(self, fn: Callable[..., T], *args: Any, **kwargs: Any) -> None:
         self._fn, self._args, self._kwargs = fn, args, kwargs
+        self._submitted = True
         self._conn: Connection | None = None
         self._proc: Any = None
         self._started = time.perf_counter()
@@ -78,6 +101,52 @@ class Pending(Generic[T]):
         except Exception:   # noqa: BLE001 - no worker: compute in-process later
             return
         self._conn, self._proc, self.in_worker = parent, proc, True
+
+    @classmethod
+    def later(cls, fn: Callable[..., T], imports: tuple[str, ...] = ()) -> Pending[T]:
+        """A worker started now for ``fn``, its arguments given later by :meth:`submit`; it
+        imports ``imports`` meanwhile (so their start-up is off the critical path).
+
+        Parameters
+        ----------
+        fn
+            A module-level function (the worker imports it by name).
+        imports
+            Modules the worker imports while it waits.
+
+        Returns
+        -------
+        Pending
+            Submit its arguments with :meth:`submit`; :meth:`cancel` when not needed.
+        """
+        self: Pending[T] = cls.__new__(cls)
+        self._fn, self._args, self._kwargs = fn, (), {}
+        self._conn, self._proc, self.in_worker = None, None, False
+        self._started = time.perf_counter()
+        self._submitted = False
+        if jobs() < 2:
+            return self
+        try:
+            ctx = multiprocessing.get_context("spawn")
+            parent, child = ctx.Pipe(duplex=True)
+            proc = ctx.Process(target=_work_later, args=(child, fn, imports), daemon=True,
+                               name=f"fjm-verify {getattr(fn, '__name__', 'stage')}")
+            proc.start()
+            child.close()
+        except Exception:   # noqa: BLE001 - no worker: compute in-process later
+            return self
+        self._conn, self._proc, self.in_worker = parent, proc, True
+        return self
+
+    def submit(self, *args: Any, **kwargs: Any) -> None:
+        """The arguments of a :meth:`later` worker's function (sent to the worker; kept for
+        the in-process fallback)."""
+        self._args, self._kwargs, self._submitted = args, kwargs, True
+        if self._conn is not None:
+            try:
+                self._conn.send(("run", args, kwargs))
+            except Exception:   # noqa: BLE001 - unpicklable or gone: compute in-process
+                self.cancel()
 
     def result(self) -> T:
         """The value: the worker's when it delivered one, else computed here."""
@@ -100,6 +169,8 @@ class Pending(Generic[T]):
         """Stop the worker, if any (its result is not needed)."""
         if self._proc is not None and self._proc.is_alive():
             self._proc.terminate()
+            self._proc.join(timeout=5.0)
         if self._conn is not None:
             self._conn.close()
             self._conn = None
+        self.in_worker = False

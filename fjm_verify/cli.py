@@ -43,6 +43,7 @@ from .errors import (
 )
 
 if TYPE_CHECKING:
+    from .background import Pending
     from .results import Certificate
     from .spec import RobotSpec
 
@@ -428,32 +429,64 @@ def _write_text(path: Path, text: str) -> None:
 def _verify(spec: RobotSpec, out: Path, o: _Outputs, old: Certificate | None,
             seed: int | None, quick: bool, simulate: bool, say: _Progress) -> int:
     """Verify one spec and write its certificate set and the CI outputs asked for."""
-    from . import gate
     from .pipeline import RunOptions, verify
+
+    command = "fjm-verify " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    pdf_job = None
+    if "pdf" in o.formats:
+        from .background import Pending
+        from .report.pdf import pdf_document
+
+        # a worker imports matplotlib and WeasyPrint now and pages the PDF at the end, while
+        # this process draws the HTML's figures
+        pdf_job = Pending.later(pdf_document, imports=(
+            "fjm_verify.report.pdf", "fjm_verify.report.figures", "matplotlib.figure",
+            "matplotlib.backends.backend_agg", "weasyprint"))
+    try:
+        try:
+            cert = verify(spec, RunOptions(seed=seed, quick=quick, command=command,
+                                             simulate=simulate, require=o.require),
+                          progress=say)
+        finally:
+            say.done()
+        return _report(spec, cert, out, o, old, say, pdf_job)
+    finally:
+        if pdf_job is not None:
+            pdf_job.cancel()
+
+
+def _report(spec: RobotSpec, cert: Certificate, out: Path, o: _Outputs, old: Certificate | None,
+            say: _Progress, pdf_job: Pending[bytes] | None) -> int:
+    """Render and write every output of one run (the PDF by ``pdf_job``'s worker when it
+    has one); the exit code."""
+    from . import gate
     from .report import ReportContext, bundle, github, markdown, reporter
     from .report.github import colour_enabled
 
-    command = "fjm-verify " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    try:
-        cert = verify(spec, RunOptions(seed=seed, quick=quick, command=command,
-                                         simulate=simulate, require=o.require), progress=say)
-    finally:
-        say.done()
     ctx = ReportContext(spec_path=Path(spec.path).as_posix(), progress=say,
                         colour=colour_enabled(sys.stdout))
     # every format is rendered in memory first; the set is written all at once, or not at all
     files = {bundle.FILES["json"]: _bytes(reporter("json")(cert, ctx))}
+    if pdf_job is not None and pdf_job.in_worker:
+        say("report: paging the PDF in a second process")
+        pdf_job.submit(cert)
     if {"html", "pdf"} & set(o.formats):
         from .report.figures import render_figures
 
         say("report: drawing figures")
+        in_worker = pdf_job is not None and pdf_job.in_worker
         ctx = dataclasses.replace(ctx, figures=tuple(render_figures(
-            cert, png="pdf" in o.formats)))
+            cert, png="pdf" in o.formats and not in_worker)))
         if "html" in o.formats:
             files[bundle.FILES["html"]] = _bytes(reporter("html")(cert, ctx))
         if "pdf" in o.formats:
-            say("report: laying out the PDF")
-            files[bundle.FILES["pdf"]] = _bytes(reporter("pdf")(cert, ctx))
+            if in_worker:
+                assert pdf_job is not None
+                say("report: collecting the PDF from the second process")
+                files[bundle.FILES["pdf"]] = pdf_job.result()
+            else:
+                say("report: laying out the PDF")
+                files[bundle.FILES["pdf"]] = _bytes(reporter("pdf")(cert, ctx))
     say("report: writing the certificate set")
     written = bundle.write_set(out, files, cert.spec.model_dump(), cert.provenance.seed,
                                say=say)

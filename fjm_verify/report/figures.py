@@ -94,7 +94,8 @@ class RenderedFigure:
     """What the figure shows and what to look at, as trusted HTML (a constant of this
     module, never certificate text); empty when skipped."""
     svg: str | None
-    """The inline SVG element (no XML declaration), or None when not drawn."""
+    """The inline SVG element (no XML declaration), or None when not drawn ("" when drawn
+    for the PDF only)."""
     note: str | None
     """Why the figure is not drawn ('not computed: ...'), or None when it is."""
     source: str
@@ -157,10 +158,10 @@ PRINT_DPI = 150
 
 
 def _to_png(fig: Any) -> str:
-    """The figure as a base64 PNG at :data:`PRINT_DPI` (no metadata: deterministic); called
-    after :func:`_to_svg`, whose drawing already placed everything, so the layout engine is
-    not run again."""
-    fig.set_layout_engine("none")
+    """The figure as a base64 PNG at :data:`PRINT_DPI` (no metadata: deterministic). Always
+    from a figure drawn for it alone: its pixels then do not depend on whether an SVG was
+    written first (the layout engine's result does), so the PDF is the same whichever
+    process draws it."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=PRINT_DPI, metadata={"Software": None})
     return base64.b64encode(buf.getvalue()).decode("ascii")
@@ -560,7 +561,8 @@ def _figure_data(figures: Figures | None, source: str) -> Any:
     return getattr(figures, source.split(".", 1)[1]) if figures is not None else None
 
 
-def render_figures(cert: Certificate, png: bool = False) -> list[RenderedFigure]:
+def render_figures(cert: Certificate, png: bool = False, svg: bool = True
+                   ) -> list[RenderedFigure]:
     """Draw every figure whose data the certificate carries.
 
     Parameters
@@ -569,6 +571,8 @@ def render_figures(cert: Certificate, png: bool = False) -> list[RenderedFigure]
         The certificate.
     png
         Also rasterise each figure (``RenderedFigure.png``, for the PDF).
+    svg
+        Write each figure as SVG (False: ``RenderedFigure.svg`` is empty; the PDF alone).
 
     Returns
     -------
@@ -601,14 +605,16 @@ def render_figures(cert: Certificate, png: bool = False) -> list[RenderedFigure]
                 arg = cert
             try:
                 fig = s.draw(arg, s.key)
-                svg = _to_svg(fig, s.key)
+                text = _to_svg(fig, s.key) if svg else ""
+                if png and svg:
+                    fig = s.draw(arg, s.key)
             except FigureDataError as exc:
                 out.append(RenderedFigure(s.key, s.title, "", None,
                                           f"not drawn: malformed data: {exc}", s.source))
                 continue
             label = html.escape(re.sub(r"<[^>]+>", "", s.title), quote=True)
-            svg = svg.replace('<svg role="img" ', f'<svg role="img" aria-label="{label}" ', 1)
-            out.append(RenderedFigure(s.key, s.title, s.caption, svg, None, s.source,
+            text = text.replace('<svg role="img" ', f'<svg role="img" aria-label="{label}" ', 1)
+            out.append(RenderedFigure(s.key, s.title, s.caption, text, None, s.source,
                                       _to_png(fig) if png else None,
                                       float(fig.get_size_inches()[0])))
     return out

@@ -164,6 +164,25 @@ def render_pdf(cert: Certificate, html: str | None = None,
     return data
 
 
+def pdf_document(cert: Certificate) -> bytes:
+    """The certificate's PDF with its own figures drawn as PNG only: what a worker process
+    renders while the main one writes the HTML (fjm_verify.background).
+
+    Parameters
+    ----------
+    cert
+        The certificate.
+
+    Returns
+    -------
+    bytes
+        The PDF file's content, the same as :func:`render_pdf` gives.
+    """
+    from .figures import render_figures
+
+    return render_pdf(cert, figures=render_figures(cert, png=True, svg=False))
+
+
 def write_pdf(cert: Certificate, path: Path, html: str | None = None,
               progress: Callable[[str], None] | None = None) -> Path:
     """Write certificate.pdf atomically (see :func:`render_pdf`).
