@@ -1,17 +1,19 @@
-"""The closed loop of the robust-only controller compiled: q̈, u and θ̈ of every row in one
-pass.
+"""The closed loop of the robust controller compiled: q̈, u and θ̈ of every row in one pass.
 
 The compiled twin of :meth:`fjm_verify.simulate.closedloop.ClosedLoop.evaluate` for a
-:class:`~fjm_verify.control.RobustController` with the ``robust-only`` structure (the numpy
-path stays the reference and the fallback; ``tests/test_control_kernel.py`` holds the two
-together on random states). Per row, with the dynamics of :mod:`fjm_verify.dynamics_kernel`:
+:class:`~fjm_verify.control.RobustController`, robust-only or computed torque + robust (the
+numpy path stays the reference and the fallback; ``tests/test_control_kernel.py`` holds the
+two together on random states). Per row, with the dynamics of
+:mod:`fjm_verify.dynamics_kernel`, the same arithmetic as the numpy controller:
 
 * q̈ = D⁻¹ (K (θ − q) − C q̇ − G) at the row's true parameters;
 * the link acceleration the controller has: that q̈ (``measured``) or its nominal model's;
 * u1 (23) = −ρ1 sin(π μ/2ε1) inside the layer, −ρ1 sign(μ) outside, μ = α1 ρ1,
-  α1 = K̄ D̄⁻¹ (P1 z1)_lower, at the current state and at the two points of the central
-  directional difference of u̇1 (the same steps as :meth:`RobustController.u1_dot`);
-* u (36) from z2 = (θ − u1, θ̇ − u̇1) and ρ2;
+  α1 = K̄ D̄⁻¹ (P1 z1)_lower (computed torque: minus h̄1), at the current state and at the two
+  points of the central directional difference of u̇1 (the steps of
+  :meth:`RobustController.u1_dot`);
+* u (36) from z2 = (θ − u1, θ̇ − u̇1) and ρ2 (computed torque: minus h̄2, with the nominal
+  model's q̈, its jerk and ü1 by the differences of :func:`fjm_verify.control.h2_nominal`);
 * θ̈ = J⁻¹ (u − K (θ − q)).
 
 The bounding functions ρ1, ρ2 are postfix programs of :func:`fjm_verify.expr.program` (the
@@ -178,9 +180,11 @@ def env_names(n: int) -> tuple[str, ...]:
 
 @_njit
 def _u1_finish(q, qd, dq, p1, kbar, eps1, code1, arg1, kind, const, pc, out, z1, env, stack,
-               w, rho):
+               w, rho, ct, l11, l21):
     """u1 (23) for every row of (q, dq) into ``out``: ρ1 and (P1 z1)_lower per row, one
-    batched D̄⁻¹ solve, then the unit-vector law; z1, env, stack, w, rho are work space."""
+    batched D̄⁻¹ solve, then the unit-vector law; with ``ct`` (computed torque + robust) minus
+    h̄1 = K̄⁻¹ D̄ (L11 e + L21 q̇ − D̄⁻¹ (C̄ q̇ + Ḡ + K̄ q)) as RobustController.h1 computes
+    it. z1, env, stack, w, rho are work space."""
     rows, n = q.shape
     for r in range(rows):
         for i in range(n):
@@ -202,13 +206,37 @@ def _u1_finish(q, qd, dq, p1, kbar, eps1, code1, arg1, kind, const, pc, out, z1,
                 out[r, i] = -np.sin(0.5 * np.pi * x) * rho[r]
             else:
                 out[r, i] = -np.sign(x) * rho[r]
+    if not ct:
+        return
+    d = np.empty((rows, n, n))
+    bias = np.empty((rows, n))
+    acc = np.empty((rows, n))
+    dk.evaluate(dk.WANT_D, kind, const, pc, q, dq, q, d, np.empty((0, n)), np.empty((0, n)))
+    dk.evaluate(dk.WANT_BIAS, kind, const, pc, q, dq, q, np.empty((0, n, n)), bias,
+                np.empty((0, n)))
+    p = pc[0]
+    for r in range(rows):
+        for i in range(n):
+            w[r, i] = bias[r, i] + p[dk.N_SLOTS * i + 15] * q[r, i]
+    dk.evaluate(dk.WANT_SOLVE, kind, const, pc, q, q, w, np.empty((0, n, n)),
+                np.empty((0, n)), acc)
+    inner = np.empty(n)
+    for r in range(rows):
+        for j in range(n):
+            inner[j] = l11[j] * (q[r, j] - qd[j]) + l21[j] * dq[r, j] - acc[r, j]
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                s += d[r, i, j] * inner[j]
+            out[r, i] = out[r, i] - s / kbar[i]
 
 
 @_njit
-def robust_only(kind, const, par_true, par_ctrl, par_info, measured, x, jdiag, qd, p1, p2,
-                kbar, jbar, eps1, eps2, code1, arg1, code2, arg2, step1, out_ddq, out_ddth,
-                out_u):
-    """q̈, θ̈ and u of the robust-only closed loop for every row of ``x``.
+def robust(kind, const, par_true, par_ctrl, par_info, measured, x, jdiag, qd, p1, p2, kbar,
+           jbar, eps1, eps2, code1, arg1, code2, arg2, step1, ct, gains, step2, out_ddq,
+           out_ddth, out_u):
+    """q̈, θ̈ and u of the closed loop for every row of ``x``: the robust-only structure, or
+    with ``ct`` computed torque + robust (u1 − h̄1 and u − h̄2 as RobustController.u).
 
     Parameters
     ----------
@@ -231,7 +259,13 @@ def robust_only(kind, const, par_true, par_ctrl, par_info, measured, x, jdiag, q
     code1, arg1, code2, arg2
         ρ1 and ρ2 as programs over :func:`env_names`.
     step1
-        Relative step of the directional difference of u̇1 (``control.STEP1``).
+        Relative step of the directional differences of u̇1 and q⃛ (``control.STEP1``).
+    ct
+        The computed-torque + robust structure.
+    gains
+        L11, L21, L12, L22 as the rows of a (4, n) array (read with ``ct``).
+    step2
+        Relative step of the second difference of ü1 (``control.STEP2``; with ``ct``).
     out_ddq, out_ddth, out_u
         q̈, θ̈ and u, (rows, n) each.
 
@@ -281,8 +315,12 @@ def robust_only(kind, const, par_true, par_ctrl, par_info, measured, x, jdiag, q
     env = np.empty(4 * n + 4)
     stack = np.empty(max(code1.shape[0], code2.shape[0]) + 1)
     u1s = np.empty((3 * rows, n))
+    l11, l21, l12, l22 = gains[0], gains[1], gains[2], gains[3]
     _u1_finish(qs, qd, vs, p1, kbar, eps1, code1, arg1, kind, const, par_ctrl, u1s, z1, env,
-               stack, np.empty((3 * rows, n)), np.empty(3 * rows))
+               stack, np.empty((3 * rows, n)), np.empty(3 * rows), ct, l11, l21)
+    if ct:
+        u1dd = _u1_ddot(kind, const, par_ctrl, q, dq, th, x, qd, p1, kbar, eps1, code1, arg1,
+                        l11, l21, u1s, step1, step2, z1, env, stack)
     w = np.empty(n)
     for r in range(rows):
         h = hs[r]
@@ -306,9 +344,81 @@ def robust_only(kind, const, par_true, par_ctrl, par_info, measured, x, jdiag, q
         jr = jdiag[r] if jdiag.shape[0] > 1 else jdiag[0]
         for i in range(n):
             u = -w[i] * (scale * rho)
+            if ct:   # − h̄2 = − J̄ (L12 Z3 + L22 Z4 − K̄ (θ − q) / J̄ − ü1), nominal σ̇ = 0
+                inner = (l12[i] * z2[i] + l22[i] * z2[n + i]
+                         - kbar[i] * (th[r, i] - q[r, i]) / jbar[i] - u1dd[r, i])
+                u = u - jbar[i] * inner
             out_u[r, i] = u
             k = pt[dk.N_SLOTS * i + 15]
             out_ddth[r, i] = (u - k * (th[r, i] - q[r, i])) / jr[i]
+
+
+@_njit
+def _u1_ddot(kind, const, pc, q, dq, th, x, qd, p1, kbar, eps1, code1, arg1, l11, l21, u1s,
+             step1, step2, z1, env, stack):
+    """ü1 of h̄2 as control.h2_nominal computes it: the nominal model's q̈ and its jerk
+    (link_jerk, a central difference along (q̇, q̈, θ̇)), then the second difference of u1
+    (RobustController.u1_ddot); the first ``rows`` of ``u1s`` hold u1 at the states."""
+    rows, n = q.shape
+    none3 = np.empty((0, n, n))
+    none2 = np.empty((0, n))
+    ddq = np.empty((rows, n))
+    dk.evaluate(dk.WANT_ACC, kind, const, pc, q, dq, th, none3, none2, ddq)
+    pq = np.empty((2 * rows, n))
+    pv = np.empty((2 * rows, n))
+    pt = np.empty((2 * rows, n))
+    hj = np.empty(rows)
+    for r in range(rows):
+        xn = 0.0
+        vn = 0.0
+        for i in range(n):
+            xn += q[r, i] * q[r, i]
+            vn += dq[r, i] * dq[r, i]
+        for i in range(n):
+            xn += dq[r, i] * dq[r, i]
+            vn += ddq[r, i] * ddq[r, i]
+        for i in range(n):
+            xn += th[r, i] * th[r, i]
+            vn += x[r, 3 * n + i] * x[r, 3 * n + i]
+        h = step1 * (1.0 + np.sqrt(xn)) / max(np.sqrt(vn), 1.0)
+        hj[r] = h
+        for i in range(n):
+            dth = x[r, 3 * n + i]
+            pq[r, i] = q[r, i] + h * dq[r, i]
+            pv[r, i] = dq[r, i] + h * ddq[r, i]
+            pt[r, i] = th[r, i] + h * dth
+            pq[rows + r, i] = q[r, i] - h * dq[r, i]
+            pv[rows + r, i] = dq[r, i] - h * ddq[r, i]
+            pt[rows + r, i] = th[r, i] - h * dth
+    accs = np.empty((2 * rows, n))
+    dk.evaluate(dk.WANT_ACC, kind, const, pc, pq, pv, pt, none3, none2, accs)
+    for r in range(rows):
+        xn = 0.0
+        vn = 0.0
+        for i in range(n):
+            xn += q[r, i] * q[r, i]
+            vn += dq[r, i] * dq[r, i]
+        for i in range(n):
+            xn += dq[r, i] * dq[r, i]
+            vn += ddq[r, i] * ddq[r, i]
+        h = step2 * (1.0 + np.sqrt(xn)) / max(np.sqrt(vn), 1.0)
+        hh = 0.5 * (h * h)
+        for i in range(n):
+            jerk = (accs[r, i] - accs[rows + r, i]) / (2.0 * hj[r])
+            pq[r, i] = q[r, i] + h * dq[r, i] + hh * ddq[r, i]
+            pv[r, i] = dq[r, i] + h * ddq[r, i] + hh * jerk
+            pq[rows + r, i] = q[r, i] - h * dq[r, i] + hh * ddq[r, i]
+            pv[rows + r, i] = dq[r, i] - h * ddq[r, i] + hh * jerk
+        hj[r] = h
+    u1p = np.empty((2 * rows, n))
+    _u1_finish(pq, qd, pv, p1, kbar, eps1, code1, arg1, kind, const, pc, u1p, z1, env, stack,
+               np.empty((2 * rows, n)), np.empty(2 * rows), True, l11, l21)
+    out = np.empty((rows, n))
+    for r in range(rows):
+        h = hj[r]
+        for i in range(n):
+            out[r, i] = (u1p[r, i] - 2.0 * u1s[r, i] + u1p[rows + r, i]) / (h * h)
+    return out
 
 
 def polynomial_program(coeffs: tuple[float, ...], squared: bool, n: int

@@ -2,10 +2,10 @@
 
 The numpy closed loop (ClosedLoop with ``compiled=False``: RobustController, RhoFunction and
 the model's numpy kernels) is the reference. The compiled one must give the same q̈ to round-off
-and the same u, θ̈ to the round-off that the directional difference of u̇1 amplifies, on random
-states of the seed and of a random arm, for both information models, a repaired nominal
-model, and a batch shared with the feedback-linearisation baseline; its bounding-function
-programs must evaluate as the numpy evaluator does.
+and the same u, θ̈ to the round-off that the differences of u̇1 (and ü1) amplify, on random
+states of the seed and of a random arm, for both structures and both information models, a
+repaired nominal model, and a batch shared with the feedback-linearisation baseline; its
+bounding-function programs must evaluate as the numpy evaluator does.
 """
 
 from __future__ import annotations
@@ -91,37 +91,46 @@ def _states(spec, model, b: int, seed: int):   # type: ignore[no-untyped-def]
     return x, sg.smooth(param_box(spec), b, rng), np.arange(b), rng.uniform(0, 5, b)
 
 
-def _compare(loop: ClosedLoop, x: np.ndarray, t: np.ndarray, idx: np.ndarray) -> None:
+def _compare(loop: ClosedLoop, x: np.ndarray, t: np.ndarray, idx: np.ndarray,
+             ct: bool = False) -> None:
+    """q̈ to 1e-12; u and θ̈ to 1e-9 relative (u̇1's first difference at steps of 1e-6
+    amplifies round-off ~1e6 times; seen: 7e-11), 1e-8 with computed torque (ü1's second
+    difference at steps of 1e-4 divides round-off by 1e-8; seen: 6e-10)."""
     ref = dataclasses.replace(loop, compiled=False)
+    tol_u = 1e-8 if ct else 1e-9
     assert any(loop._plan(c) is not None for c in range(len(loop.controllers)))
     params = loop.signals.params(t, idx)
     got = loop.evaluate(x, params, idx)
     want = ref.evaluate(x, params, idx)
-    for name, a, b, tol in zip(("q''", "theta''", "u"), got, want, (1e-12, 1e-8, 1e-8),
+    for name, a, b, tol in zip(("q''", "theta''", "u"), got, want, (1e-12, tol_u, tol_u),
                                strict=True):
         scale = np.maximum(np.abs(b).max(axis=0, keepdims=True), 1e-300)
         err = float(np.max(np.abs(a - b) / scale))
         assert err <= tol, f"{name}: {err:.3g}"
-    np.testing.assert_allclose(loop.rhs(t, x, idx), ref.rhs(t, x, idx), rtol=1e-8,
-                               atol=1e-8 * float(np.abs(ref.rhs(t, x, idx)).max()))
+    np.testing.assert_allclose(loop.rhs(t, x, idx), ref.rhs(t, x, idx), rtol=tol_u,
+                               atol=tol_u * float(np.abs(ref.rhs(t, x, idx)).max()))
 
 
+@pytest.mark.parametrize("structure", ["robust-only", "computed-torque+robust"])
 @pytest.mark.parametrize("information", ["measured", "nominal-model"])
-def test_the_seed_closed_loop_compiled_agrees_with_numpy(seed_spec, seed_model, information
-                                                          ) -> None:
+def test_the_seed_closed_loop_compiled_agrees_with_numpy(seed_spec, seed_model, information,
+                                                          structure) -> None:
     n = seed_spec.n
     ctrl = build_controller(seed_spec, seed_model, _lyap(n), 2 * _lyap(n),
                             rho_from_spec(seed_spec, 1), rho_from_spec(seed_spec, 2))
+    ctrl = dataclasses.replace(ctrl, structure=structure)
+    ct = structure != "robust-only"
     x, bank, idx, t = _states(seed_spec, seed_model, 300, 1)
-    _compare(ClosedLoop(seed_model, (ctrl,), bank, information), x, t, idx)
+    _compare(ClosedLoop(seed_model, (ctrl,), bank, information), x, t, idx, ct)
     # a repaired nominal model: the controller's D̄ and the acceleration estimate move
     nominal = {"links[0].mass": 1.05, "links[1].joint.stiffness": 1.1}
     rep = build_controller(seed_spec, seed_model, _lyap(n), _lyap(n),
                            rho_from_spec(seed_spec, 1), RhoFunction("norm2-polynomial", 2,
                                                                     (3.0, 0.5), n),
                            nominal=nominal)
+    rep = dataclasses.replace(rep, structure=structure)
     _compare(ClosedLoop(seed_model, (rep,), bank, information, controller_nominal=nominal),
-             x, t, idx)
+             x, t, idx, ct)
 
 
 def test_a_batch_shared_with_the_baseline_is_split_by_controller(seed_spec, seed_model
@@ -155,7 +164,8 @@ def test_where_the_compiled_loop_does_not_apply_numpy_runs(seed_spec, seed_model
                             rho_from_spec(seed_spec, 1), rho_from_spec(seed_spec, 2))
     bank = sg.smooth(param_box(seed_spec), 2, np.random.default_rng(0))
     ct = dataclasses.replace(ctrl, structure="computed-torque+robust")
-    assert ClosedLoop(seed_model, (ct,), bank, "measured")._plan(0) is None
+    assert ClosedLoop(seed_model, (ct,), bank, "measured")._plan(0) is not None
+    assert ClosedLoop(seed_model, (ct,), bank, "measured", compiled=False)._plan(0) is None
     # rho1 naming z2 (s1): numpy evaluates it and says what is missing, as before
     odd = dataclasses.replace(ctrl, rho1=RhoFunction("expression", 1, "1 + s1**2", n))
     assert ClosedLoop(seed_model, (odd,), bank, "measured")._plan(0) is None

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import control_kernel as ck
-from ..control import STEP1, RhoFunction, RobustController, link_acceleration
+from ..control import STEP1, STEP2, RhoFunction, RobustController, link_acceleration
 from ..errors import ExpressionError
 from ..expr import parse, program
 from .signals import SignalBank
@@ -144,7 +144,7 @@ class ClosedLoop:
                  ) -> tuple[Array, Array, Array]:
         """(q̈ true, θ̈ true, u) at states ``x`` of scenarios ``idx`` and true parameters.
 
-        Rows of a robust-only controller go through the compiled closed loop
+        Rows of a robust controller go through the compiled closed loop
         (:mod:`fjm_verify.control_kernel`) where it applies; every other row through numpy.
 
         Parameters
@@ -312,8 +312,7 @@ def _rho_program(rho: RhoFunction, n: int, subsystem: int) -> tuple[Array, Array
 
 @dataclass(frozen=True, eq=False)
 class _CompiledRobust:
-    """A robust-only controller's data as :func:`fjm_verify.control_kernel.robust_only`
-    reads it."""
+    """A robust controller's data as :func:`fjm_verify.control_kernel.robust` reads it."""
 
     measured: bool
     par_ctrl: Array
@@ -327,12 +326,17 @@ class _CompiledRobust:
     eps2: float
     rho1: tuple[Array, Array]
     rho2: tuple[Array, Array]
+    ct: bool
+    """The computed-torque + robust structure (else robust-only)."""
+    gains: Array
+    """L11, L21, L12, L22, shape (4, n)."""
 
     @classmethod
     def of(cls, loop: ClosedLoop, ctrl: Any) -> _CompiledRobust | None:
         model = loop.model
         if not (loop.compiled and ck.AVAILABLE and model.compiled
-                and isinstance(ctrl, RobustController) and ctrl.structure == "robust-only"
+                and isinstance(ctrl, RobustController)
+                and ctrl.structure in ("robust-only", "computed-torque+robust")
                 and ctrl.model._joints is model._joints and ctrl.model.compiled):
             return None
         n = model.n
@@ -346,7 +350,10 @@ class _CompiledRobust:
                    qd=f(ctrl.qd, dtype=float), p1=f(ctrl.P1, dtype=float),
                    p2=f(ctrl.P2, dtype=float), kbar=f(ctrl.kbar, dtype=float),
                    jbar=f(ctrl.jbar, dtype=float), eps1=float(ctrl.eps1),
-                   eps2=float(ctrl.eps2), rho1=r1, rho2=r2)
+                   eps2=float(ctrl.eps2), rho1=r1, rho2=r2,
+                   ct=ctrl.structure == "computed-torque+robust",
+                   gains=f(np.stack([np.broadcast_to(np.asarray(g, dtype=float), (n,))
+                                     for g in (ctrl.L11, ctrl.L21, ctrl.L12, ctrl.L22)])))
 
     def run(self, model: RobotModel, x: Array, params: Mapping[str, Any], jdiag: Array
             ) -> tuple[Array, Array, Array]:
@@ -371,11 +378,11 @@ class _CompiledRobust:
         b, n = x.shape[0], model.n
         pk = model._packed
         out = np.empty((b, n)), np.empty((b, n)), np.empty((b, n))
-        ck.robust_only(pk.kind, pk.const, model._parameter_rows(params), self.par_ctrl,
-                       self.par_info, self.measured, np.ascontiguousarray(x, dtype=float),
-                       np.ascontiguousarray(jdiag, dtype=float), self.qd, self.p1, self.p2,
-                       self.kbar, self.jbar, self.eps1, self.eps2, self.rho1[0], self.rho1[1],
-                       self.rho2[0], self.rho2[1], STEP1, *out)
+        ck.robust(pk.kind, pk.const, model._parameter_rows(params), self.par_ctrl,
+                  self.par_info, self.measured, np.ascontiguousarray(x, dtype=float),
+                  np.ascontiguousarray(jdiag, dtype=float), self.qd, self.p1, self.p2,
+                  self.kbar, self.jbar, self.eps1, self.eps2, self.rho1[0], self.rho1[1],
+                  self.rho2[0], self.rho2[1], STEP1, self.ct, self.gains, STEP2, *out)
         return out
 
 
