@@ -432,3 +432,22 @@ def test_timings_go_to_stderr_and_not_into_the_certificate(fake_verify, tmp_path
     table = result.stderr
     assert table.splitlines()[-1].startswith("total") and "seconds" in table
     assert "seconds" not in (out / "certificate.json").read_text()
+
+
+def test_python_m_with_worker_processes_runs_the_verification_once(tmp_path):
+    """``python -m fjm_verify`` with worker processes (spawn): the run happens once (a worker
+    that ran the command line again would verify twice and write twice)."""
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "o"
+    env = dict(os.environ, FJM_VERIFY_JOBS="2")
+    proc = subprocess.run([sys.executable, "-m", "fjm_verify", str(SEED), "--quick",
+                           "--no-simulate", "--out", str(out)], capture_output=True, text=True,
+                          env=env, cwd=ROOT, timeout=600)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    assert proc.stderr.count("model: building the dynamics") == 1, proc.stderr[-2000:]
+    assert "in a second process" in proc.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["certificate.html", "certificate.json",
+                                                     "certificate.pdf", "manifest.json"]
