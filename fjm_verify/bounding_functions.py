@@ -525,13 +525,18 @@ def _check(name: str, rho: RhoFunction, source: str, factor: float, ratio: Ratio
            sp: _Space, *, samples: int, starts: int, seed: int, n: int,
            region: str) -> BoundCheck:
     rng = np.random.default_rng([seed, 7, 1 if name == "rho1" else 2])
+    # whether rho is a function fit to bound a norm at all: also when the factor fails (the
+    # later stages build u1 from rho1 and must know where it is undefined)
+    sound = rho_soundness(name, rho, sp, np.random.default_rng([seed, 7, 9]), samples, starts)
     if factor <= 0:
         msg = (f"{name} cannot satisfy its condition: the factor "
                f"{'1 - sqrt(n) rho_E1' if name == 'rho1' else '1 + lambda_E2'} = {factor:.6g} "
                "is not positive (an assumption fails)")
-        return BoundCheck(name, rho.as_dict(), source, factor, math.inf, False, {}, 0, seed,
-                          "not run", region, msg)
-    sound = rho_soundness(name, rho, sp, np.random.default_rng([seed, 7, 9]), samples, starts)
+        if not sound.holds:
+            msg += f"; besides, {sound.message}"
+        return BoundCheck(name, rho.as_dict(), source, factor, math.inf, False,
+                          dict(sound.witness), 0, seed, "not run", region, msg,
+                          sound.as_dict())
     if not sound.holds:
         return BoundCheck(name, rho.as_dict(), source, factor, math.inf, False,
                           dict(sound.witness), samples, seed, "not run", region,

@@ -74,3 +74,22 @@ def test_the_operating_region_states_the_eps_of_what_it_rests_on():
     assert sampled.eps == max(limits.scenario_eps(4000), 0.002)
     none = operating_region_check(float("inf"), "", 2.0, False, 5000, 4000, "proven", None)
     assert not none.holds and none.evidence == "proven" and none.eps is None
+
+
+def test_a_rho1_undefined_away_from_the_setpoint_is_a_verdict_not_a_crash():
+    """The seed with rho1 = sqrt(1 - de1): defined at z = 0 (the spec reader's check) but NaN
+    wherever de1 > 1 inside the operating set. Its factor already fails (Assumption 2), and
+    the soundness of rho1 is still checked, so rho2 is not evaluated through an undefined u1;
+    the comparison, whose robust runs stop as non-finite, still gives drawable figures."""
+    from fjm_verify.report.figures import render_figures
+
+    text = (ROOT / "specs" / "seed_2link.yaml").read_text()
+    i, j = text.index("  rho1:"), text.index("  rho2:")
+    text = text[:i] + '  rho1: {expression: "sqrt(1 - de1)"}\n' + text[j:]
+    cert = verify(load_spec_text(text, "nanfar.yaml"), RunOptions(quick=True))
+    assert cert.verdict == "not-certified"
+    by_id = {c.id: c for c in cert.checks}
+    assert "not finite" in by_id["bounding-rho1"].message
+    assert "rho2 is not verified" in by_id["bounding-rho2"].message
+    drawn = {f.key: f for f in render_figures(cert)}
+    assert drawn["comparison-link"].note is None or "not drawn" in drawn["comparison-link"].note

@@ -116,15 +116,16 @@ def _series(values: Sequence[float | None], where: str) -> NDArray[np.float64]:
     return np.array([np.nan if v is None else v for v in values], dtype=float)
 
 
-def _per_joint(rows: Sequence[Sequence[float]], where: str, length: int
+def _per_joint(rows: Sequence[Sequence[float | None]], where: str, length: int
                ) -> NDArray[np.float64]:
-    """A (joints, length) array from one series per joint."""
+    """A (joints, length) array from one series per joint (a null sample becomes NaN: not
+    drawn)."""
     if not rows:
         raise FigureDataError(f"{where}: no joint")
     bad = [len(r) for r in rows if len(r) != length]
     if bad:
         raise FigureDataError(f"{where}: {bad[0]} values per joint for {length} times")
-    return np.array(rows, dtype=float)
+    return np.array([[np.nan if v is None else v for v in r] for r in rows], dtype=float)
 
 
 def _finite(x: float | None) -> float | None:

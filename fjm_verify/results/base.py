@@ -90,6 +90,9 @@ Series = Annotated[list[Real | None], BeforeValidator(_plain)]
 """A list of floats in which null marks a sample that does not exist (a scenario that ended
 early)."""
 
+SeriesMatrix = Annotated[list[Series], BeforeValidator(_plain)]
+"""Rows of a :data:`Series` each (null: a sample that does not exist)."""
+
 def _nan_none(value: Any) -> Any:
     value = _real(value)
     return None if isinstance(value, float) and math.isnan(value) else value

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import Field
 
-from .base import Matrix, Model, Real, Series, Vector, _absent
+from .base import Model, Real, Series, SeriesMatrix, Vector, _absent
 
 
 class LambdaMinD(Model):
@@ -51,14 +51,15 @@ class ViolationFigure(Model):
 
 
 class Trace(Model):
-    """One controller's trajectories (rows: time; columns: joints)."""
+    """One controller's trajectories (rows: joints; columns: time; null after a run that
+    ended early, e.g. diverged)."""
 
     label: str
-    q_err: Matrix
-    dq: Matrix
-    theta_err: Matrix
-    dtheta: Matrix
-    u: Matrix
+    q_err: SeriesMatrix
+    dq: SeriesMatrix
+    theta_err: SeriesMatrix
+    dtheta: SeriesMatrix
+    u: SeriesMatrix
 
 
 class ComparisonFigure(Model):
