@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from fjm_verify import limits
 from fjm_verify.checks import evidence_floor
 from fjm_verify.pipeline import RunOptions, verify
@@ -76,20 +78,23 @@ def test_the_operating_region_states_the_eps_of_what_it_rests_on():
     assert not none.holds and none.evidence == "proven" and none.eps is None
 
 
-def test_a_rho1_undefined_away_from_the_setpoint_is_a_verdict_not_a_crash():
-    """The seed with rho1 = sqrt(1 - de1): defined at z = 0 (the spec reader's check) but NaN
-    wherever de1 > 1 inside the operating set. Its factor already fails (Assumption 2), and
-    the soundness of rho1 is still checked, so rho2 is not evaluated through an undefined u1;
-    the comparison, whose robust runs stop as non-finite, still gives drawable figures."""
+@pytest.mark.parametrize("rho1", ["sqrt(1 - de1)", "exp(100*z1norm)"])
+def test_a_rho1_undefined_away_from_the_setpoint_is_a_verdict_not_a_crash(rho1):
+    """The seed with a rho1 defined at z = 0 (the spec reader's check) but NaN (de1 > 1) or
+    overflowing (||z1|| > 7.1) inside the operating set. Its factor already fails
+    (Assumption 2), and the soundness of rho1 is still checked, so rho2 is not evaluated
+    through an undefined u1; the monitors count the points where u1 is undefined as
+    violations instead of stopping the run; the comparison, whose robust runs stop as
+    non-finite (or that is skipped), still gives figures or says why not."""
     from fjm_verify.report.figures import render_figures
 
     text = (ROOT / "specs" / "seed_2link.yaml").read_text()
     i, j = text.index("  rho1:"), text.index("  rho2:")
-    text = text[:i] + '  rho1: {expression: "sqrt(1 - de1)"}\n' + text[j:]
+    text = text[:i] + f'  rho1: {{expression: "{rho1}"}}\n' + text[j:]
     cert = verify(load_spec_text(text, "nanfar.yaml"), RunOptions(quick=True))
     assert cert.verdict == "not-certified"
     by_id = {c.id: c for c in cert.checks}
     assert "not finite" in by_id["bounding-rho1"].message
     assert "rho2 is not verified" in by_id["bounding-rho2"].message
-    drawn = {f.key: f for f in render_figures(cert)}
-    assert drawn["comparison-link"].note is None or "not drawn" in drawn["comparison-link"].note
+    for f in render_figures(cert):      # each figure drawn, or saying why not
+        assert (f.svg is not None) != (f.note is not None), f.key

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from ..bounding_functions import w1_norm, w2_norm
 from ..control import RobustController, link_jerk
+from ..errors import ModelError
 from .core import POST_CHUNK, InitialBox, Trajectories
 
 if TYPE_CHECKING:
@@ -143,6 +144,29 @@ class MonitorReport:
             if m.name == name:
                 return m
         raise KeyError(name)
+
+
+def _undefined_as_nan(fn: Callable[[NDArray[np.intp]], Array], size: int) -> Array:
+    """``fn(rows)`` for rows 0..size-1, where a row whose evaluation meets a non-finite
+    intermediate (the model refuses it: a bounding function that overflows, u1 undefined
+    there) gives NaN, which the monitors count as a violation; the rows are found by
+    bisection, so a few such rows cost a few extra evaluations."""
+    def go(sel: NDArray[np.intp]) -> Array:
+        try:
+            return np.asarray(fn(sel), dtype=float)
+        except ModelError:
+            if sel.size <= 1:
+                return np.full(sel.size, np.nan)
+            half = sel.size // 2
+            return np.concatenate([go(sel[:half]), go(sel[half:])])
+
+    return go(np.arange(size))
+
+
+def _take(values: Mapping[str, Any], sel: NDArray[np.intp], size: int) -> dict[str, Any]:
+    """A parameter (or rate) mapping restricted to rows ``sel`` of ``size``."""
+    return {k: v[sel] if isinstance(v, np.ndarray) and v.ndim == 1 and v.shape[0] == size
+            else v for k, v in values.items()}
 
 
 def _finding(traj: Trajectories, box: InitialBox | None, row: int, value: float, bound: float,
@@ -316,11 +340,18 @@ def monitor(traj: Trajectories, ctrl: RobustController, guarantee: Guarantee, *,
             sig[sl] = bank.values(tt[sl], idx[sl])
             zz = z[r]
             z1, z2 = zz[:, :2 * n], zz[:, 2 * n:]
-            w1[sl] = w1_norm(ctrl, z1, params)
+            b = r.size
+            w1[sl] = _undefined_as_nan(
+                lambda k, z1=z1, p=params, b=b: w1_norm(ctrl, z1[k], _take(p, k, b)), b)
             r1[sl] = ctrl.rho1(z1)
-            w2[sl] = w2_norm(ctrl, zz, params, rates)
+            w2[sl] = _undefined_as_nan(
+                lambda k, zz=zz, p=params, q=rates, b=b: w2_norm(
+                    ctrl, zz[k], _take(p, k, b), _take(q, k, b)), b)
             r2[sl] = ctrl.rho2(z1, z2)
-            vdot[sl] = _vdot_rows(ctrl, mdl, x[r], zz, u[r], ddq[r], params, rates)
+            vdot[sl] = _undefined_as_nan(
+                lambda k, r=r, zz=zz, p=params, q=rates, b=b: _vdot_rows(
+                    ctrl, mdl, x[r][k], zz[k], u[r][k], ddq[r][k], _take(p, k, b),
+                    _take(q, k, b)), b)
     g = guarantee
     inside = zn <= g.z_radius
     c1, c2 = g.c1, g.c2
@@ -331,10 +362,11 @@ def monitor(traj: Trajectories, ctrl: RobustController, guarantee: Guarantee, *,
         ratio2 = np.where(c2 > 0, w2 / b2, w2 / r2)
     viol1 = ~(w1 <= b1)
     viol2 = ~(w2 <= b2)
-    vbound = -g.gamma3 * zn**2 + g.eps_bar
-    slack = VDOT_RTOL * (np.abs(vdot) + np.abs(g.gamma3) * zn**2 + abs(g.eps_bar)) + 1e-12
-    excess = vdot - vbound
-    violv = ~(excess <= slack)
+    with np.errstate(all="ignore"):      # inf/NaN where u1 is undefined: violations
+        vbound = -g.gamma3 * zn**2 + g.eps_bar
+        slack = VDOT_RTOL * (np.abs(vdot) + np.abs(g.gamma3) * zn**2 + abs(g.eps_bar)) + 1e-12
+        excess = vdot - vbound
+        violv = ~(excess <= slack)
     names = ("h1-bound", "h2-bound")
     out = [
         _summarise(names[0], "||w1|| <= c1 rho1(z1) (17), (19)", traj, box, rows, inside, w1,
