@@ -18,6 +18,7 @@ output points can be missed, the certificate says so.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -167,6 +168,23 @@ def _take(values: Mapping[str, Any], sel: NDArray[np.intp], size: int) -> dict[s
     """A parameter (or rate) mapping restricted to rows ``sel`` of ``size``."""
     return {k: v[sel] if isinstance(v, np.ndarray) and v.ndim == 1 and v.shape[0] == size
             else v for k, v in values.items()}
+
+
+def _w1_rows(ctrl: RobustController, z1: Array, params: Mapping[str, Any], size: int,
+             k: NDArray[np.intp]) -> Array:
+    return w1_norm(ctrl, z1[k], _take(params, k, size))
+
+
+def _w2_rows(ctrl: RobustController, z: Array, params: Mapping[str, Any],
+             rates: Mapping[str, Any], size: int, k: NDArray[np.intp]) -> Array:
+    return w2_norm(ctrl, z[k], _take(params, k, size), _take(rates, k, size))
+
+
+def _vdot_of(ctrl: RobustController, mdl: Any, x: Array, z: Array, u: Array, ddq: Array,
+             params: Mapping[str, Any], rates: Mapping[str, Any], size: int,
+             k: NDArray[np.intp]) -> Array:
+    return _vdot_rows(ctrl, mdl, x[k], z[k], u[k], ddq[k], _take(params, k, size),
+                      _take(rates, k, size))
 
 
 def _finding(traj: Trajectories, box: InitialBox | None, row: int, value: float, bound: float,
@@ -341,17 +359,13 @@ def monitor(traj: Trajectories, ctrl: RobustController, guarantee: Guarantee, *,
             zz = z[r]
             z1, z2 = zz[:, :2 * n], zz[:, 2 * n:]
             b = r.size
-            w1[sl] = _undefined_as_nan(
-                lambda k, z1=z1, p=params, b=b: w1_norm(ctrl, z1[k], _take(p, k, b)), b)
+            w1[sl] = _undefined_as_nan(functools.partial(_w1_rows, ctrl, z1, params, b), b)
             r1[sl] = ctrl.rho1(z1)
-            w2[sl] = _undefined_as_nan(
-                lambda k, zz=zz, p=params, q=rates, b=b: w2_norm(
-                    ctrl, zz[k], _take(p, k, b), _take(q, k, b)), b)
+            w2[sl] = _undefined_as_nan(functools.partial(_w2_rows, ctrl, zz, params, rates, b),
+                                       b)
             r2[sl] = ctrl.rho2(z1, z2)
-            vdot[sl] = _undefined_as_nan(
-                lambda k, r=r, zz=zz, p=params, q=rates, b=b: _vdot_rows(
-                    ctrl, mdl, x[r][k], zz[k], u[r][k], ddq[r][k], _take(p, k, b),
-                    _take(q, k, b)), b)
+            vdot[sl] = _undefined_as_nan(functools.partial(
+                _vdot_of, ctrl, mdl, x[r], zz, u[r], ddq[r], params, rates, b), b)
     g = guarantee
     inside = zn <= g.z_radius
     c1, c2 = g.c1, g.c2
