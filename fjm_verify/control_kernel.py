@@ -232,6 +232,26 @@ def _u1_finish(q, qd, dq, p1, kbar, eps1, code1, arg1, kind, const, pc, out, z1,
 
 
 @_njit
+def _rel_step(rel, r, xa, xb, xc, va, vb, vc, parts):
+    """The step of ``control._step`` for row r: rel (1 + ‖x‖) / max(‖v‖, 1) with
+    x = (xa, xb[, xc]) and v = (va, vb[, vc]) (``parts`` 2 or 3), summed in numpy's order."""
+    n = xa.shape[1]
+    xn = 0.0
+    vn = 0.0
+    for i in range(n):
+        xn += xa[r, i] * xa[r, i]
+        vn += va[r, i] * va[r, i]
+    for i in range(n):
+        xn += xb[r, i] * xb[r, i]
+        vn += vb[r, i] * vb[r, i]
+    if parts == 3:
+        for i in range(n):
+            xn += xc[r, i] * xc[r, i]
+            vn += vc[r, i] * vc[r, i]
+    return rel * (1.0 + np.sqrt(xn)) / max(np.sqrt(vn), 1.0)
+
+
+@_njit
 def robust(kind, const, par_true, par_ctrl, par_info, measured, x, jdiag, qd, p1, p2, kbar,
            jbar, eps1, eps2, code1, arg1, code2, arg2, step1, ct, gains, step2, out_ddq,
            out_ddth, out_u):
@@ -293,15 +313,7 @@ def robust(kind, const, par_true, par_ctrl, par_info, measured, x, jdiag, qd, p1
     vs = np.empty((3 * rows, n))
     hs = np.empty(rows)
     for r in range(rows):
-        xn = 0.0
-        vn = 0.0
-        for i in range(n):
-            xn += q[r, i] * q[r, i]
-            vn += dq[r, i] * dq[r, i]
-        for i in range(n):
-            xn += dq[r, i] * dq[r, i]
-            vn += acc[r, i] * acc[r, i]
-        h = step1 * (1.0 + np.sqrt(xn)) / max(np.sqrt(vn), 1.0)
+        h = _rel_step(step1, r, q, dq, q, dq, acc, dq, 2)
         hs[r] = h
         for i in range(n):
             qs[r, i] = q[r, i]
@@ -368,19 +380,9 @@ def _u1_ddot(kind, const, pc, q, dq, th, x, qd, p1, kbar, eps1, code1, arg1, l11
     pv = np.empty((2 * rows, n))
     pt = np.empty((2 * rows, n))
     hj = np.empty(rows)
+    dth_all = np.ascontiguousarray(x[:, 3 * n:])
     for r in range(rows):
-        xn = 0.0
-        vn = 0.0
-        for i in range(n):
-            xn += q[r, i] * q[r, i]
-            vn += dq[r, i] * dq[r, i]
-        for i in range(n):
-            xn += dq[r, i] * dq[r, i]
-            vn += ddq[r, i] * ddq[r, i]
-        for i in range(n):
-            xn += th[r, i] * th[r, i]
-            vn += x[r, 3 * n + i] * x[r, 3 * n + i]
-        h = step1 * (1.0 + np.sqrt(xn)) / max(np.sqrt(vn), 1.0)
+        h = _rel_step(step1, r, q, dq, th, dq, ddq, dth_all, 3)
         hj[r] = h
         for i in range(n):
             dth = x[r, 3 * n + i]
@@ -393,15 +395,7 @@ def _u1_ddot(kind, const, pc, q, dq, th, x, qd, p1, kbar, eps1, code1, arg1, l11
     accs = np.empty((2 * rows, n))
     dk.evaluate(dk.WANT_ACC, kind, const, pc, pq, pv, pt, none3, none2, accs)
     for r in range(rows):
-        xn = 0.0
-        vn = 0.0
-        for i in range(n):
-            xn += q[r, i] * q[r, i]
-            vn += dq[r, i] * dq[r, i]
-        for i in range(n):
-            xn += dq[r, i] * dq[r, i]
-            vn += ddq[r, i] * ddq[r, i]
-        h = step2 * (1.0 + np.sqrt(xn)) / max(np.sqrt(vn), 1.0)
+        h = _rel_step(step2, r, q, dq, q, dq, ddq, dq, 2)
         hh = 0.5 * (h * h)
         for i in range(n):
             jerk = (accs[r, i] - accs[rows + r, i]) / (2.0 * hj[r])
