@@ -376,6 +376,9 @@ def test_an_interrupt_while_rendering_leaves_the_earlier_set_intact(fake_verify,
 
     import fjm_verify.report.html as html
 
+    if signal_name == "SIGINT" and signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        pytest.skip("SIGINT is ignored in this process (started as a background job), so "
+                    "Ctrl-C cannot reach it; the tool keeps that choice")
     out = tmp_path / "o"
     first = _invoke([LINK_CT, "--out", out, "--format", "json", "-q"])
     assert first.exit_code == 0
