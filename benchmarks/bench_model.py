@@ -3,7 +3,8 @@
 Prints, for n = 2 (specs/seed_2link.yaml), n = 6 (specs/puma560.yaml) and n = 7 (a made-up
 spatial arm defined below), the time to build the model and to evaluate D, C and G for 10^5
 configurations, with nominal parameters and with every uncertain parameter sampled per
-configuration. Figures only; nothing is asserted.
+configuration. D and C q̇ + G run in the compiled kernel where numba is there (then their
+numpy reference is timed too); C and G alone are numpy. Figures only; nothing is asserted.
 
 Run: ``python benchmarks/bench_model.py [--samples N] [--repeat R]``.
 """
@@ -11,6 +12,7 @@ Run: ``python benchmarks/bench_model.py [--samples N] [--repeat R]``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import platform
 import sys
@@ -110,6 +112,12 @@ def _bench(label: str, load: Callable[[], RobotSpec], samples: int, repeat: int)
         tb = _best(lambda p=params: model.bias(q, dq, p), repeat)
         print(f"  {case:14s} D {td:6.3f} s   C {tc:6.3f} s   G {tg:6.3f} s   "
               f"D+C+G {td + tc + tg:6.3f} s   (bias C q'+G {tb:6.3f} s)")
+        if model.compiled:      # D and C q' + G ran compiled: the numpy reference beside
+            ref = dataclasses.replace(model, compiled=False)
+            rd = _best(lambda p=params, m=ref: m.inertia(q, p), repeat)
+            rb = _best(lambda p=params, m=ref: m.bias(q, dq, p), repeat)
+            print(f"  {'':14s} numpy reference: D {rd:6.3f} s, bias {rb:6.3f} s "
+                  "(C and G above are numpy in both)")
 
 
 def main() -> None:
