@@ -41,6 +41,7 @@ from decimal import Decimal
 import numpy as np
 from numpy.typing import NDArray
 
+from . import dynamics_kernel as _dk
 from . import expr
 
 Array = NDArray[np.float64]
@@ -51,13 +52,34 @@ SLACK = 4.0e-15
 _TINY = np.finfo(float).tiny
 
 
-def _out(lo: Array, hi: Array) -> Interval:
-    """Widen outward for rounding; NaN (possibly undefined) stays NaN."""
+def _out_numpy(lo: Array, hi: Array) -> Interval:
+    """:func:`_out` in numpy (the reference; used where numba is not)."""
     lo = np.asarray(lo, dtype=float)
     hi = np.asarray(hi, dtype=float)
     lo = lo - (np.abs(lo) * SLACK + np.where(lo != 0, _TINY, 0))
     hi = hi + (np.abs(hi) * SLACK + np.where(hi != 0, _TINY, 0))
     return lo, hi
+
+
+if _dk.AVAILABLE:  # pragma: no cover - the machine has numba or not
+    import numba
+
+    # the same IEEE operations as _out_numpy, element by element in one call: the proofs call
+    # _out hundreds of thousands of times on a few boxes, where numpy's cost per operation
+    # is most of the work (tests/test_interval.py holds the two equal bit for bit)
+    @numba.vectorize(["float64(float64)"], cache=True)
+    def _down(x: float) -> float:
+        return x - (abs(x) * SLACK + (_TINY if x != 0 else 0.0))
+
+    @numba.vectorize(["float64(float64)"], cache=True)
+    def _up(x: float) -> float:
+        return x + (abs(x) * SLACK + (_TINY if x != 0 else 0.0))
+
+    def _out(lo: Array, hi: Array) -> Interval:
+        """Widen outward for rounding; NaN (possibly undefined) stays NaN."""
+        return _down(lo), _up(hi)
+else:  # pragma: no cover
+    _out = _out_numpy
 
 
 def _nonneg(a: Interval) -> Interval:

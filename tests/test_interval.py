@@ -148,3 +148,22 @@ def test_slope_is_the_exact_derivative():
     h = 1e-6
     numeric = (np.asarray(e({"t": t + h})) - np.asarray(e({"t": t - h}))) / (2 * h)
     assert np.allclose(expr.slope(text, "t", {"t": t}), numeric, rtol=1e-6, atol=1e-8)
+
+
+def test_the_compiled_outward_rounding_is_the_numpy_one_bit_for_bit():
+    """interval._out (numba, where available) against interval._out_numpy on values that
+    exercise every branch: zeros of both signs, NaN, infinities, subnormals, huge values."""
+    from fjm_verify import interval as iv
+
+    rng = np.random.default_rng(8)
+    x = np.concatenate([rng.normal(size=500) * 10.0 ** rng.integers(-300, 300, 500),
+                        [0.0, -0.0, np.nan, np.inf, -np.inf, 5e-324, -5e-324,
+                         np.finfo(float).max, -np.finfo(float).max]])
+    with np.errstate(all="ignore"):      # inf - inf: NaN in both, as intended
+        pairs = list(zip(iv._out(x, x[::-1]), iv._out_numpy(x, x[::-1]), strict=True))
+    for a, b in pairs:
+        assert np.array_equal(a, b, equal_nan=True)
+        assert np.array_equal(np.signbit(a), np.signbit(b))
+    lo, hi = iv._out(0.25, 0.5)
+    assert (lo, hi) == tuple(float(v) for v in iv._out_numpy(0.25, 0.5))
+    assert isinstance(lo, float)
