@@ -16,7 +16,6 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
-import time
 from collections.abc import Callable
 from multiprocessing.connection import Connection
 from typing import Any, Generic, TypeVar
@@ -83,19 +82,23 @@ class Pending(Generic[T]):
 
     def __init__(self, fn: Callable[..., T], *args: Any, **kwargs: Any) -> None:
         self._fn, self._args, self._kwargs = fn, args, kwargs
-        self._submitted = True
         self._conn: Connection | None = None
         self._proc: Any = None
-        self._started = time.perf_counter()
         self.in_worker = False
         """Whether a worker process computes it."""
+        self._start(_work, (fn, args, kwargs), duplex=False)
+
+    def _start(self, target: Callable[..., None], args: tuple[Any, ...], duplex: bool) -> None:
+        """A spawned daemon worker running ``target(connection, *args)``, when the run may
+        use two processes; nothing (the value is computed in-process later) otherwise or
+        when it cannot start."""
         if jobs() < 2:
             return
         try:
             ctx = multiprocessing.get_context("spawn")
-            parent, child = ctx.Pipe(duplex=False)
-            proc = ctx.Process(target=_work, args=(child, fn, args, kwargs), daemon=True,
-                               name=f"fjm-verify {getattr(fn, '__name__', 'stage')}")
+            parent, child = ctx.Pipe(duplex=duplex)
+            proc = ctx.Process(target=target, args=(child, *args), daemon=True,
+                               name=f"fjm-verify {getattr(self._fn, '__name__', 'stage')}")
             proc.start()
             child.close()
         except Exception:   # noqa: BLE001 - no worker: compute in-process later
@@ -122,26 +125,13 @@ class Pending(Generic[T]):
         self: Pending[T] = cls.__new__(cls)
         self._fn, self._args, self._kwargs = fn, (), {}
         self._conn, self._proc, self.in_worker = None, None, False
-        self._started = time.perf_counter()
-        self._submitted = False
-        if jobs() < 2:
-            return self
-        try:
-            ctx = multiprocessing.get_context("spawn")
-            parent, child = ctx.Pipe(duplex=True)
-            proc = ctx.Process(target=_work_later, args=(child, fn, imports), daemon=True,
-                               name=f"fjm-verify {getattr(fn, '__name__', 'stage')}")
-            proc.start()
-            child.close()
-        except Exception:   # noqa: BLE001 - no worker: compute in-process later
-            return self
-        self._conn, self._proc, self.in_worker = parent, proc, True
+        self._start(_work_later, (fn, imports), duplex=True)
         return self
 
     def submit(self, *args: Any, **kwargs: Any) -> None:
         """The arguments of a :meth:`later` worker's function (sent to the worker; kept for
         the in-process fallback)."""
-        self._args, self._kwargs, self._submitted = args, kwargs, True
+        self._args, self._kwargs = args, kwargs
         if self._conn is not None:
             try:
                 self._conn.send(("run", args, kwargs))

@@ -28,7 +28,6 @@ the model uses its numpy kernels; nothing else changes.
 from __future__ import annotations
 
 import os
-import time
 from typing import Any
 
 import numpy as np
@@ -325,25 +324,3 @@ def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
                 for k in range(i + 1, n):
                     w -= d[k, i] * out_acc[r, k]
                 out_acc[r, i] = w / d[i, i]
-
-
-_WARM: dict[str, float] = {}
-
-
-def warm_up() -> float:
-    """Compile (or load from numba's cache) the kernel once; returns the seconds it took
-    (0 when already done in this process, or when the kernel is not compiled)."""
-    if not AVAILABLE or "evaluate" in _WARM:
-        return 0.0
-    t0 = time.perf_counter()
-    kind = np.zeros(1, dtype=np.int64)
-    const = np.zeros((1, N_CONST))
-    const[0, 0] = 1.0
-    par = np.zeros((1, N_SLOTS + 3))
-    par[0, 5] = 1.0
-    par[0, 15] = 1.0
-    one = np.zeros((1, 1))
-    evaluate(WANT_D | WANT_BIAS | WANT_ACC, kind, const, par, one, one, one,
-             np.empty((1, 1, 1)), np.empty((1, 1)), np.empty((1, 1)))
-    _WARM["evaluate"] = time.perf_counter() - t0
-    return _WARM["evaluate"]
