@@ -26,7 +26,7 @@ from .. import control_kernel as ck
 from ..control import STEP1, STEP2, RhoFunction, RobustController, link_acceleration
 from ..errors import ExpressionError
 from ..expr import parse, program
-from .signals import SignalBank
+from .signals import SignalBank, rows_of
 
 if TYPE_CHECKING:
     from ..model import RobotModel
@@ -177,14 +177,14 @@ class ClosedLoop:
             if plan is None:
                 rest[r] = True
                 continue
-            sub = params if r.size == b else _rows(params, r, b)
+            sub = params if r.size == b else rows_of(params, r, b)
             xs = x if r.size == b else np.ascontiguousarray(x[r])
             out = plan.run(self.model, xs, sub, self._diagonal(sub, "rotor_inertia", r.size))
             ddq[r], ddth[r], u[r] = out
         if rest.any():
             r = np.flatnonzero(rest)
             sub_idx = None if idx is None else idx[r]
-            d1, d2, d3 = self._evaluate_numpy(np.ascontiguousarray(x[r]), _rows(params, r, b),
+            d1, d2, d3 = self._evaluate_numpy(np.ascontiguousarray(x[r]), rows_of(params, r, b),
                                               sub_idx)
             ddq[r], ddth[r], u[r] = d1, d2, d3
         return ddq, ddth, u
@@ -278,15 +278,6 @@ class ClosedLoop:
             return self.signals.params(t, idx)
         runs = np.diff(np.append(first, b))
         return {k: np.repeat(v, runs) for k, v in self.signals.params(t[first], idx[first]).items()}
-
-
-def _rows(params: Mapping[str, Any], r: IntArray, b: int) -> dict[str, Any]:
-    """The parameter mapping restricted to rows ``r`` of a batch of ``b``."""
-    out: dict[str, Any] = {}
-    for k, v in params.items():
-        a = np.asarray(v)
-        out[k] = a[r] if a.ndim == 1 and a.shape[0] == b else v
-    return out
 
 
 def _rho_program(rho: RhoFunction, n: int, subsystem: int) -> tuple[Array, Array] | None:

@@ -31,6 +31,7 @@ from ..bounding_functions import w1_norm, w2_norm
 from ..control import RobustController, link_jerk
 from ..errors import ModelError
 from .core import POST_CHUNK, InitialBox, Trajectories
+from .signals import rows_of
 
 if TYPE_CHECKING:
     from ..model import RobotModel
@@ -164,27 +165,21 @@ def _undefined_as_nan(fn: Callable[[NDArray[np.intp]], Array], size: int) -> Arr
     return go(np.arange(size))
 
 
-def _take(values: Mapping[str, Any], sel: NDArray[np.intp], size: int) -> dict[str, Any]:
-    """A parameter (or rate) mapping restricted to rows ``sel`` of ``size``."""
-    return {k: v[sel] if isinstance(v, np.ndarray) and v.ndim == 1 and v.shape[0] == size
-            else v for k, v in values.items()}
-
-
 def _w1_rows(ctrl: RobustController, z1: Array, params: Mapping[str, Any], size: int,
              k: NDArray[np.intp]) -> Array:
-    return w1_norm(ctrl, z1[k], _take(params, k, size))
+    return w1_norm(ctrl, z1[k], rows_of(params, k, size))
 
 
 def _w2_rows(ctrl: RobustController, z: Array, params: Mapping[str, Any],
              rates: Mapping[str, Any], size: int, k: NDArray[np.intp]) -> Array:
-    return w2_norm(ctrl, z[k], _take(params, k, size), _take(rates, k, size))
+    return w2_norm(ctrl, z[k], rows_of(params, k, size), rows_of(rates, k, size))
 
 
 def _vdot_of(ctrl: RobustController, mdl: Any, x: Array, z: Array, u: Array, ddq: Array,
              params: Mapping[str, Any], rates: Mapping[str, Any], size: int,
              k: NDArray[np.intp]) -> Array:
-    return _vdot_rows(ctrl, mdl, x[k], z[k], u[k], ddq[k], _take(params, k, size),
-                      _take(rates, k, size))
+    return _vdot_rows(ctrl, mdl, x[k], z[k], u[k], ddq[k], rows_of(params, k, size),
+                      rows_of(rates, k, size))
 
 
 def _finding(traj: Trajectories, box: InitialBox | None, row: int, value: float, bound: float,

@@ -294,6 +294,28 @@ def _parsed(text: str) -> expr.Expression:
     return e
 
 
+def rows_of(values: Mapping[str, Any], sel: NDArray[np.intp], size: int) -> dict[str, Any]:
+    """A ``params`` (or rates) mapping of a batch of ``size`` rows restricted to rows ``sel``;
+    floats (the same for every row) stay as they are.
+
+    Parameters
+    ----------
+    values
+        Name -> float or array of shape (size,).
+    sel
+        The rows to keep.
+    size
+        The batch size of ``values``.
+
+    Returns
+    -------
+    dict
+        Name -> float or array of shape (len(sel),).
+    """
+    return {k: v[sel] if isinstance(v, np.ndarray) and v.ndim == 1 and v.shape[0] == size
+            else v for k, v in values.items()}
+
+
 def concat(banks: Sequence[SignalBank]) -> SignalBank:
     """Scenarios of several banks (same box) in one bank; ramp/sinusoid axes padded."""
     if not banks:

@@ -115,9 +115,8 @@ def run(spec: RobotSpec, model: RobotModel, ctrl: RobustController, guarantee: G
         say(f"comparison with feedback linearisation skipped: {unresolved} search scenario(s) "
             "could not be resolved within the step budget")
     else:
-        if not pending.in_worker:
-            pending = Pending(_comparisons, spec, model, ctrl, profile, budget.max_steps, say)
-        done = pending.result()
+        done = pending.result() if pending.in_worker else _comparisons(
+            spec, model, ctrl, profile, budget.max_steps, say)    # in-process: with progress
         for line in done.skipped:
             say(line)
         comparison, variants = done.comparison, done.variants
