@@ -20,7 +20,8 @@ import pytest
 
 from fjm_verify.report import ReportContext
 from fjm_verify.report import figures as figs
-from fjm_verify.report.html import build_view, evidence, num, render_html, write_html
+from fjm_verify.report.html import render_html, write_html
+from fjm_verify.report.view import build_view, evidence, num
 from fjm_verify.results import Certificate
 
 GOLD = Path(__file__).parent / "gold"
