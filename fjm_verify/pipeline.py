@@ -127,38 +127,12 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         if not repair.in_worker:
             fixes.append(_nominal_fix(repair, parts))
 
-    design = specified_design(spec, constants, p.constants_samples, p.seed)
-    ctrl, bound1, bound2 = _bounding(spec, model, design, constants, p, say)
-    parts["bounding"] = {"structure": spec.doc.controller.structure,
-                         "rho1": bound1.as_dict(), "rho2": bound2.as_dict()}
-
-    r0 = initial_radius(spec, ctrl, seed=p.seed, samples=p.r0_samples)
-    say("lyapunov: condition (54) and the ultimate bound for the controller as specified")
-    result = design.analyse(r0.radius)
-    cond = result.condition
-    verified = result.solver.verified
-    definite = design.definite and result.gamma1 > 0
-    # a margin inside its round-off bound neither certifies nor fails: exit 3 unless another
-    # check already fails (then the verdict does not depend on it)
-    undecided54 = cond.status == "undecided" and verified and definite
-    c54 = chk.condition54_check(cond.holds, cond.gamma3, cond.explanation, verified, definite,
-                                result.gamma1, result.gamma2, design.rho_k.estimate,
-                                constants.beta.samples)
-    d_all, rule = (math.inf, "no bound: condition (54) does not hold")
-    if c54.holds:
-        d_all, rule = result.uniform_bound(result.initial_level(r0.z0))
-        rule += " (max over the initial states and parameters sampled)"
-    z_op = float(spec.doc.controller.region.operating.z_radius)
-    checks += [c54,
-               chk.bounding_check("bounding-rho1", "(17), (19)", bound1),
-               chk.bounding_check("bounding-rho2", "(32), (34)", bound2),
-               chk.operating_region_check(d_all, rule, z_op, c54.holds, r0.points,
-                                          p.r0_samples, c54.evidence, c54.eps),
-               chk.information_model_check(spec)]
-    parts["lyapunov"] = {**result.to_dict(), "rho_k_forms": design.rho_k,
-                         "initial_state_of_r0": r0.initial_state,
-                         "parameters_of_r0": r0.parameters,
-                         "uniform_bound": {"value": d_all, "rule": rule, "r0": r0.radius}}
+    an = analyse_controller(spec, model, constants, p, say)
+    design, result, ctrl, cond, c54 = an.design, an.result, an.ctrl, an.cond, an.c54
+    bound1, bound2, r0 = an.bound1, an.bound2, an.r0
+    undecided54 = an.undecided54
+    checks += an.checks
+    parts["bounding"], parts["lyapunov"] = an.bounding_part, an.lyapunov_part
 
     synth = _synthesis(design, r0.radius, p, parts, say)
     if not c54.holds:
@@ -177,6 +151,8 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         parts["simulation"] = found.section
         parts["figures"].update(found.figures)
         checks.append(found.check)
+        if found.torque is not None:
+            checks.append(found.torque)
 
     if repair is not None and repair.in_worker:
         say("repair: collecting the suggested nominal values from the second process")
@@ -189,6 +165,86 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         raise lyap.Condition54Undecided(cond)  # the verdict would rest on round-off: exit 3
     return _certificate(spec, options, p, constants, checks, parts, fixes,
                         bounding_samples=max(bound1.samples, bound2.samples))
+
+
+@dataclass(frozen=True)
+class ControllerAnalysis:
+    """The analytic stages of one controller on a fixed robot and constants: its Lyapunov
+    equations, rho1 and rho2, the initial radius r0, condition (54), the ultimate and the
+    uniform bound, and their checks (what :func:`verify` and ``fjm-verify design`` share)."""
+
+    design: SpecifiedDesign
+    ctrl: RobustController
+    bound1: BoundCheck
+    bound2: BoundCheck
+    r0: Any
+    """The initial radius (:func:`fjm_verify.region.initial_radius`)."""
+    result: lyap.LyapunovResult
+    cond: lyap.Condition54
+    c54: Check
+    uniform_bound: float
+    """sup ||z(t)|| over the initial set (inf without (54))."""
+    undecided54: bool
+    checks: list[Check]
+    """condition-54, bounding-rho1, bounding-rho2, operating-region, information-model."""
+    bounding_part: dict[str, Any]
+    lyapunov_part: dict[str, Any]
+
+
+def analyse_controller(spec: RobotSpec, model: RobotModel, constants: Constants,
+                       p: RunProfile, say: Progress) -> ControllerAnalysis:
+    """The analytic stages of the spec's controller (see :class:`ControllerAnalysis`).
+
+    Parameters
+    ----------
+    spec, model, constants
+        The spec, its model and its assumption constants (these do not depend on the
+        controller section).
+    p
+        The run's budgets (sample counts, seed).
+    say
+        Progress messages.
+
+    Returns
+    -------
+    ControllerAnalysis
+        Every result and check of the stages.
+    """
+    design = specified_design(spec, constants, p.constants_samples, p.seed)
+    ctrl, bound1, bound2 = _bounding(spec, model, design, constants, p, say)
+    bounding_part = {"structure": spec.doc.controller.structure,
+                     "rho1": bound1.as_dict(), "rho2": bound2.as_dict()}
+
+    r0 = initial_radius(spec, ctrl, seed=p.seed, samples=p.r0_samples)
+    say("lyapunov: condition (54) and the ultimate bound for the controller as specified")
+    result = design.analyse(r0.radius)
+    cond = result.condition
+    verified = result.solver.verified
+    definite = design.definite and result.gamma1 > 0
+    # a margin inside its round-off bound neither certifies nor fails: exit 3 unless another
+    # check already fails (then the verdict does not depend on it)
+    undecided54 = cond.status == "undecided" and verified and definite
+    c54 = chk.condition54_check(cond.holds, cond.gamma3, cond.explanation, verified, definite,
+                                result.gamma1, result.gamma2, design.rho_k.estimate,
+                                constants.beta.samples)
+    d_all, rule = (math.inf, "no bound: condition (54) does not hold")
+    if c54.holds:
+        d_all, rule = result.uniform_bound(result.initial_level(r0.z0))
+        rule += " (max over the initial states and parameters sampled)"
+    z_op = float(spec.doc.controller.region.operating.z_radius)
+    checks = [c54,
+               chk.bounding_check("bounding-rho1", "(17), (19)", bound1),
+               chk.bounding_check("bounding-rho2", "(32), (34)", bound2),
+               chk.operating_region_check(d_all, rule, z_op, c54.holds, r0.points,
+                                          p.r0_samples, c54.evidence, c54.eps),
+               chk.information_model_check(spec)]
+    lyapunov_part = {**result.to_dict(), "rho_k_forms": design.rho_k,
+                     "initial_state_of_r0": r0.initial_state,
+                     "parameters_of_r0": r0.parameters,
+                     "uniform_bound": {"value": d_all, "rule": rule, "r0": r0.radius}}
+
+    return ControllerAnalysis(design, ctrl, bound1, bound2, r0, result, cond, c54, d_all,
+                              undecided54, checks, bounding_part, lyapunov_part)
 
 
 def _nominal_fix(repair: Pending[NominalRepair], parts: dict[str, Any]) -> str:

@@ -248,6 +248,16 @@ class SearchSettings(Model):
     time_limit: Real | None
 
 
+class PeakTorque(Model):
+    """The largest motor torque seen in the search, per joint."""
+
+    per_joint: list[Real | None]
+    """max |u_i| over the completed scenarios at the output times (null: none completed)."""
+    scenario: list[Count | None]
+    """The scenario (simulation order) where each joint's peak was seen."""
+    rule: str
+
+
 class Simulation(Model):
     """The worst-case search, the monitors and the section V comparison."""
 
@@ -274,5 +284,6 @@ class Simulation(Model):
     seed: Count
     budget: SearchSettings
     baseline_variants: list[VariantComparison] = []
+    peak_torque: PeakTorque | None = None
     wall_s: Real | None = Field(default=None, exclude=True)
     """Wall time of the search [s] (a measurement: not in the JSON)."""

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
@@ -152,6 +153,9 @@ class Measure:
     no finite d̄_z)."""
     score: Array
     """The optimiser's objective (ratio, or after without d̄_z; DIVERGED_SCORE on failure)."""
+    torque: Array
+    """max_t |u_i(t)| per scenario and joint (S, n) at the output times (NaN for a scenario
+    that did not complete: its torque is not a property of the closed loop)."""
 
 
 def measure(traj: Trajectories, guarantee: Guarantee) -> Measure:
@@ -203,7 +207,13 @@ def measure(traj: Trajectories, guarantee: Guarantee) -> Measure:
         t_entry = np.full(after.shape, math.nan)
         score = after
     score = np.where(failed, DIVERGED_SCORE, np.where(np.isfinite(score), score, 0.0))
-    return Measure(t_ref, rule, after, ratio, peak, t_entry, score)
+    done = np.array([s == "ok" for s in traj.status], dtype=bool)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)     # all-NaN rows: NaN, as wanted
+        torque = np.nanmax(np.abs(traj.u), axis=1) if traj.u.shape[1] else \
+            np.full(traj.u.shape[::2], math.nan)
+    torque = np.where(done[:, None], torque, math.nan)
+    return Measure(t_ref, rule, after, ratio, peak, t_entry, score, torque)
 
 
 @dataclass(frozen=True)
@@ -300,6 +310,11 @@ class SearchResult:
     """Output times of the search trajectories."""
     cases: tuple[Mapping[str, Any], ...] = field(repr=False, default=())
     """The worst few trajectories: label, scenario, method, z_norm (T,), V (T,)."""
+    peak_torque: Array = field(repr=False, default_factory=lambda: np.zeros(0))
+    """Per joint the largest |u_i| over the completed scenarios at the output times (NaN
+    when none completed): a sampled lower estimate of the peak torque."""
+    peak_torque_scenario: tuple[int | None, ...] = ()
+    """Per joint the scenario where :attr:`peak_torque` was seen."""
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -321,6 +336,11 @@ class SearchResult:
             "monitors": self.monitors,
             "uub": {"holds": self.uub_holds, "reason": self.uub_reason},
             "seed": self.seed, "budget": self.budget, "wall_s": self.wall,
+            "peak_torque": {
+                "per_joint": [_num(float(v)) for v in self.peak_torque],
+                "scenario": list(self.peak_torque_scenario),
+                "rule": "max |u_i(t)| over the output times of every scenario that completed "
+                        "the horizon: a sampled lower estimate of the peak torque"},
         }
 
 
@@ -560,6 +580,12 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
              "fewest_per_scenario": int(accepted.min()) if accepted.size else 0,
              "most_per_scenario": int(accepted.max()) if accepted.size else 0}
     holds, reason = _uub(guarantee, counts, total, ratio, t_entry, t_ref, mon, worst, horizon)
+    torque = acc.cat("torque")
+    seen = np.isfinite(torque)
+    peak_u = np.where(seen.any(axis=0), np.max(np.where(seen, torque, -np.inf), axis=0,
+                                               initial=-np.inf), math.nan)
+    peak_at = tuple(int(np.argmax(np.where(seen[:, j], torque[:, j], -np.inf)))
+                    if seen[:, j].any() else None for j in range(torque.shape[1]))
     order = [int(i) for i in np.argsort(-scores, kind="stable")[:CASES]]
     if i_p not in order:
         order.append(i_p)
@@ -578,14 +604,16 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
         uub_holds=holds, uub_reason=reason, seed=sd, budget=bud,
         wall=time.perf_counter() - start, scores=scores,
         scenario_methods=tuple(m for sc, _, _ in acc.batches for m in sc.method),
-        series_t=acc.batches[0][1].t.copy(), cases=tuple(cases),
+        series_t=acc.batches[0][1].t.copy(), cases=tuple(cases), peak_torque=peak_u,
+        peak_torque_scenario=peak_at,
     )
 
 
 def _concat_measures(a: Measure, b: Measure) -> Measure:
     """Two batches' measures as one (same t_ref)."""
     return Measure(a.t_ref, a.rule, *(np.concatenate([getattr(a, k), getattr(b, k)])
-                                      for k in ("after", "ratio", "peak", "t_entry", "score")))
+                                      for k in ("after", "ratio", "peak", "t_entry", "score",
+                                                "torque")))
 
 
 def _confirm(spec: RobotSpec, ctrl: RobustController, model: RobotModel, sc: Scenarios,

@@ -52,7 +52,7 @@ def simulation_section(result: SearchResult, comparison: Comparison | None = Non
     }
     for k in ("guarantee", "t_ref", "t_ref_rule", "observed_ultimate_bound",
               "conservatism_ratio", "t_entry_max", "T_z", "d_z", "statuses", "uub", "seed",
-              "budget", "wall_s"):
+              "budget", "wall_s", "peak_torque"):
         out[k] = d[k]
     return out
 
@@ -75,6 +75,53 @@ def uub_check(result: SearchResult) -> dict[str, Any]:
         "method": "simulated",
         "message": result.uub_reason,
     }
+
+
+def torque_check(result: SearchResult, u_max: np.ndarray) -> dict[str, Any]:
+    """The check 'torque-limit' as the fields of ``fjm_verify.results.Check``: the peak
+    |u_i| seen in the search against the spec's u_max per joint.
+
+    value: the largest peak/u_max over the joints (None when no scenario completed);
+    limit 1; relation '<='. The peak is sampled (scenarios, output times): the check can
+    refute a design, and holds only on the simulated evidence.
+
+    Parameters
+    ----------
+    result
+        The worst-case search (its peak torque per joint).
+    u_max
+        The limit per joint (inf where the spec states none).
+
+    Returns
+    -------
+    dict
+        The check's fields.
+    """
+    peak = np.asarray(result.peak_torque, dtype=float)
+    limited = np.isfinite(u_max)
+    ratios = np.where(limited, peak / np.where(limited, u_max, 1.0), 0.0)
+    title = "simulated peak motor torque within u_max"
+    base = {"id": "torque-limit", "title": title, "equation": "u_max", "limit": 1.0,
+            "relation": "<=", "method": "simulated"}
+    if peak.size == 0 or not np.isfinite(peak[limited]).all():
+        return {**base, "holds": False, "value": None,
+                "message": "no peak torque is known for every limited joint: scenarios did "
+                           "not complete the horizon (see simulation-uub)"}
+    j = int(np.argmax(ratios))
+    worst = float(ratios[j])
+    scen = result.peak_torque_scenario[j]
+    detail = ", ".join(f"joint {i + 1}: {peak[i]:.4g} / {u_max[i]:.4g}"
+                       for i in range(peak.size) if limited[i])
+    sampled = (f"over {result.scenarios} simulated scenarios at the output times (a sampled "
+               "lower estimate of the peak)")
+    if worst <= 1.0:
+        return {**base, "holds": True, "value": worst,
+                "message": f"peak |u| / u_max = {worst:.4g} <= 1 ({detail}) {sampled}"}
+    return {**base, "holds": False, "value": worst,
+            "message": f"joint {j + 1} needs |u| = {peak[j]:.4g} > u_max = {u_max[j]:.4g} "
+                       f"(scenario {scen}; {detail}) {sampled}: the motors cannot apply this "
+                       "controller; lower the gains or widen the boundary layers "
+                       "('fjm-verify design' searches within u_max)"}
 
 
 def figures(result: SearchResult, comparison: Comparison | None = None) -> dict[str, Any]:

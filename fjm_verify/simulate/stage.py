@@ -23,7 +23,7 @@ from .core import initial_box
 from .integrator import IntegratorOptions
 from .monitors import Guarantee
 from .search import UNRESOLVED_STATUSES, search
-from .section import figures, simulation_section, uub_check
+from .section import figures, simulation_section, torque_check, uub_check
 
 if TYPE_CHECKING:
     from ..control import RobustController
@@ -43,6 +43,8 @@ class SimulationStage:
     """The figures it draws (worst_z, V, violation, comparison)."""
     check: Check
     """The check 'simulation-uub'."""
+    torque: Check | None = None
+    """The check 'torque-limit' (None when the spec states no u_max)."""
 
 
 def guarantee_of(spec: RobotSpec, result: LyapunovResult, gains: Gains, c1: float, c2: float,
@@ -124,10 +126,15 @@ def run(spec: RobotSpec, model: RobotModel, ctrl: RobustController, guarantee: G
     if variants:
         section["baseline_variants"] = variants
     c = uub_check(found)
+    u_max = spec.u_max
+    t = None if u_max is None else torque_check(found, u_max)
     return SimulationStage(
         section=section, figures=figures(found, comparison),
         check=check(c["id"], c["title"], c["equation"], c["holds"], c["value"], c["limit"],
-                    c["relation"], c["method"], c["message"], "simulated"))
+                    c["relation"], c["method"], c["message"], "simulated"),
+        torque=None if t is None else check(
+            t["id"], t["title"], t["equation"], t["holds"], t["value"], t["limit"],
+            t["relation"], t["method"], t["message"], "simulated"))
 
 
 @dataclass(frozen=True)

@@ -352,6 +352,12 @@ class Joint(_Model):
         default=None,
         description="Joint range [min, max] of q_i [rad or m]; required for prismatic joints.",
     )
+    u_max: float | None = Field(
+        default=None, gt=0,
+        description="Motor torque (force) limit |u_i| <= u_max, reflected to the link side "
+        "[N m or N]: the check 'torque-limit' compares the simulated peak with it, and "
+        "'fjm-verify design' keeps every design within it; default: no limit stated.",
+    )
 
     @field_validator("dh")
     @classmethod

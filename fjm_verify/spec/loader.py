@@ -94,6 +94,15 @@ class RobotSpec:
         return len(self.doc.robot.links)
 
     @property
+    def u_max(self) -> np.ndarray | None:
+        """Motor torque limits per joint (inf where a joint states none); None when no
+        joint states one."""
+        limits_ = [link.joint.u_max for link in self.doc.robot.links]
+        if all(v is None for v in limits_):
+            return None
+        return np.array([math.inf if v is None else float(v) for v in limits_])
+
+    @property
     def uncertain(self) -> tuple[ParameterInfo, ...]:
         """The parameters whose true value may differ from the nominal one (sigma)."""
         return tuple(p for p in self.parameters if p.param.is_uncertain)
@@ -257,8 +266,8 @@ def load_spec_text(text: str, path: str = "<string>") -> RobotSpec:
 
 
 #: Fields whose numbers must be positive: below limits.MIN_POSITIVE they are refused too.
-_POSITIVE_FIELDS = frozenset({"mass", "stiffness", "rotor_inertia", "L11", "L21", "L12", "L22",
-                              "eps1", "eps2", "z_radius", "horizon"})
+_POSITIVE_FIELDS = frozenset({"mass", "stiffness", "rotor_inertia", "u_max", "L11", "L21", "L12",
+                              "L22", "eps1", "eps2", "z_radius", "horizon"})
 
 
 def _magnitude_problems(data: Any, lines: LineMap, path: str) -> list[tuple[int, str]]:

@@ -50,6 +50,10 @@ class UrdfJointData(_Model):
     range: Annotated[list[float], Field(min_length=2, max_length=2)] | None = Field(
         default=None, description="Joint range [min, max] [rad or m]; default: the URDF's "
         "<limit lower upper>.")
+    u_max: float | None = Field(
+        default=None, gt=0, description="Motor torque (force) limit |u_i| <= u_max on the "
+        "link side [N m or N]; default: none (the URDF's <limit effort> is not taken: it is "
+        "often the link-side joint rating, not the motor's).")
 
     @field_validator("range")
     @classmethod
@@ -332,6 +336,8 @@ def _link(section: UrdfRobot, b: ChainLink, urdf: str) -> dict[str, Any]:
                              "rotor_inertia": pick("rotor_inertia")}
     if rng is not None:
         joint["range"] = list(rng)
+    if pick("u_max") is not None:
+        joint["u_max"] = pick("u_max")
     name = f"{b.child} (joint {b.joint})"
     if not b.parts:
         zero = {"xx": 0.0, "yy": 0.0, "zz": 0.0}
