@@ -82,6 +82,8 @@ def main() -> None:
     fjm-verify sweep SPEC --vary FIELD=VALUES ...
                                 one verification per variant of SPEC, on Dask (see
                                 'sweep --help')
+    fjm-verify design SPEC      search a controller the theorem certifies, with its
+                                trade-offs (see 'design --help')
     fjm-verify schema           print the JSON Schema of the spec format
                                 (--certificate: of certificate.json)
     """
@@ -445,8 +447,12 @@ def _write_text(path: Path, text: str) -> None:
 
 
 def _verify(spec: RobotSpec, out: Path, o: _Outputs, old: Certificate | None,
-            seed: int | None, quick: bool, simulate: bool, say: _Progress) -> int:
-    """Verify one spec and write its certificate set and the CI outputs asked for."""
+            seed: int | None, quick: bool, simulate: bool, say: _Progress,
+            amend: Any = None) -> int | None:
+    """Verify one spec and write its certificate set and the CI outputs asked for.
+
+    ``amend(cert)`` (``fjm-verify design``) returns the certificate to write, or None to
+    write nothing (the function then returns None)."""
     from . import background
     from .pipeline import RunOptions, verify
 
@@ -475,6 +481,10 @@ def _verify(spec: RobotSpec, out: Path, o: _Outputs, old: Certificate | None,
                                                    scenarios=o.scenarios), progress=say)
         finally:
             say.done()
+        if amend is not None:
+            cert = amend(cert)
+            if cert is None:
+                return None
         return _report(spec, cert, out, o, old, say, pdf_job)
     finally:
         if pdf_job is not None:
@@ -783,6 +793,76 @@ def sweep_cmd(spec_path: Path, vary: tuple[str, ...], samples: int | None, desig
                    f"{out / 'sweep.json'}, {out / 'sweep.html'}")
         need = 1.0 if require_all else require_fraction
         return 0 if todo and certified >= need * len(todo) - 1e-12 else 1
+
+    with _signals_as_interrupts():
+        sys.exit(_run_guarded(run, say, debug))
+
+
+DESIGN_EXIT_HELP = """
+\b
+Exit codes:
+  0  the chosen design is certified (DIR/design.yaml and its certificate set)
+  1  no design: proven impossible for the theorem, or none found within the budgets (the
+     reason names the binding condition and its number; DIR/design_search.json), or the
+     chosen design's full verification did not certify it
+  2  invalid spec or usage, before any work
+  3  could not complete (interrupted, internal error)
+"""
+
+
+@main.command("design", epilog=DESIGN_EXIT_HELP)
+@click.argument("spec_path", metavar="SPEC", type=_PathArg(dir_okay=False, path_type=Path))
+@click.option("--out", "out_dir", type=_PathArg(file_okay=False, path_type=Path), default=None,
+              help="Folder of the design [default: reports/<spec name>-design/]: design.yaml "
+                   "and its certificate set.")
+@click.option("--target-radius", "target_radius", type=click.FloatRange(min=0.0, min_open=True),
+              default=None, help="Choose the design with the smallest simulated peak torque "
+                                 "whose d_z is at most this [default: the smallest d_z].")
+@click.option("--structure", type=click.Choice(["computed-torque+robust", "robust-only"]),
+              default="computed-torque+robust", show_default=True,
+              help="The controller structure to design.")
+@click.option("--seed", type=click.IntRange(min=0, max=2**63 - 1), default=None,
+              help="Seed of every random draw [default: the spec's verification.seed].")
+@click.option("--quick", is_flag=True,
+              help="The chosen design's full verification at --quick's sample counts.")
+@click.option("--format", "formats", type=click.Choice(["json", "html", "pdf"]), multiple=True,
+              default=("json", "html", "pdf"), show_default=True,
+              help="Certificate formats of the chosen design (repeatable).")
+@click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
+@click.option("--debug", is_flag=True, help=_DEBUG_HELP)
+def design_cmd(spec_path: Path, out_dir: Path | None, target_radius: float | None,
+               structure: str, seed: int | None, quick: bool, formats: tuple[str, ...],
+               quiet: bool, debug: bool) -> None:
+    """Search a controller the theorem certifies for SPEC's robot, uncertainty and sets.
+
+    SPEC's controller section may be partial or absent (setpoint and
+    region.operating.z_radius are needed; its gains are used when all four are given).
+    The search (docs/design.md): the nominal model minimising rho_E1, Q2, the operating
+    radius and the boundary layers, each candidate through the analytic stages and a quick
+    worst-case search; the chosen design is written as DIR/design.yaml and verified by the
+    full pipeline, its certificate holding the whole search.
+    \f
+
+    Parameters
+    ----------
+    spec_path, out_dir, target_radius, structure, seed, quick, formats, quiet, debug
+        SPEC and the options of the same names (``--out`` None:
+        ``reports/<spec name>-design/``).
+    """
+    say = _progress(quiet)
+    if not debug:
+        warnings.filterwarnings("ignore", category=RuntimeWarning)
+
+    def run() -> int:
+        from .design import DesignOptions
+        from .design.command import run as run_design
+
+        out = out_dir or Path("reports") / f"{spec_path.stem}-design"
+        _probe_folder(out, "--out")
+        return run_design(spec_path, out, DesignOptions(structure=structure,
+                                                        target_radius=target_radius,
+                                                        seed=seed),
+                          quick, tuple(dict.fromkeys(("json", *formats))), say)
 
     with _signals_as_interrupts():
         sys.exit(_run_guarded(run, say, debug))

@@ -297,14 +297,14 @@ def _synthesis(design: SpecifiedDesign, r0: float, p: RunProfile, parts: dict[st
     say("synthesis: SDP (cvxpy + Clarabel) for P1, P2, tau1 under the spec's gain budget")
     budget = lyap.GainBudget.from_design(design.lyap1.P, design.lyap2.P)
     try:
-        with _quiet_numpy():
+        with quiet_numpy():
             synth = lyap.synthesise(design.gains, design.coupling, design.layers, budget, r0=r0)
         parts["synthesis"] = synth.to_dict()
     except FjmError as exc:
         parts["synthesis"] = {"status": "failed", "message": str(exc)}
     say("gain search: diagonal L11, L21, L12, L22 under the spec's pole budget")
     try:
-        with _quiet_numpy():
+        with quiet_numpy():
             gs = lyap.search_gains(design.gains, design.coupling, design.layers, budget,
                                    seed=p.seed, max_evals=p.gain_search_evaluations,
                                    time_limit=math.inf, r0=r0)
@@ -388,7 +388,7 @@ def _degenerate(spec: RobotSpec, options: RunOptions, p: RunProfile, constants: 
 
 
 @contextlib.contextmanager
-def _quiet_numpy() -> Iterator[None]:
+def quiet_numpy() -> Iterator[None]:
     """Silence numpy RuntimeWarnings that cvxpy raises while evaluating candidate points of
     badly scaled problems (every answer is re-checked; the warnings only flood the terminal)."""
     with warnings.catch_warnings():

@@ -36,6 +36,7 @@ if TYPE_CHECKING:
         Certificate,
         ComparisonFigure,
         Design,
+        DesignSearch,
         Figures,
         LambdaMinD,
         ReachingCurve,
@@ -531,6 +532,16 @@ def _specs() -> list[_Spec]:
               "local optimisation: an estimate, not a proof.",
               "not computed: no data in the certificate (the constants stage did not record "
               "the sampled eigenvalues)", _lambda_min_d),
+        _Spec("design-pareto", "design_search",
+              "Design search: the guaranteed ball against torque and boundary layer",
+              "Left: every candidate the quick worst-case search simulated, its ultimate "
+              "bound d̄<sub>z</sub> against the largest torque it needed (a sampled lower "
+              "estimate); the line joins the Pareto front, the star is the chosen design, "
+              "dashed lines are u<sub>max</sub> and the target radius. Right: d̄<sub>z</sub> "
+              "of every candidate against its ε̄ (56): the bound grows as the square root "
+              "of ε̄, and thin layers ask for large torques.",
+              "not computed: the design search simulated no candidate", _design_pareto,
+              from_figures=False),
         _Spec("reaching-time", "lyapunov.curve / synthesis.curve",
               "Guaranteed time to reach the ball ‖z‖ ≤ d",
               "From the Lyapunov constants alone (no simulation): the time after which "
@@ -541,6 +552,74 @@ def _specs() -> list[_Spec]:
               "not computed: no design has a finite ultimate bound, so there is no reaching "
               "time", lambda cert, key: _reaching_time(cert, key), from_figures=False),
     ]
+
+
+def _design_pareto(data: DesignSearch, key: str) -> Any:
+    """The design search: d̄_z against the simulated peak torque (left), against eps_bar
+    (right); the Pareto front joined, the chosen design starred, u_max and the target
+    radius dashed."""
+    sims = [c for c in data.candidates if c.simulated and c.peak_torque
+            and all(v is not None for v in c.peak_torque) and c.d_z is not None]
+    rated = [c for c in data.candidates if c.d_z is not None and c.eps_bar is not None]
+    if not rated:
+        raise FigureDataError("design_search.candidates: no candidate with a finite d_z")
+    fig, axes = _new_figure(3.0, cols=2)
+    left, right = axes[0][0], axes[0][1]
+
+    def peak(c: Any) -> float:
+        return max(float(v) for v in c.peak_torque)
+
+    for held in (True, False):
+        pts = [c for c in sims if bool(c.uub) is held]
+        if pts:
+            left.scatter([peak(c) for c in pts], [c.d_z for c in pts], s=22,
+                         color=_case_colour(0) if held else "#b00020",
+                         marker="o" if held else "x",
+                         label="quick search held" if held else "quick search failed")
+    front = sorted((c for c in sims if c.pareto), key=peak)
+    if len(front) > 1:
+        left.plot([peak(c) for c in front], [c.d_z for c in front], color=_case_colour(0),
+                  linewidth=1.0, label="Pareto front")
+    chosen = [c for c in data.candidates if c.chosen]
+    for c in chosen:
+        if c in sims:
+            left.scatter([peak(c)], [c.d_z], s=120, marker="*", color="#e6a100", zorder=5,
+                         label="chosen")
+    limits = [v for v in (data.u_max or []) if v is not None]
+    if limits:
+        left.axvline(min(limits), color="#b00020", linestyle="--", linewidth=1.2,
+                     label=f"smallest u_max {min(limits):.4g}")
+    if data.target_radius is not None:
+        left.axhline(data.target_radius, color="#555555", linestyle=":", linewidth=1.2,
+                     label=f"target radius {data.target_radius:.4g}")
+    if sims:
+        left.set_xscale("log")
+    left.set_xlabel("simulated peak torque max$_i$ |u$_i$| [N m]")
+    left.set_ylabel("$\\bar d_z$")
+    for ok in (True, False):
+        pts = [c for c in rated if c.analytic is ok]
+        if pts:
+            right.scatter([c.eps_bar for c in pts], [c.d_z for c in pts], s=16,
+                          color=_case_colour(0) if ok else "#999999",
+                          marker="o" if ok else ".",
+                          label="analytic checks hold" if ok else "an analytic check fails")
+    for c in chosen:
+        if c.eps_bar is not None and c.d_z is not None:
+            right.scatter([c.eps_bar], [c.d_z], s=120, marker="*", color="#e6a100", zorder=5)
+    right.set_xscale("log")
+    right.set_yscale("log")
+    right.set_xlabel("$\\bar\\varepsilon$ of (56)")
+    right.set_ylabel("$\\bar d_z$")
+    handles, labels = [], []
+    for ax in (left, right):
+        h, lab = ax.get_legend_handles_labels()
+        for hh, ll in zip(h, lab, strict=True):
+            if ll not in labels:
+                handles.append(hh)
+                labels.append(ll)
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", frameon=False, ncols=3)
+    return fig
 
 
 def _trivial_curve(cert: Certificate) -> str | None:
@@ -599,6 +678,10 @@ def render_figures(cert: Certificate, png: bool = False, svg: bool = True
                     out.append(RenderedFigure(s.key, s.title, "", None,
                                               s.absent, s.source))
                     continue
+            elif s.source == "design_search":
+                if cert.design_search is None:   # not a design's certificate: no figure
+                    continue
+                arg = cert.design_search
             else:
                 trivial = _trivial_curve(cert)
                 if _curve_data(cert) is None or trivial is not None:

@@ -21,6 +21,7 @@ if TYPE_CHECKING:
         Constant,
         Coverage,
         Design,
+        DesignSearch,
         GainSearch,
         NotRun,
         RhoK,
@@ -654,6 +655,40 @@ def _simulation(sim: Simulation | None) -> dict[str, Any] | None:
     return {"rows": rows, "tree": tree(sim.model_dump(mode="json"))}
 
 
+def _design_search(ds: DesignSearch | None) -> dict[str, Any] | None:
+    """The section 'Design search' of a certificate ``fjm-verify design`` wrote."""
+    if ds is None:
+        return None
+    rows = [Row("started from", ds.source, math=False),
+            Row("structure", ds.structure, math=False),
+            Row("gains", ", ".join(f"{k} = {_vector(v)}" for k, v in ds.gains.items()),
+                ds.gains_source),
+            Row("nominal model", _assignments(ds.nominal, 6) if ds.nominal else "as specified",
+                ds.nominal_rule),
+            Row("rho_E1", f"{num(ds.rho_E1_before, 4)} -> {num(ds.rho_E1_after, 4)}",
+                f"no nominal model can give less than {num(ds.assumption2_lower_bound, 4)} "
+                "(stiffness ranges, docs/design.md)"),
+            Row("Q1, Q2", ds.q2_rule),
+            Row("operating radius", f"at most {num(ds.operating_limit)}"),
+            Row("target radius", num(ds.target_radius) if ds.target_radius is not None
+                else "none (the smallest d_z)"),
+            Row("u_max", _vector(ds.u_max) if ds.u_max is not None else "none stated"),
+            Row("choice", ds.choice, math=False)]
+    rows += [Row("not certified by the full run", text, math=False) for text in ds.full_runs]
+    if ds.impossible:
+        rows.append(Row("proven impossible" if ds.proven_impossible else "no design found",
+                        ds.impossible, math=False))
+    cands = [{"index": c.index + 1, "z": num(c.z_radius, 4), "eps1": num(c.eps1, 3),
+              "eps2": num(c.eps2, 3), "eps_bar": num(c.eps_bar, 3), "d_z": num(c.d_z, 4),
+              "bound": num(c.uniform_bound, 4), "r0": num(c.r0, 4),
+              "analytic": "yes" if c.analytic else (c.fails or "no"),
+              "peak": _vector(c.peak_torque) if c.peak_torque is not None else "-",
+              "uub": "-" if c.uub is None else ("yes" if c.uub else "no"),
+              "mark": "chosen" if c.chosen else ("Pareto" if c.pareto else ""),
+              "chosen": c.chosen} for c in ds.candidates]
+    return {"rows": rows, "candidates": cands}
+
+
 def _solver_rows(cert: Certificate) -> list[dict[str, str]]:
     from ..results import GainSearch, NotRun
 
@@ -761,6 +796,7 @@ def build_view(cert: Certificate, figures: Sequence[RenderedFigure] | None = Non
         "design_labels": next((list(d["values"]) for d in designs if not d["failed"]), []),
         "bounding": _bounding(cert),
         "simulation": _simulation(cert.simulation),
+        "design_search": _design_search(cert.design_search),
         "figures": drawn,
         "raster": raster,
         "repairs": list(cert.repairs),

@@ -68,6 +68,7 @@ from .constants import (  # noqa: F401
     RhoKForms,
     Witness,
 )
+from .design_search import DesignCandidate, DesignSearch  # noqa: F401
 from .designs import (  # noqa: F401
     Condition54,
     Coupling,

@@ -12,10 +12,11 @@ from pydantic import (
     model_validator,
 )
 
-from .base import EVIDENCE_LEVELS, Evidence, Model
+from .base import EVIDENCE_LEVELS, Evidence, Model, _absent
 from .bounding import Bounding
 from .checks import Check
 from .constants import Constants, RepairNominal
+from .design_search import DesignSearch
 from .designs import GainSearch, NotRun, SpecifiedDesign, SynthesisedDesign
 from .figures import Figures
 from .region import Coverage, Provenance, SpecRef
@@ -66,6 +67,8 @@ class Certificate(Model):
     repairs: list[str]
     """What would repair each failing check."""
     provenance: Provenance
+    design_search: DesignSearch | None = Field(default=None, exclude_if=_absent)
+    """How ``fjm-verify design`` found this controller (only in its certificates)."""
 
     model_config = ConfigDict(populate_by_name=True)
 

@@ -298,6 +298,43 @@ def _magnitude_problems(data: Any, lines: LineMap, path: str) -> list[tuple[int,
     return out
 
 
+def translate_urdf(data: dict[str, Any], lines: LineMap, path: str
+                   ) -> tuple[dict[str, Any], UrdfSource | None]:
+    """``data`` with a URDF ``robot`` section replaced by the list of links it translates
+    to (as loading does); other data unchanged.
+
+    Parameters
+    ----------
+    data
+        The spec's data.
+    lines
+        Line of every location of the spec.
+    path
+        The spec file (``robot.urdf`` is relative to its folder).
+
+    Returns
+    -------
+    tuple
+        (the data, the URDF's source or None).
+
+    Raises
+    ------
+    SpecError
+        The problems of the URDF section (or of the constants it may use).
+    """
+    robot = data.get("robot")
+    if not isinstance(robot, Mapping) or "urdf" not in robot:
+        return data, None
+    problems: list[tuple[int, str]] = []
+    consts, bad = _eval_constants(data.get("constants"), lines, path, problems)
+    out, urdf, found = resolve(data, lines, path, {"constants": consts, "bad_constants": bad,
+                                                   "horizon": _horizon(data)})
+    if problems or found:
+        raise SpecError(path, [text for _, text in sorted(problems + found,
+                                                          key=lambda p: p[0])])
+    return dict(out), urdf
+
+
 def _validate(data: Any, lines: LineMap, path: str, sha: str) -> RobotSpec:
     if not isinstance(data, Mapping):
         raise SpecError(path, [f"{path}:1: the spec must be a mapping of fields, got "

@@ -1,0 +1,8 @@
+"""``fjm-verify design``: synthesise a controller the tool certifies, with its trade-offs
+(docs/design.md)."""
+
+from __future__ import annotations
+
+from .run import DesignOptions, DesignOutcome, design, stiffness_lower_bound
+
+__all__ = ["DesignOptions", "DesignOutcome", "design", "stiffness_lower_bound"]

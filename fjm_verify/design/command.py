@@ -1,0 +1,105 @@
+"""What ``fjm-verify design`` does after its options are read: the search, design.yaml, and
+the full verification of the chosen design (its certificate set beside design.yaml)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import click
+
+from .run import DesignOptions, design
+
+#: Designs the full verification tries, best first, before giving up.
+FULL_RUNS = 3
+
+
+def design_text(header: list[str], data: dict[str, Any]) -> str:
+    """design.yaml: the header comments, then the spec data.
+
+    Parameters
+    ----------
+    header
+        The comment lines.
+    data
+        The chosen design's spec data.
+
+    Returns
+    -------
+    str
+        The YAML text.
+    """
+    import yaml
+
+    head = "".join(f"# {line}\n" for line in header)
+    return head + yaml.safe_dump(data, sort_keys=False, allow_unicode=True, width=100)
+
+
+def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
+        formats: tuple[str, ...], say: Any) -> int:
+    """Search, write design.yaml and the certificate set of the chosen design.
+
+    Parameters
+    ----------
+    spec_path
+        The spec to design for.
+    out
+        The output folder.
+    options
+        The search's options.
+    quick
+        The full verification at ``--quick`` sample counts.
+    formats
+        Certificate formats.
+    say
+        The command line's progress printer.
+
+    Returns
+    -------
+    int
+        0 when the chosen design is certified, 1 otherwise (no design, or not certified).
+    """
+    from .. import cli
+    from ..report.bundle import write_atomically
+    from ..results import DesignSearch
+    from ..spec import load_spec_text
+
+    outcome = design(str(spec_path), options, say)
+    part = outcome.part
+    if not outcome.choices:
+        say.done()
+        search = DesignSearch.model_validate(part)
+        write_atomically(out / "design_search.json",
+                         (search.model_dump_json(indent=2) + "\n").encode("utf-8"))
+        click.echo(f"fjm-verify design {spec_path}: NO DESIGN")
+        click.echo(f"  {part['impossible']}")
+        kind = ("a proof for the theorem" if part["proven_impossible"]
+                else "within the search budgets of docs/design.md")
+        click.echo(f"  ({kind}; the search: {out / 'design_search.json'})")
+        return 1
+    o = cli._Outputs(out, formats, None, 0.0, None, None)
+    full_runs: list[str] = []
+    tries = outcome.choices[:FULL_RUNS]
+    path = out / "design.yaml"
+    for k, (index, data, header) in enumerate(tries):
+        last = k == len(tries) - 1
+        text = design_text(header, data)
+        spec = load_spec_text(text, str(path))
+        say(f"design: full verification of candidate {index + 1}")
+
+        def amend(cert: Any, index: int = index, text: str = text, last: bool = last) -> Any:
+            if cert.verdict != "certified" and not last:
+                full_runs.append(f"candidate {index + 1}: {cert.reason}")
+                return None
+            cands = [dict(c, chosen=c["index"] == index) for c in part["candidates"]]
+            search = DesignSearch.model_validate({**part, "candidates": cands,
+                                                  "chosen": index, "full_runs": full_runs})
+            write_atomically(path, text.encode("utf-8"))
+            return cert.model_copy(update={"design_search": search})
+
+        code = cli._verify(spec, out, o, None, options.seed, quick, True, say, amend)
+        if code is not None:
+            click.echo(f"design: {path} (the spec of the chosen design; "
+                       f"'fjm-verify {path}' verifies it again)")
+            return code
+    return 1

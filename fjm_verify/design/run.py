@@ -1,0 +1,445 @@
+"""``fjm-verify design``: from a robot, its uncertainty and its sets to a controller the tool
+certifies, or the reason there is none (docs/design.md).
+
+The search, in order:
+
+1. **Assumption 2 for every nominal model.** rho_E1 >= max_j (r_j - 1)/(r_j + 1), r_j the
+   stiffness range ratio K_max/K_min of joint j (:func:`stiffness_lower_bound`); at or above
+   the limit no nominal model satisfies Assumption 2: a proof, exit 1.
+2. **The nominal model.** :func:`fjm_verify.assumption_constants.suggest_nominal` (K̄ and
+   the nominal inertial parameters minimising rho_E1), kept when it lowers rho_E1; the
+   constants are then computed (and proven) once for the robot.
+3. **Q2.** Q1 = I fixes the scale; Q2 = s I with the s minimising d̄_z.
+4. **Operating radius, layers.** For each operating radius of
+   :data:`~fjm_verify.design.space.RADIUS_FRACTIONS` of the spec's (the largest allowed), the
+   layers that put d̄_z at fractions of it; each candidate through the analytic stages of
+   ``fjm-verify`` (rho1, rho2 fitted and verified on that radius, r0, (54), the uniform bound
+   against the radius: the fixed point between the operating radius and the rho's holds
+   when that bound lies inside the radius the rho's were fitted on).
+5. **Simulation.** The analytically feasible candidates (smallest d̄_z first, at most
+   ``max_simulations``) through the quick worst-case search: peak torque, simulation-uub.
+6. **Choice.** ``target_radius``: the cheapest (smallest peak torque) with d̄_z <= it; else
+   the smallest d̄_z within ``u_max`` (or among all, without limits). The chosen spec is then
+   verified by the full pipeline (the command line does that).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from .. import limits
+from ..errors import SpecError, UsageError
+from ..spec import LineMap, RobotSpec
+from .space import DEFAULT_GAINS, RADIUS_FRACTIONS, Candidate, Screen, layer_grid, pareto
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class DesignOptions:
+    """How one design search is configured (the command line)."""
+
+    structure: str = "computed-torque+robust"
+    target_radius: float | None = None
+    """Choose the cheapest design whose d̄_z is at most this; None: the smallest d̄_z."""
+    seed: int | None = None
+    max_simulations: int = 6
+    """Analytically feasible candidates the quick search simulates."""
+
+
+@dataclass
+class DesignOutcome:
+    """What the search found: the certificate part, and the specs to verify in order."""
+
+    part: dict[str, Any]
+    """The certificate's ``design_search`` (``fjm_verify.results.DesignSearch``)."""
+    choices: list[tuple[int, dict[str, Any], list[str]]] = field(default_factory=list)
+    """(candidate index, spec data, design.yaml's comment lines: where each number came
+    from) of the designs to verify, best first."""
+
+
+def read_partial(path: str) -> tuple[dict[str, Any], LineMap, str]:
+    """The spec at ``path`` as data, its line map and SHA-256; the controller section may
+    be partial or absent.
+
+    Parameters
+    ----------
+    path
+        The YAML file.
+
+    Returns
+    -------
+    tuple
+        (data, line map, SHA-256 of the bytes).
+
+    Raises
+    ------
+    SpecError
+        An unreadable file, not YAML, or not a mapping.
+    """
+    from ..spec.yaml_reader import _compose
+
+    raw = limits.read_limited(path, limits.MAX_SPEC_BYTES, "spec",
+                              lambda msg: SpecError(path, [f"{path}: {msg}"]))
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise SpecError(path, [f"{path}: the spec is not UTF-8 text"]) from None
+    data, lines = _compose(text, path)
+    if not isinstance(data, dict):
+        raise SpecError(path, [f"{path}: expected a mapping of sections (format, name, robot, "
+                               "controller, ...)"])
+    ctl = data.get("controller")
+    if ctl is None:
+        data["controller"] = {}
+    elif not isinstance(ctl, dict):
+        raise SpecError(path, [f"{path}: controller: expected a mapping (or leave it out)"])
+    return data, lines, hashlib.sha256(raw).hexdigest()
+
+
+def validator(sha: str) -> Callable[[dict[str, Any], LineMap, str], RobotSpec]:
+    """The spec validation of ``fjm-verify`` for data derived from one file."""
+    from ..spec.loader import _validate
+
+    def run(data: dict[str, Any], lines: LineMap, path: str) -> RobotSpec:
+        return _validate(data, lines, path, sha)
+
+    return run
+
+
+def gains_of(data: dict[str, Any], n: int) -> tuple[dict[str, list[float]], str]:
+    """The spec's gains where all four are given, else :data:`DEFAULT_GAINS`."""
+    ctl = data["controller"]
+    if all(k in ctl for k in DEFAULT_GAINS):
+        return {k: [float(x) for x in ctl[k]] for k in DEFAULT_GAINS}, "the spec's"
+    return ({k: [v] * n for k, v in DEFAULT_GAINS.items()},
+            "defaults: critically damped, subsystem 1 at 1 rad/s (L11 = 1, L21 = 2), "
+            "subsystem 2 at 5 rad/s (L12 = 25, L22 = 10)")
+
+
+def stiffness_lower_bound(spec: RobotSpec) -> tuple[float, int]:
+    """A lower bound of rho_E1 over every nominal model, from the stiffness ranges alone.
+
+    E1 + I = K̄⁻¹ D̄ D⁻¹ K (16). Hold the inertial parameters at any value: M = K̄⁻¹ D̄ D⁻¹
+    is then fixed while K = diag(k) ranges over its box, and ||E1|| >= |(M K)_jj - 1| =
+    |M_jj k_j - 1|. Over k_j in [a, b] the largest of |m k_j - 1| is smallest at m = 2/(a + b),
+    where it is (b - a)/(b + a) = (r - 1)/(r + 1), r = b/a. So no K̄, D̄ gives a smaller rho_E1
+    than the largest of these over the joints (with D known, E1 = K̄⁻¹ K - I: the same).
+
+    Parameters
+    ----------
+    spec
+        The validated spec.
+
+    Returns
+    -------
+    tuple
+        (the bound, the joint index attaining it).
+    """
+    best, at = 0.0, 0
+    for j in range(spec.n):
+        p = spec.parameter(f"links[{j}].joint.stiffness")
+        lo, hi = float(p.min), float(p.max)
+        value = (hi - lo) / (hi + lo)
+        if value > best:
+            best, at = value, j
+    return best, at
+
+
+def _apply_nominal(data: dict[str, Any], nominal: dict[str, float]) -> None:
+    """Set each spec path's nominal value in ``data`` (in place); drop 'biased'."""
+    from ..sweep import _set, parse_vary
+
+    for name, value in nominal.items():
+        path = parse_vary(f"robot.{name}.nominal=0").path
+        _set(data, path, float(value), name)
+        node = data["robot"]
+        for key in path[1:-1]:
+            node = node[key]
+        if isinstance(node, dict):
+            node.pop("biased", None)
+
+
+def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
+    """Search a controller for the spec at ``path`` (see the module docstring).
+
+    Parameters
+    ----------
+    path
+        The spec (robot, uncertainty, initial and operating set; controller optional).
+    options
+        Structure, target radius, seed, simulation budget.
+    say
+        Progress messages.
+
+    Returns
+    -------
+    DesignOutcome
+        The certificate part and the designs to verify, best first (none when impossible).
+
+    Raises
+    ------
+    SpecError
+        An invalid spec (exit 2).
+    UsageError
+        Options the spec contradicts (exit 2).
+    """
+    import time
+
+    from .. import checks as chk
+    from ..assumption_constants import compute_constants, suggest_nominal
+    from ..model import build_model
+    from ..profile import RunProfile
+
+    started = time.perf_counter()
+    data, lines, sha = read_partial(path)
+    validate = validator(sha)
+    ctl = data["controller"]
+    # the analysis assumes the true link acceleration; a spec that says how its controller
+    # gets it keeps its choice (the check information-model then decides)
+    ctl.setdefault("link_acceleration", "measured")
+    ctl.setdefault("structure", options.structure)
+    if options.structure != ctl["structure"]:
+        ctl["structure"] = options.structure
+    if "setpoint" not in ctl:
+        raise SpecError(path, [f"{path}: controller.setpoint: the design needs the desired "
+                               "link position q_d (numbers or constant expressions)"])
+    region = ctl.setdefault("region", {})
+    if not isinstance(region, dict) or not isinstance(region.get("operating"), dict) \
+            or "z_radius" not in region["operating"]:
+        raise SpecError(path, [f"{path}: controller.region.operating.z_radius: the design needs "
+                               "the largest operating radius (the set where the model is "
+                               "trusted)"])
+    from ..spec.loader import translate_urdf
+
+    data, urdf = translate_urdf(data, lines, path)
+    if urdf is not None:
+        # the nominal values are set per link: the design is written as the links the URDF
+        # translates to (the URDF's hash goes into the header)
+        data.pop("constants", None)
+    robot = data.get("robot")
+    links = robot.get("links") if isinstance(robot, dict) else None
+    n = len(links) if isinstance(links, list) and links else 1
+    gains, gains_source = gains_of(data, n)
+    try:
+        z_limit = float(region["operating"]["z_radius"])
+    except (TypeError, ValueError):
+        raise SpecError(path, [f"{path}: controller.region.operating.z_radius: expected a "
+                               "number > 0"]) from None
+    from .space import controller_data
+
+    probe = Candidate(-1, z_limit, 1.0, 1.0, 1.0)
+    say("design: validating the spec")
+    spec0 = validate(controller_data(data, n, options.structure, gains, probe), lines, path)
+    if options.target_radius is not None and not options.target_radius > 0:
+        raise UsageError(f"--target-radius: expected a number > 0, got {options.target_radius}")
+    u_max = spec0.u_max
+    limit_a2 = 1.0 / math.sqrt(n)
+    lb, j_lb = stiffness_lower_bound(spec0)
+    part: dict[str, Any] = {
+        "source": path, "structure": options.structure, "gains": gains,
+        "gains_source": gains_source, "nominal": {}, "nominal_rule": "not searched",
+        "rho_E1_before": None, "rho_E1_after": None, "assumption2_lower_bound": lb,
+        "operating_limit": z_limit, "target_radius": options.target_radius,
+        "u_max": None if u_max is None else [None if not math.isfinite(v) else float(v)
+                                             for v in u_max],
+        "q2_rule": "not searched", "candidates": [], "chosen": None,
+        "choice": "no design", "impossible": None, "proven_impossible": False}
+
+    def impossible(text: str, proven: bool) -> DesignOutcome:
+        say(f"design: {text}")
+        part.update(impossible=text, proven_impossible=proven,
+                    choice="no design: " + ("proven impossible" if proven
+                                            else "none found within the budgets"))
+        part["wall_s"] = time.perf_counter() - started
+        return DesignOutcome(part)
+
+    if lb >= limit_a2:
+        kp = spec0.parameter(f"links[{j_lb}].joint.stiffness")
+        ratio = float(kp.max) / float(kp.min)
+        need = (math.sqrt(n) + 1.0) / (math.sqrt(n) - 1.0) if n > 1 else math.inf
+        return impossible(
+            f"Assumption 2 cannot hold for any nominal model: joint {j_lb + 1}'s stiffness "
+            f"range ratio max/min = {ratio:.4g} makes rho_E1 >= (r - 1)/(r + 1) = {lb:.4g} >= "
+            f"1/sqrt({n}) = {limit_a2:.4g} for every Kbar and Dbar (the ratio must be below "
+            f"{need:.4g}; docs/design.md)", proven=True)
+
+    p = RunProfile.of(spec0, quick=True, seed=options.seed)
+    say(f"design: constants of the robot as specified ({n} links)")
+    model0 = build_model(spec0)
+    const0 = compute_constants(spec0, model0, samples=p.constants_samples,
+                               starts=p.optimizer_starts, seed=p.seed, boxes=p.bracket_boxes,
+                               progress=lambda msg: None)
+    if const0.degenerate:
+        return impossible(
+            "Assumption 4 fails for the robot itself: D(q, sigma) is singular or "
+            f"near-singular on the configuration set (alpha = {const0.alpha.value:.4g}, "
+            f"condition number {const0.alpha.max_condition:.3g}); no controller changes D",
+            proven=bool(const0.alpha.proven and not const0.alpha.value > 0))
+    rho_before = float((const0.rho_E1_known_D if const0.d_known else const0.rho_E1).value)
+    part["rho_E1_before"] = rho_before
+    say("design: the nominal model minimising rho_E1")
+    fix = suggest_nominal(spec0, model0, const0, samples=p.constants_samples, seed=p.seed,
+                          boxes=p.bracket_boxes, gap=p.bracket_gap)
+    spec1, model1, const1 = spec0, model0, const0
+    if fix.nominal and fix.rho_E1 < rho_before:
+        _apply_nominal(data, dict(fix.nominal))
+        part["nominal"] = {k: float(v) for k, v in fix.nominal.items()}
+        part["nominal_rule"] = fix.rule
+        spec1 = validate(controller_data(data, n, options.structure, gains, probe), lines, path)
+        model1 = build_model(spec1)
+        say("design: constants with the searched nominal model")
+        const1 = compute_constants(spec1, model1, samples=p.constants_samples,
+                                   starts=p.optimizer_starts, seed=p.seed,
+                                   boxes=p.bracket_boxes, progress=lambda msg: None)
+    else:
+        part["nominal_rule"] = ("the spec's nominal model kept (the search found no lower "
+                                f"rho_E1 than {rho_before:.4g})")
+    a2, a3, a4 = chk.assumption_checks(spec1, const1)
+    part["rho_E1_after"] = float(a2.value) if a2.value is not None else None
+    if not a2.holds:
+        return impossible(
+            f"Assumption 2 fails for the best nominal model found: {a2.message}; the "
+            f"stiffness ranges alone prove only rho_E1 >= {lb:.4g} (< {limit_a2:.4g}), so a "
+            "better nominal model may exist: narrow the parameter ranges or give the nominal "
+            "values", proven=False)
+    for a in (a3, a4):
+        if not a.holds:
+            return impossible(f"{a.id} fails for the robot itself: {a.message}",
+                              proven=a.evidence == "proven")
+
+    screen = Screen(data, lines, path, n, options.structure, gains, model1, const1, p,
+                    validate, say)
+    lam_e2 = float(const1.lambda_E2.value)
+    say("design: Q2 minimising d_z (Q1 = I)")
+    s, q2_rule = screen.q2_scale(z_limit, (1.0, 1.0))
+    part["q2_rule"] = q2_rule
+    unit = screen.spec(Candidate(-1, z_limit, 1.0, 1.0, s))
+    from ..as_specified import specified_design
+
+    res_unit = specified_design(unit, const1, p.constants_samples, p.seed).analyse(1.0)
+    eps_unit = float(res_unit.eps_bar)
+    d_unit = float(res_unit.d_z)
+    if not (math.isfinite(d_unit) and d_unit > 0):
+        return impossible(f"condition (54) does not hold for Q2 = {s:.4g} I: "
+                          f"{res_unit.condition.explanation}", proven=False)
+
+    candidates: list[Candidate] = []
+    for frac in RADIUS_FRACTIONS:
+        z = z_limit * frac
+        for e1, e2 in layer_grid(z, d_unit, eps_unit, n, lam_e2):
+            c = Candidate(len(candidates), z, e1, e2, s)
+            say(f"design: candidate {c.index + 1}: ||z|| <= {z:.4g}, eps1 = {e1:.3g}, "
+                f"eps2 = {e2:.3g}")
+            try:
+                c = screen.analyse(c)
+            except SpecError as exc:   # a layer below the spec's magnitude limits
+                c = replace(c, fails="spec", reason=str(exc).splitlines()[-1])
+            candidates.append(c)
+    feasible = sorted((c for c in candidates if c.analytic), key=lambda c: (c.d_z, c.index))
+    simulated: list[Candidate] = []
+    for c in feasible[:options.max_simulations]:
+        say(f"design: quick worst-case search of candidate {c.index + 1} (d_z = {c.d_z:.4g})")
+        done = screen.simulate(c, u_max)
+        candidates[c.index] = done
+        simulated.append(done)
+    ok = [c for c in simulated if c.uub and c.peak_torque is not None
+          and all(v is not None for v in c.peak_torque)]
+    front = pareto([(float(c.d_z or math.inf), max(float(v or 0.0) for v in c.peak_torque or ()))
+                    for c in ok])
+    for c, on in zip(ok, front, strict=True):
+        candidates[c.index] = replace(candidates[c.index], pareto=on)
+    within = [c for c in ok if c.torque_ratio is None or c.torque_ratio <= 1.0]
+
+    def peak(c: Candidate) -> float:
+        return max(float(v or 0.0) for v in c.peak_torque or ())
+
+    if options.target_radius is not None:
+        pool = [c for c in within if c.d_z is not None and c.d_z <= options.target_radius]
+        order = sorted(pool, key=lambda c: (peak(c), c.d_z, c.index))
+        rule = (f"the smallest simulated peak torque among the designs with d_z <= "
+                f"{options.target_radius:g} (--target-radius)"
+                + (" within u_max" if u_max is not None else ""))
+    else:
+        order = sorted(within, key=lambda c: (c.d_z, peak(c), c.index))
+        rule = ("the smallest d_z" + (" within u_max" if u_max is not None else "")
+                + " among the designs whose quick search held")
+    part["candidates"] = [c.as_dict() for c in candidates]
+    part["wall_s"] = time.perf_counter() - started
+    if not order:
+        return impossible(_binding(candidates, simulated, ok, within, options, u_max,
+                                   z_limit), proven=False)
+    part["choice"] = rule
+    choices = [(c.index, controller_data(screen.base, n, options.structure, gains, c),
+                _header(part, candidates, c, sha, urdf)) for c in order[:3]]
+    return DesignOutcome(part, choices)
+
+
+def _binding(candidates: list[Candidate], simulated: list[Candidate], ok: list[Candidate],
+             within: list[Candidate], options: DesignOptions, u_max: np.ndarray | None,
+             z_limit: float) -> str:
+    """Which requirement stopped every candidate, with its deciding number."""
+    if not any(c.analytic for c in candidates):
+        counts: dict[str, int] = {}
+        for c in candidates:
+            counts[c.fails or "?"] = counts.get(c.fails or "?", 0) + 1
+        top = max(counts, key=lambda k: (counts[k], k))
+        finite = [(float(c.uniform_bound) / c.z_radius, c) for c in candidates
+                  if c.uniform_bound is not None]
+        best = min(finite, key=lambda x: x[0])[1] if finite else None
+        text = (f"no candidate passed the analytic checks ({len(candidates)} explored; "
+                f"{', '.join(f'{k}: {v}' for k, v in sorted(counts.items()))}); most often "
+                f"'{top}'")
+        if best is not None and best.uniform_bound is not None and top == "operating-region":
+            text += (f": the smallest ratio of the uniform bound to the operating radius was "
+                     f"{best.uniform_bound / best.z_radius:.4g} (bound {best.uniform_bound:.4g} "
+                     f"on ||z|| <= {best.z_radius:.4g}, r0 = {best.r0:.4g}): the initial set "
+                     "is too large for the ball the rho's hold on; shrink the initial set or "
+                     f"allow an operating radius above {z_limit:g}")
+        else:
+            example = next(c for c in candidates if c.fails == top)
+            text += f", e.g. {example.reason}"
+        return text
+    if not ok:
+        return ("every simulated candidate failed its quick worst-case search: "
+                + simulated[0].reason)
+    if not within:
+        best = min(ok, key=lambda c: c.torque_ratio or math.inf)
+        return (f"no design within u_max: the smallest peak torque / u_max found was "
+                f"{best.torque_ratio:.4g} (candidate {best.index + 1}, d_z = {best.d_z:.4g}); "
+                "raise u_max or the operating radius' layers")
+    return (f"no design reaches d_z <= {options.target_radius:g} (--target-radius): the "
+            f"smallest d_z found was {min(c.d_z or math.inf for c in within):.4g}")
+
+
+def _header(part: dict[str, Any], candidates: list[Candidate], c: Candidate, sha: str,
+            urdf: Any) -> list[str]:
+    """design.yaml's comment lines: where each number came from."""
+    lines = [f"Written by 'fjm-verify design' from {part['source']} (SHA-256 {sha[:16]}...).",
+             f"Structure: {part['structure']}. Gains: {part['gains_source']}."]
+    if urdf is not None:
+        lines.append(f"Robot: the links {urdf.path} (SHA-256 {urdf.sha256[:16]}...) translates "
+                     f"to, joints {', '.join(urdf.chain)} (docs/urdf.md).")
+    if part["nominal"]:
+        lines.append("Nominal model (robot.*.nominal), searched: "
+                     + ", ".join(f"{k} = {v:.6g}" for k, v in part["nominal"].items())
+                     + f"; {part['nominal_rule']}; rho_E1 {part['rho_E1_before']:.4g} -> "
+                       f"{part['rho_E1_after']:.4g}.")
+    else:
+        lines.append(f"Nominal model: {part['nominal_rule']}.")
+    lines += [f"{part['q2_rule']}.",
+              f"Operating radius {c.z_radius:.6g} (of at most {part['operating_limit']:g}) and "
+              f"layers eps1 = {c.eps1:.6g}, eps2 = {c.eps2:.6g}: candidate {c.index + 1} of "
+              f"{len(candidates)}, chosen as {part['choice']}; screening: d_z = {c.d_z:.4g}, "
+              f"uniform bound {c.uniform_bound:.4g}, r0 = {c.r0:.4g}, quick-search peak "
+              f"torque {', '.join(f'{v:.4g}' for v in c.peak_torque or ())}.",
+              "rho1, rho2: auto (fitted and verified on the operating ball by fjm-verify).",
+              "The certificate of this spec (certificate.json/html/pdf beside it) holds the "
+              "whole search: section 'design_search'."]
+    return lines
