@@ -1,0 +1,135 @@
+"""``fjm-verify design``: the impossibility proof of Assumption 2, a certified single-joint
+design that round-trips through ``fjm-verify``, ``--target-radius`` and ``u_max``."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from fjm_verify.cli import main
+from fjm_verify.design import DesignOptions, design, stiffness_lower_bound
+from fjm_verify.design.space import pareto
+from fjm_verify.spec import load_spec_text
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _partial(name: str, **robot_joint: object) -> dict:
+    """``specs/<name>.yaml`` with its controller cut to the setpoint and the region."""
+    data = yaml.safe_load((ROOT / "specs" / f"{name}.yaml").read_text())
+    ctl = data["controller"]
+    data["controller"] = {"setpoint": ctl["setpoint"], "region": ctl["region"]}
+    for link in data["robot"]["links"]:
+        link["joint"].update(robot_joint)
+    return data
+
+
+def _write(tmp_path: Path, data: dict, name: str = "in.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def test_the_stiffness_bound_is_the_best_any_nominal_can_do() -> None:
+    # max over k in [a, b] of |m k - 1| is smallest at m = 2/(a + b), where it is
+    # (b - a)/(b + a): checked on a grid of m
+    a, b = 0.8, 1.2
+    k = np.linspace(a, b, 401)
+    worst = [np.max(np.abs(m * k - 1.0)) for m in np.linspace(0.1, 3.0, 20001)]
+    assert min(worst) == pytest.approx((b - a) / (b + a), abs=1e-4)
+    spec = load_spec_text((ROOT / "specs" / "seed_2link.yaml").read_text())
+    bound, joint = stiffness_lower_bound(spec)
+    assert bound == pytest.approx(0.4 / 2.0) and joint == 0
+
+
+def test_a_stiffness_range_no_nominal_can_cover_is_proven_impossible(tmp_path: Path) -> None:
+    data = _partial("seed_2link")
+    data["robot"]["links"][1]["joint"]["stiffness"] = {"nominal": 1.0, "min": 0.5, "max": 3.5}
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["design", str(_write(tmp_path, data)), "--out", str(out),
+                                    "-q"])
+    assert res.exit_code == 1, res.output
+    assert "Assumption 2 cannot hold for any nominal model" in res.output
+    assert "joint 2's stiffness range ratio max/min = 7" in res.output
+    search = json.loads((out / "design_search.json").read_text())
+    assert search["proven_impossible"] is True
+    assert search["assumption2_lower_bound"] == pytest.approx(0.75)
+    assert not (out / "design.yaml").exists()
+
+
+def test_a_spec_without_setpoint_is_refused_before_any_work(tmp_path: Path) -> None:
+    data = _partial("single_link_ct")
+    del data["controller"]["setpoint"]
+    res = CliRunner().invoke(main, ["design", str(_write(tmp_path, data)), "--out",
+                                    str(tmp_path / "o")])
+    assert res.exit_code == 2
+    assert "controller.setpoint" in res.output and "Traceback" not in res.output
+
+
+def test_a_bad_robot_field_names_the_file_and_line(tmp_path: Path) -> None:
+    data = _partial("single_link_ct")
+    data["robot"]["links"][0]["mass"] = {"nominal": -1.0, "min": -2.0, "max": 1.0}
+    res = CliRunner().invoke(main, ["design", str(_write(tmp_path, data)), "--out",
+                                    str(tmp_path / "o")])
+    assert res.exit_code == 2
+    assert "in.yaml:" in res.output and "mass" in res.output
+
+
+def test_pareto_front() -> None:
+    assert pareto([(1.0, 5.0), (2.0, 2.0), (3.0, 3.0), (0.5, 9.0)]) == [True, True, False,
+                                                                         True]
+
+
+def test_the_single_joint_design_certifies_and_round_trips(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    src = _write(tmp_path, _partial("single_link_ct"))
+    res = CliRunner().invoke(main, ["design", str(src), "--out", str(out), "--quick",
+                                    "--format", "json", "-q"])
+    assert res.exit_code == 0, res.output
+    cert = json.loads((out / "certificate.json").read_text())
+    assert cert["verdict"] == "certified"
+    search = cert["design_search"]
+    chosen = [c for c in search["candidates"] if c["chosen"]]
+    assert len(chosen) == 1 and chosen[0]["index"] == search["chosen"]
+    assert chosen[0]["d_z"] <= chosen[0]["z_radius"]
+    assert cert["spec"]["path"].endswith("design.yaml")
+    text = (out / "design.yaml").read_text()
+    assert text.startswith("# Written by 'fjm-verify design'")
+    again = CliRunner().invoke(main, [str(out / "design.yaml"), "--out", str(tmp_path / "v"),
+                                      "--quick", "--format", "json", "-q"])
+    assert again.exit_code == 0, again.output
+    cert2 = json.loads((tmp_path / "v" / "certificate.json").read_text())
+    assert cert2["verdict"] == "certified" and "design_search" not in cert2
+    assert cert2["lyapunov"]["d_z"] == pytest.approx(cert["lyapunov"]["d_z"], rel=1e-12)
+
+
+def test_target_radius_and_u_max_bind_the_choice(tmp_path: Path) -> None:
+    src = _write(tmp_path, _partial("single_link_ct"))
+    free = design(str(src), DesignOptions(), lambda msg: None)
+    sims = [c for c in free.part["candidates"] if c["simulated"] and c["uub"]]
+    assert len(sims) >= 2
+    peaks = sorted(max(c["peak_torque"]) for c in sims)
+    # a target radius: the cheapest design with d_z <= R
+    radius = max(c["d_z"] for c in sims)
+    picked = design(str(src), DesignOptions(target_radius=radius), lambda msg: None)
+    first = next(c for c in picked.part["candidates"] if c["index"] == picked.choices[0][0])
+    assert first["d_z"] <= radius
+    assert max(first["peak_torque"]) == pytest.approx(min(
+        max(c["peak_torque"]) for c in sims if c["d_z"] <= radius))
+    # u_max between the cheapest and the dearest design: the choice respects it
+    limit = 0.5 * (peaks[0] + peaks[-1])
+    limited = design(str(_write(tmp_path, _partial("single_link_ct", u_max=limit), "u.yaml")),
+                     DesignOptions(), lambda msg: None)
+    first = next(c for c in limited.part["candidates"] if c["index"] == limited.choices[0][0])
+    assert max(first["peak_torque"]) <= limit and first["torque_ratio"] <= 1.0
+    # below every design's peak: none, and the statement names u_max with its number
+    none = design(str(_write(tmp_path, _partial("single_link_ct", u_max=peaks[0] / 10),
+                             "n.yaml")), DesignOptions(), lambda msg: None)
+    assert not none.choices and "no design within u_max" in none.part["impossible"]
+    assert not none.part["proven_impossible"] and math.isfinite(peaks[0])
