@@ -16,8 +16,9 @@ The search, in order:
    ``fjm-verify`` (rho1, rho2 fitted and verified on that radius, r0, (54), the uniform bound
    against the radius: the fixed point between the operating radius and the rho's holds
    when that bound lies inside the radius the rho's were fitted on).
-5. **Simulation.** The analytically feasible candidates (smallest d̄_z first, at most
-   ``max_simulations``) through the quick worst-case search: peak torque, simulation-uub.
+5. **Simulation.** The analytically feasible candidates (the least stiff first, by the
+   layer gain rho2^2/eps2, at most ``max_simulations``, stopping after two failures in a
+   row) through the quick worst-case search: peak torque, simulation-uub.
 6. **Choice.** ``target_radius``: the cheapest (smallest peak torque) with d̄_z <= it; else
    the smallest d̄_z within ``u_max`` (or among all, without limits). The chosen spec is then
    verified by the full pipeline (the command line does that).
@@ -49,8 +50,9 @@ class DesignOptions:
     target_radius: float | None = None
     """Choose the cheapest design whose d̄_z is at most this; None: the smallest d̄_z."""
     seed: int | None = None
-    max_simulations: int = 6
-    """Analytically feasible candidates the quick search simulates."""
+    max_simulations: int = 8
+    """Analytically feasible candidates the quick search simulates at most (the least stiff
+    first, stopping after two in a row that fail)."""
 
 
 @dataclass
@@ -342,13 +344,20 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
             except SpecError as exc:   # a layer below the spec's magnitude limits
                 c = replace(c, fails="spec", reason=str(exc).splitlines()[-1])
             candidates.append(c)
-    feasible = sorted((c for c in candidates if c.analytic), key=lambda c: (c.d_z, c.index))
+    # the least stiff loop first (layer gain rho2^2/eps2): once two in a row cannot be
+    # resolved (or fail), stiffer ones are not simulated
+    feasible = sorted((c for c in candidates if c.analytic),
+                      key=lambda c: (float(c.layer_gain or math.inf), c.index))
     simulated: list[Candidate] = []
-    for c in feasible[:options.max_simulations]:
+    misses = 0
+    for c in feasible:
+        if len(simulated) >= options.max_simulations or misses >= 2:
+            break
         say(f"design: quick worst-case search of candidate {c.index + 1} (d_z = {c.d_z:.4g})")
         done = screen.simulate(c, u_max)
         candidates[c.index] = done
         simulated.append(done)
+        misses = 0 if done.uub else misses + 1
     ok = [c for c in simulated if c.uub and c.peak_torque is not None
           and all(v is not None for v in c.peak_torque)]
     front = pareto([(float(c.d_z or math.inf), max(float(v or 0.0) for v in c.peak_torque or ()))
@@ -407,8 +416,13 @@ def _binding(candidates: list[Candidate], simulated: list[Candidate], ok: list[C
             text += f", e.g. {example.reason}"
         return text
     if not ok:
+        gains = [c.layer_gain for c in candidates if c.analytic and c.layer_gain is not None]
+        stiff = (f"; the least stiff of the {len(gains)} analytically feasible candidates has "
+                 f"a layer gain rho2^2/eps2 = {min(gains):.3g} (rho2 fitted on the operating "
+                 "ball), far beyond what an integrator or a digital controller resolves"
+                 if gains else "")
         return ("every simulated candidate failed its quick worst-case search: "
-                + simulated[0].reason)
+                + simulated[0].reason + stiff)
     if not within:
         best = min(ok, key=lambda c: c.torque_ratio or math.inf)
         return (f"no design within u_max: the smallest peak torque / u_max found was "

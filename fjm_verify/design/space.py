@@ -37,7 +37,7 @@ BALL_FRACTIONS = (1.0, 0.7, 0.5, 0.35, 0.25, 0.15)
 EPS1_SHARES = (0.98, 0.8)
 
 #: Operating radii explored, as fractions of the spec's (its radius is the largest allowed).
-RADIUS_FRACTIONS = (1.0, 0.5)
+RADIUS_FRACTIONS = (1.0, 0.5, 0.25, 0.1)
 
 #: Q2 scales explored, as multiples of rho_k^2 (the least (54) needs with Q1 = I).
 Q2_MULTIPLES = tuple(float(v) for v in np.geomspace(1.05, 1000.0, 25))
@@ -56,6 +56,9 @@ class Candidate:
     eps_bar: float | None = None
     uniform_bound: float | None = None
     r0: float | None = None
+    layer_gain: float | None = None
+    """rho2(r)^2 / eps2 at r = the smaller of the operating radius and the uniform bound:
+    how stiff the loop is (the order in which candidates are simulated)."""
     analytic: bool = False
     fails: str | None = None
     reason: str = "not evaluated"
@@ -71,7 +74,7 @@ class Candidate:
         """The certificate's entry (``fjm_verify.results.DesignCandidate``)."""
         return {k: getattr(self, k) for k in (
             "index", "z_radius", "eps1", "eps2", "q2_scale", "d_z", "eps_bar", "uniform_bound",
-            "r0",
+            "r0", "layer_gain",
             "analytic", "fails", "reason", "simulated", "torque_ratio", "uub", "pareto",
             "chosen")} | {"peak_torque": None if self.peak_torque is None
                           else list(self.peak_torque)}
@@ -154,7 +157,14 @@ class Screen:
             reason = (f"d_z = {d_z:.4g} exceeds the operating radius {c.z_radius:.4g}: the "
                       "guaranteed ball must lie inside the set on which rho1, rho2 hold"
                       if d_z is not None else "no finite d_z")
+        # how stiff the loop is: the layer gain rho2^2 / eps2 where the motion goes
+        r = min(c.z_radius, ub if ub is not None else c.z_radius)
+        z1 = np.zeros((1, 2 * self.n))
+        z1[0, 0] = r
+        rho2 = float(an.ctrl.rho2(z1, np.zeros((1, 2 * self.n)))[0])
+        stiffness = rho2 ** 2 / c.eps2 if math.isfinite(rho2) else math.inf
         return replace(c, d_z=d_z, eps_bar=float(res.eps_bar), uniform_bound=ub,
+                       layer_gain=stiffness,
                        r0=float(an.r0.radius), analytic=fails is None, fails=fails, reason=reason,
                        extra={"analysis": an, "spec": spec})
 

@@ -27,6 +27,8 @@ class DesignCandidate(Model):
     """sup ||z(t)|| over the initial set (None without (54))."""
     r0: Real | None
     """max ||z(0)|| over the initial set (sampled)."""
+    layer_gain: Real | None = None
+    """rho2(r)^2 / eps2 where the motion goes: how stiff the loop is."""
     analytic: bool
     """Every analytic check holds (condition (54), rho1, rho2, the operating region) and
     d̄_z lies inside the operating ball."""
