@@ -239,6 +239,8 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
     probe = Candidate(-1, z_limit, 1.0, 1.0, 1.0)
     say("design: validating the spec")
     spec0 = validate(controller_data(data, n, options.structure, gains, probe), lines, path)
+    if urdf is not None:   # the translated links as plain data (the section holds models)
+        data["robot"] = spec0.doc.robot.model_dump(mode="json", exclude_none=True)
     if options.target_radius is not None and not options.target_radius > 0:
         raise UsageError(f"--target-radius: expected a number > 0, got {options.target_radius}")
     u_max = spec0.u_max
