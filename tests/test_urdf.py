@@ -187,6 +187,17 @@ def test_the_default_entry_gives_every_field_including_range(tmp_path: Path) -> 
     assert [link.joint.range for link in spec.doc.robot.links] == [[-3.0, 3.0]] * 2
 
 
+def test_u_max_comes_from_the_joint_or_the_default(tmp_path: Path) -> None:
+    joints = {"default": {"stiffness": 100.0, "rotor_inertia": 0.1, "u_max": 40.0},
+              "j2": {"u_max": 12.0}}
+    spec = load_spec(write(tmp_path, two_link(), joints=joints))
+    assert spec.u_max.tolist() == [40.0, 12.0]
+    joints["default"].pop("u_max")
+    spec = load_spec(write(tmp_path, two_link(), joints=joints))
+    assert [link.joint.u_max for link in spec.doc.robot.links] == [None, 12.0]
+    assert spec.u_max[1] == 12.0 and spec.u_max[0] == float("inf")
+
+
 def test_a_revolute_range_of_a_full_turn_or_more_is_the_full_turn(tmp_path: Path) -> None:
     urdf = two_link().replace('lower="-1" upper="1"', 'lower="-1e16" upper="1e16"', 1)
     spec = load_spec(write(tmp_path, urdf))
