@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import fjm_verify.lyapunov as lyap
@@ -234,6 +234,8 @@ def inputs(draw: st.DrawFn) -> tuple[float, float, float, float | None]:
 
 @settings(max_examples=600, derandomize=True, deadline=None)
 @given(inputs())
+@example(case=(2.0, 1.0, 2.225073858507203e-309, None))   # the optimal tau1 overflowed
+@example(case=(1.0, 2.0, 5e-324, None))                   # ... and underflowed
 def test_holds_and_fails_are_true_in_exact_arithmetic(case):
     l1, l2, r, tau = case
     c = condition_54(l1, l2, r, tau)

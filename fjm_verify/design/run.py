@@ -116,7 +116,20 @@ def validator(sha: str) -> Callable[[dict[str, Any], LineMap, str], RobotSpec]:
 
 
 def gains_of(data: dict[str, Any], n: int) -> tuple[dict[str, list[float]], str]:
-    """The spec's gains where all four are given, else :data:`DEFAULT_GAINS`."""
+    """The spec's gains where all four are given, else :data:`DEFAULT_GAINS`.
+
+    Parameters
+    ----------
+    data
+        The spec data (its controller section).
+    n
+        Number of joints.
+
+    Returns
+    -------
+    tuple
+        (L11, L21, L12, L22 as lists, where they came from).
+    """
     ctl = data["controller"]
     if all(k in ctl for k in DEFAULT_GAINS):
         return {k: [float(x) for x in ctl[k]] for k in DEFAULT_GAINS}, "the spec's"

@@ -170,7 +170,20 @@ class Screen:
 
     def simulate(self, c: Candidate, u_max: np.ndarray | None) -> Candidate:
         """The quick worst-case search of an analytically feasible ``c``: its peak torque
-        per joint and whether its trajectories stayed in the ball."""
+        per joint and whether its trajectories stayed in the ball.
+
+        Parameters
+        ----------
+        c
+            A candidate :meth:`analyse` found feasible.
+        u_max
+            The joints' torque limits (inf: none), or None.
+
+        Returns
+        -------
+        Candidate
+            ``c`` with its simulated peak torque, ratio to u_max and search outcome.
+        """
         from ..pipeline import quiet_numpy
         from ..simulate import stage
         from ..simulate.search import search
@@ -201,6 +214,18 @@ class Screen:
         d̄_z = sqrt(eps_bar / gamma3) sqrt(gamma2 / gamma1) scales with sqrt(eps_bar) at any
         s, so the best s does not depend on the layers: it is found once, by the Lyapunov
         stage's closed forms (no bounding function is needed for it).
+
+        Parameters
+        ----------
+        z_radius
+            An operating radius (the closed forms do not depend on it).
+        eps
+            Boundary layers (eps1, eps2) of the probe.
+
+        Returns
+        -------
+        tuple
+            (s, the rule in words).
         """
         from ..as_specified import specified_design
 

@@ -120,7 +120,15 @@ def best_tau1(lam_q1: float, lam_q2: float, rho_k: float) -> tuple[float, float]
     root = math.hypot(h, r)
     # tau = (h + root) / r, written without cancellation for h < 0.
     tau = (h + root) / r if h >= 0 else r / (root - h)
+    # a coupling far below the diagonal (rho_k subnormal against l1 - l2) puts the optimum
+    # beyond the float range: 2^(+-1000) is as good to round-off (tau1 rho_k, rho_k / tau1
+    # are then below 1e-7 of the margins) and keeps every product finite
+    tau = min(max(tau, _TAU_MIN), _TAU_MAX) if math.isfinite(tau) else _TAU_MAX
     return tau, _lam_min_2x2(l1, l2, r)
+
+
+#: The range of tau1 that best_tau1 returns (the optimum itself may lie beyond it).
+_TAU_MIN, _TAU_MAX = 2.0 ** -1000, 2.0 ** 1000
 
 
 def _gamma3_best_bound(l1: float, l2: float, r: float, e1: float, e2: float,

@@ -284,6 +284,7 @@ class Simulation(Model):
     seed: Count
     budget: SearchSettings
     baseline_variants: list[VariantComparison] = []
-    peak_torque: PeakTorque | None = None
+    peak_torque: PeakTorque | None = Field(default=None, exclude_if=_absent)
+    """The largest motor torque the search saw (absent in certificates of earlier versions)."""
     wall_s: Real | None = Field(default=None, exclude=True)
     """Wall time of the search [s] (a measurement: not in the JSON)."""
