@@ -819,8 +819,8 @@ Exit codes:
               default=None, help="Choose the design with the smallest simulated peak torque "
                                  "whose d_z is at most this [default: the smallest d_z].")
 @click.option("--structure", type=click.Choice(["computed-torque+robust", "robust-only"]),
-              default="computed-torque+robust", show_default=True,
-              help="The controller structure to design.")
+              default=None, help="The controller structure to design [default: the spec's "
+                                 "controller.structure, else computed-torque+robust].")
 @click.option("--seed", type=click.IntRange(min=0, max=2**63 - 1), default=None,
               help="Seed of every random draw [default: the spec's verification.seed].")
 @click.option("--quick", is_flag=True,
@@ -831,7 +831,8 @@ Exit codes:
 @click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
 @click.option("--debug", is_flag=True, help=_DEBUG_HELP)
 def design_cmd(spec_path: Path, out_dir: Path | None, target_radius: float | None,
-               structure: str, seed: int | None, quick: bool, formats: tuple[str, ...],
+               structure: str | None, seed: int | None, quick: bool,
+               formats: tuple[str, ...],
                quiet: bool, debug: bool) -> None:
     """Search a controller the theorem certifies for SPEC's robot, uncertainty and sets.
 

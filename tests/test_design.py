@@ -13,7 +13,7 @@ import yaml
 from click.testing import CliRunner
 
 from fjm_verify.cli import main
-from fjm_verify.design import DesignOptions, design, stiffness_lower_bound
+from fjm_verify.design import DesignOptions, assumption2_proof, design, stiffness_lower_bound
 from fjm_verify.design.space import pareto
 from fjm_verify.spec import load_spec_text
 
@@ -52,15 +52,44 @@ def test_a_stiffness_range_no_nominal_can_cover_is_proven_impossible(tmp_path: P
     data = _partial("seed_2link")
     data["robot"]["links"][1]["joint"]["stiffness"] = {"nominal": 1.0, "min": 0.5, "max": 3.5}
     out = tmp_path / "out"
+    out.mkdir()
+    for stale in ("design.yaml", "certificate.json", "manifest.json"):   # an earlier design
+        (out / stale).write_text("{}")
     res = CliRunner().invoke(main, ["design", str(_write(tmp_path, data)), "--out", str(out),
                                     "-q"])
     assert res.exit_code == 1, res.output
+    assert not any((out / f).exists() for f in ("design.yaml", "certificate.json",
+                                                "manifest.json"))
     assert "Assumption 2 cannot hold for any nominal model" in res.output
     assert "joint 2's stiffness range ratio max/min = 7" in res.output
     search = json.loads((out / "design_search.json").read_text())
     assert search["proven_impossible"] is True
     assert search["assumption2_lower_bound"] == pytest.approx(0.75)
     assert not (out / "design.yaml").exists()
+
+
+def test_no_proof_when_the_inertia_is_known() -> None:
+    # D known: E1 = Kbar^-1 K - I is diagonal and the limit is 1, which (r - 1)/(r + 1) never
+    # reaches; with the masses uncertain the same stiffness range is a proof
+    data = yaml.safe_load((ROOT / "specs" / "seed_2link.yaml").read_text())
+    for link in data["robot"]["links"]:
+        link["joint"]["stiffness"] = {"nominal": 1.0, "min": 0.5, "max": 3.5}
+    bound, proof = assumption2_proof(load_spec_text(yaml.safe_dump(data, sort_keys=False)))
+    assert bound == pytest.approx(0.75) and "cannot hold" in proof
+    for link in data["robot"]["links"]:
+        link["mass"] = 1.0
+    bound, proof = assumption2_proof(load_spec_text(yaml.safe_dump(data, sort_keys=False)))
+    assert bound == pytest.approx(0.75) and proof is None
+
+
+@pytest.mark.parametrize("gain", ["fast", 3.0, [None], ["pi"], {"a": 1}])
+def test_malformed_gains_are_refused_before_any_work(tmp_path: Path, gain: object) -> None:
+    data = _partial("single_link_ct")
+    data["controller"].update({"L11": gain, "L21": [2.0], "L12": [25.0], "L22": [10.0]})
+    res = CliRunner().invoke(main, ["design", str(_write(tmp_path, data)), "--out",
+                                    str(tmp_path / "o")])
+    assert res.exit_code == 2, res.output
+    assert "controller.L11" in res.output and "Traceback" not in res.output
 
 
 def test_a_spec_without_setpoint_is_refused_before_any_work(tmp_path: Path) -> None:
@@ -88,9 +117,11 @@ def test_pareto_front() -> None:
 
 def test_the_single_joint_design_certifies_and_round_trips(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    src = _write(tmp_path, _partial("single_link_ct"))
+    data = _partial("single_link_ct")
+    data["verification"]["seed"] = 5      # --seed wins, and design.yaml records it
+    src = _write(tmp_path, data)
     res = CliRunner().invoke(main, ["design", str(src), "--out", str(out), "--quick",
-                                    "--format", "json", "-q"])
+                                    "--format", "json", "-q", "--seed", "1"])
     assert res.exit_code == 0, res.output
     cert = json.loads((out / "certificate.json").read_text())
     assert cert["verdict"] == "certified"
@@ -101,6 +132,7 @@ def test_the_single_joint_design_certifies_and_round_trips(tmp_path: Path) -> No
     assert cert["spec"]["path"].endswith("design.yaml")
     text = (out / "design.yaml").read_text()
     assert text.startswith("# Written by 'fjm-verify design'")
+    assert yaml.safe_load(text)["verification"]["seed"] == 1 == cert["provenance"]["seed"]
     again = CliRunner().invoke(main, [str(out / "design.yaml"), "--out", str(tmp_path / "v"),
                                       "--quick", "--format", "json", "-q"])
     assert again.exit_code == 0, again.output

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
-from .run import DesignOptions, DesignOutcome, design, stiffness_lower_bound
+from .run import DesignOptions, DesignOutcome, assumption2_proof, design, stiffness_lower_bound
 
-__all__ = ["DesignOptions", "DesignOutcome", "design", "stiffness_lower_bound"]
+__all__ = ["DesignOptions", "DesignOutcome", "assumption2_proof", "design",
+           "stiffness_lower_bound"]

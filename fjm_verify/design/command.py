@@ -60,7 +60,7 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
         0 when the chosen design is certified, 1 otherwise (no design, or not certified).
     """
     from .. import cli
-    from ..report.bundle import write_atomically
+    from ..report.bundle import FILES, MANIFEST, write_atomically
     from ..results import DesignSearch
     from ..spec import load_spec_text
 
@@ -68,6 +68,14 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
     part = outcome.part
     if not outcome.choices:
         say.done()
+        # an earlier design in this folder would read as this spec's: its files go
+        stale = [out / name for name in (*FILES.values(), MANIFEST, "design.yaml")
+                 if (out / name).exists()]
+        for path in stale:
+            path.unlink()
+        if stale:
+            click.echo(f"design: removed the earlier design's files from {out}: "
+                       + ", ".join(p.name for p in stale), err=True)
         search = DesignSearch.model_validate(part)
         write_atomically(out / "design_search.json",
                          (search.model_dump_json(indent=2) + "\n").encode("utf-8"))
@@ -99,6 +107,8 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
 
         code = cli._verify(spec, out, o, None, options.seed, quick, True, say, amend)
         if code is not None:
+            if (out / "design_search.json").exists():   # an earlier 'no design' outcome
+                (out / "design_search.json").unlink()
             click.echo(f"design: {path} (the spec of the chosen design; "
                        f"'fjm-verify {path}' verifies it again)")
             return code

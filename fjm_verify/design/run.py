@@ -17,8 +17,9 @@ The search, in order:
    against the radius: the fixed point between the operating radius and the rho's holds
    when that bound lies inside the radius the rho's were fitted on).
 5. **Simulation.** The analytically feasible candidates (the least stiff first, by the
-   layer gain rho2^2/eps2, at most ``max_simulations``, stopping after two failures in a
-   row) through the quick worst-case search: peak torque, simulation-uub.
+   layer gain rho2^2/eps2, at most ``max_simulations``, stopping after three failures in a
+   row) through the quick worst-case search (with the full run's step budget): peak
+   torque, simulation-uub.
 6. **Choice.** ``target_radius``: the cheapest (smallest peak torque) with d̄_z <= it; else
    the smallest d̄_z within ``u_max`` (or among all, without limits). The chosen spec is then
    verified by the full pipeline (the command line does that).
@@ -37,7 +38,15 @@ import numpy as np
 from .. import limits
 from ..errors import SpecError, UsageError
 from ..spec import LineMap, RobotSpec
-from .space import DEFAULT_GAINS, RADIUS_FRACTIONS, Candidate, Screen, layer_grid, pareto
+from .space import (
+    DEFAULT_GAINS,
+    RADIUS_FRACTIONS,
+    Candidate,
+    Screen,
+    controller_data,
+    layer_grid,
+    pareto,
+)
 
 Progress = Callable[[str], None]
 
@@ -46,13 +55,14 @@ Progress = Callable[[str], None]
 class DesignOptions:
     """How one design search is configured (the command line)."""
 
-    structure: str = "computed-torque+robust"
+    structure: str | None = None
+    """The controller structure; None: the spec's, else computed-torque+robust."""
     target_radius: float | None = None
     """Choose the cheapest design whose d̄_z is at most this; None: the smallest d̄_z."""
     seed: int | None = None
     max_simulations: int = 8
     """Analytically feasible candidates the quick search simulates at most (the least stiff
-    first, stopping after two in a row that fail)."""
+    first, stopping after three in a row that fail)."""
 
 
 @dataclass
@@ -115,29 +125,6 @@ def validator(sha: str) -> Callable[[dict[str, Any], LineMap, str], RobotSpec]:
     return run
 
 
-def gains_of(data: dict[str, Any], n: int) -> tuple[dict[str, list[float]], str]:
-    """The spec's gains where all four are given, else :data:`DEFAULT_GAINS`.
-
-    Parameters
-    ----------
-    data
-        The spec data (its controller section).
-    n
-        Number of joints.
-
-    Returns
-    -------
-    tuple
-        (L11, L21, L12, L22 as lists, where they came from).
-    """
-    ctl = data["controller"]
-    if all(k in ctl for k in DEFAULT_GAINS):
-        return {k: [float(x) for x in ctl[k]] for k in DEFAULT_GAINS}, "the spec's"
-    return ({k: [v] * n for k, v in DEFAULT_GAINS.items()},
-            "defaults: critically damped, subsystem 1 at 1 rad/s (L11 = 1, L21 = 2), "
-            "subsystem 2 at 5 rad/s (L12 = 25, L22 = 10)")
-
-
 def stiffness_lower_bound(spec: RobotSpec) -> tuple[float, int]:
     """A lower bound of rho_E1 over every nominal model, from the stiffness ranges alone.
 
@@ -165,6 +152,37 @@ def stiffness_lower_bound(spec: RobotSpec) -> tuple[float, int]:
         if value > best:
             best, at = value, j
     return best, at
+
+
+def assumption2_proof(spec: RobotSpec) -> tuple[float, str | None]:
+    """The stiffness bound of :func:`stiffness_lower_bound` against Assumption 2's limit.
+
+    Parameters
+    ----------
+    spec
+        The validated spec.
+
+    Returns
+    -------
+    tuple
+        (the bound, the statement that no nominal model satisfies Assumption 2, or None when
+        the bound does not decide it). The limit is 1/sqrt(n), or 1 when D is known (E1 is
+        then diagonal, (18)), which the bound never reaches.
+    """
+    from ..assumption_constants import inertia_is_known
+
+    n = spec.n
+    limit = 1.0 if inertia_is_known(spec) else 1.0 / math.sqrt(n)
+    lb, j = stiffness_lower_bound(spec)
+    if lb < limit:
+        return lb, None
+    kp = spec.parameter(f"links[{j}].joint.stiffness")
+    ratio = float(kp.max) / float(kp.min)
+    need = (math.sqrt(n) + 1.0) / (math.sqrt(n) - 1.0)
+    return lb, (f"Assumption 2 cannot hold for any nominal model: joint {j + 1}'s stiffness "
+                f"range ratio max/min = {ratio:.4g} makes rho_E1 >= (r - 1)/(r + 1) = "
+                f"{lb:.4g} >= 1/sqrt({n}) = {limit:.4g} for every Kbar and Dbar (the ratio "
+                f"must be below {need:.4g}; docs/design.md)")
 
 
 def _apply_nominal(data: dict[str, Any], nominal: dict[str, float]) -> None:
@@ -216,21 +234,15 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
     data, lines, sha = read_partial(path)
     validate = validator(sha)
     ctl = data["controller"]
-    # the analysis assumes the true link acceleration; a spec that says how its controller
-    # gets it keeps its choice (the check information-model then decides)
-    ctl.setdefault("link_acceleration", "measured")
-    ctl.setdefault("structure", options.structure)
-    if options.structure != ctl["structure"]:
-        ctl["structure"] = options.structure
     if "setpoint" not in ctl:
         raise SpecError(path, [f"{path}: controller.setpoint: the design needs the desired "
                                "link position q_d (numbers or constant expressions)"])
-    region = ctl.setdefault("region", {})
+    region = ctl.get("region")
     if not isinstance(region, dict) or not isinstance(region.get("operating"), dict) \
             or "z_radius" not in region["operating"]:
         raise SpecError(path, [f"{path}: controller.region.operating.z_radius: the design needs "
                                "the largest operating radius (the set where the model is "
-                               "trusted)"])
+                               "trusted), as controller: {region: {operating: {z_radius: R}}}"])
     from ..spec.loader import translate_urdf
 
     data, urdf = translate_urdf(data, lines, path)
@@ -238,29 +250,49 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
         # the nominal values are set per link: the design is written as the links the URDF
         # translates to (the URDF's hash goes into the header)
         data.pop("constants", None)
+    if options.seed is not None:   # design.yaml re-verifies with the seed it was found with
+        verification = data.get("verification")
+        data["verification"] = {**(verification if isinstance(verification, dict) else {}),
+                                "seed": int(options.seed)}
     robot = data.get("robot")
     links = robot.get("links") if isinstance(robot, dict) else None
     n = len(links) if isinstance(links, list) and links else 1
-    gains, gains_source = gains_of(data, n)
-    try:
-        z_limit = float(region["operating"]["z_radius"])
-    except (TypeError, ValueError):
-        raise SpecError(path, [f"{path}: controller.region.operating.z_radius: expected a "
-                               "number > 0"]) from None
-    from .space import controller_data
-
-    probe = Candidate(-1, z_limit, 1.0, 1.0, 1.0)
+    structure = options.structure or ctl.get("structure") or "computed-torque+robust"
+    # the spec's controller fields are validated as given (defaults only where absent), so a
+    # bad value is reported, not silently replaced
+    defaults: dict[str, Any] = {"structure": structure, "link_acceleration": "measured",
+                                **{k: [v] * n for k, v in DEFAULT_GAINS.items()},
+                                "eps1": 1.0, "eps2": 1.0, "rho1": "auto", "rho2": "auto"}
+    for q, pm in (("Q1", "P1"), ("Q2", "P2")):
+        if q not in ctl and pm not in ctl:
+            defaults[q] = "identity"
     say("design: validating the spec")
-    spec0 = validate(controller_data(data, n, options.structure, gains, probe), lines, path)
+    spec0 = validate({**data, "controller": {**defaults, **ctl}}, lines, path)
+    ctl.setdefault("link_acceleration", "measured")
+    ctl0 = spec0.doc.controller
+    given = [k for k in DEFAULT_GAINS if k in ctl]
+    gains = {k: [float(x) for x in getattr(ctl0, k)] for k in DEFAULT_GAINS}
+    gains_source = ("the spec's" if len(given) == len(DEFAULT_GAINS) else
+                    (f"{', '.join(given)} from the spec, the rest " if given else "")
+                    + "defaults: critically damped, subsystem 1 at 1 rad/s (L11 = 1, "
+                      "L21 = 2), subsystem 2 at 5 rad/s (L12 = 25, L22 = 10)")
+    replaced = [k for k in ("eps1", "eps2", "Q1", "Q2", "P1", "P2", "rho1", "rho2") if k in ctl]
+    if replaced:
+        say(f"design: the spec's {', '.join(replaced)} are replaced by the search's")
+    if options.structure and "structure" in ctl and ctl["structure"] != options.structure:
+        say(f"design: --structure {options.structure} replaces the spec's {ctl['structure']}")
+    z_limit = float(ctl0.region.operating.z_radius)
     if urdf is not None:   # the translated links as plain data (the section holds models)
         data["robot"] = spec0.doc.robot.model_dump(mode="json", exclude_none=True)
-    if options.target_radius is not None and not options.target_radius > 0:
-        raise UsageError(f"--target-radius: expected a number > 0, got {options.target_radius}")
+    options = replace(options, structure=structure)
+    probe = Candidate(-1, z_limit, 1.0, 1.0, 1.0)
+    if options.target_radius is not None and not 0 < options.target_radius < math.inf:
+        raise UsageError(f"--target-radius: expected a finite number > 0, got "
+                         f"{options.target_radius}")
     u_max = spec0.u_max
-    limit_a2 = 1.0 / math.sqrt(n)
-    lb, j_lb = stiffness_lower_bound(spec0)
+    lb, proof = assumption2_proof(spec0)
     part: dict[str, Any] = {
-        "source": path, "structure": options.structure, "gains": gains,
+        "source": path, "structure": structure, "gains": gains,
         "gains_source": gains_source, "nominal": {}, "nominal_rule": "not searched",
         "rho_E1_before": None, "rho_E1_after": None, "assumption2_lower_bound": lb,
         "operating_limit": z_limit, "target_radius": options.target_radius,
@@ -277,17 +309,11 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
         part["wall_s"] = time.perf_counter() - started
         return DesignOutcome(part)
 
-    if lb >= limit_a2:
-        kp = spec0.parameter(f"links[{j_lb}].joint.stiffness")
-        ratio = float(kp.max) / float(kp.min)
-        need = (math.sqrt(n) + 1.0) / (math.sqrt(n) - 1.0) if n > 1 else math.inf
-        return impossible(
-            f"Assumption 2 cannot hold for any nominal model: joint {j_lb + 1}'s stiffness "
-            f"range ratio max/min = {ratio:.4g} makes rho_E1 >= (r - 1)/(r + 1) = {lb:.4g} >= "
-            f"1/sqrt({n}) = {limit_a2:.4g} for every Kbar and Dbar (the ratio must be below "
-            f"{need:.4g}; docs/design.md)", proven=True)
+    if proof is not None:
+        return impossible(proof, proven=True)
 
     p = RunProfile.of(spec0, quick=True, seed=options.seed)
+    part["seed"] = p.seed
     say(f"design: constants of the robot as specified ({n} links)")
     model0 = build_model(spec0)
     const0 = compute_constants(spec0, model0, samples=p.constants_samples,
@@ -302,28 +328,31 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
     rho_before = float((const0.rho_E1_known_D if const0.d_known else const0.rho_E1).value)
     part["rho_E1_before"] = rho_before
     say("design: the nominal model minimising rho_E1")
+    searchable = [i for i in spec0.uncertain if i.role not in ("gravity", "rotor_inertia")
+                  and (i.role == "stiffness" or not const0.d_known)]
     fix = suggest_nominal(spec0, model0, const0, samples=p.constants_samples, seed=p.seed,
-                          boxes=p.bracket_boxes, gap=p.bracket_gap)
+                          boxes=p.bracket_boxes, gap=p.bracket_gap) if searchable else None
     spec1, model1, const1 = spec0, model0, const0
-    if fix.nominal and fix.rho_E1 < rho_before:
+    if fix is not None and fix.nominal and fix.rho_E1 < rho_before:
         _apply_nominal(data, dict(fix.nominal))
         part["nominal"] = {k: float(v) for k, v in fix.nominal.items()}
         part["nominal_rule"] = fix.rule
-        spec1 = validate(controller_data(data, n, options.structure, gains, probe), lines, path)
+        spec1 = validate(controller_data(data, n, structure, gains, probe), lines, path)
         model1 = build_model(spec1)
         say("design: constants with the searched nominal model")
         const1 = compute_constants(spec1, model1, samples=p.constants_samples,
                                    starts=p.optimizer_starts, seed=p.seed,
                                    boxes=p.bracket_boxes, progress=lambda msg: None)
     else:
-        part["nominal_rule"] = ("the spec's nominal model kept (the search found no lower "
-                                f"rho_E1 than {rho_before:.4g})")
+        part["nominal_rule"] = ("the spec's nominal model kept (" + (
+            f"the search found no lower rho_E1 than {rho_before:.4g})" if fix is not None
+            else "no uncertain stiffness or inertial parameter to fit)"))
     a2, a3, a4 = chk.assumption_checks(spec1, const1)
     part["rho_E1_after"] = float(a2.value) if a2.value is not None else None
     if not a2.holds:
         return impossible(
             f"Assumption 2 fails for the best nominal model found: {a2.message}; the "
-            f"stiffness ranges alone prove only rho_E1 >= {lb:.4g} (< {limit_a2:.4g}), so a "
+            f"stiffness ranges alone prove only rho_E1 >= {lb:.4g} (below the limit), so a "
             "better nominal model may exist: narrow the parameter ranges or give the nominal "
             "values", proven=False)
     for a in (a3, a4):
@@ -331,12 +360,15 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
             return impossible(f"{a.id} fails for the robot itself: {a.message}",
                               proven=a.evidence == "proven")
 
-    screen = Screen(data, lines, path, n, options.structure, gains, model1, const1, p,
+    screen = Screen(data, lines, path, n, structure, gains, model1, const1, p,
                     validate, say)
     lam_e2 = float(const1.lambda_E2.value)
     say("design: Q2 minimising d_z (Q1 = I)")
-    s, q2_rule = screen.q2_scale(z_limit, (1.0, 1.0))
+    s_found, q2_rule = screen.q2_scale(z_limit, (1.0, 1.0))
     part["q2_rule"] = q2_rule
+    if s_found is None:
+        return impossible(q2_rule, proven=False)
+    s = s_found
     unit = screen.spec(Candidate(-1, z_limit, 1.0, 1.0, s))
     from ..as_specified import specified_design
 
@@ -349,24 +381,27 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
 
     candidates: list[Candidate] = []
     for frac in RADIUS_FRACTIONS:
-        z = z_limit * frac
+        z = float(f"{z_limit * frac:.12g}")
         for e1, e2 in layer_grid(z, d_unit, eps_unit, n, lam_e2):
+            e1, e2 = float(f"{e1:.12g}"), float(f"{e2:.12g}")
             c = Candidate(len(candidates), z, e1, e2, s)
             say(f"design: candidate {c.index + 1}: ||z|| <= {z:.4g}, eps1 = {e1:.3g}, "
                 f"eps2 = {e2:.3g}")
             try:
                 c = screen.analyse(c)
-            except SpecError as exc:   # a layer below the spec's magnitude limits
-                c = replace(c, fails="spec", reason=str(exc).splitlines()[-1])
+            except SpecError:   # a layer beyond the spec format's magnitude limits
+                c = replace(c, fails="spec-limits", reason=(
+                    f"the layers this radius needs (eps1 = {e1:.3g}, eps2 = {e2:.3g}) are "
+                    "beyond the magnitudes the spec format accepts (docs/limits.md)"))
             candidates.append(c)
-    # the least stiff loop first (layer gain rho2^2/eps2): once two in a row cannot be
+    # the least stiff loop first (layer gain rho2^2/eps2): once three in a row cannot be
     # resolved (or fail), stiffer ones are not simulated
     feasible = sorted((c for c in candidates if c.analytic),
                       key=lambda c: (float(c.layer_gain or math.inf), c.index))
     simulated: list[Candidate] = []
     misses = 0
     for c in feasible:
-        if len(simulated) >= options.max_simulations or misses >= 2:
+        if len(simulated) >= options.max_simulations or misses >= 3:
             break
         say(f"design: quick worst-case search of candidate {c.index + 1} (d_z = {c.d_z:.4g})")
         done = screen.simulate(c, u_max)
@@ -400,7 +435,7 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
         return impossible(_binding(candidates, simulated, ok, within, options, u_max,
                                    z_limit), proven=False)
     part["choice"] = rule
-    choices = [(c.index, controller_data(screen.base, n, options.structure, gains, c),
+    choices = [(c.index, controller_data(screen.base, n, structure, gains, c),
                 _header(part, candidates, c, sha, urdf)) for c in order[:3]]
     return DesignOutcome(part, choices)
 
@@ -415,7 +450,7 @@ def _binding(candidates: list[Candidate], simulated: list[Candidate], ok: list[C
             counts[c.fails or "?"] = counts.get(c.fails or "?", 0) + 1
         top = max(counts, key=lambda k: (counts[k], k))
         finite = [(float(c.uniform_bound) / c.z_radius, c) for c in candidates
-                  if c.uniform_bound is not None]
+                  if c.uniform_bound is not None and c.fails == top]
         best = min(finite, key=lambda x: x[0])[1] if finite else None
         text = (f"no candidate passed the analytic checks ({len(candidates)} explored; "
                 f"{', '.join(f'{k}: {v}' for k, v in sorted(counts.items()))}); most often "
@@ -428,7 +463,7 @@ def _binding(candidates: list[Candidate], simulated: list[Candidate], ok: list[C
                      f"allow an operating radius above {z_limit:g}")
         else:
             example = next(c for c in candidates if c.fails == top)
-            text += f", e.g. {example.reason}"
+            text += f", e.g. candidate {example.index + 1}: {example.reason}"
         return text
     if not ok:
         gains = [c.layer_gain for c in candidates if c.analytic and c.layer_gain is not None]
@@ -442,7 +477,8 @@ def _binding(candidates: list[Candidate], simulated: list[Candidate], ok: list[C
         best = min(ok, key=lambda c: c.torque_ratio or math.inf)
         return (f"no design within u_max: the smallest peak torque / u_max found was "
                 f"{best.torque_ratio:.4g} (candidate {best.index + 1}, d_z = {best.d_z:.4g}); "
-                "raise u_max or the operating radius' layers")
+                "outside its boundary layer u carries the whole rho2, so the torque falls only "
+                "with the uncertainty (smaller ranges) or the initial set; or raise u_max")
     return (f"no design reaches d_z <= {options.target_radius:g} (--target-radius): the "
             f"smallest d_z found was {min(c.d_z or math.inf for c in within):.4g}")
 
@@ -469,6 +505,8 @@ def _header(part: dict[str, Any], candidates: list[Candidate], c: Candidate, sha
               f"uniform bound {c.uniform_bound:.4g}, r0 = {c.r0:.4g}, quick-search peak "
               f"torque {', '.join(f'{v:.4g}' for v in c.peak_torque or ())}.",
               "rho1, rho2: auto (fitted and verified on the operating ball by fjm-verify).",
+              f"Seed: verification.seed = {part['seed']} (every random draw of the search "
+              "and of the certificate).",
               "The certificate of this spec (certificate.json/html/pdf beside it) holds the "
               "whole search: section 'design_search'."]
     return lines

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..assumption_constants import Constants
+from ..errors import SpecError
 from ..model import RobotModel
 from ..profile import RunProfile
 from ..spec import LineMap, RobotSpec
@@ -29,7 +30,7 @@ from ..spec import LineMap, RobotSpec
 DEFAULT_GAINS = {"L11": 1.0, "L21": 2.0, "L12": 25.0, "L22": 10.0}
 
 #: d̄_z as fractions of the operating radius the layers are sized for.
-BALL_FRACTIONS = (1.0, 0.7, 0.5, 0.35, 0.25, 0.15)
+BALL_FRACTIONS = (0.95, 0.7, 0.5, 0.35, 0.25, 0.15)
 
 #: Share of eps_bar carried by eps1 (n eps1 / 2) in the layer splits explored. eps1 is the
 #: one that matters most: the initial ||z(0)|| grows like 1/eps1 (u̇1 holds the layer gain
@@ -186,15 +187,18 @@ class Screen:
         """
         from ..pipeline import quiet_numpy
         from ..simulate import stage
-        from ..simulate.search import search
+        from ..simulate.search import SearchBudget, search
 
         an, spec = c.extra["analysis"], c.extra["spec"]
         n = self.n
         guarantee = stage.guarantee_of(spec, an.result, an.design.gains,
                                        self.constants.c1(n), self.constants.c2, True)
+        # the quick scenario counts, but the full run's step budget: a loop the full
+        # verification can resolve must not be screened out as too stiff
+        budget = replace(self.profile.search_budget(spec), max_steps=SearchBudget().max_steps)
         with quiet_numpy():
-            found = search(spec, an.ctrl, guarantee, model=self.model,
-                           budget=self.profile.search_budget(spec), seed=self.profile.seed)
+            found = search(spec, an.ctrl, guarantee, model=self.model, budget=budget,
+                           seed=self.profile.seed)
         peak = tuple(None if not math.isfinite(float(v)) else float(v)
                      for v in found.peak_torque)
         ratio = None
@@ -208,7 +212,7 @@ class Screen:
         return replace(c, simulated=True, peak_torque=peak, torque_ratio=ratio,
                        uub=bool(found.uub_holds), reason=reason)
 
-    def q2_scale(self, z_radius: float, eps: tuple[float, float]) -> tuple[float, str]:
+    def q2_scale(self, z_radius: float, eps: tuple[float, float]) -> tuple[float | None, str]:
         """Q2 = s I minimising d̄_z (with Q1 = I) over :data:`Q2_MULTIPLES` of rho_k^2.
 
         d̄_z = sqrt(eps_bar / gamma3) sqrt(gamma2 / gamma1) scales with sqrt(eps_bar) at any
@@ -225,7 +229,7 @@ class Screen:
         Returns
         -------
         tuple
-            (s, the rule in words).
+            (s, the rule in words), or (None, why no s was found).
         """
         from ..as_specified import specified_design
 
@@ -234,17 +238,24 @@ class Screen:
                                   self.profile.constants_samples, self.profile.seed)
         rho_k = float(design.rho_k.value)
         best = (math.inf, 0.0)
+        beyond = 0
         for m in Q2_MULTIPLES:
             s = m * max(rho_k, 1e-12) ** 2
-            spec = self.spec(replace(probe, q2_scale=s))
+            try:
+                spec = self.spec(replace(probe, q2_scale=s))
+            except SpecError:   # beyond the spec format's magnitudes
+                beyond += 1
+                continue
             res = specified_design(spec, self.constants, self.profile.constants_samples,
                                    self.profile.seed).analyse(1.0)
             if res.condition.holds and math.isfinite(float(res.d_z)):
                 best = min(best, (float(res.d_z), s))
         if not math.isfinite(best[0]):
-            return 2.0 * max(rho_k, 1e-12) ** 2, (
-                f"(54) held at no multiple of rho_k^2 = {rho_k ** 2:.4g} tried; Q2 = "
-                "2 rho_k^2 I")
+            why = (f"; {beyond} of them beyond the largest magnitude the spec format accepts "
+                   "(docs/limits.md)" if beyond else "")
+            return None, (f"condition (54) needs lam_min(Q1) lam_min(Q2) > rho_k^2 = "
+                          f"{rho_k ** 2:.4g} (rho_k = {rho_k:.4g}); with Q1 = I it held at no "
+                          f"Q2 = s I, s in [1.05, 1000] rho_k^2{why}")
         return best[1], (f"Q1 = I; Q2 = s I with s = {best[1]:.4g} = "
                          f"{best[1] / max(rho_k, 1e-12) ** 2:.3g} rho_k^2 (rho_k = {rho_k:.4g}): "
                          "the smallest d_z over s in [1.05, 1000] rho_k^2 (25 log-spaced "

@@ -682,9 +682,11 @@ def _design_search(ds: DesignSearch | None) -> dict[str, Any] | None:
               "eps2": num(c.eps2, 3), "eps_bar": num(c.eps_bar, 3), "d_z": num(c.d_z, 4),
               "bound": num(c.uniform_bound, 4), "r0": num(c.r0, 4),
               "analytic": "yes" if c.analytic else (c.fails or "no"),
-              "peak": _vector(c.peak_torque) if c.peak_torque is not None else "-",
+              "peak": ", ".join(num(v, 4) for v in c.peak_torque)
+              if c.peak_torque is not None else "-",
               "uub": "-" if c.uub is None else ("yes" if c.uub else "no"),
-              "mark": "chosen" if c.chosen else ("Pareto" if c.pareto else ""),
+              "mark": ", ".join(w for w, on in (("chosen", c.chosen), ("Pareto", c.pareto))
+                                if on),
               "chosen": c.chosen} for c in ds.candidates]
     return {"rows": rows, "candidates": cands}
 

@@ -13,6 +13,7 @@ class DesignCandidate(Model):
     """One controller the design search evaluated."""
 
     index: Count
+    """0-based; the reports and messages number candidates from 1 (index + 1)."""
     z_radius: Real
     """Operating radius the bounding functions were fitted and verified on."""
     eps1: Real
@@ -68,6 +69,8 @@ class DesignSearch(Model):
     target_radius: Real | None
     u_max: list[Real | None] | None
     q2_rule: str
+    seed: Count | None = None
+    """The seed of the search (and of design.yaml's verification.seed)."""
     candidates: list[DesignCandidate]
     chosen: Count | None
     choice: str
