@@ -35,7 +35,6 @@ from typing import Any
 
 import numpy as np
 
-from .. import limits
 from ..errors import SpecError, UsageError
 from ..spec import LineMap, RobotSpec
 from .space import (
@@ -95,14 +94,10 @@ def read_partial(path: str) -> tuple[dict[str, Any], LineMap, str]:
     SpecError
         An unreadable file, not YAML, or not a mapping.
     """
+    from ..spec.loader import read_text
     from ..spec.yaml_reader import _compose
 
-    raw = limits.read_limited(path, limits.MAX_SPEC_BYTES, "spec",
-                              lambda msg: SpecError(path, [f"{path}: {msg}"]))
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise SpecError(path, [f"{path}: the spec is not UTF-8 text"]) from None
+    text, raw = read_text(path)
     data, lines = _compose(text, path)
     if not isinstance(data, dict):
         raise SpecError(path, [f"{path}: expected a mapping of sections (format, name, robot, "

@@ -228,14 +228,35 @@ def load_spec(path: str | Path) -> RobotSpec:
         With every problem found, each naming the file, line and field.
     """
     path = str(path)
-    raw_bytes = limits.read_limited(path, limits.MAX_SPEC_BYTES, "spec",
-                             lambda msg: SpecError(path, [f"{path}: {msg}"]))
-    try:
-        text = raw_bytes.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise SpecError(path, [f"{path}: the spec is not UTF-8 text"]) from None
+    text, raw_bytes = read_text(path)
     data, lines = _compose(text, path)
     return _validate(data, lines, path, hashlib.sha256(raw_bytes).hexdigest())
+
+
+def read_text(path: str) -> tuple[str, bytes]:
+    """A spec file's text and bytes, within :data:`~fjm_verify.limits.MAX_SPEC_BYTES`.
+
+    Parameters
+    ----------
+    path
+        The YAML file.
+
+    Returns
+    -------
+    tuple
+        (the text, decoded as UTF-8 with an optional BOM; the bytes, for the hash).
+
+    Raises
+    ------
+    SpecError
+        An unreadable or oversized file, or one that is not UTF-8.
+    """
+    raw = limits.read_limited(path, limits.MAX_SPEC_BYTES, "spec",
+                              lambda msg: SpecError(path, [f"{path}: {msg}"]))
+    try:
+        return raw.decode("utf-8-sig"), raw
+    except UnicodeDecodeError:
+        raise SpecError(path, [f"{path}: the spec is not UTF-8 text"]) from None
 
 
 def load_spec_text(text: str, path: str = "<string>") -> RobotSpec:
