@@ -149,6 +149,30 @@ def stiffness_lower_bound(spec: RobotSpec) -> tuple[float, int]:
     return best, at
 
 
+#: Subsystem-1 bandwidths [rad/s] a design tries when the spec gives no gains.
+BANDWIDTHS = (1.0, 3.0, 10.0, 30.0, 100.0)
+
+
+def bandwidth_gains(w: float, n: int) -> dict[str, list[float]]:
+    """Critically damped gains: subsystem 1 at ``w`` rad/s, subsystem 2 five times faster.
+
+    Parameters
+    ----------
+    w
+        Subsystem 1's bandwidth [rad/s].
+    n
+        Number of joints.
+
+    Returns
+    -------
+    dict
+        L11, L21, L12, L22 (n entries each).
+    """
+    w2 = 5.0 * w
+    return {"L11": [w * w] * n, "L21": [2.0 * w] * n, "L12": [w2 * w2] * n,
+            "L22": [2.0 * w2] * n}
+
+
 def assumption2_proof(spec: RobotSpec) -> tuple[float, str | None]:
     """The stiffness bound of :func:`stiffness_lower_bound` against Assumption 2's limit.
 
@@ -355,19 +379,42 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
             return impossible(f"{a.id} fails for the robot itself: {a.message}",
                               proven=a.evidence == "proven")
 
-    screen = Screen(data, lines, path, n, structure, gains, model1, const1, p,
-                    validate, say)
-    lam_e2 = float(const1.lambda_E2.value)
+    from ..as_specified import specified_design
+
+    def q2_for(gains_: dict[str, list[float]]) -> tuple[Screen, float | None, str, float]:
+        """The screen of one gain set, its Q2 scale and d_z at unit layers."""
+        scr = Screen(data, lines, path, n, structure, gains_, model1, const1, p, validate, say)
+        s_, rule_ = scr.q2_scale(z_limit, (1.0, 1.0))
+        if s_ is None:
+            return scr, None, rule_, math.inf
+        res_ = specified_design(scr.spec(Candidate(-1, z_limit, 1.0, 1.0, s_)), const1,
+                                p.constants_samples, p.seed).analyse(1.0)
+        return scr, s_, rule_, float(res_.d_z) if math.isfinite(float(res_.d_z)) else math.inf
+
     say("design: Q2 minimising d_z (Q1 = I)")
-    s_found, q2_rule = screen.q2_scale(z_limit, (1.0, 1.0))
+    screen, s_found, q2_rule, d_best = q2_for(gains)
+    if not given:
+        # no gains in the spec: the bandwidth too, by the closed forms alone (cheap): the
+        # slowest subsystem-1 bandwidth whose d_z at unit layers is within twice the best
+        tried = [(w, *q2_for(bandwidth_gains(w, n))) for w in BANDWIDTHS]
+        viable = [t for t in tried if t[2] is not None and math.isfinite(t[4])]
+        if viable:
+            best_d = min(t[4] for t in viable)
+            w, screen, s_found, q2_rule, d_best = next(t for t in viable
+                                                       if t[4] <= 2.0 * best_d)
+            gains = bandwidth_gains(w, n)
+            gains_source = (f"searched: critically damped, subsystem 1 at {w:g} rad/s "
+                            f"(L11 = {w * w:g}, L21 = {2 * w:g}), subsystem 2 at {5 * w:g} "
+                            f"rad/s, the slowest of {', '.join(f'{b:g}' for b in BANDWIDTHS)} "
+                            "rad/s whose d_z at unit layers is within twice the best")
+            part.update(gains=gains, gains_source=gains_source)
     part["q2_rule"] = q2_rule
     if s_found is None:
         return impossible(q2_rule, proven=False)
     s = s_found
-    unit = screen.spec(Candidate(-1, z_limit, 1.0, 1.0, s))
-    from ..as_specified import specified_design
-
-    res_unit = specified_design(unit, const1, p.constants_samples, p.seed).analyse(1.0)
+    lam_e2 = float(const1.lambda_E2.value)
+    res_unit = specified_design(screen.spec(Candidate(-1, z_limit, 1.0, 1.0, s)), const1,
+                                p.constants_samples, p.seed).analyse(1.0)
     eps_unit = float(res_unit.eps_bar)
     d_unit = float(res_unit.d_z)
     if not (math.isfinite(d_unit) and d_unit > 0):
@@ -428,7 +475,7 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
     part["wall_s"] = time.perf_counter() - started
     if not order:
         return impossible(_binding(candidates, simulated, ok, within, options, u_max,
-                                   z_limit), proven=False)
+                                   z_limit, d_unit, eps_unit), proven=False)
     part["choice"] = rule
     choices = [(c.index, controller_data(screen.base, n, structure, gains, c),
                 _header(part, candidates, c, sha, urdf)) for c in order[:3]]
@@ -437,7 +484,7 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
 
 def _binding(candidates: list[Candidate], simulated: list[Candidate], ok: list[Candidate],
              within: list[Candidate], options: DesignOptions, u_max: np.ndarray | None,
-             z_limit: float) -> str:
+             z_limit: float, d_unit: float, eps_unit: float) -> str:
     """Which requirement stopped every candidate, with its deciding number."""
     if not any(c.analytic for c in candidates):
         counts: dict[str, int] = {}
@@ -459,6 +506,11 @@ def _binding(candidates: list[Candidate], simulated: list[Candidate], ok: list[C
         else:
             example = next(c for c in candidates if c.fails == top)
             text += f", e.g. candidate {example.index + 1}: {example.reason}"
+        if top == "spec-limits":
+            text += (f"; at eps_bar = {eps_unit:.3g} the ball is d_z = {d_unit:.4g}: condition "
+                     "(54) forces Q2 >= rho_k^2 (with Q1 = I), and the spread of P1, P2 "
+                     "(sqrt(gamma2/gamma1) in d_z) leaves no realisable layer that puts the "
+                     f"ball inside ||z|| <= {z_limit:g}")
         return text
     if not ok:
         gains = [c.layer_gain for c in candidates if c.analytic and c.layer_gain is not None]
