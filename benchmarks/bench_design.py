@@ -31,6 +31,7 @@ CASES = [
     ("seed_2link", "specs/seed_2link.yaml", None),
     ("seed_2link, initial set 0.05 rad", "specs/seed_2link.yaml", [0.05, 0.05]),
     ("robots/so100", "specs/robots/so100.yaml", None),
+    ("robots/ur5", "specs/robots/ur5.yaml", None),
     ("robots/quanser_srv02_flexjoint", "specs/robots/quanser_srv02_flexjoint.yaml", None),
 ]
 
