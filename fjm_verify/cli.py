@@ -813,8 +813,8 @@ Exit codes:
 @main.command("design", epilog=DESIGN_EXIT_HELP)
 @click.argument("spec_path", metavar="SPEC", type=_PathArg(dir_okay=False, path_type=Path))
 @click.option("--out", "out_dir", type=_PathArg(file_okay=False, path_type=Path), default=None,
-              help="Folder of the design [default: reports/<spec name>-design/]: design.yaml "
-                   "and its certificate set.")
+              help="Folder of the design [default: reports/<spec file's stem>-design/]: "
+                   "design.yaml and its certificate set.")
 @click.option("--target-radius", "target_radius", type=click.FloatRange(min=0.0, min_open=True),
               default=None, help="Choose the design with the smallest simulated peak torque "
                                  "whose d_z is at most this [default: the smallest d_z].")
@@ -837,7 +837,7 @@ def design_cmd(spec_path: Path, out_dir: Path | None, target_radius: float | Non
     """Search a controller the theorem certifies for SPEC's robot, uncertainty and sets.
 
     SPEC's controller section may be partial or absent (setpoint and
-    region.operating.z_radius are needed; its gains are used when all four are given).
+    region.operating.z_radius are needed; the gains it gives are used, none: searched).
     The search (docs/design.md): the nominal model minimising rho_E1, Q2, the operating
     radius and the boundary layers, each candidate through the analytic stages and a quick
     worst-case search; the chosen design is written as DIR/design.yaml and verified by the
@@ -848,7 +848,7 @@ def design_cmd(spec_path: Path, out_dir: Path | None, target_radius: float | Non
     ----------
     spec_path, out_dir, target_radius, structure, seed, quick, formats, quiet, debug
         SPEC and the options of the same names (``--out`` None:
-        ``reports/<spec name>-design/``).
+        ``reports/<spec file's stem>-design/``).
     """
     say = _progress(quiet)
     if not debug:
