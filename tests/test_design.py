@@ -15,6 +15,8 @@ from click.testing import CliRunner
 from fjm_verify.cli import main
 from fjm_verify.design import DesignOptions, assumption2_proof, design, stiffness_lower_bound
 from fjm_verify.design.space import pareto
+from fjm_verify.report.html import render_design_search
+from fjm_verify.results import DesignSearch
 from fjm_verify.spec import load_spec_text
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -60,6 +62,8 @@ def test_a_stiffness_range_no_nominal_can_cover_is_proven_impossible(tmp_path: P
     assert res.exit_code == 1, res.output
     assert not any((out / f).exists() for f in ("design.yaml", "certificate.json",
                                                 "manifest.json"))
+    page = (out / "design_search.html").read_text()
+    assert "PROVEN IMPOSSIBLE" in page and "stiffness range ratio" in page
     assert "Assumption 2 cannot hold for any nominal model" in res.output
     assert "joint 2's stiffness range ratio max/min = 7" in res.output
     search = json.loads((out / "design_search.json").read_text())
@@ -165,3 +169,5 @@ def test_target_radius_and_u_max_bind_the_choice(tmp_path: Path) -> None:
                              "n.yaml")), DesignOptions(), lambda msg: None)
     assert not none.choices and "no design within u_max" in none.part["impossible"]
     assert not none.part["proven_impossible"] and math.isfinite(peaks[0])
+    page = render_design_search(DesignSearch.model_validate(none.part))
+    assert "NO DESIGN FOUND" in page and "<svg" in page and "no design within u_max" in page

@@ -69,7 +69,8 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
     if not outcome.choices:
         say.done()
         # an earlier design in this folder would read as this spec's: its files go
-        stale = [out / name for name in (*FILES.values(), MANIFEST, "design.yaml")
+        stale = [out / name for name in (*FILES.values(), MANIFEST, "design.yaml",
+                                         "design_search.html")
                  if (out / name).exists()]
         for path in stale:
             path.unlink()
@@ -79,11 +80,17 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
         search = DesignSearch.model_validate(part)
         write_atomically(out / "design_search.json",
                          (search.model_dump_json(indent=2) + "\n").encode("utf-8"))
+        if "html" in formats:
+            from ..report.html import render_design_search
+
+            write_atomically(out / "design_search.html",
+                             render_design_search(search).encode("utf-8"))
         click.echo(f"fjm-verify design {spec_path}: NO DESIGN")
         click.echo(f"  {part['impossible']}")
         kind = ("a proof for the theorem" if part["proven_impossible"]
                 else "within the search budgets of docs/design.md")
-        click.echo(f"  ({kind}; the search: {out / 'design_search.json'})")
+        page = f", {out / 'design_search.html'}" if "html" in formats else ""
+        click.echo(f"  ({kind}; the search: {out / 'design_search.json'}{page})")
         return 1
     o = cli._Outputs(out, formats, None, 0.0, None, None)
     full_runs: list[str] = []
@@ -107,8 +114,9 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
 
         code = cli._verify(spec, out, o, None, options.seed, quick, True, say, amend)
         if code is not None:
-            if (out / "design_search.json").exists():   # an earlier 'no design' outcome
-                (out / "design_search.json").unlink()
+            for name in ("design_search.json", "design_search.html"):   # an earlier 'no design'
+                if (out / name).exists():
+                    (out / name).unlink()
             click.echo(f"design: {path} (the spec of the chosen design; "
                        f"'fjm-verify {path}' verifies it again)")
             return code

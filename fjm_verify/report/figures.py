@@ -622,6 +622,31 @@ def _design_pareto(data: DesignSearch, key: str) -> Any:
     return fig
 
 
+def design_pareto_svg(search: DesignSearch) -> tuple[str, str]:
+    """The design-search figure alone (the page of a search that found no design).
+
+    Parameters
+    ----------
+    search
+        The design search.
+
+    Returns
+    -------
+    tuple
+        (the inline SVG, its caption as trusted HTML).
+
+    Raises
+    ------
+    FigureDataError
+        When no candidate has a finite d_z (nothing to draw).
+    """
+    import matplotlib
+
+    spec = next(s for s in _specs() if s.key == "design-pareto")
+    with matplotlib.rc_context(_RC):  # type: ignore[arg-type]
+        return _to_svg(_design_pareto(search, spec.key), spec.key), spec.caption
+
+
 def _trivial_curve(cert: Certificate) -> str | None:
     """A note when the reaching-time curve is identically zero (nothing to draw)."""
     found = _curve_data(cert)

@@ -21,7 +21,7 @@ from .bundle import write_atomically
 from .view import build_view
 
 if TYPE_CHECKING:
-    from ..results import Certificate
+    from ..results import Certificate, DesignSearch
     from . import ReportContext
     from .figures import RenderedFigure
 
@@ -75,6 +75,37 @@ def render_html(cert: Certificate, figures: Sequence[RenderedFigure] | None = No
     """
     view = build_view(cert, figures, raster)
     return str(_environment().get_template("certificate.html.j2").render(**view))
+
+
+def render_design_search(search: DesignSearch) -> str:
+    """The page of a design search that found no design: its statement, candidates, figure.
+
+    Parameters
+    ----------
+    search
+        The search (``DIR/design_search.json``).
+
+    Returns
+    -------
+    str
+        A self-contained HTML document (inline CSS and SVG, no script).
+    """
+    from .. import __version__
+    from .figures import FigureDataError, design_pareto_svg
+    from .view import EVIDENCE, design_search_view
+
+    view = design_search_view(search)
+    assert view is not None
+    view["standalone"] = True
+    try:
+        figure, caption = design_pareto_svg(search)
+    except FigureDataError:
+        figure, caption = "", ""
+    return str(_environment().get_template("design_search_page.html.j2").render(
+        design_search=view, evidence_legend=EVIDENCE, version=__version__,
+        source=search.source, figure=figure, caption=caption,
+        outcome="PROVEN IMPOSSIBLE" if search.proven_impossible else "NO DESIGN FOUND",
+        statement=search.impossible or ""))
 
 
 def render(cert: Certificate, context: ReportContext) -> str:

@@ -655,8 +655,20 @@ def _simulation(sim: Simulation | None) -> dict[str, Any] | None:
     return {"rows": rows, "tree": tree(sim.model_dump(mode="json"))}
 
 
-def _design_search(ds: DesignSearch | None) -> dict[str, Any] | None:
-    """The section 'Design search' of a certificate ``fjm-verify design`` wrote."""
+def design_search_view(ds: DesignSearch | None) -> dict[str, Any] | None:
+    """The section 'Design search' of a certificate ``fjm-verify design`` wrote (or of its
+    page when no design was found: ``standalone`` is then set by the caller).
+
+    Parameters
+    ----------
+    ds
+        The certificate's ``design_search``, or None.
+
+    Returns
+    -------
+    dict or None
+        rows (labelled values), candidates (display strings), standalone (False).
+    """
     if ds is None:
         return None
     rows = [Row("started from", ds.source, math=False),
@@ -688,7 +700,7 @@ def _design_search(ds: DesignSearch | None) -> dict[str, Any] | None:
               "mark": ", ".join(w for w, on in (("chosen", c.chosen), ("Pareto", c.pareto))
                                 if on),
               "chosen": c.chosen} for c in ds.candidates]
-    return {"rows": rows, "candidates": cands}
+    return {"rows": rows, "candidates": cands, "standalone": False}
 
 
 def _solver_rows(cert: Certificate) -> list[dict[str, str]]:
@@ -798,7 +810,7 @@ def build_view(cert: Certificate, figures: Sequence[RenderedFigure] | None = Non
         "design_labels": next((list(d["values"]) for d in designs if not d["failed"]), []),
         "bounding": _bounding(cert),
         "simulation": _simulation(cert.simulation),
-        "design_search": _design_search(cert.design_search),
+        "design_search": design_search_view(cert.design_search),
         "figures": drawn,
         "raster": raster,
         "repairs": list(cert.repairs),
