@@ -802,9 +802,10 @@ DESIGN_EXIT_HELP = """
 \b
 Exit codes:
   0  the chosen design is certified (DIR/design.yaml and its certificate set)
-  1  no design: proven impossible for the theorem, or none found within the budgets (the
-     reason names the binding condition and its number; DIR/design_search.json), or the
-     chosen design's full verification did not certify it
+  1  no design: proven impossible (Assumption 2 as checked), or none found within the
+     budgets (the reason names the binding condition and its number;
+     DIR/design_search.json), or the chosen design's full verification did not
+     certify it
   2  invalid spec or usage, before any work
   3  could not complete (interrupted, internal error)
 """

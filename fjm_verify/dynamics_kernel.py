@@ -65,6 +65,33 @@ except ImportError as exc:  # pragma: no cover
         return f
 
 
+def kernel_array(a: Any, dtype: Any = np.float64) -> np.ndarray:
+    """``a`` as a C-contiguous, writable array of ``dtype``: the one array type the kernels
+    are compiled for.
+
+    A read-only array (``np.broadcast_to``, a frozen result) would compile a second
+    specialisation of a kernel beside the writable one. numba's on-disk cache, written by
+    several processes at once (the run's second process, Dask workers, the test suite), can
+    then pair one specialisation's index entry with the other's code, and every call reloads
+    it: slow, and the memory grows until the process dies (seen in a suite run). One type per
+    argument keeps concurrent writers writing the same entry.
+
+    Parameters
+    ----------
+    a
+        Any array-like.
+    dtype
+        The element type.
+
+    Returns
+    -------
+    ndarray
+        ``a`` itself when it is already such an array, else a copy.
+    """
+    out = np.ascontiguousarray(a, dtype=dtype)
+    return out if out.flags.writeable else out.copy()
+
+
 @_njit
 def _cross3(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float
             ) -> tuple[float, float, float]:

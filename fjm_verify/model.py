@@ -459,7 +459,7 @@ class RobotModel:
         values = {"": par[:, 0]} if par.shape[0] > 1 else {}
         single, total = self._batch(values, arrays, configs)
         pk = self._packed
-        rowed = [np.ascontiguousarray(a.reshape(-1, self.n)) for a in arrays]
+        rowed = [_kernel.kernel_array(a.reshape(-1, self.n)) for a in arrays]
         while len(rowed) < 3:
             rowed.append(rowed[0])
         n = self.n

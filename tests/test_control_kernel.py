@@ -192,3 +192,35 @@ def test_where_the_compiled_loop_does_not_apply_numpy_runs(seed_spec, seed_model
                       "measured")._plan(0) is None
     assert math.isfinite(float(ClosedLoop(seed_model, (ctrl,), bank, "measured").rhs(
         np.zeros(2), np.zeros((2, 4 * n)) + 0.1, np.arange(2)).sum()))
+
+
+def test_a_run_compiles_one_specialisation_per_argument_type() -> None:
+    """Every kernel argument is a writable C-contiguous array (dynamics_kernel.kernel_array):
+    a read-only one (a frozen P1) compiled a second specialisation, and numba's cache,
+    written by two processes at once, then paired one's index entry with the other's code
+    and reloaded it on every call (a suite run grew to 23 GB). A fresh process runs a whole
+    verification and lists the specialisations it compiled or loaded."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    code = (
+        "from fjm_verify.spec import load_spec\n"
+        "from fjm_verify.pipeline import verify, RunOptions\n"
+        "from fjm_verify import control_kernel as ck, dynamics_kernel as dk\n"
+        "verify(load_spec('specs/single_link_ct.yaml'), RunOptions(quick=True))\n"
+        "ks = [getattr(m, a) for m in (ck, dk) for a in dir(m)\n"
+        "      if hasattr(getattr(m, a), 'signatures')]\n"
+        "print(sum(len(k.signatures) for k in ks))\n"
+        "print([(k.__name__, str(s)) for k in ks for s in k.signatures\n"
+        "       if any('readonly' in str(t) for t in s)])\n")
+    env = {**__import__("os").environ, "FJM_VERIFY_JOBS": "1"}
+    res = subprocess.run([sys.executable, "-c", code], cwd=root, env=env, capture_output=True,
+                         text=True, timeout=600, check=False)
+    assert res.returncode == 0, res.stderr[-2000:]
+    count, readonly = res.stdout.strip().splitlines()[-2:]
+    if not ck.AVAILABLE:
+        pytest.skip("numba is not installed: nothing is compiled")
+    assert int(count) > 0
+    assert readonly == "[]", readonly

@@ -64,7 +64,7 @@ def test_a_stiffness_range_no_nominal_can_cover_is_proven_impossible(tmp_path: P
                                                 "manifest.json"))
     page = (out / "design_search.html").read_text()
     assert "PROVEN IMPOSSIBLE" in page and "stiffness range ratio" in page
-    assert "Assumption 2 cannot hold for any nominal model" in res.output
+    assert "cannot hold for any nominal model" in res.output and "Assumption 2" in res.output
     assert "joint 2's stiffness range ratio max/min = 7" in res.output
     search = json.loads((out / "design_search.json").read_text())
     assert search["proven_impossible"] is True

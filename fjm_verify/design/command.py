@@ -87,7 +87,7 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
                              render_design_search(search).encode("utf-8"))
         click.echo(f"fjm-verify design {spec_path}: NO DESIGN")
         click.echo(f"  {part['impossible']}")
-        kind = ("a proof for the theorem" if part["proven_impossible"]
+        kind = ("a proof, for Assumption 2 as fjm-verify checks it" if part["proven_impossible"]
                 else "within the search budgets of docs/design.md")
         page = f", {out / 'design_search.html'}" if "html" in formats else ""
         click.echo(f"  ({kind}; the search: {out / 'design_search.json'}{page})")
@@ -96,8 +96,13 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
     full_runs: list[str] = []
     tries = outcome.choices[:FULL_RUNS]
     path = out / "design.yaml"
+    refused: list[int] = []
     for k, (index, data, header) in enumerate(tries):
         last = k == len(tries) - 1
+        if refused:
+            header = [*header, "Not the first choice: the full verification did not certify "
+                      + ", ".join(f"candidate {i + 1}" for i in refused)
+                      + " (section design_search.full_runs of the certificate)."]
         text = design_text(header, data)
         spec = load_spec_text(text, str(path))
         say(f"design: full verification of candidate {index + 1}")
@@ -105,8 +110,10 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
         def amend(cert: Any, index: int = index, text: str = text, last: bool = last) -> Any:
             if cert.verdict != "certified" and not last:
                 full_runs.append(f"candidate {index + 1}: {cert.reason}")
+                refused.append(index)
                 return None
-            cands = [dict(c, chosen=c["index"] == index) for c in part["candidates"]]
+            cands = [dict(c, chosen=c["index"] == index, refused=c["index"] in refused)
+                     for c in part["candidates"]]
             search = DesignSearch.model_validate({**part, "candidates": cands,
                                                   "chosen": index, "full_runs": full_runs})
             write_atomically(path, text.encode("utf-8"))

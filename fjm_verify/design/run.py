@@ -197,11 +197,12 @@ def assumption2_proof(spec: RobotSpec) -> tuple[float, str | None]:
         return lb, None
     kp = spec.parameter(f"links[{j}].joint.stiffness")
     ratio = float(kp.max) / float(kp.min)
-    need = (math.sqrt(n) + 1.0) / (math.sqrt(n) - 1.0)
-    return lb, (f"Assumption 2 cannot hold for any nominal model: joint {j + 1}'s stiffness "
-                f"range ratio max/min = {ratio:.4g} makes rho_E1 >= (r - 1)/(r + 1) = "
-                f"{lb:.4g} >= 1/sqrt({n}) = {limit:.4g} for every Kbar and Dbar (the ratio "
-                f"must be below {need:.4g}; docs/design.md)")
+    need = (math.sqrt(n) + 1.0) / max(math.sqrt(n) - 1.0, 1e-300)
+    return lb, (f"Assumption 2 (the paper's form (18), limit 1/sqrt(n), as fjm-verify checks "
+                f"it) cannot hold for any nominal model: joint {j + 1}'s stiffness range "
+                f"ratio max/min = {ratio:.4g} makes rho_E1 >= (r - 1)/(r + 1) = {lb:.4g} >= "
+                f"1/sqrt({n}) = {limit:.4g} for every Kbar and Dbar (a ratio below "
+                f"{need:.4g} is necessary; docs/design.md)")
 
 
 def _apply_nominal(data: dict[str, Any], nominal: dict[str, float]) -> None:
@@ -498,11 +499,12 @@ def _binding(candidates: list[Candidate], simulated: list[Candidate], ok: list[C
                 f"{', '.join(f'{k}: {v}' for k, v in sorted(counts.items()))}); most often "
                 f"'{top}'")
         if best is not None and best.uniform_bound is not None and top == "operating-region":
-            text += (f": the smallest ratio of the uniform bound to the operating radius was "
-                     f"{best.uniform_bound / best.z_radius:.4g} (bound {best.uniform_bound:.4g} "
-                     f"on ||z|| <= {best.z_radius:.4g}, r0 = {best.r0:.4g}): the initial set "
-                     "is too large for the ball the rho's hold on; shrink the initial set or "
-                     f"allow an operating radius above {z_limit:g}")
+            text += (f": the smallest ratio of the uniform bound to the operating radius "
+                     f"found was {best.uniform_bound / best.z_radius:.4g} (bound "
+                     f"{best.uniform_bound:.4g} on ||z|| <= {best.z_radius:.4g}, sampled r0 = "
+                     f"{best.r0:.4g}): for every candidate tried the initial set is too large "
+                     "for the ball the rho's hold on; shrink the initial set or allow an "
+                     f"operating radius above {z_limit:g}")
         else:
             example = next(c for c in candidates if c.fails == top)
             text += f", e.g. candidate {example.index + 1}: {example.reason}"
@@ -512,7 +514,7 @@ def _binding(candidates: list[Candidate], simulated: list[Candidate], ok: list[C
                      "(sqrt(gamma2/gamma1) in d_z) leaves no realisable layer that puts the "
                      f"ball inside ||z|| <= {z_limit:g}")
         return text
-    if not ok:
+    if not ok and simulated:
         gains = [c.layer_gain for c in candidates if c.analytic and c.layer_gain is not None]
         stiff = (f"; the least stiff of the {len(gains)} analytically feasible candidates has "
                  f"a layer gain rho2^2/eps2 = {min(gains):.3g} (rho2 fitted on the operating "
@@ -520,6 +522,8 @@ def _binding(candidates: list[Candidate], simulated: list[Candidate], ok: list[C
                  if gains else "")
         return ("every simulated candidate failed its quick worst-case search: "
                 + simulated[0].reason + stiff)
+    if not ok:
+        return "no candidate was simulated (the simulation budget is 0)"
     if not within:
         best = min(ok, key=lambda c: c.torque_ratio or math.inf)
         return (f"no design within u_max: the smallest peak torque / u_max found was "
@@ -549,9 +553,12 @@ def _header(part: dict[str, Any], candidates: list[Candidate], c: Candidate, sha
               f"Operating radius {c.z_radius:.6g} (of at most {part['operating_limit']:g}) and "
               f"layers eps1 = {c.eps1:.6g}, eps2 = {c.eps2:.6g}: candidate {c.index + 1} of "
               f"{len(candidates)}, chosen as {part['choice']}; screening: d_z = {c.d_z:.4g}, "
-              f"uniform bound {c.uniform_bound:.4g}, r0 = {c.r0:.4g}, quick-search peak "
-              f"torque {', '.join(f'{v:.4g}' for v in c.peak_torque or ())}.",
-              "rho1, rho2: auto (fitted and verified on the operating ball by fjm-verify).",
+              f"uniform bound {c.uniform_bound:.4g} (on sampled initial states), sampled "
+              f"r0 = {c.r0:.4g}, quick-search peak torque "
+              f"{', '.join(f'{v:.4g}' for v in c.peak_torque or ())} N m (a sampled lower "
+              "estimate).",
+              "rho1, rho2: auto (fitted by fjm-verify on the operating ball and checked on "
+              "samples: probabilistic evidence, see the certificate).",
               f"Seed: verification.seed = {part['seed']} (every random draw of the search "
               "and of the certificate).",
               "The certificate of this spec (certificate.json/html/pdf beside it) holds the "

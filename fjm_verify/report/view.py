@@ -697,8 +697,8 @@ def design_search_view(ds: DesignSearch | None) -> dict[str, Any] | None:
               "peak": ", ".join(num(v, 4) for v in c.peak_torque)
               if c.peak_torque is not None else "-",
               "uub": "-" if c.uub is None else ("yes" if c.uub else "no"),
-              "mark": ", ".join(w for w, on in (("chosen", c.chosen), ("Pareto", c.pareto))
-                                if on),
+              "mark": ", ".join(w for w, on in (("chosen", c.chosen), ("Pareto", c.pareto),
+                                                ("refused by the full run", c.refused)) if on),
               "chosen": c.chosen} for c in ds.candidates]
     return {"rows": rows, "candidates": cands, "standalone": False}
 

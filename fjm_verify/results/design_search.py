@@ -45,6 +45,8 @@ class DesignCandidate(Model):
     """Whether the quick search's trajectories stayed in the ball (simulation-uub)."""
     pareto: bool = False
     """On the Pareto front of (d̄_z, peak torque) among the simulated candidates that held."""
+    refused: bool = False
+    """Chosen first, but the full verification did not certify it (see ``full_runs``)."""
     chosen: bool = False
 
 
@@ -81,5 +83,7 @@ class DesignSearch(Model):
     """Why no design exists (a proof) or none was found within the budgets (a statement of
     what binds), with the deciding number."""
     proven_impossible: bool = False
-    """True when ``impossible`` is a proof for the theorem, not only a search's outcome."""
+    """True when ``impossible`` is a proof that the theorem's conditions, as fjm-verify checks
+    them (Assumption 2 in the paper's form (18)), cannot hold for any nominal model; False for
+    a search's outcome."""
     wall_s: Real | None = Field(default=None, exclude=True)

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from .. import control_kernel as ck
 from ..control import STEP1, STEP2, RhoFunction, RobustController, link_acceleration
+from ..dynamics_kernel import kernel_array
 from ..errors import ExpressionError
 from ..expr import parse, program
 from ..feedback_linearisation import STEP1 as FL_STEP1
@@ -293,7 +294,8 @@ def _rho_program(rho: RhoFunction, n: int, subsystem: int) -> tuple[Array, Array
         return None
     if rho.kind != "expression":
         coeffs = tuple(float(c) for c in rho.data)
-        return ck.polynomial_program(coeffs, rho.kind == "norm2-polynomial", n)
+        code, arg = ck.polynomial_program(coeffs, rho.kind == "norm2-polynomial", n)
+        return kernel_array(code, np.int64), kernel_array(arg)
     names = ck.env_names(n)[:-1]
     if subsystem == 1:
         names = tuple(v for v in names if v[0] in "ed" or v in ("z1norm", "znorm"))
@@ -301,7 +303,8 @@ def _rho_program(rho: RhoFunction, n: int, subsystem: int) -> tuple[Array, Array
     try:
         if not parse(str(rho.data)).names <= set(names) | set(consts):
             return None
-        return program(str(rho.data), ck.env_names(n), consts)
+        code, arg = program(str(rho.data), ck.env_names(n), consts)
+        return kernel_array(code, np.int64), kernel_array(arg)
     except ExpressionError:
         return None
 
@@ -335,9 +338,8 @@ class _Plan:
         """
         b, n = x.shape[0], model.n
         out = np.empty((b, n)), np.empty((b, n)), np.empty((b, n))
-        self._kernel(model._packed, model._parameter_rows(params),
-                     np.ascontiguousarray(x, dtype=float),
-                     np.ascontiguousarray(jdiag, dtype=float), out)
+        self._kernel(model._packed, model._parameter_rows(params), kernel_array(x),
+                     kernel_array(jdiag), out)
         return out
 
 
@@ -378,7 +380,7 @@ class _CompiledRobust(_Plan):
         r1, r2 = _rho_program(ctrl.rho1, n, 1), _rho_program(ctrl.rho2, n, 2)
         if r1 is None or r2 is None:
             return None
-        f = np.ascontiguousarray
+        f = kernel_array
         return cls(measured=loop.information == "measured",
                    par_ctrl=ctrl.model._parameter_rows(ctrl.nominal),
                    par_info=model._parameter_rows(loop.controller_nominal),
@@ -413,7 +415,7 @@ class _CompiledFL(_Plan):
     def of(cls, loop: ClosedLoop, ctrl: FeedbackLinearisation) -> _CompiledFL | None:
         if not _shares_chain(loop, ctrl.model):
             return None
-        f = np.ascontiguousarray
+        f = kernel_array
         return cls(par_nom=ctrl.model._parameter_rows(ctrl.nominal),
                    qd=f(ctrl.qd, dtype=float), gains=f(ctrl.gains, dtype=float),
                    kbar=f(ctrl.kbar, dtype=float), jbar=f(ctrl.jbar, dtype=float))
