@@ -645,10 +645,14 @@ def suggest_nominal(spec: RobotSpec, model: RobotModel, constants: Constants, *,
     names = [info.name for info in spec.uncertain
              if info.role not in ("gravity", "rotor_inertia")
              and (info.role == "stiffness" or not constants.d_known)]
+    limit = constants.rho_E1_limit(spec.n)
+    if not names:   # nothing uncertain to fit: the nominal model stays as it is
+        rho = constants.rho_E1_known_D if constants.d_known else constants.rho_E1
+        return NominalRepair({}, float(rho.value), limit, bool(rho.value < limit),
+                             "no uncertain stiffness or inertial parameter to fit")
     lo = np.array([spec.parameter(nm).min for nm in names], dtype=float)
     hi = np.array([spec.parameter(nm).max for nm in names], dtype=float)
     start = 0.5 * (lo + hi)
-    limit = constants.rho_E1_limit(spec.n)
     proven: br.Bracket | None = None
     if constants.d_known:
         best = start

@@ -158,3 +158,15 @@ def test_suggested_stiffness_with_known_d_is_the_midpoint():
     assert fix.nominal["links[0].joint.stiffness"] == pytest.approx((0.533 + 3.032) / 2)
     assert fix.rho_E1 == pytest.approx((3.032 - 0.533) / (3.032 + 0.533))
     assert fix.holds
+
+
+def test_suggest_nominal_with_nothing_uncertain_changes_nothing() -> None:
+    text = (ROOT / "specs" / "single_link_ct.yaml").read_text()
+    text = text.replace("stiffness: {nominal: 1.0, min: 0.9, max: 1.1}", "stiffness: 1.0")
+    text = re.sub(r"(mass: )\{[^}]*\}", r"\1 1.0", text)
+    spec = load_spec_text(text, "exact.yaml")
+    model = build_model(spec)
+    const = assumption_constants.compute_constants(spec, model, samples=1000, starts=0, seed=0,
+                                                   boxes=0)
+    fix = assumption_constants.suggest_nominal(spec, model, const, samples=1000, seed=0)
+    assert fix.nominal == {} and fix.holds and fix.rho_E1 == pytest.approx(0.0, abs=1e-12)

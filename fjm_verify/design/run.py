@@ -348,12 +348,10 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
     rho_before = float((const0.rho_E1_known_D if const0.d_known else const0.rho_E1).value)
     part["rho_E1_before"] = rho_before
     say("design: the nominal model minimising rho_E1")
-    searchable = [i for i in spec0.uncertain if i.role not in ("gravity", "rotor_inertia")
-                  and (i.role == "stiffness" or not const0.d_known)]
     fix = suggest_nominal(spec0, model0, const0, samples=p.constants_samples, seed=p.seed,
-                          boxes=p.bracket_boxes, gap=p.bracket_gap) if searchable else None
+                          boxes=p.bracket_boxes, gap=p.bracket_gap)
     spec1, model1, const1 = spec0, model0, const0
-    if fix is not None and fix.nominal and fix.rho_E1 < rho_before:
+    if fix.nominal and fix.rho_E1 < rho_before:
         _apply_nominal(data, dict(fix.nominal))
         part["nominal"] = {k: float(v) for k, v in fix.nominal.items()}
         part["nominal_rule"] = fix.rule
@@ -365,8 +363,8 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
                                    boxes=p.bracket_boxes, progress=lambda msg: None)
     else:
         part["nominal_rule"] = ("the spec's nominal model kept (" + (
-            f"the search found no lower rho_E1 than {rho_before:.4g})" if fix is not None
-            else "no uncertain stiffness or inertial parameter to fit)"))
+            f"the search found no lower rho_E1 than {rho_before:.4g})" if fix.nominal
+            else f"{fix.rule})"))
     a2, a3, a4 = chk.assumption_checks(spec1, const1)
     part["rho_E1_after"] = float(a2.value) if a2.value is not None else None
     if not a2.holds:
