@@ -38,11 +38,14 @@ import numpy as np
 from ..errors import SpecError, UsageError
 from ..spec import LineMap, RobotSpec
 from .space import (
-    DEFAULT_GAINS,
+    BANDWIDTHS,
+    GAIN_NAMES,
     RADIUS_FRACTIONS,
     Candidate,
     Screen,
+    bandwidth_gains,
     controller_data,
+    gains_text,
     layer_grid,
     pareto,
 )
@@ -147,30 +150,6 @@ def stiffness_lower_bound(spec: RobotSpec) -> tuple[float, int]:
         if value > best:
             best, at = value, j
     return best, at
-
-
-#: Subsystem-1 bandwidths [rad/s] a design tries when the spec gives no gains.
-BANDWIDTHS = (1.0, 3.0, 10.0, 30.0, 100.0)
-
-
-def bandwidth_gains(w: float, n: int) -> dict[str, list[float]]:
-    """Critically damped gains: subsystem 1 at ``w`` rad/s, subsystem 2 five times faster.
-
-    Parameters
-    ----------
-    w
-        Subsystem 1's bandwidth [rad/s].
-    n
-        Number of joints.
-
-    Returns
-    -------
-    dict
-        L11, L21, L12, L22 (n entries each).
-    """
-    w2 = 5.0 * w
-    return {"L11": [w * w] * n, "L21": [2.0 * w] * n, "L12": [w2 * w2] * n,
-            "L22": [2.0 * w2] * n}
 
 
 def assumption2_proof(spec: RobotSpec) -> tuple[float, str | None]:
@@ -281,7 +260,7 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
     # the spec's controller fields are validated as given (defaults only where absent), so a
     # bad value is reported, not silently replaced
     defaults: dict[str, Any] = {"structure": structure, "link_acceleration": "measured",
-                                **{k: [v] * n for k, v in DEFAULT_GAINS.items()},
+                                **bandwidth_gains(BANDWIDTHS[0], n),
                                 "eps1": 1.0, "eps2": 1.0, "rho1": "auto", "rho2": "auto"}
     for q, pm in (("Q1", "P1"), ("Q2", "P2")):
         if q not in ctl and pm not in ctl:
@@ -290,12 +269,11 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
     spec0 = validate({**data, "controller": {**defaults, **ctl}}, lines, path)
     ctl.setdefault("link_acceleration", "measured")
     ctl0 = spec0.doc.controller
-    given = [k for k in DEFAULT_GAINS if k in ctl]
-    gains = {k: [float(x) for x in getattr(ctl0, k)] for k in DEFAULT_GAINS}
-    gains_source = ("the spec's" if len(given) == len(DEFAULT_GAINS) else
+    given = [k for k in GAIN_NAMES if k in ctl]
+    gains = {k: [float(x) for x in getattr(ctl0, k)] for k in GAIN_NAMES}
+    gains_source = ("the spec's" if len(given) == len(GAIN_NAMES) else
                     (f"{', '.join(given)} from the spec, the rest " if given else "")
-                    + "defaults: critically damped, subsystem 1 at 1 rad/s (L11 = 1, "
-                      "L21 = 2), subsystem 2 at 5 rad/s (L12 = 25, L22 = 10)")
+                    + "defaults: " + gains_text(BANDWIDTHS[0]))
     replaced = [k for k in ("eps1", "eps2", "Q1", "Q2", "P1", "P2", "rho1", "rho2") if k in ctl]
     if replaced:
         say(f"design: the spec's {', '.join(replaced)} are replaced by the search's")
@@ -402,10 +380,9 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
             w, screen, s_found, q2_rule, d_best = next(t for t in viable
                                                        if t[4] <= 2.0 * best_d)
             gains = bandwidth_gains(w, n)
-            gains_source = (f"searched: critically damped, subsystem 1 at {w:g} rad/s "
-                            f"(L11 = {w * w:g}, L21 = {2 * w:g}), subsystem 2 at {5 * w:g} "
-                            f"rad/s, the slowest of {', '.join(f'{b:g}' for b in BANDWIDTHS)} "
-                            "rad/s whose d_z at unit layers is within twice the best")
+            gains_source = (f"searched: {gains_text(w)}, the slowest of "
+                            f"{', '.join(f'{b:g}' for b in BANDWIDTHS)} rad/s whose d_z at "
+                            "unit layers is within twice the best")
             part.update(gains=gains, gains_source=gains_source)
     part["q2_rule"] = q2_rule
     if s_found is None:

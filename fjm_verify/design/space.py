@@ -25,9 +25,38 @@ from ..model import RobotModel
 from ..profile import RunProfile
 from ..spec import LineMap, RobotSpec
 
-#: The gains a design uses when the spec gives none: critically damped per joint, subsystem 1
-#: at 1 rad/s (L11 = 1, L21 = 2), subsystem 2 five times faster (L12 = 25, L22 = 10).
-DEFAULT_GAINS = {"L11": 1.0, "L21": 2.0, "L12": 25.0, "L22": 10.0}
+#: The controller's gains, in the spec's order.
+GAIN_NAMES = ("L11", "L21", "L12", "L22")
+
+#: Subsystem-1 bandwidths [rad/s] a design tries when the spec gives no gains (the first one
+#: fills the gains a spec leaves out).
+BANDWIDTHS = (1.0, 3.0, 10.0, 30.0, 100.0)
+
+
+def bandwidth_gains(w: float, n: int) -> dict[str, list[float]]:
+    """Critically damped gains: subsystem 1 at ``w`` rad/s, subsystem 2 five times faster.
+
+    Parameters
+    ----------
+    w
+        Subsystem 1's bandwidth [rad/s].
+    n
+        Number of joints.
+
+    Returns
+    -------
+    dict
+        L11, L21, L12, L22 (n entries each).
+    """
+    w2 = 5.0 * w
+    return {"L11": [w * w] * n, "L21": [2.0 * w] * n, "L12": [w2 * w2] * n,
+            "L22": [2.0 * w2] * n}
+
+
+def gains_text(w: float) -> str:
+    """The gains of :func:`bandwidth_gains` in words."""
+    return (f"critically damped, subsystem 1 at {w:g} rad/s (L11 = {w * w:g}, L21 = {2 * w:g}), "
+            f"subsystem 2 at {5 * w:g} rad/s (L12 = {25 * w * w:g}, L22 = {10 * w:g})")
 
 #: d̄_z as fractions of the operating radius the layers are sized for.
 BALL_FRACTIONS = (0.95, 0.7, 0.5, 0.35, 0.25, 0.15)

@@ -125,16 +125,14 @@ def run(spec: RobotSpec, model: RobotModel, ctrl: RobustController, guarantee: G
     section = simulation_section(found, comparison)
     if variants:
         section["baseline_variants"] = variants
-    c = uub_check(found)
+    def simulated(c: dict[str, Any]) -> Check:
+        return check(c["id"], c["title"], c["equation"], c["holds"], c["value"], c["limit"],
+                     c["relation"], c["method"], c["message"], "simulated")
+
     u_max = spec.u_max
-    t = None if u_max is None else torque_check(found, u_max)
     return SimulationStage(
-        section=section, figures=figures(found, comparison),
-        check=check(c["id"], c["title"], c["equation"], c["holds"], c["value"], c["limit"],
-                    c["relation"], c["method"], c["message"], "simulated"),
-        torque=None if t is None else check(
-            t["id"], t["title"], t["equation"], t["holds"], t["value"], t["limit"],
-            t["relation"], t["method"], t["message"], "simulated"))
+        section=section, figures=figures(found, comparison), check=simulated(uub_check(found)),
+        torque=None if u_max is None else simulated(torque_check(found, u_max)))
 
 
 @dataclass(frozen=True)
