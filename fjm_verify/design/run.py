@@ -358,27 +358,30 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
 
     from ..as_specified import specified_design
 
-    def q2_for(gains_: dict[str, list[float]]) -> tuple[Screen, float | None, str, float]:
-        """The screen of one gain set, its Q2 scale and d_z at unit layers."""
+    def q2_for(gains_: dict[str, list[float]]
+               ) -> tuple[Screen, float | None, str, float, float]:
+        """The screen of one gain set, its Q2 scale, and d_z and eps_bar at unit layers."""
         scr = Screen(data, lines, path, n, structure, gains_, model1, const1, p, validate, say)
         s_, rule_ = scr.q2_scale(z_limit, (1.0, 1.0))
         if s_ is None:
-            return scr, None, rule_, math.inf
+            return scr, None, rule_, math.inf, math.nan
+        # q2_scale kept only an s where (54) holds with a finite d_z
         res_ = specified_design(scr.spec(Candidate(-1, z_limit, 1.0, 1.0, s_)), const1,
                                 p.constants_samples, p.seed).analyse(1.0)
-        return scr, s_, rule_, float(res_.d_z) if math.isfinite(float(res_.d_z)) else math.inf
+        return scr, s_, rule_, float(res_.d_z), float(res_.eps_bar)
 
     say("design: Q2 minimising d_z (Q1 = I)")
-    screen, s_found, q2_rule, d_best = q2_for(gains)
-    if not given:
+    if given:
+        screen, s_found, q2_rule, d_unit, eps_unit = q2_for(gains)
+    else:
         # no gains in the spec: the bandwidth too, by the closed forms alone (cheap): the
         # slowest subsystem-1 bandwidth whose d_z at unit layers is within twice the best
         tried = [(w, *q2_for(bandwidth_gains(w, n))) for w in BANDWIDTHS]
-        viable = [t for t in tried if t[2] is not None and math.isfinite(t[4])]
+        viable = [t for t in tried if t[2] is not None]
+        best_d = min((t[4] for t in viable), default=math.inf)
+        w, screen, s_found, q2_rule, d_unit, eps_unit = next(
+            (t for t in viable if t[4] <= 2.0 * best_d), tried[0])
         if viable:
-            best_d = min(t[4] for t in viable)
-            w, screen, s_found, q2_rule, d_best = next(t for t in viable
-                                                       if t[4] <= 2.0 * best_d)
             gains = bandwidth_gains(w, n)
             gains_source = (f"searched: {gains_text(w)}, the slowest of "
                             f"{', '.join(f'{b:g}' for b in BANDWIDTHS)} rad/s whose d_z at "
@@ -389,13 +392,6 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
         return impossible(q2_rule, proven=False)
     s = s_found
     lam_e2 = float(const1.lambda_E2.value)
-    res_unit = specified_design(screen.spec(Candidate(-1, z_limit, 1.0, 1.0, s)), const1,
-                                p.constants_samples, p.seed).analyse(1.0)
-    eps_unit = float(res_unit.eps_bar)
-    d_unit = float(res_unit.d_z)
-    if not (math.isfinite(d_unit) and d_unit > 0):
-        return impossible(f"condition (54) does not hold for Q2 = {s:.4g} I: "
-                          f"{res_unit.condition.explanation}", proven=False)
 
     candidates: list[Candidate] = []
     for frac in RADIUS_FRACTIONS:
