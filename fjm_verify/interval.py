@@ -78,8 +78,73 @@ if _dk.AVAILABLE:  # pragma: no cover - the machine has numba or not
     def _out(lo: Array, hi: Array) -> Interval:
         """Widen outward for rounding; NaN (possibly undefined) stays NaN."""
         return _down(lo), _up(hi)
+
+    _VEC = numba.float64[::1]
+    _PAIR = numba.types.UniTuple(_VEC, 2)(_VEC, _VEC, _VEC, _VEC)
+
+    @numba.njit(_PAIR, cache=True, nogil=True, error_model="numpy")
+    def _product_kernel(alo, ahi, blo, bhi):  # type: ignore[no-untyped-def]
+        lo, hi = np.empty(alo.shape[0]), np.empty(alo.shape[0])
+        for k in range(alo.shape[0]):
+            p1, p2 = alo[k] * blo[k], alo[k] * bhi[k]
+            p3, p4 = ahi[k] * blo[k], ahi[k] * bhi[k]
+            if p1 != p1 or p2 != p2 or p3 != p3 or p4 != p4:
+                lo[k] = hi[k] = np.nan
+                continue
+            m = min(min(p1, p2), min(p3, p4))
+            lo[k] = m - (abs(m) * SLACK + (_TINY if m != 0 else 0.0))
+            m = max(max(p1, p2), max(p3, p4))
+            hi[k] = m + (abs(m) * SLACK + (_TINY if m != 0 else 0.0))
+        return lo, hi
+
+    @numba.njit(_PAIR, cache=True, nogil=True, error_model="numpy")
+    def _sum_kernel(alo, ahi, blo, bhi):  # type: ignore[no-untyped-def]
+        lo, hi = np.empty(alo.shape[0]), np.empty(alo.shape[0])
+        for k in range(alo.shape[0]):
+            m = alo[k] + blo[k]
+            lo[k] = m - (abs(m) * SLACK + (_TINY if m != 0 else 0.0))
+            m = ahi[k] + bhi[k]
+            hi[k] = m + (abs(m) * SLACK + (_TINY if m != 0 else 0.0))
+        return lo, hi
+
+    def product_out(alo: Array, ahi: Array, blo: Array, bhi: Array) -> Interval:
+        """[alo, ahi] x [blo, bhi] elementwise, widened outward: the smallest and largest of
+        the four products, then :func:`_out`, in one compiled pass (the interval model of
+        D multiplies a few boxes at a time some 10^5 times per run, where numpy's cost per
+        operation is most of the work). NaN in any product gives NaN. Arrays the kernel is
+        not compiled for (its one signature: writable, contiguous, 1-d float64; a single
+        specialisation keeps numba's cache safe for concurrent writers) take the numpy
+        reference, :func:`product_out_numpy`, which gives the same numbers."""
+        try:
+            return _product_kernel(alo, ahi, blo, bhi)  # type: ignore[no-any-return]
+        except TypeError:
+            return product_out_numpy(alo, ahi, blo, bhi)
+
+    def sum_out(alo: Array, ahi: Array, blo: Array, bhi: Array) -> Interval:
+        """[alo + blo, ahi + bhi] widened outward (:func:`_out`) in one compiled pass; as
+        :func:`product_out`, other arrays take :func:`sum_out_numpy`."""
+        try:
+            return _sum_kernel(alo, ahi, blo, bhi)  # type: ignore[no-any-return]
+        except TypeError:
+            return sum_out_numpy(alo, ahi, blo, bhi)
 else:  # pragma: no cover
     _out = _out_numpy
+
+
+def product_out_numpy(alo: Array, ahi: Array, blo: Array, bhi: Array) -> Interval:
+    """:func:`product_out` in numpy (the reference; used where numba is not)."""
+    p = np.stack([alo * blo, alo * bhi, ahi * blo, ahi * bhi])
+    return _out_numpy(p.min(axis=0), p.max(axis=0))
+
+
+def sum_out_numpy(alo: Array, ahi: Array, blo: Array, bhi: Array) -> Interval:
+    """:func:`sum_out` in numpy (the reference; used where numba is not)."""
+    return _out_numpy(alo + blo, ahi + bhi)
+
+
+if not _dk.AVAILABLE:  # pragma: no cover
+    product_out = product_out_numpy
+    sum_out = sum_out_numpy
 
 
 def _nonneg(a: Interval) -> Interval:

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .interval import SLACK, _cos, _out, _sin
+from .interval import SLACK, _cos, _out, _sin, product_out, sum_out
 from .model import RobotModel, _Joint
 
 Array = NDArray[np.float64]
@@ -61,17 +61,16 @@ class I:  # noqa: E742 - the conventional name of an interval in this module
         return I(*_out(v, v))
 
     def __add__(self, o: I) -> I:
-        return I(*_out(self.lo + o.lo, self.hi + o.hi))
+        return I(*sum_out(self.lo, self.hi, o.lo, o.hi))
 
     def __sub__(self, o: I) -> I:
-        return I(*_out(self.lo - o.hi, self.hi - o.lo))
+        return I(*sum_out(self.lo, self.hi, -o.hi, -o.lo))
 
     def __neg__(self) -> I:
         return I(-self.hi, -self.lo)
 
     def __mul__(self, o: I) -> I:
-        p = np.stack([self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi])
-        return I(*_out(p.min(axis=0), p.max(axis=0)))
+        return I(*product_out(self.lo, self.hi, o.lo, o.hi))
 
     def scale(self, c: float) -> I:
         """Times an exact float c."""

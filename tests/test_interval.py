@@ -167,3 +167,34 @@ def test_the_compiled_outward_rounding_is_the_numpy_one_bit_for_bit():
     lo, hi = iv._out(0.25, 0.5)
     assert (lo, hi) == tuple(float(v) for v in iv._out_numpy(0.25, 0.5))
     assert isinstance(lo, float)
+
+
+def test_the_compiled_interval_product_and_sum_are_the_numpy_ones():
+    """interval.product_out / sum_out (one compiled pass, where numba is) against their numpy
+    references on intervals with zeros, NaN, infinities, subnormals and huge ends; read-only
+    and strided arrays (which the kernels are not compiled for) give the same numbers."""
+    from fjm_verify import interval as iv
+
+    rng = np.random.default_rng(9)
+    special = [0.0, -0.0, np.nan, np.inf, -np.inf, 5e-324, -5e-324, np.finfo(float).max]
+    ends = np.concatenate([rng.normal(size=400) * 10.0 ** rng.integers(-200, 200, 400),
+                           special * 3])
+    a, b = ends, rng.permutation(ends)
+    alo, ahi = np.minimum(a, b), np.maximum(a, b)
+    c = rng.permutation(ends)
+    d = rng.permutation(ends)
+    blo, bhi = np.minimum(c, d), np.maximum(c, d)
+    frozen = np.broadcast_to(blo, blo.shape)
+    with np.errstate(all="ignore"):
+        cases = [(iv.product_out(alo, ahi, blo, bhi), iv.product_out_numpy(alo, ahi, blo, bhi)),
+                 (iv.sum_out(alo, ahi, blo, bhi), iv.sum_out_numpy(alo, ahi, blo, bhi)),
+                 (iv.product_out(alo, ahi, frozen, bhi),
+                  iv.product_out_numpy(alo, ahi, blo, bhi)),
+                 (iv.sum_out(alo[::2], ahi[::2], blo[::2], bhi[::2]),
+                  iv.sum_out_numpy(alo[::2], ahi[::2], blo[::2], bhi[::2]))]
+    for got, want in cases:
+        for g, w in zip(got, want, strict=True):
+            assert np.array_equal(g, w, equal_nan=True)
+            # a zero bound may differ in sign only (min(-0, 0) is either): the same number
+    lo, hi = iv.product_out(np.array([-2.0]), np.array([3.0]), np.array([-5.0]), np.array([1.0]))
+    assert lo[0] < -15.0 and hi[0] > 10.0 and lo[0] > -15.0 * (1 + 1e-14)
