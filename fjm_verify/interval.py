@@ -83,7 +83,7 @@ if _dk.AVAILABLE:  # pragma: no cover - the machine has numba or not
     _PAIR = numba.types.UniTuple(_VEC, 2)(_VEC, _VEC, _VEC, _VEC)
 
     @numba.njit(_PAIR, cache=True, nogil=True, error_model="numpy")
-    def _product_kernel(alo, ahi, blo, bhi):  # type: ignore[no-untyped-def]
+    def _product_kernel(alo, ahi, blo, bhi):
         lo, hi = np.empty(alo.shape[0]), np.empty(alo.shape[0])
         for k in range(alo.shape[0]):
             p1, p2 = alo[k] * blo[k], alo[k] * bhi[k]
@@ -98,7 +98,7 @@ if _dk.AVAILABLE:  # pragma: no cover - the machine has numba or not
         return lo, hi
 
     @numba.njit(_PAIR, cache=True, nogil=True, error_model="numpy")
-    def _sum_kernel(alo, ahi, blo, bhi):  # type: ignore[no-untyped-def]
+    def _sum_kernel(alo, ahi, blo, bhi):
         lo, hi = np.empty(alo.shape[0]), np.empty(alo.shape[0])
         for k in range(alo.shape[0]):
             m = alo[k] + blo[k]
@@ -116,7 +116,7 @@ if _dk.AVAILABLE:  # pragma: no cover - the machine has numba or not
         specialisation keeps numba's cache safe for concurrent writers) take the numpy
         reference, :func:`product_out_numpy`, which gives the same numbers."""
         try:
-            return _product_kernel(alo, ahi, blo, bhi)  # type: ignore[no-any-return]
+            return _product_kernel(alo, ahi, blo, bhi)
         except TypeError:
             return product_out_numpy(alo, ahi, blo, bhi)
 
@@ -124,7 +124,7 @@ if _dk.AVAILABLE:  # pragma: no cover - the machine has numba or not
         """[alo + blo, ahi + bhi] widened outward (:func:`_out`) in one compiled pass; as
         :func:`product_out`, other arrays take :func:`sum_out_numpy`."""
         try:
-            return _sum_kernel(alo, ahi, blo, bhi)  # type: ignore[no-any-return]
+            return _sum_kernel(alo, ahi, blo, bhi)
         except TypeError:
             return sum_out_numpy(alo, ahi, blo, bhi)
 else:  # pragma: no cover
