@@ -80,10 +80,11 @@ def sigint_ignored() -> Iterator[None]:
         signal.signal(signal.SIGINT, old)
 
 
-def _serve(conn: Connection, imports: tuple[str, ...]) -> None:
+def _serve(conn: Connection, imports: tuple[str, ...], idle: tuple[str, ...] = ()) -> None:
     """The shared worker: import ``imports``, then run each ("run", id, fn, args, kwargs) in
     the order received and answer ("ok", id, value) or ("failed", id, None). A thread
-    receives meanwhile, so that the parent's sends never wait for a job to finish."""
+    receives meanwhile, so that the parent's sends never wait for a job to finish. The
+    ``idle`` tasks run one at a time whenever no job waits (:func:`start`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the parent handles the interrupt
     inbox: queue.Queue[Any] = queue.Queue()
 
@@ -100,14 +101,13 @@ def _serve(conn: Connection, imports: tuple[str, ...]) -> None:
                 return
 
     threading.Thread(target=receive, daemon=True).start()
-    import importlib
-
     for name in imports:
-        try:
-            importlib.import_module(name)
-        except Exception:   # noqa: BLE001 - the job meets it again, or the parent does
-            pass
+        _idle_task(name)
+    later = list(idle)
     while True:
+        if later and inbox.empty():
+            _idle_task(later.pop(0))
+            continue
         msg = inbox.get()
         if msg[0] != "run":
             break
@@ -127,14 +127,28 @@ def _serve(conn: Connection, imports: tuple[str, ...]) -> None:
     conn.close()
 
 
+def _idle_task(task: str) -> None:
+    """Import a module (``"pkg.mod"``) or call a function of one (``"pkg.mod:fn"``); any
+    failure is ignored (the job that needs it meets it again, or the parent does)."""
+    import importlib
+
+    name, _, fn = task.partition(":")
+    try:
+        module = importlib.import_module(name)
+        if fn:
+            getattr(module, fn)()
+    except Exception:   # noqa: BLE001 - see above
+        pass
+
+
 class _Shared:
     """One worker process for a whole run (see the module docstring): jobs by id, results
     collected by a reader thread, so neither side ever waits on the other's pipe."""
 
-    def __init__(self, imports: tuple[str, ...]) -> None:
+    def __init__(self, imports: tuple[str, ...], idle: tuple[str, ...] = ()) -> None:
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe(duplex=True)
-        self._proc = ctx.Process(target=_serve, args=(child, imports), daemon=True,
+        self._proc = ctx.Process(target=_serve, args=(child, imports, idle), daemon=True,
                                  name="fjm-verify worker")
         with sigint_ignored():     # a Ctrl-C while it imports must not reach it
             self._proc.start()
@@ -205,7 +219,7 @@ class _Shared:
 _shared: _Shared | None = None
 
 
-def start(imports: tuple[str, ...] = ()) -> bool:
+def start(imports: tuple[str, ...] = (), idle: tuple[str, ...] = ()) -> bool:
     """Start the run's shared worker (when the run may use two processes); it imports
     ``imports`` meanwhile. Every later :class:`Pending` goes to it until :func:`stop`.
 
@@ -213,6 +227,12 @@ def start(imports: tuple[str, ...] = ()) -> bool:
     ----------
     imports
         Modules the jobs will need (their import is then off the critical path).
+    idle
+        Tasks for the worker's idle time, in order: a module to import (``"pkg.mod"``) or a
+        function of no argument to call (``"pkg.mod:fn"``, a warm-up). They run one at a
+        time, each only when no job waits (a job that arrives during one waits for it to
+        end, never longer), so the jobs wait less than behind ``imports``. Their failures
+        are ignored.
 
     Returns
     -------
@@ -222,7 +242,7 @@ def start(imports: tuple[str, ...] = ()) -> bool:
     global _shared
     if _shared is None and jobs() >= 2:
         try:
-            _shared = _Shared(imports)
+            _shared = _Shared(imports, idle)
         except Exception:   # noqa: BLE001 - no worker: everything in-process
             _shared = None
     return _shared is not None

@@ -461,10 +461,12 @@ def _verify(spec: RobotSpec, out: Path, o: _Outputs, old: Certificate | None,
     # repair, the section V comparison and the PDF (paged while this process draws the
     # HTML's figures), in that order
     pdf = "pdf" in o.formats
-    background.start(imports=(
-        "fjm_verify.pipeline", "fjm_verify.assumption_constants", "fjm_verify.simulate.stage",
-        *(("fjm_verify.report.pdf", "fjm_verify.report.figures", "matplotlib.figure",
-           "matplotlib.backends.backend_agg", "weasyprint") if pdf else ())))
+    background.start(
+        imports=("fjm_verify.pipeline", "fjm_verify.assumption_constants",
+                 "fjm_verify.simulate.stage"),
+        # the PDF's libraries and their caches, while the worker waits between its jobs
+        idle=("matplotlib.figure", "matplotlib.backends.backend_agg", "weasyprint",
+              "fjm_verify.report.pdf", "fjm_verify.report.pdf:warm_up") if pdf else ())
     pdf_job = None
     if pdf:
         from .report.pdf import pdf_document

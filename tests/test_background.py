@@ -119,3 +119,29 @@ def test_a_job_that_does_not_unpickle_in_the_worker_is_computed_here(mode: str) 
     job = Pending(ident, Unloadable())
     assert job.result() == "Unloadable"          # not a hang: the worker answers 'failed'
     assert Pending(square, 3).result() == 9
+
+
+def loaded(name: str) -> bool:
+    import sys
+
+    return name in sys.modules
+
+
+def test_idle_tasks_run_when_no_job_waits_and_their_failures_are_ignored(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """background.start(idle=...): imports and warm-up calls run in the worker between jobs;
+    a task that fails (a missing module, a missing or raising function) changes nothing."""
+    monkeypatch.setenv("FJM_VERIFY_JOBS", "2")
+    try:
+        assert background.start(idle=("no_such_module_here", "colorsys:no_such_function",
+                                      "wave", "fractions:Fraction"))
+        import time
+
+        assert Pending(square, 2).result() == 4      # the worker is up
+        time.sleep(2.0)                    # and idle: its (small) tasks run meanwhile
+        assert Pending(loaded, "wave").result() is True
+        assert Pending(loaded, "colorsys").result() is True    # imported, its call failed
+        assert Pending(loaded, "no_such_module_here").result() is False
+        assert Pending(square, 6).result() == 36
+    finally:
+        background.stop()

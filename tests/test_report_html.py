@@ -12,6 +12,7 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 from html.parser import HTMLParser
 from pathlib import Path
 from typing import Any
@@ -795,3 +796,20 @@ def test_a_violation_figure_whose_values_are_all_zero_is_drawn(certified: Certif
         "values": [0.0] * 4, "methods": ["vertex"] * 4, "limit": 1.0}))
     drawn = {f.key: f for f in figs.render_figures(zero)}["violation"]
     assert drawn.svg and drawn.note is None
+
+
+def test_the_pdf_workers_warm_up_changes_no_byte_of_the_pdf() -> None:
+    """report.pdf.warm_up (the run's worker calls it while idle) only fills caches: the same
+    certificate's PDF from a fresh process, with and without the warm-up first, byte for
+    byte (each in its own interpreter, so the cold one is really cold)."""
+    pytest.importorskip("weasyprint", reason="PDF output needs WeasyPrint")
+    script = ("import sys; from pathlib import Path\n"
+              "from fjm_verify.results import Certificate\n"
+              "from fjm_verify.report import pdf\n"
+              "cert = Certificate.model_validate_json(Path(sys.argv[1]).read_text('utf-8'))\n"
+              "if sys.argv[2] == 'warm':\n    pdf.warm_up()\n"
+              "sys.stdout.buffer.write(pdf.pdf_document(cert))\n")
+    out = [subprocess.run([sys.executable, "-c", script, str(GOLD / "not_certified.json"), how],
+                          capture_output=True, check=True, timeout=300).stdout
+           for how in ("cold", "warm")]
+    assert out[0].startswith(b"%PDF") and out[0] == out[1]

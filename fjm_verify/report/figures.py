@@ -668,6 +668,23 @@ def _figure_data(figures: Figures | None, source: str) -> Any:
     return getattr(figures, source.split(".", 1)[1]) if figures is not None else None
 
 
+def warm_up() -> None:
+    """Draw a small figure with the report's style, a legend and mathtext, as PNG and SVG,
+    and discard it: it loads the fonts and builds the mathtext parser, which the first
+    figure of a process otherwise pays for (:func:`fjm_verify.report.pdf.warm_up`)."""
+    import matplotlib
+
+    with matplotlib.rc_context(_RC):  # type: ignore[arg-type]
+        fig, axes = _new_figure(1.5)
+        ax = axes[0, 0]
+        ax.plot([0.0, 1.0], [0.0, 1.0], label="$\\bar d_z$ $\\|z(t)\\|$ $\\dot q$")
+        ax.set_ylabel("$\\lambda_{min}(D)$ [kg m$^2$]")
+        ax.set_xlabel("t [s]")
+        _legend_below(fig, ax)
+        _to_png(fig)
+        _to_svg(fig, "warm-up")
+
+
 def render_figures(cert: Certificate, png: bool = False, svg: bool = True
                    ) -> list[RenderedFigure]:
     """Draw every figure whose data the certificate carries.

@@ -183,6 +183,29 @@ def pdf_document(cert: Certificate) -> bytes:
     return render_pdf(cert, figures=render_figures(cert, png=True, svg=False))
 
 
+def warm_up() -> None:
+    """Fill the caches a first PDF pays for (matplotlib's fonts and mathtext parser, the
+    certificate's templates, WeasyPrint's stylesheets and Pango's fonts) by drawing a small
+    figure and paging a small document with the certificate's stylesheet; nothing is kept.
+
+    The run's worker calls it while it waits for the certificate (``background.start``'s
+    idle tasks): a cold first PDF took 4.2 s against 3.5 s warm on the seed. Outputs do not
+    change: a cache holds what the same inputs compute anyway (the PDF's bytes are the same
+    with and without it: ``tests/test_background.py``).
+    """
+    from .figures import warm_up as warm_figures
+    from .html import _environment
+
+    warm_figures()
+    weasyprint = _weasyprint()
+    css = _environment().get_template("certificate.css").render()
+    html = (f"<!DOCTYPE html><html><head><style>{css}</style></head><body><h1>fjm-verify</h1>"
+            "<p>warm-up <b>bold</b> <code>code</code> ρ₁ ≤ ε̄</p><table><tr><th>a</th>"
+            "<td>1.0</td></tr></table></body></html>")
+    with _quiet_svg_warnings():
+        weasyprint.HTML(string=html, media_type="print").render().write_pdf()
+
+
 def write_pdf(cert: Certificate, path: Path, html: str | None = None,
               progress: Callable[[str], None] | None = None) -> Path:
     """Write certificate.pdf atomically (see :func:`render_pdf`).
