@@ -45,8 +45,9 @@ SLOT_NAMES = ("a", "d", "x", "y", "z", "mass", "cx", "cy", "cz", "ixx", "iyy", "
               "ixz", "iyz", "stiffness")
 
 #: What :func:`evaluate` computes (``what`` bits): D, C q̇ + G, q̈, or D⁻¹ b for a given b
-#: (passed as ``theta``, written to ``out_acc``).
-WANT_D, WANT_BIAS, WANT_ACC, WANT_SOLVE = 1, 2, 4, 8
+#: (passed as ``theta``, written to ``out_acc``), or Ḋ = dD/dt along q̇ (written to ``out_d``
+#: in place of D).
+WANT_D, WANT_BIAS, WANT_ACC, WANT_SOLVE, WANT_DDOT = 1, 2, 4, 8, 16
 
 _ENV = "FJM_VERIFY_COMPILED"
 
@@ -210,13 +211,72 @@ def _apply(m, h, io, v, out):
 
 
 @_njit
+def _inertia_rate(s, mass, h, io, mc, hc, ioc, dqr, vel, sdot, hdc, iodc, f, g, tmp, out, r):
+    """Ḋ(q, q̇) of one row into ``out[r]``: D_kj = s_k · F_j (k <= j, F_j = I^C_j s_j), so
+    Ḋ_kj = ṡ_k · F_j + s_k · Ḟ_j with ṡ_k = V_k × s_k and Ḟ_j = İ^C_j s_j + I^C_j ṡ_j, the
+    body inertia rates İ_i = V_i ×* I_i − I_i V_i × summed over the subtree (as
+    ``dynamics_numpy._coriolis_kernel`` computes Ḋ). vel, sdot (n, 6), hdc (n, 3),
+    iodc (n, 3, 3), f, g, tmp (6,) are work space."""
+    n = s.shape[0]
+    for i in range(n):
+        for a in range(6):
+            vel[i, a] = (vel[i - 1, a] if i > 0 else 0.0) + s[i, a] * dqr[i]
+        w0, w1, w2 = vel[i, 0], vel[i, 1], vel[i, 2]
+        v0, v1, v2 = vel[i, 3], vel[i, 4], vel[i, 5]
+        a0, a1, a2 = _cross3(w0, w1, w2, s[i, 0], s[i, 1], s[i, 2])
+        b0, b1, b2 = _cross3(w0, w1, w2, s[i, 3], s[i, 4], s[i, 5])
+        e0, e1, e2 = _cross3(v0, v1, v2, s[i, 0], s[i, 1], s[i, 2])
+        sdot[i, 0], sdot[i, 1], sdot[i, 2] = a0, a1, a2
+        sdot[i, 3], sdot[i, 4], sdot[i, 5] = b0 + e0, b1 + e1, b2 + e2
+    # body rates (ḣ_i = m v + ω × h, İ_O = [ω]I + ([ω]I)ᵀ + 2 (v·h) E − h vᵀ − v hᵀ), summed
+    # over bodies k..n
+    for k in range(n - 1, -1, -1):
+        w0, w1, w2 = vel[k, 0], vel[k, 1], vel[k, 2]
+        v0, v1, v2 = vel[k, 3], vel[k, 4], vel[k, 5]
+        c0, c1, c2 = _cross3(w0, w1, w2, h[k, 0], h[k, 1], h[k, 2])
+        hv = (v0, v1, v2)
+        hdc[k, 0] = mass[k] * v0 + c0 + (hdc[k + 1, 0] if k + 1 < n else 0.0)
+        hdc[k, 1] = mass[k] * v1 + c1 + (hdc[k + 1, 1] if k + 1 < n else 0.0)
+        hdc[k, 2] = mass[k] * v2 + c2 + (hdc[k + 1, 2] if k + 1 < n else 0.0)
+        vh = v0 * h[k, 0] + v1 * h[k, 1] + v2 * h[k, 2]
+        for b in range(3):
+            x0, x1, x2 = _cross3(w0, w1, w2, io[k, 0, b], io[k, 1, b], io[k, 2, b])
+            tmp[b] = x0
+            tmp[3 + b] = x1
+            f[b] = x2           # column b of X = [ω] I_O: (tmp[b], tmp[3 + b], f[b])
+        for a in range(3):
+            for b in range(3):
+                xab = tmp[b] if a == 0 else (tmp[3 + b] if a == 1 else f[b])
+                xba = tmp[a] if b == 0 else (tmp[3 + a] if b == 1 else f[a])
+                val = xab + xba + (2.0 * vh if a == b else 0.0) - h[k, a] * hv[b] \
+                    - hv[a] * h[k, b]
+                iodc[k, a, b] = val + (iodc[k + 1, a, b] if k + 1 < n else 0.0)
+    for j in range(n):
+        _apply(mc[j], hc[j], ioc[j], s[j], f)                  # F_j
+        _apply(mc[j], hc[j], ioc[j], sdot[j], g)               # I^C_j ṡ_j
+        _apply(0.0, hdc[j], iodc[j], s[j], tmp)                # İ^C_j s_j
+        for a in range(6):
+            g[a] += tmp[a]                                     # Ḟ_j
+        for k in range(j + 1):
+            v = 0.0
+            for a in range(6):
+                v += sdot[k, a] * f[a]
+            w = 0.0
+            for a in range(6):
+                w += s[k, a] * g[a]
+            out[r, k, j] = v + w
+            out[r, j, k] = v + w
+
+
+@_njit
 def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
     """D, C q̇ + G and/or q̈ as ``what`` asks, row by row, into the output arrays.
 
     Parameters
     ----------
     what
-        Bits :data:`WANT_D`, :data:`WANT_BIAS`, :data:`WANT_ACC` or :data:`WANT_SOLVE`.
+        Bits :data:`WANT_D`, :data:`WANT_BIAS`, :data:`WANT_ACC` or :data:`WANT_SOLVE`, or
+        :data:`WANT_DDOT` (Ḋ along ``dq`` into ``out_d``; not with :data:`WANT_D`).
     kind
         Joint kinds, shape (n,) int64.
     const
@@ -237,7 +297,7 @@ def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
         The results are written into the output arrays.
     """
     n = kind.shape[0]
-    rows = out_d.shape[0] if what & WANT_D else (
+    rows = out_d.shape[0] if what & (WANT_D | WANT_DDOT) else (
         out_bias.shape[0] if what & WANT_BIAS else out_acc.shape[0])
     solve_given = (what & WANT_SOLVE) != 0
     s = np.empty((n, 6))
@@ -256,7 +316,13 @@ def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
     r3, nr3, rj3 = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
     d = np.empty((n, n))
     bias = np.empty(n)
-    need_d = (what & (WANT_D | WANT_ACC | WANT_SOLVE)) != 0
+    need_d = (what & (WANT_D | WANT_ACC | WANT_SOLVE | WANT_DDOT)) != 0
+    if what & WANT_DDOT:
+        sdot, hdc, iodc = np.empty((n, 6)), np.empty((n, 3)), np.empty((n, 3, 3))
+        g6 = np.empty(6)
+    else:
+        sdot, hdc, iodc = np.empty((0, 6)), np.empty((0, 3)), np.empty((0, 3, 3))
+        g6 = np.empty(0)
     need_bias = (what & (WANT_BIAS | WANT_ACC)) != 0
     for r in range(rows):
         p = par[r if par.shape[0] > 1 else 0]
@@ -278,6 +344,9 @@ def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
                         v += s[k, a] * f[a]
                     d[k, j] = v
                     d[j, k] = v
+        if what & WANT_DDOT:
+            _inertia_rate(s, mass, h, io, mc, hc, ioc, dq[r if dq.shape[0] > 1 else 0], vel,
+                          sdot, hdc, iodc, f, g6, tmp, out_d, r)
         if need_bias:
             dqr = dq[r if dq.shape[0] > 1 else 0]
             g0, g1, g2 = p[N_SLOTS * n], p[N_SLOTS * n + 1], p[N_SLOTS * n + 2]

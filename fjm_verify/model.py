@@ -464,13 +464,14 @@ class RobotModel:
             rowed.append(rowed[0])
         n = self.n
         empty2 = np.empty((0, n))
-        out_d = np.empty((total, n, n)) if what == _kernel.WANT_D else np.empty((0, n, n))
+        matrix = what in (_kernel.WANT_D, _kernel.WANT_DDOT)
+        out_d = np.empty((total, n, n)) if matrix else np.empty((0, n, n))
         out_b = np.empty((total, n)) if what == _kernel.WANT_BIAS else empty2
         out_a = np.empty((total, n)) if what in (_kernel.WANT_ACC, _kernel.WANT_SOLVE) \
             else empty2
         _kernel.evaluate(what, pk.kind, pk.const, par, rowed[0], rowed[1], rowed[2],
                          out_d, out_b, out_a)
-        out = out_d if what == _kernel.WANT_D else out_b if what == _kernel.WANT_BIAS else out_a
+        out = out_d if matrix else out_b if what == _kernel.WANT_BIAS else out_a
         return out[0] if single else out
 
     # ---- dynamics --------------------------------------------------------------------------
@@ -519,6 +520,29 @@ class RobotModel:
         """
         return self._run(lambda ch, dqc: _coriolis_kernel(ch, dqc), params,
                          [(q, "q"), (dq, "dq")], (self.n, self.n))
+
+    def inertia_rate(self, q: ArrayLike, dq: ArrayLike,
+                     params: Mapping[str, ArrayLike] | None = None) -> NDArray[np.float64]:
+        """Ḋ = Σ_i ∂D/∂q_i q̇_i, the rate of the inertia matrix along q̇, exactly (no
+        difference): C + Cᵀ of the Christoffel matrix (:meth:`coriolis`) in numpy, one
+        kinematic pass in the compiled kernel (``dynamics_kernel.WANT_DDOT``).
+
+        Parameters
+        ----------
+        q, dq
+            Joint positions [rad or m] and velocities [rad/s or m/s], shape (n,) or (B, n).
+        params
+            Parameter values by name (floats or arrays of shape (B,)); None: the nominal values.
+
+        Returns
+        -------
+        ndarray
+            Ḋ(q, q̇, σ), shape (B, n, n), or (n, n) without a batch [kg m²/s].
+        """
+        if self.compiled:
+            return self._run_compiled(_kernel.WANT_DDOT, params, [(q, "q"), (dq, "dq")])
+        c = self.coriolis(q, dq, params)
+        return c + np.swapaxes(c, -1, -2)
 
     def gravity(self, q: ArrayLike, params: Mapping[str, ArrayLike] | None = None
                 ) -> NDArray[np.float64]:

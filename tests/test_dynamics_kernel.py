@@ -2,7 +2,7 @@
 
 The numpy kernels of fjm_verify.model are the reference (the tests of test_model.py check them
 against closed forms, ∂D/∂q, energy conservation and a second convention); the compiled kernel
-must give the same D, C q̇ + G and q̈ to 1e-10 relative on random states and parameters of every
+must give the same D, Ḋ, C q̇ + G and q̈ to 1e-10 relative on random states and parameters of every
 joint kind, with the same shapes, broadcasting and errors.
 """
 
@@ -31,10 +31,11 @@ def _pair(model: RobotModel) -> tuple[RobotModel, RobotModel]:
     return (dataclasses.replace(model, compiled=True), dataclasses.replace(model, compiled=False))
 
 
-def _close(a: np.ndarray, b: np.ndarray) -> None:
-    """Agreement relative to the size of the reference (entries near 0 are judged on it)."""
+def _close(a: np.ndarray, b: np.ndarray, size: float = 0.0) -> None:
+    """Agreement relative to the size of the reference (entries near 0 are judged on it), or
+    to ``size`` when larger (Ḋ of a single joint is 0 up to round-off of D's size)."""
     assert a.shape == b.shape
-    scale = max(float(np.max(np.abs(b))), 1e-300)
+    scale = max(float(np.max(np.abs(b))), size, 1e-300)
     assert float(np.max(np.abs(a - b))) <= RTOL * scale
 
 
@@ -72,8 +73,11 @@ def test_the_compiled_kernel_agrees_with_numpy_on_random_states(model: RobotMode
     _close(fast.solve_inertia(q, rhs, params), ref.solve_inertia(q, rhs, params))
     np.testing.assert_allclose(np.einsum("bij,bj->bi", ref.inertia(q, params),
                                          fast.solve_inertia(q, rhs, params)), rhs, atol=1e-9)
+    size = float(np.max(np.abs(ref.inertia(q, params)))) * float(np.max(np.abs(dq)))
+    _close(fast.inertia_rate(q, dq, params), ref.inertia_rate(q, dq, params), size)
     # nominal parameters, and one scalar override
     _close(fast.inertia(q), ref.inertia(q))
+    _close(fast.inertia_rate(q, dq), ref.inertia_rate(q, dq), size)
     one = {model.param_names[0]: 1.3 * model.nominal[model.param_names[0]]}
     _close(fast.bias(q, dq, one), ref.bias(q, dq, one))
     _close(fast.acceleration(q, dq, theta, one), ref.acceleration(q, dq, theta, one))
@@ -146,3 +150,17 @@ def test_without_numba_the_model_falls_back_to_numpy() -> None:
     out = subprocess.run([sys.executable, "-c", code], env=env, cwd=root, capture_output=True,
                          text=True, check=True)
     assert out.stdout.split() == ["False", "False", "(2,)"]
+
+
+def test_the_inertia_rate_is_the_derivative_of_the_inertia(model: RobotModel) -> None:
+    """Ḋ (compiled and numpy) against a central difference of D along q̇, whose error is
+    about 1e-10 relative here (step 1e-6): an independent check of the formula."""
+    rng = np.random.default_rng(5)
+    q = _configs(model, rng, 50)
+    dq = rng.normal(scale=2.0, size=q.shape)
+    params = _random_params(model, rng, 50)
+    h = 1e-6
+    for m in _pair(model):
+        fd = (m.inertia(q + h * dq, params) - m.inertia(q - h * dq, params)) / (2 * h)
+        rate = m.inertia_rate(q, dq, params)
+        assert float(np.max(np.abs(rate - fd))) <= 1e-7 * max(float(np.max(np.abs(fd))), 1.0)
