@@ -5,10 +5,12 @@ motors. Both are unit-vector laws with a boundary layer; in the ``computed-torqu
 structure they are added to the nominal compensation -h̄1, -h̄2 and their bounding functions
 need to cover only the residual (docs/theory.md, pitfall 5).
 
-Derivatives of u1 along the motion (u̇1 for z2 (11), ü1 for h2 (31)) are directional central
-differences of u1 along the state derivative: u1 is C¹ (C² away from the layer boundary), so a
-directional difference is accurate to the step squared and needs no symbolic derivative of D̄⁻¹
-or of the bounding function. Steps are scaled to the state.
+Derivatives of u1 along the motion: u̇1 (for z2 (11)) is exact, by forward-mode
+differentiation (Ḋ̄ from the model, ρ̇1 from the expression's syntax tree, the chain rule
+through the unit-vector law; in the computed-torque structure the rate of the smooth term
+C̄ q̇ + Ḡ of h̄1 is a central difference); ü1 (for h2 (31)) is a central difference of that exact
+u̇1 along the motion (u1 is C¹, C² away from the layer boundary). Steps are scaled to the
+state.
 
 Shapes: q, dq, theta, dtheta are (B, n); every returned array has a leading batch axis.
 """
@@ -32,10 +34,11 @@ if TYPE_CHECKING:
 Array = NDArray[np.float64]
 Params = Mapping[str, Any] | None
 
-#: Relative step of the first-order directional difference (u̇1, jerk).
+#: Relative step of the central differences of smooth model terms (the jerk q⃛ of the
+#: nominal model, the rate of C̄ q̇ + Ḡ in ḣ1).
 STEP1 = 1e-6
-#: Relative step of the second-order directional difference (ü1).
-STEP2 = 1e-4
+#: Relative step of ü1's central difference of the exact u̇1.
+STEP2 = 1e-5
 
 
 # --------------------------------------------------------------------------------------------
@@ -74,6 +77,44 @@ class RhoFunction:
         coeffs = np.asarray(self.data, dtype=float)
         base = r2 if self.kind == "norm2-polynomial" else np.sqrt(r2)
         return np.polynomial.polynomial.polyval(base, coeffs)
+
+    def rate(self, z1: Array, dz1: Array) -> tuple[Array, Array]:
+        """ρ1(z1) and its rate of change when z1 moves at ``dz1``, exactly (forward mode):
+        the directional derivative of the expression (:func:`fjm_verify.expr.directional`)
+        or of the polynomial. ‖z1‖ moves at z1·ż1/‖z1‖, taken as 0 where z1 = 0 (the
+        central difference's value there).
+
+        Parameters
+        ----------
+        z1, dz1
+            The point and its rate, shape (B, 2n) each.
+
+        Returns
+        -------
+        tuple of ndarray
+            (ρ1, ρ̇1), each of shape (B,).
+        """
+        z1, dz1 = np.atleast_2d(z1), np.atleast_2d(dz1)
+        r2 = np.einsum("bi,bi->b", z1, z1)
+        r1 = np.sqrt(r2)
+        dr2 = 2.0 * np.einsum("bi,bi->b", z1, dz1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dr1 = np.where(r1 > 0, 0.5 * dr2 / np.where(r1 > 0, r1, 1.0), 0.0)
+        value = self(z1)
+        if self.kind == "expression":
+            n = self.n
+            rates: dict[str, Any] = {"z1norm": dr1, "znorm": dr1}
+            for i in range(n):
+                rates[f"e{i + 1}"] = dz1[:, i]
+                rates[f"de{i + 1}"] = dz1[:, n + i]
+            _, d = expr.directional(str(self.data), self._env(z1, None), rates)
+            return value, np.broadcast_to(np.asarray(d, dtype=float), z1.shape[:1]).copy()
+        coeffs = np.asarray(self.data, dtype=float)
+        square = self.kind == "norm2-polynomial"
+        base, dbase = (r2, dr2) if square else (r1, dr1)
+        slope = np.polynomial.polynomial.polyval(base, np.polynomial.polynomial.polyder(coeffs)) \
+            if coeffs.size > 1 else np.zeros_like(base)
+        return value, slope * dbase
 
     def _env(self, z1: Array, z2: Array | None) -> dict[str, Any]:
         n = self.n
@@ -369,7 +410,15 @@ class RobustController:
         return v
 
     def u1_dot(self, q: Array, dq: Array, ddq: Array) -> Array:
-        """du1/dt along (q̇, q̈), by a central directional difference.
+        """du1/dt along (q̇, q̈), exactly (forward mode, no difference of u1).
+
+        α1 = K̄ y with D̄ y = w = (P1 z1)_lower moves at K̄ ẏ, D̄ ẏ = ẇ − Ḋ̄ y (Ḋ̄ exact:
+        :meth:`RobotModel.inertia_rate`); ρ1 at ρ̇1 (:meth:`RhoFunction.rate`); then the
+        chain rule through the unit-vector law (23). In the computed-torque structure minus
+        ḣ1 = K̄⁻¹ (Ḋ̄ a + D̄ ȧ − d/dt (C̄ q̇ + Ḡ) − K̄ q̇), a = L11 e + L21 q̇ (h1 = K̄⁻¹ (D̄ a −
+        C̄ q̇ − Ḡ − K̄ q)), where the rate of the smooth bias term C̄ q̇ + Ḡ is a central
+        difference (no second derivative of the kinematics is implemented; this term is not
+        amplified by a boundary layer).
 
         Parameters
         ----------
@@ -382,14 +431,61 @@ class RobustController:
         ndarray
             u̇1, shape (B, n) [rad/s or m/s].
         """
-        h = _step(STEP1, np.concatenate([q, dq], -1), np.concatenate([dq, ddq], -1))
-        hc = h[:, None]
-        up = self.u1(q + hc * dq, dq + hc * ddq)
-        dn = self.u1(q - hc * dq, dq - hc * ddq)
-        return (up - dn) / (2 * hc)
+        return self.u1_and_rate(q, dq, ddq)[1]
+
+    def u1_and_rate(self, q: Array, dq: Array, ddq: Array) -> tuple[Array, Array]:
+        """u1 (:meth:`u1`) and u̇1 (:meth:`u1_dot`) together.
+
+        Parameters
+        ----------
+        q, dq, ddq
+            Link positions, velocities and accelerations, shape (B, n).
+
+        Returns
+        -------
+        tuple of ndarray
+            (u1, u̇1), shape (B, n) each.
+        """
+        m, n = self.model, self.n
+        z1 = self.z1(q, dq)
+        dz1 = np.concatenate([dq, ddq], axis=-1)
+        rho, drho = self.rho1.rate(z1, dz1)
+        w = (z1 @ self.P1.T)[:, n:]
+        dw = (dz1 @ self.P1.T)[:, n:]
+        y = m.solve_inertia(q, w, self.nominal)
+        ddbar = m.inertia_rate(q, dq, self.nominal)
+        dy = m.solve_inertia(q, dw - np.einsum("bij,bj->bi", ddbar, y), self.nominal)
+        x = self.kbar * y * rho[:, None] / self.eps1
+        dx = self.kbar * (dy * rho[:, None] + y * drho[:, None]) / self.eps1
+        inside = np.abs(x) <= 1.0
+        phase = 0.5 * np.pi * np.clip(x, -1.0, 1.0)
+        u1 = -np.where(inside, np.sin(phase), np.sign(x)) * rho[:, None]
+        du1 = -np.where(inside, np.cos(phase) * (0.5 * np.pi) * dx * rho[:, None]
+                        + np.sin(phase) * drho[:, None], np.sign(x) * drho[:, None])
+        if self.structure == "computed-torque+robust":
+            u1 = u1 - self.h1(q, dq, self.nominal)
+            du1 = du1 - self._h1_rate(q, dq, ddq, ddbar)
+        return u1, du1
+
+    def _h1_rate(self, q: Array, dq: Array, ddq: Array, ddbar: Array) -> Array:
+        """ḣ1 at the nominal model (see :meth:`u1_dot`)."""
+        m = self.model
+        a = self.L11 * (q - self.qd) + self.L21 * dq
+        da = self.L11 * dq + self.L21 * ddq
+        h = _step(STEP1, np.concatenate([q, dq], -1), np.concatenate([dq, ddq], -1))[:, None]
+        dbias = (m.bias(q + h * dq, dq + h * ddq, self.nominal)
+                 - m.bias(q - h * dq, dq - h * ddq, self.nominal)) / (2 * h)
+        k = _diag(m.stiffness(self.nominal), q.shape[0])
+        dbar = m.inertia(q, self.nominal)
+        inner = (np.einsum("bij,bj->bi", ddbar, a) + np.einsum("bij,bj->bi", dbar, da)
+                 - dbias - k * dq)
+        return inner / self.kbar
 
     def u1_ddot(self, q: Array, dq: Array, ddq: Array, dddq: Array) -> Array:
-        """d²u1/dt² along the motion: u1(z1(t ± h)) with z1(t ± h) to second order in h.
+        """d²u1/dt² along the motion: a central difference of the exact u̇1 (:meth:`u1_dot`)
+        at the states t ± h, to second order in h (q ± h q̇ + h²/2 q̈, q̇ ± h q̈ + h²/2 q⃛,
+        q̈ ± h q⃛), relative step :data:`STEP2`; its error is O(h²) plus round-off of
+        about ε_mach / h, not a second difference's ε_mach / h².
 
         Parameters
         ----------
@@ -404,11 +500,12 @@ class RobustController:
         """
         h = _step(STEP2, np.concatenate([q, dq], -1), np.concatenate([dq, ddq], -1))
         hc = h[:, None]
-        qp = q + hc * dq + 0.5 * hc**2 * ddq
-        vp = dq + hc * ddq + 0.5 * hc**2 * dddq
-        qm = q - hc * dq + 0.5 * hc**2 * ddq
-        vm = dq - hc * ddq + 0.5 * hc**2 * dddq
-        return (self.u1(qp, vp) - 2 * self.u1(q, dq) + self.u1(qm, vm)) / hc**2
+        half = 0.5 * hc**2
+        up = self.u1_dot(q + hc * dq + half * ddq, dq + hc * ddq + half * dddq,
+                         ddq + hc * dddq)
+        dn = self.u1_dot(q - hc * dq + half * ddq, dq - hc * ddq + half * dddq,
+                         ddq - hc * dddq)
+        return (up - dn) / (2 * hc)
 
     # ---- subsystem 2 ---------------------------------------------------------------------
 
@@ -429,7 +526,8 @@ class RobustController:
         ndarray
             z2, shape (B, 2n).
         """
-        return np.concatenate([theta - self.u1(q, dq), dtheta - self.u1_dot(q, dq, ddq)], -1)
+        u1, u1d = self.u1_and_rate(q, dq, ddq)
+        return np.concatenate([theta - u1, dtheta - u1d], -1)
 
     def u_robust(self, z1: Array, z2: Array) -> Array:
         """The robust part of u (36).
@@ -472,8 +570,7 @@ class RobustController:
             Motor input u, shape (B, n) [N m or N].
         """
         z1 = self.z1(q, dq)
-        u1 = self.u1(q, dq)
-        u1d = self.u1_dot(q, dq, ddq)
+        u1, u1d = self.u1_and_rate(q, dq, ddq)
         z2 = np.concatenate([theta - u1, dtheta - u1d], -1)       # (11), as z2()
         v = self.u_robust(z1, z2)
         if self.structure == "computed-torque+robust":

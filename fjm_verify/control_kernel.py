@@ -10,11 +10,12 @@ two together on random states). Per row, with the dynamics of
 * q̈ = D⁻¹ (K (θ − q) − C q̇ − G) at the row's true parameters;
 * the link acceleration the controller has: that q̈ (``measured``) or its nominal model's;
 * u1 (23) = −ρ1 sin(π μ/2ε1) inside the layer, −ρ1 sign(μ) outside, μ = α1 ρ1,
-  α1 = K̄ D̄⁻¹ (P1 z1)_lower (computed torque: minus h̄1), at the current state and at the two
-  points of the central directional difference of u̇1 (the steps of
-  :meth:`RobustController.u1_dot`);
+  α1 = K̄ D̄⁻¹ (P1 z1)_lower (computed torque: minus h̄1), and its exact rate u̇1 by forward
+  mode (ρ̇1 by :func:`run_program_rate`, Ḋ̄ by the dynamics kernel; as
+  :meth:`RobustController.u1_and_rate`);
 * u (36) from z2 = (θ − u1, θ̇ − u̇1) and ρ2 (computed torque: minus h̄2, with the nominal
-  model's q̈, its jerk and ü1 by the differences of :func:`fjm_verify.control.h2_nominal`);
+  model's q̈, its jerk and ü1 as :func:`fjm_verify.control.h2_nominal` computes them: ü1 a
+  central difference of the exact u̇1);
 * θ̈ = J⁻¹ (u − K (θ − q)).
 
 The bounding functions ρ1, ρ2 are postfix programs of :func:`fjm_verify.expr.program` (the
@@ -130,6 +131,125 @@ def run_program(codes, args, values, stack):
 
 
 @_njit
+def run_program_rate(codes, args, values, rates, stack, dstack):
+    """:func:`run_program` and the derivative along ``rates`` (the rate of each variable),
+    by forward mode: the rules of :func:`fjm_verify.expr.directional`, in its order, where
+    a function of an argument that does not move does not move.
+
+    Parameters
+    ----------
+    codes, args
+        The program.
+    values, rates
+        The variables and their rates, by the program's indices.
+    stack, dstack
+        Work space at least as long as the program.
+
+    Returns
+    -------
+    tuple of float
+        (value, rate).
+    """
+    top = 0
+    for i in range(codes.shape[0]):
+        op = codes[i]
+        if op == 0:
+            stack[top] = args[i]
+            dstack[top] = 0.0
+            top += 1
+        elif op == 1:
+            stack[top] = values[int(args[i])]
+            dstack[top] = rates[int(args[i])]
+            top += 1
+        elif op <= 6:
+            b, db = stack[top - 1], dstack[top - 1]
+            a, da = stack[top - 2], dstack[top - 2]
+            top -= 1
+            if op == 2:
+                v, d = a + b, da + db
+            elif op == 3:
+                v, d = a - b, da - db
+            elif op == 4:
+                v, d = a * b, da * b + a * db
+            elif op == 5:
+                v, d = a / b, (da * b - a * db) / b ** 2
+            else:
+                v = a * a if b == 2.0 else np.power(a, b)
+                d = 0.0 if da == 0 else b * np.power(a, b - 1.0) * da
+                d = d + (0.0 if db == 0 else np.power(a, b) * np.log(a) * db)
+            stack[top - 1] = v
+            dstack[top - 1] = d
+        elif op == 7:
+            stack[top - 1] = -stack[top - 1]
+            dstack[top - 1] = -dstack[top - 1]
+        elif op == _MIN or op == _MAX:
+            b, db = stack[top - 1], dstack[top - 1]
+            a, da = stack[top - 2], dstack[top - 2]
+            top -= 1
+            if a != a or b != b:
+                v = np.nan
+            elif op == _MIN:
+                v = a if a <= b else b
+            else:
+                v = a if a >= b else b
+            if op == _MIN:
+                d = da if a <= b else db
+            else:
+                d = da if a >= b else db
+            stack[top - 1] = v
+            dstack[top - 1] = 0.0 if (da == 0 and db == 0) else d
+        else:
+            a, da = stack[top - 1], dstack[top - 1]
+            if op == _SIN:
+                r, d = np.sin(a), np.cos(a) * da
+            elif op == _COS:
+                r, d = np.cos(a), -np.sin(a) * da
+            elif op == _TAN:
+                r, d = np.tan(a), da / np.cos(a) ** 2
+            elif op == _EXP:
+                r = np.exp(a)
+                d = r * da
+            elif op == _LOG:
+                r, d = np.log(a), da / a
+            elif op == _SQRT:
+                r = np.sqrt(a)
+                d = da / (2 * r)
+            elif op == _ABS:
+                r, d = np.abs(a), np.sign(a) * da
+            elif op == _TANH:
+                r = np.tanh(a)
+                d = (1 - r ** 2) * da
+            elif op == _ATAN:
+                r, d = np.arctan(a), da / (1 + a ** 2)
+            else:
+                r, d = np.sign(a), 0.0 * da
+            stack[top - 1] = r
+            dstack[top - 1] = 0.0 if da == 0 else d
+    return stack[0], dstack[0]
+
+
+@_njit
+def _fill_rates(z1, dz1, n, env, rates):
+    """The rates of the values of :func:`_fill_env` (``env`` filled for z1 alone) when z1
+    moves at dz1: ė_i, ḋe_i, d‖z1‖/dt = z1·ż1/‖z1‖ (0 at z1 = 0), 0 for z2's entries."""
+    s = 0.0
+    for i in range(2 * n):
+        s += z1[i] * dz1[i]
+    for i in range(n):
+        rates[i] = dz1[i]
+        rates[n + i] = dz1[n + i]
+    r1 = env[2 * n]
+    dr2 = 2.0 * s
+    dr1 = 0.5 * dr2 / r1 if r1 > 0 else 0.0
+    rates[2 * n] = dr1
+    for i in range(2 * n):
+        rates[2 * n + 1 + i] = 0.0
+    rates[4 * n + 1] = 0.0
+    rates[4 * n + 2] = dr1
+    rates[4 * n + 3] = dr2
+
+
+@_njit
 def _fill_env(z1, z2, n, env, with_z2):
     """The values a bounding function's program reads: e_i, de_i, ‖z1‖, s_i, ds_i, ‖z2‖,
     ‖z‖, and Σ z_i² (the polynomials' base), in :data:`ENV_NAMES` order."""
@@ -180,56 +300,116 @@ def env_names(n: int) -> tuple[str, ...]:
 
 
 @_njit
-def _u1_finish(q, qd, dq, p1, kbar, eps1, code1, arg1, kind, const, pc, out, z1, env, stack,
-               w, rho, ct, l11, l21):
-    """u1 (23) for every row of (q, dq) into ``out``: ρ1 and (P1 z1)_lower per row, one
-    batched D̄⁻¹ solve, then the unit-vector law; with ``ct`` (computed torque + robust) minus
-    h̄1 = K̄⁻¹ D̄ (L11 e + L21 q̇ − D̄⁻¹ (C̄ q̇ + Ḡ + K̄ q)) as RobustController.h1 computes
-    it. z1, env, stack, w, rho are work space."""
+def _u1_finish(q, qd, dq, ddq, p1, kbar, eps1, code1, arg1, kind, const, pc, out, out_rate,
+               ct, l11, l21, step1):
+    """u1 (23) and its exact rate u̇1 along (q̇, q̈) for every row, into ``out`` and
+    ``out_rate``, as RobustController.u1_and_rate computes them: ρ1, ρ̇1 (forward mode),
+    y = D̄⁻¹ (P1 z1)_lower and ẏ = D̄⁻¹ ((P1 ż1)_lower − Ḋ̄ y) by batched solves, the chain
+    rule through the unit-vector law; with ``ct`` (computed torque + robust) minus h̄1 =
+    K̄⁻¹ D̄ (L11 e + L21 q̇ − D̄⁻¹ (C̄ q̇ + Ḡ + K̄ q)) and its rate (the rate of C̄ q̇ + Ḡ a
+    central difference at relative step ``step1``)."""
     rows, n = q.shape
+    z1 = np.empty(2 * n)
+    dz1 = np.empty(2 * n)
+    env = np.empty(4 * n + 4)
+    rates = np.empty(4 * n + 4)
+    stack = np.empty(code1.shape[0] + 1)
+    dstack = np.empty(code1.shape[0] + 1)
+    rho = np.empty(rows)
+    drho = np.empty(rows)
+    w = np.empty((rows, n))
+    dw = np.empty((rows, n))
     for r in range(rows):
         for i in range(n):
             z1[i] = q[r, i] - qd[i]
             z1[n + i] = dq[r, i]
+            dz1[i] = dq[r, i]
+            dz1[n + i] = ddq[r, i]
         _fill_env(z1, z1, n, env, False)
-        rho[r] = run_program(code1, arg1, env, stack)
+        _fill_rates(z1, dz1, n, env, rates)
+        rho[r], drho[r] = run_program_rate(code1, arg1, env, rates, stack, dstack)
         for i in range(n):
             s = 0.0
+            ds = 0.0
             for j in range(2 * n):
                 s += p1[n + i, j] * z1[j]
+                ds += p1[n + i, j] * dz1[j]
             w[r, i] = s
-    dk.evaluate(dk.WANT_SOLVE, kind, const, pc, q, q, w, np.empty((0, n, n)),
-                np.empty((0, n)), out)
+            dw[r, i] = ds
+    none3 = np.empty((0, n, n))
+    none2 = np.empty((0, n))
+    y = np.empty((rows, n))
+    dk.evaluate(dk.WANT_SOLVE, kind, const, pc, q, q, w, none3, none2, y)
+    ddbar = np.empty((rows, n, n))
+    dk.evaluate(dk.WANT_DDOT, kind, const, pc, q, dq, q, ddbar, none2, none2)
     for r in range(rows):
         for i in range(n):
-            x = kbar[i] * out[r, i] * rho[r] / eps1
+            s = 0.0
+            for j in range(n):
+                s += ddbar[r, i, j] * y[r, j]
+            dw[r, i] = dw[r, i] - s
+    dy = np.empty((rows, n))
+    dk.evaluate(dk.WANT_SOLVE, kind, const, pc, q, q, dw, none3, none2, dy)
+    half_pi = 0.5 * np.pi
+    for r in range(rows):
+        for i in range(n):
+            x = kbar[i] * y[r, i] * rho[r] / eps1
+            dx = kbar[i] * (dy[r, i] * rho[r] + y[r, i] * drho[r]) / eps1
             if abs(x) <= 1.0:
-                out[r, i] = -np.sin(0.5 * np.pi * x) * rho[r]
+                phase = half_pi * x
+                out[r, i] = -np.sin(phase) * rho[r]
+                out_rate[r, i] = -(np.cos(phase) * half_pi * dx * rho[r]
+                                   + np.sin(phase) * drho[r])
             else:
                 out[r, i] = -np.sign(x) * rho[r]
+                out_rate[r, i] = -(np.sign(x) * drho[r])
     if not ct:
         return
     d = np.empty((rows, n, n))
     bias = np.empty((rows, n))
     acc = np.empty((rows, n))
-    dk.evaluate(dk.WANT_D, kind, const, pc, q, dq, q, d, np.empty((0, n)), np.empty((0, n)))
-    dk.evaluate(dk.WANT_BIAS, kind, const, pc, q, dq, q, np.empty((0, n, n)), bias,
-                np.empty((0, n)))
+    dk.evaluate(dk.WANT_D, kind, const, pc, q, dq, q, d, none2, none2)
+    dk.evaluate(dk.WANT_BIAS, kind, const, pc, q, dq, q, none3, bias, none2)
     p = pc[0]
     for r in range(rows):
         for i in range(n):
             w[r, i] = bias[r, i] + p[dk.N_SLOTS * i + 15] * q[r, i]
-    dk.evaluate(dk.WANT_SOLVE, kind, const, pc, q, q, w, np.empty((0, n, n)),
-                np.empty((0, n)), acc)
+    dk.evaluate(dk.WANT_SOLVE, kind, const, pc, q, q, w, none3, none2, acc)
+    # the rate of C̄ q̇ + Ḡ: a central difference along (q̇, q̈) (control._step's steps)
+    pq = np.empty((2 * rows, n))
+    pv = np.empty((2 * rows, n))
+    hs = np.empty(rows)
+    for r in range(rows):
+        h = _rel_step(step1, r, q, dq, q, dq, ddq, dq, 2)
+        hs[r] = h
+        for i in range(n):
+            pq[r, i] = q[r, i] + h * dq[r, i]
+            pv[r, i] = dq[r, i] + h * ddq[r, i]
+            pq[rows + r, i] = q[r, i] - h * dq[r, i]
+            pv[rows + r, i] = dq[r, i] - h * ddq[r, i]
+    pb = np.empty((2 * rows, n))
+    dk.evaluate(dk.WANT_BIAS, kind, const, pc, pq, pv, pq, none3, pb, none2)
     inner = np.empty(n)
+    a = np.empty(n)
+    da = np.empty(n)
     for r in range(rows):
         for j in range(n):
             inner[j] = l11[j] * (q[r, j] - qd[j]) + l21[j] * dq[r, j] - acc[r, j]
+            a[j] = l11[j] * (q[r, j] - qd[j]) + l21[j] * dq[r, j]
+            da[j] = l11[j] * dq[r, j] + l21[j] * ddq[r, j]
         for i in range(n):
             s = 0.0
             for j in range(n):
                 s += d[r, i, j] * inner[j]
             out[r, i] = out[r, i] - s / kbar[i]
+            s1 = 0.0
+            s2 = 0.0
+            for j in range(n):
+                s1 += ddbar[r, i, j] * a[j]
+                s2 += d[r, i, j] * da[j]
+            dbias = (pb[r, i] - pb[rows + r, i]) / (2.0 * hs[r])
+            rate = s1 + s2 - dbias - p[dk.N_SLOTS * i + 15] * dq[r, i]
+            out_rate[r, i] = out_rate[r, i] - rate / kbar[i]
 
 
 @_njit
@@ -308,40 +488,26 @@ def robust(kind, const, par_true, par_ctrl, par_info, measured, x, jdiag, qd, p1
     else:
         acc = np.empty((rows, n))
         dk.evaluate(dk.WANT_ACC, kind, const, par_info, q, dq, th, none3, none2, acc)
-    # u1 at the state and at the two points of the central difference of u̇1 (the steps of
-    # RobustController.u1_dot), in one batch of 3 rows per state
-    qs = np.empty((3 * rows, n))
-    vs = np.empty((3 * rows, n))
-    hs = np.empty(rows)
-    for r in range(rows):
-        h = _rel_step(step1, r, q, dq, q, dq, acc, dq, 2)
-        hs[r] = h
-        for i in range(n):
-            qs[r, i] = q[r, i]
-            vs[r, i] = dq[r, i]
-            qs[rows + r, i] = q[r, i] + h * dq[r, i]
-            vs[rows + r, i] = dq[r, i] + h * acc[r, i]
-            qs[2 * rows + r, i] = q[r, i] - h * dq[r, i]
-            vs[2 * rows + r, i] = dq[r, i] - h * acc[r, i]
+    # u1 and its exact rate u̇1 at every state
+    u1s = np.empty((rows, n))
+    u1d = np.empty((rows, n))
+    l11, l21, l12, l22 = gains[0], gains[1], gains[2], gains[3]
+    _u1_finish(q, qd, dq, acc, p1, kbar, eps1, code1, arg1, kind, const, par_ctrl, u1s, u1d,
+               ct, l11, l21, step1)
+    if ct:
+        u1dd = _u1_ddot(kind, const, par_ctrl, q, dq, th, x, qd, p1, kbar, eps1, code1, arg1,
+                        l11, l21, step1, step2)
     z1 = np.empty(2 * n)
     z2 = np.empty(2 * n)
     env = np.empty(4 * n + 4)
-    stack = np.empty(max(code1.shape[0], code2.shape[0]) + 1)
-    u1s = np.empty((3 * rows, n))
-    l11, l21, l12, l22 = gains[0], gains[1], gains[2], gains[3]
-    _u1_finish(qs, qd, vs, p1, kbar, eps1, code1, arg1, kind, const, par_ctrl, u1s, z1, env,
-               stack, np.empty((3 * rows, n)), np.empty(3 * rows), ct, l11, l21)
-    if ct:
-        u1dd = _u1_ddot(kind, const, par_ctrl, q, dq, th, x, qd, p1, kbar, eps1, code1, arg1,
-                        l11, l21, u1s, step1, step2, z1, env, stack)
+    stack = np.empty(code2.shape[0] + 1)
     w = np.empty(n)
     for r in range(rows):
-        h = hs[r]
         for i in range(n):
             z1[i] = q[r, i] - qd[i]
             z1[n + i] = dq[r, i]
             z2[i] = th[r, i] - u1s[r, i]
-            z2[n + i] = x[r, 3 * n + i] - (u1s[rows + r, i] - u1s[2 * rows + r, i]) / (2.0 * h)
+            z2[n + i] = x[r, 3 * n + i] - u1d[r, i]
         _fill_env(z1, z2, n, env, True)
         rho = run_program(code2, arg2, env, stack)
         norm2 = 0.0
@@ -399,16 +565,17 @@ def _nominal_jerk(kind, const, pc, q, dq, th, dth, step1):
 
 
 @_njit
-def _u1_ddot(kind, const, pc, q, dq, th, x, qd, p1, kbar, eps1, code1, arg1, l11, l21, u1s,
-             step1, step2, z1, env, stack):
+def _u1_ddot(kind, const, pc, q, dq, th, x, qd, p1, kbar, eps1, code1, arg1, l11, l21,
+             step1, step2):
     """ü1 of h̄2 as control.h2_nominal computes it: the nominal model's q̈ and its jerk
-    (link_jerk, a central difference along (q̇, q̈, θ̇)), then the second difference of u1
-    (RobustController.u1_ddot); the first ``rows`` of ``u1s`` hold u1 at the states."""
+    (link_jerk, a central difference along (q̇, q̈, θ̇)), then a central difference of the
+    exact u̇1 at t ± h to second order (RobustController.u1_ddot, relative step ``step2``)."""
     rows, n = q.shape
     ddq, jerk = _nominal_jerk(kind, const, pc, q, dq, th, np.ascontiguousarray(x[:, 3 * n:]),
                               step1)
     pq = np.empty((2 * rows, n))
     pv = np.empty((2 * rows, n))
+    pa = np.empty((2 * rows, n))
     hj = np.empty(rows)
     for r in range(rows):
         h = _rel_step(step2, r, q, dq, q, dq, ddq, dq, 2)
@@ -416,17 +583,20 @@ def _u1_ddot(kind, const, pc, q, dq, th, x, qd, p1, kbar, eps1, code1, arg1, l11
         for i in range(n):
             pq[r, i] = q[r, i] + h * dq[r, i] + hh * ddq[r, i]
             pv[r, i] = dq[r, i] + h * ddq[r, i] + hh * jerk[r, i]
+            pa[r, i] = ddq[r, i] + h * jerk[r, i]
             pq[rows + r, i] = q[r, i] - h * dq[r, i] + hh * ddq[r, i]
             pv[rows + r, i] = dq[r, i] - h * ddq[r, i] + hh * jerk[r, i]
+            pa[rows + r, i] = ddq[r, i] - h * jerk[r, i]
         hj[r] = h
     u1p = np.empty((2 * rows, n))
-    _u1_finish(pq, qd, pv, p1, kbar, eps1, code1, arg1, kind, const, pc, u1p, z1, env, stack,
-               np.empty((2 * rows, n)), np.empty(2 * rows), True, l11, l21)
+    u1r = np.empty((2 * rows, n))
+    _u1_finish(pq, qd, pv, pa, p1, kbar, eps1, code1, arg1, kind, const, pc, u1p, u1r, True,
+               l11, l21, step1)
     out = np.empty((rows, n))
     for r in range(rows):
         h = hj[r]
         for i in range(n):
-            out[r, i] = (u1p[r, i] - 2.0 * u1s[r, i] + u1p[rows + r, i]) / (h * h)
+            out[r, i] = (u1r[r, i] - u1r[rows + r, i]) / (2.0 * h)
     return out
 
 

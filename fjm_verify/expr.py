@@ -391,6 +391,30 @@ def slope(text: str, name: str, env: Mapping[str, Any]) -> Any:
     float or ndarray
         The derivative at each point, broadcast like the values of ``env``.
     """
+    return directional(text, env, {name: 1.0})[1]
+
+
+def directional(text: str, env: Mapping[str, Any], rates: Mapping[str, Any]
+                ) -> tuple[Any, Any]:
+    """The value of ``text`` and its derivative along a direction: Σ_v ∂text/∂v · rates[v]
+    (the rate of change when each variable v moves at ``rates[v]``; names without a rate are
+    held fixed), by forward-mode differentiation of the whitelisted syntax tree in numpy.
+    Non-differentiable points as :func:`slope`.
+
+    Parameters
+    ----------
+    text
+        A whitelisted expression.
+    env
+        Every free name: a number or an array (the points, broadcast together).
+    rates
+        The rate of each moving name (a number or an array broadcast with ``env``).
+
+    Returns
+    -------
+    tuple
+        (value, derivative), each a float or an array broadcast like ``env``.
+    """
     parse(text)  # the whitelist first
     tree = ast.parse(text.strip(), mode="eval").body
 
@@ -401,7 +425,7 @@ def slope(text: str, name: str, env: Mapping[str, Any]) -> Any:
         if isinstance(node, ast.Name):
             if node.id in CONSTANTS:
                 return CONSTANTS[node.id], 0.0
-            return env[node.id], (1.0 if node.id == name else 0.0)
+            return env[node.id], rates.get(node.id, 0.0)
         if isinstance(node, ast.UnaryOp):
             u, du = walk(node.operand)
             return (np.negative(u), np.negative(du)) if isinstance(node.op, ast.USub) \
@@ -417,14 +441,17 @@ def slope(text: str, name: str, env: Mapping[str, Any]) -> Any:
             if isinstance(node.op, ast.Div):
                 return u / v, (du * v - u * dv) / v**2
             p = np.power(u, v)
-            d = v * np.power(u, v - 1) * du
+            d = np.where(np.asarray(du) == 0, 0.0, v * np.power(u, v - 1) * du)
             return p, d + np.where(np.asarray(dv) == 0, 0.0, p * np.log(u) * dv)
         assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
         parts = [x for arg in node.args for x in walk(arg)]
-        return _DERIVATIVES[node.func.id](*parts)
+        value, rate = _DERIVATIVES[node.func.id](*parts)
+        # an argument that does not move moves nothing (sqrt at 0 with rate 0: 0, not NaN)
+        still = np.all([np.asarray(r) == 0 for r in parts[1::2]], axis=0)
+        return value, np.where(still, 0.0, rate)
 
     with np.errstate(all="ignore"):
-        return walk(tree)[1]
+        return walk(tree)
 
 
 # --------------------------------------------------------------------------------------------

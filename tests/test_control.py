@@ -74,3 +74,48 @@ def test_computed_torque_structure_cancels_nominal_h1(seed_spec, seed_model, see
     q = np.array([[np.pi + 0.2, 0.1]])
     dq = np.array([[0.1, -0.3]])
     assert ct.u1(q, dq) == pytest.approx(seed_ctrl.u1(q, dq) - seed_ctrl.h1(q, dq, None))
+
+
+def _along(ctrl, q, dq, ddq, dddq, h):
+    """The motion to third order at t = ±h."""
+    def at(t):
+        return (q + dq * t + ddq * t**2 / 2 + dddq * t**3 / 6, dq + ddq * t + dddq * t**2 / 2,
+                ddq + dddq * t)
+    return at(h), at(-h)
+
+
+@pytest.mark.parametrize("structure", ["robust-only", "computed-torque+robust"])
+@pytest.mark.parametrize("eps1", [1e3, 0.3])         # wide layer: inside; narrow: both sides
+def test_the_exact_u1_dot_and_u1_ddot_are_the_derivatives_along_the_motion(
+        seed_ctrl, structure, eps1):
+    """u̇1 (forward mode) against a Richardson-extrapolated central difference of u1 along
+    random motions (error ~1e-9), and ü1 against one of the exact u̇1, both structures, a
+    boundary layer the states lie inside of and one they straddle."""
+    import dataclasses
+
+    ctrl = dataclasses.replace(seed_ctrl, structure=structure, eps1=eps1)
+    rng = np.random.default_rng(3)
+    q = np.pi + rng.uniform(-0.6, 0.6, (60, 2))
+    dq, ddq, dddq = (rng.normal(scale=s, size=(60, 2)) for s in (0.8, 1.5, 3.0))
+
+    def fd(f, h):
+        (qp, vp, ap), (qm, vm, am) = _along(ctrl, q, dq, ddq, dddq, h)
+        return (f(qp, vp, ap) - f(qm, vm, am)) / (2 * h)
+
+    def rich(f, h):
+        return (4 * fd(f, h / 2) - fd(f, h)) / 3
+
+    u1_of = lambda a, b, c: ctrl.u1(a, b)                      # noqa: E731
+    u1d = ctrl.u1_dot(q, dq, ddq)
+    assert np.allclose(u1d, rich(u1_of, 2e-4), rtol=1e-7, atol=1e-8 * np.max(np.abs(u1d)))
+    # the layer's edge makes u1 only C¹ there: keep the rows away from it for ü1
+    x = np.abs(ctrl.kbar * ctrl.model.solve_inertia(q, (ctrl.z1(q, dq) @ ctrl.P1.T)[:, 2:])
+               * ctrl.rho1(ctrl.z1(q, dq))[:, None] / eps1)
+    smooth = np.all(np.abs(x - 1.0) > 0.05, axis=1)
+    assert smooth.sum() >= 20
+    u1dd = ctrl.u1_ddot(q, dq, ddq, dddq)[smooth]
+    ref = rich(ctrl.u1_dot, 2e-4)[smooth]
+    assert np.allclose(u1dd, ref, rtol=1e-6, atol=1e-7 * np.max(np.abs(ref)))
+    # the value beside the rate is u1 itself, to the last bit
+    u1, rate = ctrl.u1_and_rate(q, dq, ddq)
+    assert np.array_equal(u1, ctrl.u1(q, dq)) and np.array_equal(rate, u1d)

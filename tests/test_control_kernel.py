@@ -93,11 +93,11 @@ def _states(spec, model, b: int, seed: int):   # type: ignore[no-untyped-def]
 
 def _compare(loop: ClosedLoop, x: np.ndarray, t: np.ndarray, idx: np.ndarray,
              ct: bool = False) -> None:
-    """q̈ to 1e-12; u and θ̈ to 1e-9 relative (u̇1's first difference at steps of 1e-6
-    amplifies round-off ~1e6 times; seen: 7e-11), 1e-8 with computed torque (ü1's second
-    difference at steps of 1e-4 divides round-off by 1e-8; seen: 6e-10)."""
+    """q̈ to 1e-12; u and θ̈ to 1e-10 relative (u̇1 exact in both; seen: 2e-14), also with
+    computed torque (ü1 a central difference of the exact u̇1 at steps of 1e-5, which
+    divides round-off by about 1e-5; seen: 2e-13)."""
     ref = dataclasses.replace(loop, compiled=False)
-    tol_u = 1e-8 if ct else 1e-9
+    tol_u = 1e-10
     assert any(loop._plan(c) is not None for c in range(len(loop.controllers)))
     params = loop.signals.params(t, idx)
     got = loop.evaluate(x, params, idx)
