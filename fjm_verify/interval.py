@@ -132,13 +132,36 @@ else:  # pragma: no cover
 
 
 def product_out_numpy(alo: Array, ahi: Array, blo: Array, bhi: Array) -> Interval:
-    """:func:`product_out` in numpy (the reference; used where numba is not)."""
+    """:func:`product_out` in numpy (the reference; used where numba is not).
+
+    Parameters
+    ----------
+    alo, ahi, blo, bhi
+        The ends of the two factors' intervals, arrays of one shape.
+
+    Returns
+    -------
+    Interval
+        The product's (lower, upper), widened outward by :func:`_out`; NaN where a product
+        of ends is NaN.
+    """
     p = np.stack([alo * blo, alo * bhi, ahi * blo, ahi * bhi])
     return _out_numpy(p.min(axis=0), p.max(axis=0))
 
 
 def sum_out_numpy(alo: Array, ahi: Array, blo: Array, bhi: Array) -> Interval:
-    """:func:`sum_out` in numpy (the reference; used where numba is not)."""
+    """:func:`sum_out` in numpy (the reference; used where numba is not).
+
+    Parameters
+    ----------
+    alo, ahi, blo, bhi
+        The ends of the two terms' intervals, arrays of one shape.
+
+    Returns
+    -------
+    Interval
+        The sum's (lower, upper), widened outward by :func:`_out`.
+    """
     return _out_numpy(alo + blo, ahi + bhi)
 
 
