@@ -339,17 +339,8 @@ def _u1_finish(q, qd, dq, ddq, p1, kbar, eps1, code1, arg1, kind, const, pc, out
     none3 = np.empty((0, n, n))
     none2 = np.empty((0, n))
     y = np.empty((rows, n))
-    dk.evaluate(dk.WANT_SOLVE, kind, const, pc, q, q, w, none3, none2, y)
-    ddbar = np.empty((rows, n, n))
-    dk.evaluate(dk.WANT_DDOT, kind, const, pc, q, dq, q, ddbar, none2, none2)
-    for r in range(rows):
-        for i in range(n):
-            s = 0.0
-            for j in range(n):
-                s += ddbar[r, i, j] * y[r, j]
-            dw[r, i] = dw[r, i] - s
     dy = np.empty((rows, n))
-    dk.evaluate(dk.WANT_SOLVE, kind, const, pc, q, q, dw, none3, none2, dy)
+    dk.solve_with_rate(kind, const, pc, q, dq, w, dw, y, dy)     # D̄ y = w, D̄ ẏ = ẇ − Ḋ̄ y
     half_pi = 0.5 * np.pi
     for r in range(rows):
         for i in range(n):
@@ -370,6 +361,8 @@ def _u1_finish(q, qd, dq, ddq, p1, kbar, eps1, code1, arg1, kind, const, pc, out
     acc = np.empty((rows, n))
     dk.evaluate(dk.WANT_D, kind, const, pc, q, dq, q, d, none2, none2)
     dk.evaluate(dk.WANT_BIAS, kind, const, pc, q, dq, q, none3, bias, none2)
+    ddbar = np.empty((rows, n, n))
+    dk.evaluate(dk.WANT_DDOT, kind, const, pc, q, dq, q, ddbar, none2, none2)
     p = pc[0]
     for r in range(rows):
         for i in range(n):

@@ -211,6 +211,123 @@ def _apply(m, h, io, v, out):
 
 
 @_njit
+def _composite_inertia(s, mass, h, io, mc, hc, ioc, f, d):
+    """Composite bodies k..n (suffix sums mc, hc, ioc), then D_kj = s_k · (I^C_j s_j) into
+    ``d`` (both triangles); f (6,) is work space."""
+    n = s.shape[0]
+    for k in range(n - 1, -1, -1):
+        mc[k] = mass[k] + (mc[k + 1] if k + 1 < n else 0.0)
+        for a in range(3):
+            hc[k, a] = h[k, a] + (hc[k + 1, a] if k + 1 < n else 0.0)
+            for b in range(3):
+                ioc[k, a, b] = io[k, a, b] + (ioc[k + 1, a, b] if k + 1 < n else 0.0)
+    for j in range(n):
+        _apply(mc[j], hc[j], ioc[j], s[j], f)
+        for k in range(j + 1):
+            v = 0.0
+            for a in range(6):
+                v += s[k, a] * f[a]
+            d[k, j] = v
+            d[j, k] = v
+
+
+@_njit
+def _cholesky(d):
+    """D = L Lᵀ in place (the lower triangle of ``d`` becomes L); a pivot that is not
+    positive gives NaN."""
+    n = d.shape[0]
+    for j in range(n):
+        v = d[j, j]
+        for k in range(j):
+            v -= d[j, k] * d[j, k]
+        if not v > 0.0:
+            v = np.nan
+        ljj = np.sqrt(v)
+        d[j, j] = ljj
+        for i in range(j + 1, n):
+            w = d[i, j]
+            for k in range(j):
+                w -= d[i, k] * d[j, k]
+            d[i, j] = w / ljj
+
+
+@_njit
+def _cholesky_solve(d, b, out, r):
+    """out[r] = D⁻¹ b with L (the lower triangle of ``d``, :func:`_cholesky`): two
+    triangular solves."""
+    n = d.shape[0]
+    for i in range(n):
+        w = b[i]
+        for k in range(i):
+            w -= d[i, k] * out[r, k]
+        out[r, i] = w / d[i, i]
+    for i in range(n - 1, -1, -1):
+        w = out[r, i]
+        for k in range(i + 1, n):
+            w -= d[k, i] * out[r, k]
+        out[r, i] = w / d[i, i]
+
+
+@_njit
+def solve_with_rate(kind, const, par, q, dq, b, db, out_y, out_dy):
+    """y = D⁻¹ b and its rate ẏ = D⁻¹ (ḃ − Ḋ y) along q̇ for every row, from one kinematic
+    pass per row (what ``evaluate`` would give with two :data:`WANT_SOLVE` calls and one
+    :data:`WANT_DDOT`, the same operations: the compiled u̇1's α̇1).
+
+    Parameters
+    ----------
+    kind, const, par
+        The chain and its parameter rows (as :func:`evaluate`).
+    q, dq
+        Joint positions and velocities, (rows or 1, n).
+    b, db
+        The right-hand side and its rate, (rows, n).
+    out_y, out_dy
+        y and ẏ, (rows, n).
+
+    Returns
+    -------
+    None
+        The results are written into the output arrays.
+    """
+    n = kind.shape[0]
+    rows = out_y.shape[0]
+    s = np.empty((n, 6))
+    mass = np.empty(n)
+    h = np.empty((n, 3))
+    io = np.empty((n, 3, 3))
+    mc = np.empty(n)
+    hc = np.empty((n, 3))
+    ioc = np.empty((n, 3, 3))
+    f = np.empty(6)
+    g6 = np.empty(6)
+    tmp = np.empty(6)
+    vel = np.empty((n, 6))
+    sdot, hdc, iodc = np.empty((n, 6)), np.empty((n, 3)), np.empty((n, 3, 3))
+    r3, nr3, rj3 = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    d = np.empty((n, n))
+    rate = np.empty((1, n, n))
+    rhs = np.empty(n)
+    for r in range(rows):
+        p = par[r if par.shape[0] > 1 else 0]
+        _kinematics(kind, const, p, q[r if q.shape[0] > 1 else 0], s, mass, h, io, r3, nr3,
+                    rj3)
+        _composite_inertia(s, mass, h, io, mc, hc, ioc, f, d)
+        _inertia_rate(s, mass, h, io, mc, hc, ioc, dq[r if dq.shape[0] > 1 else 0], vel,
+                      sdot, hdc, iodc, f, g6, tmp, rate, 0)
+        _cholesky(d)
+        for i in range(n):
+            rhs[i] = b[r, i]
+        _cholesky_solve(d, rhs, out_y, r)
+        for i in range(n):
+            v = 0.0
+            for j in range(n):
+                v += rate[0, i, j] * out_y[r, j]
+            rhs[i] = db[r, i] - v
+        _cholesky_solve(d, rhs, out_dy, r)
+
+
+@_njit
 def _inertia_rate(s, mass, h, io, mc, hc, ioc, dqr, vel, sdot, hdc, iodc, f, g, tmp, out, r):
     """Ḋ(q, q̇) of one row into ``out[r]``: D_kj = s_k · F_j (k <= j, F_j = I^C_j s_j), so
     Ḋ_kj = ṡ_k · F_j + s_k · Ḟ_j with ṡ_k = V_k × s_k and Ḟ_j = İ^C_j s_j + I^C_j ṡ_j, the
@@ -316,6 +433,7 @@ def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
     r3, nr3, rj3 = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
     d = np.empty((n, n))
     bias = np.empty(n)
+    rhs = np.empty(n)
     need_d = (what & (WANT_D | WANT_ACC | WANT_SOLVE | WANT_DDOT)) != 0
     if what & WANT_DDOT:
         sdot, hdc, iodc = np.empty((n, 6)), np.empty((n, 3)), np.empty((n, 3, 3))
@@ -329,21 +447,7 @@ def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
         qr = q[r if q.shape[0] > 1 else 0]
         _kinematics(kind, const, p, qr, s, mass, h, io, r3, nr3, rj3)
         if need_d:
-            # composite bodies k..n (suffix sums), then D_kj = s_k · (I^C_j s_j), k <= j
-            for k in range(n - 1, -1, -1):
-                mc[k] = mass[k] + (mc[k + 1] if k + 1 < n else 0.0)
-                for a in range(3):
-                    hc[k, a] = h[k, a] + (hc[k + 1, a] if k + 1 < n else 0.0)
-                    for b in range(3):
-                        ioc[k, a, b] = io[k, a, b] + (ioc[k + 1, a, b] if k + 1 < n else 0.0)
-            for j in range(n):
-                _apply(mc[j], hc[j], ioc[j], s[j], f)
-                for k in range(j + 1):
-                    v = 0.0
-                    for a in range(6):
-                        v += s[k, a] * f[a]
-                    d[k, j] = v
-                    d[j, k] = v
+            _composite_inertia(s, mass, h, io, mc, hc, ioc, f, d)
         if what & WANT_DDOT:
             _inertia_rate(s, mass, h, io, mc, hc, ioc, dq[r if dq.shape[0] > 1 else 0], vel,
                           sdot, hdc, iodc, f, g6, tmp, out_d, r)
@@ -393,30 +497,10 @@ def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
         if what & (WANT_ACC | WANT_SOLVE):
             th = theta[r if theta.shape[0] > 1 else 0]
             qr2 = q[r if q.shape[0] > 1 else 0]
-            # Cholesky D = L Lᵀ in place (lower triangle of d), then two triangular solves
-            for j in range(n):
-                v = d[j, j]
-                for k in range(j):
-                    v -= d[j, k] * d[j, k]
-                if not v > 0.0:
-                    v = np.nan
-                ljj = np.sqrt(v)
-                d[j, j] = ljj
-                for i in range(j + 1, n):
-                    w = d[i, j]
-                    for k in range(j):
-                        w -= d[i, k] * d[j, k]
-                    d[i, j] = w / ljj
+            _cholesky(d)
             for i in range(n):
                 if solve_given:
-                    w = th[i]
+                    rhs[i] = th[i]
                 else:
-                    w = p[N_SLOTS * i + 15] * (th[i] - qr2[i]) - bias[i]
-                for k in range(i):
-                    w -= d[i, k] * out_acc[r, k]
-                out_acc[r, i] = w / d[i, i]
-            for i in range(n - 1, -1, -1):
-                w = out_acc[r, i]
-                for k in range(i + 1, n):
-                    w -= d[k, i] * out_acc[r, k]
-                out_acc[r, i] = w / d[i, i]
+                    rhs[i] = p[N_SLOTS * i + 15] * (th[i] - qr2[i]) - bias[i]
+            _cholesky_solve(d, rhs, out_acc, r)

@@ -164,3 +164,32 @@ def test_the_inertia_rate_is_the_derivative_of_the_inertia(model: RobotModel) ->
         fd = (m.inertia(q + h * dq, params) - m.inertia(q - h * dq, params)) / (2 * h)
         rate = m.inertia_rate(q, dq, params)
         assert float(np.max(np.abs(rate - fd))) <= 1e-7 * max(float(np.max(np.abs(fd))), 1.0)
+
+
+def test_solve_with_rate_is_two_solves_and_the_inertia_rate(model: RobotModel) -> None:
+    """dynamics_kernel.solve_with_rate (one kinematic pass: the compiled u̇1's α̇1) gives
+    what two WANT_SOLVE calls and one WANT_DDOT give, bit for bit."""
+    rng = np.random.default_rng(6)
+    q = np.ascontiguousarray(_configs(model, rng, 40))
+    dq = rng.normal(scale=2.0, size=q.shape)
+    b, db = rng.normal(size=q.shape), rng.normal(size=q.shape)
+    pk, par = model._packed, model._parameter_rows(_random_params(model, rng, 40))
+    n = model.n
+    none3, none2 = np.empty((0, n, n)), np.empty((0, n))
+    y, dy = np.empty_like(q), np.empty_like(q)
+    dynamics_kernel.solve_with_rate(pk.kind, pk.const, par, q, dq, b, db, y, dy)
+    y_ref, dy_ref, rate = np.empty_like(q), np.empty_like(q), np.empty((40, n, n))
+    dynamics_kernel.evaluate(dynamics_kernel.WANT_SOLVE, pk.kind, pk.const, par, q, q, b,
+                             none3, none2, y_ref)
+    dynamics_kernel.evaluate(dynamics_kernel.WANT_DDOT, pk.kind, pk.const, par, q, dq, q,
+                             rate, none2, none2)
+    rhs = np.empty_like(q)
+    for r in range(40):
+        for i in range(n):
+            v = 0.0
+            for j in range(n):
+                v += rate[r, i, j] * y_ref[r, j]
+            rhs[r, i] = db[r, i] - v
+    dynamics_kernel.evaluate(dynamics_kernel.WANT_SOLVE, pk.kind, pk.const, par, q, q, rhs,
+                             none3, none2, dy_ref)
+    assert np.array_equal(y, y_ref) and np.array_equal(dy, dy_ref)
