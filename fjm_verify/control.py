@@ -406,7 +406,7 @@ class RobustController:
         """
         v = self.u1_robust(q, dq)
         if self.structure == "computed-torque+robust":
-            v = v - self.h1(q, dq, self.nominal)
+            v = v - self.h1_bar(q, dq)
         return v
 
     def u1_dot(self, q: Array, dq: Array, ddq: Array) -> Array:
@@ -452,9 +452,7 @@ class RobustController:
         rho, drho = self.rho1.rate(z1, dz1)
         w = (z1 @ self.P1.T)[:, n:]
         dw = (dz1 @ self.P1.T)[:, n:]
-        y = m.solve_inertia(q, w, self.nominal)
-        ddbar = m.inertia_rate(q, dq, self.nominal)
-        dy = m.solve_inertia(q, dw - np.einsum("bij,bj->bi", ddbar, y), self.nominal)
+        y, dy, ddbar = m.solve_inertia_with_rate(q, dq, w, dw, self.nominal)
         x = self.kbar * y * rho[:, None] / self.eps1
         dx = self.kbar * (dy * rho[:, None] + y * drho[:, None]) / self.eps1
         inside = np.abs(x) <= 1.0
@@ -463,13 +461,34 @@ class RobustController:
         du1 = -np.where(inside, np.cos(phase) * (0.5 * np.pi) * dx * rho[:, None]
                         + np.sin(phase) * drho[:, None], np.sign(x) * drho[:, None])
         if self.structure == "computed-torque+robust":
-            u1 = u1 - self.h1(q, dq, self.nominal)
-            du1 = du1 - self._h1_rate(q, dq, ddq, ddbar)
+            h1, dh1 = self.h1_nominal(q, dq, ddq, ddbar)
+            u1, du1 = u1 - h1, du1 - dh1
         return u1, du1
 
-    def _h1_rate(self, q: Array, dq: Array, ddq: Array, ddbar: Array) -> Array:
-        """ḣ1 at the nominal model (see :meth:`u1_dot`)."""
+    def h1_nominal(self, q: Array, dq: Array, ddq: Array, ddbar: Array | None = None
+                   ) -> tuple[Array, Array]:
+        """h̄1, h1 of (15) at the controller's nominal model, and its rate along (q̇, q̈).
+
+        At the nominal model D̄ D̄⁻¹ cancels: h̄1 = K̄⁻¹ (D̄ a − C̄ q̇ − Ḡ − K̄ q), a = L11 e +
+        L21 q̇ (:meth:`h1` at ``self.nominal``, up to round-off, without its solve); ḣ̄1 =
+        K̄⁻¹ (Ḋ̄ a + D̄ ȧ − d/dt (C̄ q̇ + Ḡ) − K̄ q̇), the rate of the smooth C̄ q̇ + Ḡ by a
+        central difference at relative step :data:`STEP1`.
+
+        Parameters
+        ----------
+        q, dq, ddq
+            Link positions, velocities and accelerations, shape (B, n).
+        ddbar
+            Ḋ̄ at (q, q̇) when already computed (None: computed here).
+
+        Returns
+        -------
+        tuple of ndarray
+            (h̄1, ḣ̄1), shape (B, n) each [rad or m, per s].
+        """
         m = self.model
+        if ddbar is None:
+            ddbar = m.inertia_rate(q, dq, self.nominal)
         a = self.L11 * (q - self.qd) + self.L21 * dq
         da = self.L11 * dq + self.L21 * ddq
         h = _step(STEP1, np.concatenate([q, dq], -1), np.concatenate([dq, ddq], -1))[:, None]
@@ -477,9 +496,30 @@ class RobustController:
                  - m.bias(q - h * dq, dq - h * ddq, self.nominal)) / (2 * h)
         k = _diag(m.stiffness(self.nominal), q.shape[0])
         dbar = m.inertia(q, self.nominal)
-        inner = (np.einsum("bij,bj->bi", ddbar, a) + np.einsum("bij,bj->bi", dbar, da)
-                 - dbias - k * dq)
-        return inner / self.kbar
+        rate = (np.einsum("bij,bj->bi", ddbar, a) + np.einsum("bij,bj->bi", dbar, da)
+                - dbias - k * dq)
+        return self.h1_bar(q, dq), rate / self.kbar
+
+    def h1_bar(self, q: Array, dq: Array) -> Array:
+        """h̄1 = K̄⁻¹ (D̄ (L11 e + L21 q̇) − C̄ q̇ − Ḡ − K̄ q): :meth:`h1` at the nominal model,
+        where D̄ D̄⁻¹ cancels (no solve).
+
+        Parameters
+        ----------
+        q, dq
+            Link positions and velocities, shape (B, n).
+
+        Returns
+        -------
+        ndarray
+            h̄1, shape (B, n) [rad or m].
+        """
+        m = self.model
+        a = self.L11 * (q - self.qd) + self.L21 * dq
+        k = _diag(m.stiffness(self.nominal), q.shape[0])
+        dbar = m.inertia(q, self.nominal)
+        return (np.einsum("bij,bj->bi", dbar, a) - m.bias(q, dq, self.nominal) - k * q) \
+            / self.kbar
 
     def u1_ddot(self, q: Array, dq: Array, ddq: Array, dddq: Array) -> Array:
         """d²u1/dt² along the motion: a central difference of the exact u̇1 (:meth:`u1_dot`)

@@ -306,8 +306,8 @@ def _u1_finish(q, qd, dq, ddq, p1, kbar, eps1, code1, arg1, kind, const, pc, out
     ``out_rate``, as RobustController.u1_and_rate computes them: ρ1, ρ̇1 (forward mode),
     y = D̄⁻¹ (P1 z1)_lower and ẏ = D̄⁻¹ ((P1 ż1)_lower − Ḋ̄ y) by batched solves, the chain
     rule through the unit-vector law; with ``ct`` (computed torque + robust) minus h̄1 =
-    K̄⁻¹ D̄ (L11 e + L21 q̇ − D̄⁻¹ (C̄ q̇ + Ḡ + K̄ q)) and its rate (the rate of C̄ q̇ + Ḡ a
-    central difference at relative step ``step1``)."""
+    K̄⁻¹ (D̄ (L11 e + L21 q̇) − C̄ q̇ − Ḡ − K̄ q) and its rate (the rate of C̄ q̇ + Ḡ a
+    central difference at relative step ``step1``), as RobustController.h1_nominal."""
     rows, n = q.shape
     z1 = np.empty(2 * n)
     dz1 = np.empty(2 * n)
@@ -340,7 +340,11 @@ def _u1_finish(q, qd, dq, ddq, p1, kbar, eps1, code1, arg1, kind, const, pc, out
     none2 = np.empty((0, n))
     y = np.empty((rows, n))
     dy = np.empty((rows, n))
-    dk.solve_with_rate(kind, const, pc, q, dq, w, dw, y, dy)     # D̄ y = w, D̄ ẏ = ẇ − Ḋ̄ y
+    m = rows if ct else 0
+    d = np.empty((m, n, n))
+    ddbar = np.empty((m, n, n))
+    # D̄ y = w, D̄ ẏ = ẇ − Ḋ̄ y (and D̄, Ḋ̄ for h̄1), one kinematic pass per row
+    dk.solve_with_rate(kind, const, pc, q, dq, w, dw, y, dy, d, ddbar)
     half_pi = 0.5 * np.pi
     for r in range(rows):
         for i in range(n):
@@ -356,18 +360,8 @@ def _u1_finish(q, qd, dq, ddq, p1, kbar, eps1, code1, arg1, kind, const, pc, out
                 out_rate[r, i] = -(np.sign(x) * drho[r])
     if not ct:
         return
-    d = np.empty((rows, n, n))
     bias = np.empty((rows, n))
-    acc = np.empty((rows, n))
-    dk.evaluate(dk.WANT_D, kind, const, pc, q, dq, q, d, none2, none2)
     dk.evaluate(dk.WANT_BIAS, kind, const, pc, q, dq, q, none3, bias, none2)
-    ddbar = np.empty((rows, n, n))
-    dk.evaluate(dk.WANT_DDOT, kind, const, pc, q, dq, q, ddbar, none2, none2)
-    p = pc[0]
-    for r in range(rows):
-        for i in range(n):
-            w[r, i] = bias[r, i] + p[dk.N_SLOTS * i + 15] * q[r, i]
-    dk.evaluate(dk.WANT_SOLVE, kind, const, pc, q, q, w, none3, none2, acc)
     # the rate of C̄ q̇ + Ḡ: a central difference along (q̇, q̈) (control._step's steps)
     pq = np.empty((2 * rows, n))
     pv = np.empty((2 * rows, n))
@@ -382,27 +376,25 @@ def _u1_finish(q, qd, dq, ddq, p1, kbar, eps1, code1, arg1, kind, const, pc, out
             pv[rows + r, i] = dq[r, i] - h * ddq[r, i]
     pb = np.empty((2 * rows, n))
     dk.evaluate(dk.WANT_BIAS, kind, const, pc, pq, pv, pq, none3, pb, none2)
-    inner = np.empty(n)
+    p = pc[0]
     a = np.empty(n)
     da = np.empty(n)
     for r in range(rows):
         for j in range(n):
-            inner[j] = l11[j] * (q[r, j] - qd[j]) + l21[j] * dq[r, j] - acc[r, j]
             a[j] = l11[j] * (q[r, j] - qd[j]) + l21[j] * dq[r, j]
             da[j] = l11[j] * dq[r, j] + l21[j] * ddq[r, j]
         for i in range(n):
-            s = 0.0
-            for j in range(n):
-                s += d[r, i, j] * inner[j]
-            out[r, i] = out[r, i] - s / kbar[i]
+            k = p[dk.N_SLOTS * i + 15]
+            s0 = 0.0
             s1 = 0.0
             s2 = 0.0
             for j in range(n):
+                s0 += d[r, i, j] * a[j]
                 s1 += ddbar[r, i, j] * a[j]
                 s2 += d[r, i, j] * da[j]
+            out[r, i] = out[r, i] - (s0 - bias[r, i] - k * q[r, i]) / kbar[i]
             dbias = (pb[r, i] - pb[rows + r, i]) / (2.0 * hs[r])
-            rate = s1 + s2 - dbias - p[dk.N_SLOTS * i + 15] * dq[r, i]
-            out_rate[r, i] = out_rate[r, i] - rate / kbar[i]
+            out_rate[r, i] = out_rate[r, i] - (s1 + s2 - dbias - k * dq[r, i]) / kbar[i]
 
 
 @_njit

@@ -269,10 +269,10 @@ def _cholesky_solve(d, b, out, r):
 
 
 @_njit
-def solve_with_rate(kind, const, par, q, dq, b, db, out_y, out_dy):
+def solve_with_rate(kind, const, par, q, dq, b, db, out_y, out_dy, out_d, out_ddot):
     """y = D⁻¹ b and its rate ẏ = D⁻¹ (ḃ − Ḋ y) along q̇ for every row, from one kinematic
     pass per row (what ``evaluate`` would give with two :data:`WANT_SOLVE` calls and one
-    :data:`WANT_DDOT`, the same operations: the compiled u̇1's α̇1).
+    :data:`WANT_DDOT`, the same operations: the compiled u̇1's α̇1), and D and Ḋ when asked.
 
     Parameters
     ----------
@@ -284,6 +284,8 @@ def solve_with_rate(kind, const, par, q, dq, b, db, out_y, out_dy):
         The right-hand side and its rate, (rows, n).
     out_y, out_dy
         y and ẏ, (rows, n).
+    out_d, out_ddot
+        D and Ḋ, (rows, n, n), or with 0 rows when not wanted.
 
     Returns
     -------
@@ -314,7 +316,12 @@ def solve_with_rate(kind, const, par, q, dq, b, db, out_y, out_dy):
                     rj3)
         _composite_inertia(s, mass, h, io, mc, hc, ioc, f, d)
         _inertia_rate(s, mass, h, io, mc, hc, ioc, dq[r if dq.shape[0] > 1 else 0], vel,
-                      sdot, hdc, iodc, f, g6, tmp, rate, 0)
+                      sdot, hdc, iodc, f, g6, tmp, r3, rate, 0)
+        if out_d.shape[0]:
+            for i in range(n):
+                for j in range(n):
+                    out_d[r, i, j] = d[i, j]
+                    out_ddot[r, i, j] = rate[0, i, j]
         _cholesky(d)
         for i in range(n):
             rhs[i] = b[r, i]
@@ -328,12 +335,13 @@ def solve_with_rate(kind, const, par, q, dq, b, db, out_y, out_dy):
 
 
 @_njit
-def _inertia_rate(s, mass, h, io, mc, hc, ioc, dqr, vel, sdot, hdc, iodc, f, g, tmp, out, r):
+def _inertia_rate(s, mass, h, io, mc, hc, ioc, dqr, vel, sdot, hdc, iodc, f, g, tmp, xm, out,
+                  r):
     """Ḋ(q, q̇) of one row into ``out[r]``: D_kj = s_k · F_j (k <= j, F_j = I^C_j s_j), so
     Ḋ_kj = ṡ_k · F_j + s_k · Ḟ_j with ṡ_k = V_k × s_k and Ḟ_j = İ^C_j s_j + I^C_j ṡ_j, the
     body inertia rates İ_i = V_i ×* I_i − I_i V_i × summed over the subtree (as
     ``dynamics_numpy._coriolis_kernel`` computes Ḋ). vel, sdot (n, 6), hdc (n, 3),
-    iodc (n, 3, 3), f, g, tmp (6,) are work space."""
+    iodc (n, 3, 3), f, g, tmp (6,), xm (3, 3) are work space."""
     n = s.shape[0]
     for i in range(n):
         for a in range(6):
@@ -356,17 +364,13 @@ def _inertia_rate(s, mass, h, io, mc, hc, ioc, dqr, vel, sdot, hdc, iodc, f, g, 
         hdc[k, 1] = mass[k] * v1 + c1 + (hdc[k + 1, 1] if k + 1 < n else 0.0)
         hdc[k, 2] = mass[k] * v2 + c2 + (hdc[k + 1, 2] if k + 1 < n else 0.0)
         vh = v0 * h[k, 0] + v1 * h[k, 1] + v2 * h[k, 2]
-        for b in range(3):
-            x0, x1, x2 = _cross3(w0, w1, w2, io[k, 0, b], io[k, 1, b], io[k, 2, b])
-            tmp[b] = x0
-            tmp[3 + b] = x1
-            f[b] = x2           # column b of X = [ω] I_O: (tmp[b], tmp[3 + b], f[b])
+        for b in range(3):      # column b of X = [ω] I_O
+            xm[0, b], xm[1, b], xm[2, b] = _cross3(w0, w1, w2, io[k, 0, b], io[k, 1, b],
+                                                   io[k, 2, b])
         for a in range(3):
             for b in range(3):
-                xab = tmp[b] if a == 0 else (tmp[3 + b] if a == 1 else f[b])
-                xba = tmp[a] if b == 0 else (tmp[3 + a] if b == 1 else f[a])
-                val = xab + xba + (2.0 * vh if a == b else 0.0) - h[k, a] * hv[b] \
-                    - hv[a] * h[k, b]
+                val = xm[a, b] + xm[b, a] + (2.0 * vh if a == b else 0.0) \
+                    - h[k, a] * hv[b] - hv[a] * h[k, b]
                 iodc[k, a, b] = val + (iodc[k + 1, a, b] if k + 1 < n else 0.0)
     for j in range(n):
         _apply(mc[j], hc[j], ioc[j], s[j], f)                  # F_j
@@ -450,7 +454,7 @@ def evaluate(what, kind, const, par, q, dq, theta, out_d, out_bias, out_acc):
             _composite_inertia(s, mass, h, io, mc, hc, ioc, f, d)
         if what & WANT_DDOT:
             _inertia_rate(s, mass, h, io, mc, hc, ioc, dq[r if dq.shape[0] > 1 else 0], vel,
-                          sdot, hdc, iodc, f, g6, tmp, out_d, r)
+                          sdot, hdc, iodc, f, g6, tmp, r3, out_d, r)
         if need_bias:
             dqr = dq[r if dq.shape[0] > 1 else 0]
             g0, g1, g2 = p[N_SLOTS * n], p[N_SLOTS * n + 1], p[N_SLOTS * n + 2]

@@ -18,6 +18,7 @@ runaway expression gives an :class:`~fjm_verify.errors.ExpressionError`, never a
 from __future__ import annotations
 
 import ast
+import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -394,6 +395,15 @@ def slope(text: str, name: str, env: Mapping[str, Any]) -> Any:
     return directional(text, env, {name: 1.0})[1]
 
 
+@functools.lru_cache(maxsize=64)
+def _checked_tree(text: str) -> ast.AST:
+    """The syntax tree of a whitelisted expression (checked by :func:`parse` first), parsed
+    once per text: the closed loop differentiates the same bounding function at every
+    right-hand side call."""
+    parse(text)
+    return ast.parse(text.strip(), mode="eval").body
+
+
 def directional(text: str, env: Mapping[str, Any], rates: Mapping[str, Any]
                 ) -> tuple[Any, Any]:
     """The value of ``text`` and its derivative along a direction: Σ_v ∂text/∂v · rates[v]
@@ -415,8 +425,7 @@ def directional(text: str, env: Mapping[str, Any], rates: Mapping[str, Any]
     tuple
         (value, derivative), each a float or an array broadcast like ``env``.
     """
-    parse(text)  # the whitelist first
-    tree = ast.parse(text.strip(), mode="eval").body
+    tree = _checked_tree(text)
 
     def walk(node: ast.AST) -> tuple[Any, Any]:
         if isinstance(node, ast.Constant):

@@ -609,6 +609,46 @@ class RobotModel:
         b = np.asarray(rhs, dtype=float)
         return np.asarray(np.linalg.solve(d, b[..., None])[..., 0])
 
+    def solve_inertia_with_rate(self, q: ArrayLike, dq: ArrayLike, rhs: ArrayLike,
+                                drhs: ArrayLike, params: Mapping[str, ArrayLike] | None = None
+                                ) -> tuple[NDArray[np.float64], ...]:
+        """y = D⁻¹ b and its rate ẏ = D⁻¹ (ḃ − Ḋ y) along q̇, and Ḋ (u̇1's α̇1): one
+        kinematic pass per row in the compiled kernel (``dynamics_kernel.solve_with_rate``),
+        :meth:`solve_inertia` and :meth:`inertia_rate` in numpy.
+
+        Parameters
+        ----------
+        q, dq
+            Joint positions and velocities, shape (B, n).
+        rhs, drhs
+            b and ḃ, shape (B, n).
+        params
+            Parameter values by name (floats only: one parameter row); None: the nominal
+            values.
+
+        Returns
+        -------
+        tuple of ndarray
+            (y, ẏ, Ḋ), shapes (B, n), (B, n), (B, n, n).
+        """
+        if self.compiled:
+            qa = self._as_config(q, "q").reshape(-1, self.n)
+            dqa = self._as_config(dq, "dq").reshape(-1, self.n)
+            par = self._parameter_rows(params)
+            if par.shape[0] == 1 and qa.shape == dqa.shape:
+                rows, n = qa.shape
+                y, dy = np.empty((rows, n)), np.empty((rows, n))
+                rate = np.empty((rows, n, n))
+                _kernel.solve_with_rate(
+                    self._packed.kind, self._packed.const, par, _kernel.kernel_array(qa),
+                    _kernel.kernel_array(dqa), _kernel.kernel_array(rhs),
+                    _kernel.kernel_array(drhs), y, dy, np.empty((rows, n, n)), rate)
+                return y, dy, rate
+        rate = self.inertia_rate(q, dq, params)
+        y = self.solve_inertia(q, rhs, params)
+        dy = self.solve_inertia(q, np.asarray(drhs) - np.einsum("bij,bj->bi", rate, y), params)
+        return y, dy, rate
+
     def acceleration(self, q: ArrayLike, dq: ArrayLike, theta: ArrayLike,
                      params: Mapping[str, ArrayLike] | None = None) -> NDArray[np.float64]:
         """Link acceleration q̈ = D⁻¹ (K (θ − q) − C q̇ − G) of the first line of (3).

@@ -167,8 +167,8 @@ def test_the_inertia_rate_is_the_derivative_of_the_inertia(model: RobotModel) ->
 
 
 def test_solve_with_rate_is_two_solves_and_the_inertia_rate(model: RobotModel) -> None:
-    """dynamics_kernel.solve_with_rate (one kinematic pass: the compiled u̇1's α̇1) gives
-    what two WANT_SOLVE calls and one WANT_DDOT give, bit for bit."""
+    """dynamics_kernel.solve_with_rate (one kinematic pass: the compiled u̇1's α̇1, D̄ and Ḋ̄)
+    gives what two WANT_SOLVE calls, one WANT_DDOT and one WANT_D give, bit for bit."""
     rng = np.random.default_rng(6)
     q = np.ascontiguousarray(_configs(model, rng, 40))
     dq = rng.normal(scale=2.0, size=q.shape)
@@ -177,7 +177,13 @@ def test_solve_with_rate_is_two_solves_and_the_inertia_rate(model: RobotModel) -
     n = model.n
     none3, none2 = np.empty((0, n, n)), np.empty((0, n))
     y, dy = np.empty_like(q), np.empty_like(q)
-    dynamics_kernel.solve_with_rate(pk.kind, pk.const, par, q, dq, b, db, y, dy)
+    dynamics_kernel.solve_with_rate(pk.kind, pk.const, par, q, dq, b, db, y, dy, none3, none3)
+    y2, dy2, d2, rate2 = (np.empty_like(q), np.empty_like(q), np.empty((40, n, n)),
+                          np.empty((40, n, n)))
+    dynamics_kernel.solve_with_rate(pk.kind, pk.const, par, q, dq, b, db, y2, dy2, d2, rate2)
+    d_ref = np.empty((40, n, n))
+    dynamics_kernel.evaluate(dynamics_kernel.WANT_D, pk.kind, pk.const, par, q, q, q, d_ref,
+                             none2, none2)
     y_ref, dy_ref, rate = np.empty_like(q), np.empty_like(q), np.empty((40, n, n))
     dynamics_kernel.evaluate(dynamics_kernel.WANT_SOLVE, pk.kind, pk.const, par, q, q, b,
                              none3, none2, y_ref)
@@ -193,3 +199,5 @@ def test_solve_with_rate_is_two_solves_and_the_inertia_rate(model: RobotModel) -
     dynamics_kernel.evaluate(dynamics_kernel.WANT_SOLVE, pk.kind, pk.const, par, q, q, rhs,
                              none3, none2, dy_ref)
     assert np.array_equal(y, y_ref) and np.array_equal(dy, dy_ref)
+    assert np.array_equal(y2, y) and np.array_equal(dy2, dy)        # D and Ḋ asked for too
+    assert np.array_equal(d2, d_ref) and np.array_equal(rate2, rate)
