@@ -181,9 +181,10 @@ def _bench(label: str, spec: RobotSpec, ctrl: Any, model: Any, count: int, horiz
             el = max(el, float(np.nanmax(np.abs(states[i] - y))))
     print(f"  accuracy vs LSODA(rtol 1e-8) on {len(ref)} scenarios: max state error (a) "
           f"{eb:.2e}, (b) LSODA {el:.2e}")
-    # the same tolerance is not the same accuracy: tighten the batched run until its error
-    # is no larger than the loop's, and time it again
-    for shrink in (1.0, 4.0, 16.0, 64.0):
+    # the same tolerance is not the same accuracy: tighten the batched run step by step until
+    # its error is no larger than the loop's, and time it again (the first tolerance that
+    # matches: a coarse ladder would tighten, and charge, more than matching needs)
+    for shrink in (1.0, 1.5, 2.0, 3.0, 4.0, 8.0, 16.0, 64.0):
         if shrink == 1.0:
             if eb <= el:
                 print(f"  at matched accuracy (a) is {total_b / wall:.1f}x faster than (b) "

@@ -445,13 +445,15 @@ def robust(kind, const, par_true, par_ctrl, par_info, measured, x, jdiag, qd, p1
     code1, arg1, code2, arg2
         ρ1 and ρ2 as programs over :func:`env_names`.
     step1
-        Relative step of the directional differences of u̇1 and q⃛ (``control.STEP1``).
+        Relative step of the central differences of smooth model terms (with ``ct``: the
+        nominal jerk q⃛ and the rate of C̄ q̇ + Ḡ; ``control.STEP1``).
     ct
         The computed-torque + robust structure.
     gains
         L11, L21, L12, L22 as the rows of a (4, n) array (read with ``ct``).
     step2
-        Relative step of the second difference of ü1 (``control.STEP2``; with ``ct``).
+        Relative step of ü1's central difference of the exact u̇1 (``control.STEP2``;
+        with ``ct``).
     out_ddq, out_ddth, out_u
         q̈, θ̈ and u, (rows, n) each.
 
