@@ -456,7 +456,9 @@ def directional(text: str, env: Mapping[str, Any], rates: Mapping[str, Any]
         parts = [x for arg in node.args for x in walk(arg)]
         value, rate = _DERIVATIVES[node.func.id](*parts)
         # an argument that does not move moves nothing (sqrt at 0 with rate 0: 0, not NaN)
-        still = np.all([np.asarray(r) == 0 for r in parts[1::2]], axis=0)
+        still: Any = True
+        for r in parts[1::2]:
+            still = still & (np.asarray(r) == 0)
         return value, np.where(still, 0.0, rate)
 
     with np.errstate(all="ignore"):

@@ -224,3 +224,25 @@ def test_a_run_compiles_one_specialisation_per_argument_type() -> None:
         pytest.skip("numba is not installed: nothing is compiled")
     assert int(count) > 0
     assert readonly == "[]", readonly
+
+
+@pytest.mark.parametrize("structure", ["robust-only", "computed-torque+robust"])
+def test_exact_rates_of_a_nonsmooth_bounding_function_at_the_setpoint(seed_spec, seed_model,
+                                                                      structure) -> None:
+    """ρ1 with sqrt, abs, min/max (one argument a constant) and powers, at states exactly at
+    the setpoint (‖z1‖ = 0) and at rest: the compiled closed loop and numpy agree and stay
+    finite."""
+    n = seed_spec.n
+    rho1 = RhoFunction("expression", 1, "1 + sqrt(e1**2 + de2**2) + abs(de1) + max(e2, de1)"
+                       " + min(z1norm, 0.5) + z1norm**1.5 + e2**3", n)
+    rho2 = RhoFunction("norm2-polynomial", 2, (5.0, 1.0), n)
+    ctrl = dataclasses.replace(build_controller(seed_spec, seed_model, _lyap(n), 2 * _lyap(n),
+                                                rho1, rho2), structure=structure, eps1=0.05)
+    x, bank, idx, t = _states(seed_spec, seed_model, 40, 4)
+    x[:5, :n] = ctrl.qd
+    x[:10, n:2 * n] = 0.0
+    loop = ClosedLoop(seed_model, (ctrl,), bank, "measured")
+    params = loop.signals.params(t, idx)
+    for a in loop.evaluate(x, params, idx):
+        assert np.all(np.isfinite(a))
+    _compare(loop, x, t, idx, structure != "robust-only")

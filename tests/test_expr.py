@@ -279,3 +279,24 @@ def test_derivative_dominates_at_kinks() -> None:
     bound = np.asarray(expr.parse(d)({"t": t}))
     exact = np.abs(np.where(np.sin(t) > 2 * np.cos(t), np.cos(t), -2 * np.sin(t)))
     assert np.all(bound >= exact - 1e-12)
+
+
+def test_directional_derivative_of_functions_with_a_constant_argument_and_at_zero() -> None:
+    """expr.directional: min/max with a constant argument (its rate a scalar 0 beside an
+    array), sqrt of a square at 0 (0, not NaN), abs at 0 (0); elsewhere the central
+    difference."""
+    from fjm_verify.expr import directional
+
+    x = np.array([-0.7, 0.0, 0.3, 1.2])
+    dx = np.array([0.5, 2.0, -1.0, 0.25])
+    text = "min(x, 0.5) + max(0.1, x) + sqrt(x**2) + abs(x) + x**3"
+    value, rate = directional(text, {"x": x}, {"x": dx})
+    assert np.all(np.isfinite(rate))
+    h = 1e-6
+    fd = (directional(text, {"x": x + h * dx}, {})[0]
+          - directional(text, {"x": x - h * dx}, {})[0]) / (2 * h)
+    away = x != 0
+    assert np.allclose(rate[away], fd[away], rtol=1e-6, atol=1e-9)
+    # at 0, sqrt(x**2) and abs(x) move at 0 (the central difference's value) and x**3 too;
+    # min(x, 0.5) moves with x, max(0.1, x) does not
+    assert rate[1] == pytest.approx(dx[1])
