@@ -463,7 +463,20 @@ class RobustController:
         if self.structure == "computed-torque+robust":
             h1, dh1 = self.h1_nominal(q, dq, ddq, ddbar)
             u1, du1 = u1 - h1, du1 - dh1
+        # where ρ1 is not differentiable (0**0.5 moving, sqrt of a tie of max at 0, 1/e at
+        # e = 0 inside exp) the exact rate is not finite while u1 is: the central difference
+        # there, as before the exact rate (the theorem asks for a C¹ ρ1; docs/theory.md)
+        bad = ~np.all(np.isfinite(du1), axis=1) & np.all(np.isfinite(u1), axis=1)
+        if np.any(bad):
+            du1 = du1.copy()
+            du1[bad] = self._u1_rate_by_difference(q[bad], dq[bad], ddq[bad])
         return u1, du1
+
+    def _u1_rate_by_difference(self, q: Array, dq: Array, ddq: Array) -> Array:
+        """u̇1 by a central difference of u1 along (q̇, q̈) at relative step :data:`STEP1`
+        (the fallback of :meth:`u1_and_rate`)."""
+        h = _step(STEP1, np.concatenate([q, dq], -1), np.concatenate([dq, ddq], -1))[:, None]
+        return (self.u1(q + h * dq, dq + h * ddq) - self.u1(q - h * dq, dq - h * ddq)) / (2 * h)
 
     def h1_nominal(self, q: Array, dq: Array, ddq: Array, ddbar: Array | None = None
                    ) -> tuple[Array, Array]:

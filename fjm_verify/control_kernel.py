@@ -175,7 +175,7 @@ def run_program_rate(codes, args, values, rates, stack, dstack):
                 v, d = a / b, (da * b - a * db) / b ** 2
             else:
                 v = a * a if b == 2.0 else np.power(a, b)
-                d = 0.0 if da == 0 else b * np.power(a, b - 1.0) * da
+                d = 0.0 if (da == 0 or b == 0.0) else b * np.power(a, b - 1.0) * da
                 d = d + (0.0 if db == 0 else np.power(a, b) * np.log(a) * db)
             stack[top - 1] = v
             dstack[top - 1] = d
@@ -246,7 +246,9 @@ def _fill_rates(z1, dz1, n, env, rates):
         rates[2 * n + 1 + i] = 0.0
     rates[4 * n + 1] = 0.0
     rates[4 * n + 2] = dr1
-    rates[4 * n + 3] = dr2
+    # Σ z_i² that underflowed to 0 does not move (as ‖z1‖ there): the norm polynomials'
+    # sqrt of it would otherwise move at dr2 / 0
+    rates[4 * n + 3] = dr2 if r1 > 0 else 0.0
 
 
 @_njit
@@ -398,6 +400,58 @@ def _u1_finish(q, qd, dq, ddq, p1, kbar, eps1, code1, arg1, kind, const, pc, out
 
 
 @_njit
+def _u1_with_rate(q, qd, dq, ddq, p1, kbar, eps1, code1, arg1, kind, const, pc, out,
+                  out_rate, ct, l11, l21, step1):
+    """:func:`_u1_finish`, then, in the rows where the exact rate is not finite while u1 is
+    (a point where ρ1 is not differentiable), the central difference of u1 along (q̇, q̈) at
+    the steps of ``control._step`` (RobustController.u1_and_rate's fallback)."""
+    rows, n = q.shape
+    _u1_finish(q, qd, dq, ddq, p1, kbar, eps1, code1, arg1, kind, const, pc, out, out_rate,
+               ct, l11, l21, step1)
+    bad = np.zeros(rows, dtype=np.bool_)
+    count = 0
+    for r in range(rows):
+        rate_ok = True
+        value_ok = True
+        for i in range(n):
+            if not np.isfinite(out_rate[r, i]):
+                rate_ok = False
+            if not np.isfinite(out[r, i]):
+                value_ok = False
+        if value_ok and not rate_ok:
+            bad[r] = True
+            count += 1
+    if count == 0:
+        return
+    pq = np.empty((2 * count, n))
+    pv = np.empty((2 * count, n))
+    pa = np.empty((2 * count, n))
+    hs = np.empty(count)
+    which = np.empty(count, dtype=np.int64)
+    k = 0
+    for r in range(rows):
+        if not bad[r]:
+            continue
+        h = _rel_step(step1, r, q, dq, q, dq, ddq, dq, 2)
+        hs[k] = h
+        which[k] = r
+        for i in range(n):
+            pq[k, i] = q[r, i] + h * dq[r, i]
+            pv[k, i] = dq[r, i] + h * ddq[r, i]
+            pq[count + k, i] = q[r, i] - h * dq[r, i]
+            pv[count + k, i] = dq[r, i] - h * ddq[r, i]
+            pa[k, i] = ddq[r, i]
+            pa[count + k, i] = ddq[r, i]
+        k += 1
+    values = np.empty((2 * count, n))
+    _u1_finish(pq, qd, pv, pa, p1, kbar, eps1, code1, arg1, kind, const, pc, values,
+               np.empty((2 * count, n)), ct, l11, l21, step1)
+    for k in range(count):
+        for i in range(n):
+            out_rate[which[k], i] = (values[k, i] - values[count + k, i]) / (2.0 * hs[k])
+
+
+@_njit
 def _rel_step(rel, r, xa, xb, xc, va, vb, vc, parts):
     """The step of ``control._step`` for row r: rel (1 + ‖x‖) / max(‖v‖, 1) with
     x = (xa, xb[, xc]) and v = (va, vb[, vc]) (``parts`` 2 or 3), summed in numpy's order."""
@@ -479,8 +533,8 @@ def robust(kind, const, par_true, par_ctrl, par_info, measured, x, jdiag, qd, p1
     u1s = np.empty((rows, n))
     u1d = np.empty((rows, n))
     l11, l21, l12, l22 = gains[0], gains[1], gains[2], gains[3]
-    _u1_finish(q, qd, dq, acc, p1, kbar, eps1, code1, arg1, kind, const, par_ctrl, u1s, u1d,
-               ct, l11, l21, step1)
+    _u1_with_rate(q, qd, dq, acc, p1, kbar, eps1, code1, arg1, kind, const, par_ctrl, u1s,
+                  u1d, ct, l11, l21, step1)
     if ct:
         u1dd = _u1_ddot(kind, const, par_ctrl, q, dq, th, x, qd, p1, kbar, eps1, code1, arg1,
                         l11, l21, step1, step2)
@@ -577,8 +631,8 @@ def _u1_ddot(kind, const, pc, q, dq, th, x, qd, p1, kbar, eps1, code1, arg1, l11
         hj[r] = h
     u1p = np.empty((2 * rows, n))
     u1r = np.empty((2 * rows, n))
-    _u1_finish(pq, qd, pv, pa, p1, kbar, eps1, code1, arg1, kind, const, pc, u1p, u1r, True,
-               l11, l21, step1)
+    _u1_with_rate(pq, qd, pv, pa, p1, kbar, eps1, code1, arg1, kind, const, pc, u1p, u1r,
+                  True, l11, l21, step1)
     out = np.empty((rows, n))
     for r in range(rows):
         h = hj[r]

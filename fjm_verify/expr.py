@@ -450,7 +450,9 @@ def directional(text: str, env: Mapping[str, Any], rates: Mapping[str, Any]
             if isinstance(node.op, ast.Div):
                 return u / v, (du * v - u * dv) / v**2
             p = np.power(u, v)
-            d = np.where(np.asarray(du) == 0, 0.0, v * np.power(u, v - 1) * du)
+            # u**0 is constant (0**0 = 1 included): it moves at 0, not 0 * inf
+            d = np.where((np.asarray(du) == 0) | (np.asarray(v) == 0), 0.0,
+                         v * np.power(u, v - 1) * du)
             return p, d + np.where(np.asarray(dv) == 0, 0.0, p * np.log(u) * dv)
         assert isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
         parts = [x for arg in node.args for x in walk(arg)]

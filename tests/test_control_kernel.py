@@ -246,3 +246,36 @@ def test_exact_rates_of_a_nonsmooth_bounding_function_at_the_setpoint(seed_spec,
     for a in loop.evaluate(x, params, idx):
         assert np.all(np.isfinite(a))
     _compare(loop, x, t, idx, structure != "robust-only")
+
+
+@pytest.mark.parametrize("structure", ["robust-only", "computed-torque+robust"])
+def test_where_rho1_is_not_differentiable_u1_dot_falls_back_to_the_difference(
+        seed_spec, seed_model, structure) -> None:
+    """At states where the exact rate of ρ1 is not finite while ρ1 is (sqrt at a tie of max
+    at 0, exp(-1/x**2) at 0; de1 = 0 exactly while it moves), u̇1 is the central difference
+    of u1 there, in numpy and compiled alike; a ‖z1‖ polynomial at a ‖z1‖ whose square
+    underflows stays finite."""
+    n = seed_spec.n
+    rho1 = RhoFunction("expression", 1, "1 + sqrt(max(de1, 0)) + exp(-1/de1**2) + z1norm", n)
+    rho2 = RhoFunction("norm2-polynomial", 2, (5.0, 1.0), n)
+    ctrl = dataclasses.replace(build_controller(seed_spec, seed_model, _lyap(n), 2 * _lyap(n),
+                                                rho1, rho2), structure=structure, eps1=0.05)
+    x, bank, idx, t = _states(seed_spec, seed_model, 30, 5)
+    x[:8, n] = 0.0                                      # de1 = 0 (its rate q̈1 is not)
+    q, dq = x[:, :n], x[:, n:2 * n]
+    ddq = np.random.default_rng(2).normal(size=q.shape)
+    u1, rate = ctrl.u1_and_rate(q, dq, ddq)
+    assert np.all(np.isfinite(rate[:8]))
+    assert np.array_equal(rate[:8], ctrl._u1_rate_by_difference(q[:8], dq[:8], ddq[:8]))
+    loop = ClosedLoop(seed_model, (ctrl,), bank, "measured")
+    for a in loop.evaluate(x, loop.signals.params(t, idx), idx):
+        assert np.all(np.isfinite(a))
+    _compare(loop, x, t, idx, structure != "robust-only")
+    tiny = dataclasses.replace(ctrl, rho1=RhoFunction("norm-polynomial", 1, (1.0, 2.0), n))
+    x2 = x[:2].copy()
+    x2[:, :n] = tiny.qd
+    x2[:, n:2 * n] = 1e-170
+    loop2 = ClosedLoop(seed_model, (tiny,), bank, "measured")
+    for a in loop2.evaluate(x2, loop2.signals.params(t[:2], idx[:2]), idx[:2]):
+        assert np.all(np.isfinite(a))
+    _compare(loop2, x2, t[:2], idx[:2], structure != "robust-only")

@@ -300,3 +300,5 @@ def test_directional_derivative_of_functions_with_a_constant_argument_and_at_zer
     # at 0, sqrt(x**2) and abs(x) move at 0 (the central difference's value) and x**3 too;
     # min(x, 0.5) moves with x, max(0.1, x) does not
     assert rate[1] == pytest.approx(dx[1])
+    # u**0 is constant, also at u = 0 (0 * inf would be NaN)
+    assert directional("x**0 + x**p", {"x": x, "p": 0.0}, {"x": dx})[1].tolist() == [0.0] * 4
