@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from typing import NoReturn
 
 import numpy as np
+from numpy.typing import NDArray
 
 from . import limits
 from .control import RobustController, initial_states, link_acceleration
+from .errors import BoundsError, SpecError
 from .spec import RobotSpec
+
+Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -96,7 +101,28 @@ def initial_radius(spec: RobotSpec, ctrl: RobustController, *, seed: int = 0,
     ddq = link_acceleration(ctrl.model, q, dq, theta, params)
     z = np.concatenate([ctrl.z1(q, dq), ctrl.z2(q, dq, theta, dtheta, ddq)], axis=1)
     norms = np.linalg.norm(z, axis=1)
+    if not np.all(np.isfinite(norms)):
+        _not_finite(spec, ctrl, xs, q, dq, z, int(np.flatnonzero(~np.isfinite(norms))[0]))
     k = int(np.argmax(norms))
     return InitialRadius(radius=float(norms[k]), initial_state=[float(v) for v in xs[k]],
                          parameters={p.name: float(sig[k, j]) for j, p in enumerate(box)},
                          z0=z)
+
+
+def _not_finite(spec: RobotSpec, ctrl: RobustController, xs: Array, q: Array, dq: Array,
+                z: Array, k: int) -> NoReturn:
+    """Stop with what is not finite at initial state ``k``: ρ1 (a spec error naming
+    ``controller.rho1``: a bounding function is finite on the operating set), or else u1,
+    its rate or the model there."""
+    state = ", ".join(f"{v:.6g}" for v in xs[k])
+    rho = float(ctrl.rho1(ctrl.z1(q[k:k + 1], dq[k:k + 1]))[0])
+    if not np.isfinite(rho):
+        raise SpecError(spec.path, [
+            f"controller.rho1: not finite at an initial state (offsets q - q_d, dq, deflection, "
+            f"dtheta = {state}): rho1 = {rho}; a bounding function must be finite (and >= 0) "
+            "on the whole operating set, the initial set included"])
+    raise BoundsError(
+        f"z(0) is not finite at an initial state (offsets q - q_d, dq, deflection, dtheta = "
+        f"{state}): z(0) = ({', '.join(f'{v:.6g}' for v in z[k])}); u1, its rate or the "
+        "model's acceleration is not defined there")
+

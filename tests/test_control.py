@@ -119,3 +119,17 @@ def test_the_exact_u1_dot_and_u1_ddot_are_the_derivatives_along_the_motion(
     # the value beside the rate is u1 itself, to the last bit
     u1, rate = ctrl.u1_and_rate(q, dq, ddq)
     assert np.array_equal(u1, ctrl.u1(q, dq)) and np.array_equal(rate, u1d)
+
+
+def test_a_rho1_not_finite_at_an_initial_state_is_named_in_the_error(seed_spec, seed_model):
+    """region.initial_radius: z(0) not finite because rho1 is NaN at a point of the initial
+    set (finite where the spec's upfront probe looks) is a spec error naming controller.rho1
+    and the state (was: 'r0 must be a finite radius >= 0, got nan')."""
+    from fjm_verify.errors import SpecError
+    from fjm_verify.region import initial_radius
+
+    rho1 = control.RhoFunction("expression", 1, "1 + 0*sqrt(e1 - de1 + 0.3)", 2)
+    rho2 = control.RhoFunction("norm2-polynomial", 2, (5.0, 1.0), 2)
+    ctrl = control.build_controller(seed_spec, seed_model, _p(2, 1, 2), _p(2, 1, 2), rho1, rho2)
+    with pytest.raises(SpecError, match=r"controller\.rho1: not finite at an initial state"):
+        initial_radius(seed_spec, ctrl, samples=50)
