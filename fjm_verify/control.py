@@ -324,9 +324,9 @@ class RobustController:
         dbar = m.inertia(q, self.nominal)
         rate = (np.einsum("bij,bj->bi", ddbar, a) + np.einsum("bij,bj->bi", dbar, da)
                 - dbias - k * dq)
-        return self.h1_bar(q, dq), rate / self.kbar
+        return self.h1_bar(q, dq, dbar), rate / self.kbar
 
-    def h1_bar(self, q: Array, dq: Array) -> Array:
+    def h1_bar(self, q: Array, dq: Array, dbar: Array | None = None) -> Array:
         """h̄1 = K̄⁻¹ (D̄ (L11 e + L21 q̇) − C̄ q̇ − Ḡ − K̄ q): :meth:`h1` at the nominal model,
         where D̄ D̄⁻¹ cancels (no solve).
 
@@ -334,6 +334,8 @@ class RobustController:
         ----------
         q, dq
             Link positions and velocities, shape (B, n).
+        dbar
+            D̄ at q when already computed (None: computed here).
 
         Returns
         -------
@@ -343,7 +345,8 @@ class RobustController:
         m = self.model
         a = self.L11 * (q - self.qd) + self.L21 * dq
         k = _diag(m.stiffness(self.nominal), q.shape[0])
-        dbar = m.inertia(q, self.nominal)
+        if dbar is None:
+            dbar = m.inertia(q, self.nominal)
         return (np.einsum("bij,bj->bi", dbar, a) - m.bias(q, dq, self.nominal) - k * q) \
             / self.kbar
 
