@@ -282,7 +282,7 @@ class ClosedLoop:
         first = np.flatnonzero(new)
         if first.size == b:
             return self.signals.params(t, idx)
-        runs = np.diff(np.append(first, b))
+        runs = np.diff(np.append(first, b)).astype(np.intp)
         return {k: np.repeat(v, runs) for k, v in self.signals.params(t[first], idx[first]).items()}
 
 

@@ -31,6 +31,7 @@ if TYPE_CHECKING:
     from .search import SearchBudget
 
 Array = NDArray[np.float64]
+IntArray = NDArray[np.intp]
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,7 @@ class Layout:
         return np.stack(cols, axis=1) if cols else np.zeros((sigma.shape[0], 0))
 
 
-def _pairs(a: int, b: int, cap: int, rng: np.random.Generator) -> tuple[Array, bool]:
+def _pairs(a: int, b: int, cap: int, rng: np.random.Generator) -> tuple[IntArray, bool]:
     """Index pairs (i < a, j < b): all when a b <= cap, else ``cap`` distinct random ones."""
     if a * b <= cap:
         ii, jj = np.meshgrid(np.arange(a), np.arange(b), indexing="ij")
