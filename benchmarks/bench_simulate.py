@@ -10,8 +10,10 @@ Prints, for specs/seed_2link.yaml (and specs/puma560.yaml unless --skip-puma), i
   right-hand side called one row at a time, with the compiled kernel: the fair peer, a user
   who loops solve_ivp over a compiled model;
 * (c) the per-scenario LSODA loop over the numpy-model right-hand side (the old baseline);
-* the accuracy each reaches against a tight LSODA reference on a few scenarios, and the
-  batched run tightened until its error is no larger than loop (b)'s (matched accuracy);
+* the accuracy each reaches against a tight LSODA reference on a few scenarios that every
+  loop ran, and the speed-up at matched accuracy both ways: the batched run tightened until
+  its error is no larger than each loop (b)'s, and each loop (b) loosened (timed on those
+  scenarios) until its error is no smaller than the batched run's at the base tolerance;
 * the peak memory of the batched run (tracemalloc peak of a second run, and the process's
   maximum resident set size);
 * for the seed, the wall time of the default worst-case search and of the comparison with
@@ -123,7 +125,8 @@ def _loop(loop: ClosedLoop, sc: Scenarios, which: np.ndarray, t_out: np.ndarray,
 
 def _bench(label: str, spec: RobotSpec, ctrl: Any, model: Any, count: int, horizon: float,
            loop_count: int, radau_count: int, ref_count: int, rtol: float, atol: float,
-           outputs: int) -> None:
+           outputs: int, ladder: tuple[float, ...] = (1.0, 1.5, 2.0, 3.0, 4.0, 8.0, 16.0, 64.0)
+           ) -> None:
     n = spec.n
     print(f"\n{label}: n = {n}, state dimension {4 * n}, {count} scenarios of {horizon:g} s, "
           f"rtol {rtol:g}, atol {atol:g}, {outputs} output points")
@@ -156,50 +159,80 @@ def _bench(label: str, spec: RobotSpec, ctrl: Any, model: Any, count: int, horiz
     loop = ClosedLoop(model, (ctrl,), sc.signals, info_model)
     slow_loop = ClosedLoop(slow, (slow_ctrl,), sc.signals, info_model)
     loops = {}
+    # every loop runs scenarios of one evenly spread set (the smaller counts a subset of it),
+    # so that the accuracy of each can be measured on the same scenarios
+    spread = np.linspace(0, count - 1, min(max(loop_count, radau_count), count)).round()
     for key, lp, method, want in [("(b) LSODA loop, compiled kernel", loop, "LSODA", loop_count),
                                   ("(b) Radau loop, compiled kernel", loop, "Radau", radau_count),
                                   ("(c) LSODA loop, numpy model", slow_loop, "LSODA", loop_count)]:
         k = min(want, count)
         if k <= 0:
             continue
-        which = np.linspace(0, count - 1, k).round().astype(int)
+        which = spread[np.linspace(0, spread.size - 1, k).round().astype(int)].astype(int)
         lwall, states, fails = _loop(lp, sc, which, tr.t, rtol, atol, method)
         total = lwall * count / k
         tag = "measured" if k == count else f"extrapolated from {k}"
         loops[key] = (total, states, which)
         print(f"  {key:37s} {total:9.1f} s  ({tag}: {lwall / k:.3f} s per scenario, "
               f"{fails} failed); (a) is {total / wall:.1f}x faster")
-    # accuracy against a tight reference
-    total_b, states, which = loops["(b) LSODA loop, compiled kernel"]
-    r = min(ref_count, which.size)
-    ref_which = which[np.linspace(0, which.size - 1, r).round().astype(int)]
+    # accuracy against a tight reference, on scenarios that every loop ran (the Radau loop's
+    # are spread over the same range as the LSODA loop's, so its ends are among them)
+    peers = [k for k in loops if k.startswith("(b)")]
+    common = set.intersection(*({int(i) for i in loops[k][2]} for k in peers))
+    pool = np.array(sorted(common))
+    r = min(ref_count, pool.size)
+    ref_which = pool[np.linspace(0, pool.size - 1, r).round().astype(int)]
     _, ref, _ = _loop(loop, sc, ref_which, tr.t, 1e-8, 1e-10)
-    eb = el = 0.0
-    for i, y in ref.items():
-        eb = max(eb, float(np.nanmax(np.abs(tr.state()[i] - y))))
-        if i in states:
-            el = max(el, float(np.nanmax(np.abs(states[i] - y))))
+
+    def error(states: dict[int, np.ndarray]) -> float:
+        return max((float(np.nanmax(np.abs(states[i] - y))) for i, y in ref.items()
+                    if i in states), default=float("nan"))
+
+    eb = error({i: tr.state()[i] for i in ref})
+    errors = {k: error(loops[k][1]) for k in peers}
     print(f"  accuracy vs LSODA(rtol 1e-8) on {len(ref)} scenarios: max state error (a) "
-          f"{eb:.2e}, (b) LSODA {el:.2e}")
+          f"{eb:.2e}, " + ", ".join(f"{k.split()[1]} {e:.2e}" for k, e in errors.items()))
     # the same tolerance is not the same accuracy: tighten the batched run step by step until
-    # its error is no larger than the loop's, and time it again (the first tolerance that
+    # its error is no larger than each loop's, and time it again (the first tolerance that
     # matches: a coarse ladder would tighten, and charge, more than matching needs)
-    for shrink in (1.0, 1.5, 2.0, 3.0, 4.0, 8.0, 16.0, 64.0):
+    open_peers = list(peers)
+    for shrink in ladder:
         if shrink == 1.0:
-            if eb <= el:
-                print(f"  at matched accuracy (a) is {total_b / wall:.1f}x faster than (b) "
-                      "LSODA")
-                break
-            continue
-        o2 = IntegratorOptions(rtol=rtol / shrink, atol=atol / shrink)
-        t0 = time.perf_counter()
-        tr2 = simulate(spec, sc, ctrl, model=model, options=o2, horizon=horizon, outputs=outputs)
-        w2 = time.perf_counter() - t0
-        e2 = max(float(np.nanmax(np.abs(tr2.state()[i] - y))) for i, y in ref.items())
-        print(f"  (a) at rtol {rtol / shrink:.3g}: {w2:8.2f} s, max state error {e2:.2e}; "
-              f"{total_b / w2:.1f}x faster than (b) LSODA at this accuracy")
-        if e2 <= el:
+            w2, e2 = wall, eb
+        else:
+            o2 = IntegratorOptions(rtol=rtol / shrink, atol=atol / shrink)
+            t0 = time.perf_counter()
+            tr2 = simulate(spec, sc, ctrl, model=model, options=o2, horizon=horizon,
+                           outputs=outputs)
+            w2 = time.perf_counter() - t0
+            e2 = error({i: tr2.state()[i] for i in ref})
+            print(f"  (a) at rtol {rtol / shrink:.3g}: {w2:8.2f} s, max state error {e2:.2e}")
+        for k in list(open_peers):
+            if e2 <= errors[k]:
+                print(f"  at matched accuracy (a, rtol {rtol / shrink:.3g}) is "
+                      f"{loops[k][0] / w2:.1f}x faster than {k.split(',')[0]}")
+                open_peers.remove(k)
+        if not open_peers:
             break
+    for k in open_peers:
+        print(f"  {k.split(',')[0]}: its accuracy not matched by (a) down to rtol "
+              f"{rtol / ladder[-1]:.3g}")
+    # and the other way round: loosen each loop (on the reference scenarios) until its error
+    # is no smaller than (a)'s at the run's tolerance, and compare at that accuracy
+    for k in peers:
+        name = k.split(",")[0]
+        method = "Radau" if "Radau" in k else "LSODA"
+        for grow in ladder[1:]:
+            lw, st, fails = _loop(loop, sc, ref_which, tr.t, rtol * grow, atol * grow, method)
+            e = error(st)
+            per = lw / ref_which.size
+            print(f"  {name} at rtol {rtol * grow:.3g}: {per:.3f} s per scenario, max state "
+                  f"error {e:.2e}{f', {fails} failed' if fails else ''}")
+            if fails or not e < eb:
+                if not fails:
+                    print(f"  at matched accuracy ({name} loosened to rtol {rtol * grow:.3g}) "
+                          f"(a) is {per * count / wall:.1f}x faster")
+                break
 
 
 def main() -> None:
@@ -207,7 +240,7 @@ def main() -> None:
     parser.add_argument("--scenarios", type=int, default=256)
     parser.add_argument("--loop", type=int, default=8,
                         help="scenarios run through the LSODA loops (extrapolated if < N)")
-    parser.add_argument("--radau-loop", type=int, default=2,
+    parser.add_argument("--radau-loop", type=int, default=4,
                         help="scenarios run through the Radau loop (extrapolated if < N)")
     parser.add_argument("--rho2", type=float, default=None,
                         help="constant rho2 for the seed [default: the spec's, 60]")
@@ -263,7 +296,7 @@ def main() -> None:
         pctrl = _design(puma, pm, 1.0, 10.0)
         _bench("specs/puma560.yaml (rho1 = 1, rho2 = 10, short horizon)", puma, pctrl, pm,
                args.scenarios, args.puma_horizon, args.puma_loop, min(args.puma_loop, 1), 1,
-               args.rtol, args.atol, args.outputs)
+               args.rtol, args.atol, args.outputs, ladder=(1.0, 1.5, 2.0, 4.0, 8.0))
 
 
 if __name__ == "__main__":
