@@ -7,6 +7,12 @@ worker runs the same function on the same (pickled) inputs, and any failure of t
 or of the computation in the worker (pickling, a crash, an exception) makes the parent compute
 it again in-process, so errors, tracebacks and exit codes are exactly those of a serial run.
 
+A job of the shared worker may take part of its input later, while it runs: the parent
+sends it (:meth:`Pending.send`; the PDF's job draws half of the figures itself and takes the
+other half, which the main process draws meanwhile), the job asks for it with
+:func:`receive`. In-process (no worker, or its fallback) :func:`receive` returns what the
+parent sent before it asked for the result.
+
 ``FJM_VERIFY_JOBS=1`` (or a machine with one core) runs everything in-process; the default is
 the number of cores the process may use.
 
@@ -48,6 +54,60 @@ def jobs() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+_RECEIVE_TIMEOUT = 600.0
+"""Seconds a job waits in :func:`receive` before it fails (the parent then computes it)."""
+
+# What the shared worker received for its jobs: (job id, key) -> value, and the job it runs
+# (worker side); in-process, the data of the job being computed (parent side).
+_received: dict[tuple[int, str], Any] = {}
+_received_cond = threading.Condition()
+_running: int | None = None
+_local = threading.local()
+
+
+def receive(key: str) -> Any:
+    """The value the parent sent under ``key`` (:meth:`Pending.send`) to the job that calls
+    this: waits for it in a worker; in-process, what was sent before the result was asked.
+
+    Parameters
+    ----------
+    key
+        The name the parent sends it under.
+
+    Returns
+    -------
+    Any
+        The value.
+
+    Raises
+    ------
+    LookupError
+        In-process, when nothing was sent under ``key``; in a worker, when nothing arrives
+        within :data:`_RECEIVE_TIMEOUT` seconds (the job fails; the parent computes it).
+    """
+    data = getattr(_local, "data", None)
+    if data is not None:
+        if key not in data:
+            raise LookupError(f"nothing was sent under {key!r}")
+        return data[key]
+    with _received_cond:
+        if _running is None or not _received_cond.wait_for(
+                lambda: (_running, key) in _received, timeout=_RECEIVE_TIMEOUT):
+            raise LookupError(f"nothing was sent under {key!r}")
+        return _received.pop((_running, key))
+
+
+@contextlib.contextmanager
+def _sent(data: dict[str, Any]) -> Iterator[None]:
+    """:func:`receive` answers from ``data`` while the block runs (a job computed here)."""
+    old = getattr(_local, "data", None)
+    _local.data = data
+    try:
+        yield
+    finally:
+        _local.data = old
+
+
 def _work(conn: Connection, fn: Callable[..., Any], args: tuple[Any, ...],
           kwargs: dict[str, Any]) -> None:
     """The worker: compute, send ("ok", value), or ("failed", None) on any exception (the
@@ -85,6 +145,7 @@ def _serve(conn: Connection, imports: tuple[str, ...], idle: tuple[str, ...] = (
     the order received and answer ("ok", id, value) or ("failed", id, None). A thread
     receives meanwhile, so that the parent's sends never wait for a job to finish. The
     ``idle`` tasks run one at a time whenever no job waits (:func:`start`)."""
+    global _running
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the parent handles the interrupt
     inbox: queue.Queue[Any] = queue.Queue()
 
@@ -95,6 +156,15 @@ def _serve(conn: Connection, imports: tuple[str, ...], idle: tuple[str, ...] = (
             except (EOFError, OSError):
                 msg = ("stop",)
             except Exception:   # noqa: BLE001 - a message that does not unpickle
+                continue
+            if msg[0] == "data":       # ("data", id, key, payload): input of a job
+                try:
+                    value = pickle.loads(msg[3])
+                except Exception:   # noqa: BLE001 - the job waits in vain and fails
+                    continue
+                with _received_cond:
+                    _received[(msg[1], msg[2])] = value
+                    _received_cond.notify_all()
                 continue
             inbox.put(msg)
             if msg[0] == "stop":
@@ -112,11 +182,17 @@ def _serve(conn: Connection, imports: tuple[str, ...], idle: tuple[str, ...] = (
         if msg[0] != "run":
             break
         _, jid, payload = msg
+        with _received_cond:
+            _running = jid
         try:
             fn, args, kwargs = pickle.loads(payload)   # a job that does not unpickle fails
             reply: tuple[Any, ...] = ("ok", jid, fn(*args, **kwargs))
         except BaseException:   # noqa: BLE001 - every failure means: parent, do it yourself
             reply = ("failed", jid, None)
+        with _received_cond:
+            _running = None
+            for stale in [k for k in _received if k[0] == jid]:
+                del _received[stale]
         try:
             conn.send(reply)
         except Exception:   # noqa: BLE001 - an unpicklable value: the parent computes it
@@ -193,6 +269,16 @@ class _Shared:
             return None
         return jid
 
+    def send(self, jid: int, key: str, value: Any) -> None:
+        """Send input of a job while it runs (:func:`receive`); nothing when it cannot be
+        sent (the job then fails, and the parent computes it)."""
+        try:
+            payload = pickle.dumps(value)
+            with self._send_lock:
+                self._conn.send(("data", jid, key, payload))
+        except Exception:   # noqa: BLE001 - unpicklable or gone
+            pass
+
     def wait(self, jid: int) -> tuple[str, Any]:
         """The job's (status, value); ("failed", None) when the worker is gone."""
         with self._cond:
@@ -262,6 +348,7 @@ class Pending(Generic[T]):
 
     def __init__(self, fn: Callable[..., T], *args: Any, **kwargs: Any) -> None:
         self._fn, self._args, self._kwargs = fn, args, kwargs
+        self._data: dict[str, Any] = {}
         self._conn: Connection | None = None
         self._proc: Any = None
         self._job: tuple[_Shared, int] | None = None
@@ -314,7 +401,7 @@ class Pending(Generic[T]):
             Submit its arguments with :meth:`submit`; :meth:`cancel` when not needed.
         """
         self: Pending[T] = cls.__new__(cls)
-        self._fn, self._args, self._kwargs = fn, (), {}
+        self._fn, self._args, self._kwargs, self._data = fn, (), {}, {}
         self._conn, self._proc, self._job, self.in_worker = None, None, None, False
         self.in_worker = _shared is not None    # sent to the shared worker by submit
         return self
@@ -328,6 +415,29 @@ class Pending(Generic[T]):
             if _shared is not None:
                 self._send(_shared)
 
+    def send(self, key: str, value: Any) -> None:
+        """Input that the job takes while it runs, by ``receive(key)``: sent to the worker
+        computing it, and kept for the in-process fallback. Only for a job of the shared
+        worker (:meth:`later`) or one computed in-process.
+
+        Parameters
+        ----------
+        key
+            The name the job asks for it by.
+        value
+            The input (picklable).
+        """
+        if self._conn is not None:
+            raise TypeError("send: a job with a worker of its own takes no input later")
+        self._data[key] = value
+        if self._job is not None:
+            worker, jid = self._job
+            worker.send(jid, key, value)
+
+    def _here(self) -> T:
+        with _sent(self._data):
+            return self._fn(*self._args, **self._kwargs)
+
     def result(self) -> T:
         """The value: the worker's when it delivered one, else computed here."""
         if self._job is not None:
@@ -335,7 +445,7 @@ class Pending(Generic[T]):
             status, value = worker.wait(jid)
             if status == "ok":
                 return value
-            return self._fn(*self._args, **self._kwargs)
+            return self._here()
         if self._conn is not None:
             conn, self._conn = self._conn, None
             try:
@@ -349,7 +459,7 @@ class Pending(Generic[T]):
                     self._proc.terminate()
             if status == "ok":
                 return value
-        return self._fn(*self._args, **self._kwargs)
+        return self._here()
 
     def cancel(self) -> None:
         """Stop the worker, if any (its result is not needed)."""

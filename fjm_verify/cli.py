@@ -520,14 +520,20 @@ def _report(spec: RobotSpec, cert: Certificate, out: Path, o: _Outputs, old: Cer
                         colour=colour_enabled(sys.stdout))
     # every format is rendered in memory first; the set is written all at once, or not at all
     files = {bundle.FILES["json"]: _bytes(reporter("json")(cert, ctx))}
-    if pdf_job is not None and pdf_job.in_worker:
+    in_worker = pdf_job is not None and pdf_job.in_worker
+    if pdf_job is not None and in_worker:
+        from .report.figures import render_figures
+        from .report.pdf import pdf_share
+
+        # the worker pages the PDF; half of its figures are drawn here meanwhile
         say("report: paging the PDF in a second process")
-        pdf_job.submit(cert)
+        share = pdf_share()
+        pdf_job.submit(cert, share)
+        pdf_job.send("figures", render_figures(cert, png=True, svg=False, keys=share))
     if {"html", "pdf"} & set(o.formats):
         from .report.figures import render_figures
 
         say("report: drawing figures")
-        in_worker = pdf_job is not None and pdf_job.in_worker
         ctx = dataclasses.replace(ctx, figures=tuple(render_figures(
             cert, png="pdf" in o.formats and not in_worker)))
         if "html" in o.formats:

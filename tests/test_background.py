@@ -37,6 +37,18 @@ def big(n: int) -> bytes:
     return b"x" * n
 
 
+def takes_more(x: int) -> tuple[int, int]:
+    """A job that takes part of its input while it runs."""
+    return x + background.receive("more"), os.getpid()
+
+
+def takes_more_then_dies(x: int) -> int:
+    more = background.receive("more")
+    if os.environ.get("FJM_TEST_IN_PARENT") != str(os.getpid()):
+        os._exit(7)
+    return x + more
+
+
 @pytest.fixture(params=["shared", "per-job"])
 def mode(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch):
     monkeypatch.setenv("FJM_VERIFY_JOBS", "2")
@@ -145,3 +157,45 @@ def test_idle_tasks_run_when_no_job_waits_and_their_failures_are_ignored(
         assert Pending(square, 6).result() == 36
     finally:
         background.stop()
+
+
+def test_a_job_takes_input_sent_while_it_runs(mode: str) -> None:
+    """Pending.send / background.receive: in the shared worker the job waits for what the
+    parent sends after submitting it; without one (per-job mode has no shared worker for
+    ``later``) the job is computed here, from what was sent before the result was asked."""
+    job = Pending.later(takes_more)
+    job.submit(1)
+    job.send("more", 41)
+    value, pid = job.result()
+    assert value == 42
+    assert (pid != os.getpid()) == (mode == "shared")
+    again = Pending.later(takes_more)     # the worker goes on; an earlier job's data is gone
+    again.submit(2)
+    again.send("more", 5)
+    assert again.result()[0] == 7
+
+
+def test_input_sent_to_a_job_reaches_its_fallback(mode: str) -> None:
+    job = Pending.later(takes_more_then_dies)
+    job.submit(10)
+    job.send("more", 5)
+    assert job.result() == 15
+
+
+def test_receive_outside_a_job_or_for_a_key_never_sent_raises() -> None:
+    with pytest.raises(LookupError, match="more"):
+        background.receive("more")
+    job = Pending.later(takes_more)
+    job.submit(1)
+    with pytest.raises(LookupError, match="nothing was sent under 'more'"):
+        job.result()
+
+
+def test_a_job_with_a_worker_of_its_own_takes_no_input_later(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("FJM_VERIFY_JOBS", "2")
+    job = Pending(square, 3)
+    assert job.in_worker
+    with pytest.raises(TypeError, match="takes no input later"):
+        job.send("more", 1)
+    assert job.result() == 9

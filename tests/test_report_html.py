@@ -813,3 +813,30 @@ def test_the_pdf_workers_warm_up_changes_no_byte_of_the_pdf() -> None:
                           capture_output=True, check=True, timeout=300).stdout
            for how in ("cold", "warm")]
     assert out[0].startswith(b"%PDF") and out[0] == out[1]
+
+
+
+def test_a_pdf_paged_in_a_worker_with_half_its_figures_drawn_here_is_the_same_pdf(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The CLI's PDF: a worker draws some figures and pages the PDF, this process draws the
+    others (report.pdf.pdf_share) and sends them meanwhile; the bytes are those of the PDF
+    drawn and paged in one process."""
+    pytest.importorskip("weasyprint", reason="PDF output needs WeasyPrint")
+    from fjm_verify import background
+    from fjm_verify.report import pdf
+
+    cert = Certificate.model_validate_json((GOLD / "not_certified.json").read_text("utf-8"))
+    share = pdf.pdf_share()
+    drawn = {f.key for f in figs.render_figures(cert, svg=False) if f.note is None}
+    assert drawn & set(share) and drawn - set(share), "both processes draw figures"
+    alone = pdf.render_pdf(cert)
+    monkeypatch.setenv("FJM_VERIFY_JOBS", "2")
+    try:
+        assert background.start()
+        job = background.Pending.later(pdf.pdf_document)
+        job.submit(cert, share)
+        job.send("figures", figs.render_figures(cert, png=True, svg=False, keys=share))
+        assert job.in_worker             # sent to the worker, not computed here
+        assert job.result() == alone
+    finally:
+        background.stop()

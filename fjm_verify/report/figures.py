@@ -24,7 +24,7 @@ import html
 import io
 import math
 import re
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Iterable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -685,8 +685,13 @@ def warm_up() -> None:
         _to_svg(fig, "warm-up")
 
 
-def render_figures(cert: Certificate, png: bool = False, svg: bool = True
-                   ) -> list[RenderedFigure]:
+def figure_keys() -> list[str]:
+    """The key of every figure a certificate may have, in report order."""
+    return [s.key for s in _specs()]
+
+
+def render_figures(cert: Certificate, png: bool = False, svg: bool = True,
+                   keys: Collection[str] | None = None) -> list[RenderedFigure]:
     """Draw every figure whose data the certificate carries.
 
     Parameters
@@ -697,6 +702,10 @@ def render_figures(cert: Certificate, png: bool = False, svg: bool = True
         Also rasterise each figure (``RenderedFigure.png``, for the PDF).
     svg
         Write each figure as SVG (False: ``RenderedFigure.svg`` is empty; the PDF alone).
+    keys
+        Only the figures with these keys (:func:`figure_keys`); None: all. Two processes
+        may draw disjoint parts, merged by :func:`in_report_order`: a figure is the same
+        whichever process draws it.
 
     Returns
     -------
@@ -710,10 +719,12 @@ def render_figures(cert: Certificate, png: bool = False, svg: bool = True
     except ImportError:
         return [RenderedFigure(s.key, s.title, "", None,
                                "not drawn: matplotlib is not installed", s.source)
-                for s in _specs()]
+                for s in _specs() if keys is None or s.key in keys]
     out = []
     with matplotlib.rc_context(_RC):  # type: ignore[arg-type]
         for s in _specs():
+            if keys is not None and s.key not in keys:
+                continue
             if s.from_figures:
                 arg = _figure_data(cert.figures, s.source)
                 if arg is None:
@@ -746,3 +757,20 @@ def render_figures(cert: Certificate, png: bool = False, svg: bool = True
                                       _to_png(fig) if png else None,
                                       float(fig.get_size_inches()[0])))
     return out
+
+
+def in_report_order(figures: Iterable[RenderedFigure]) -> list[RenderedFigure]:
+    """Figures drawn in parts (``render_figures(keys=...)``), merged in report order.
+
+    Parameters
+    ----------
+    figures
+        The parts' figures, each key at most once.
+
+    Returns
+    -------
+    list of RenderedFigure
+        As one :func:`render_figures` call for all the keys would list them.
+    """
+    rank = {key: i for i, key in enumerate(figure_keys())}
+    return sorted(figures, key=lambda f: rank[f.key])

@@ -14,12 +14,13 @@ import base64
 import binascii
 import logging
 import re
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Collection, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .bundle import write_atomically
+from .figures import figure_keys
 from .html import render_html
 
 if TYPE_CHECKING:
@@ -164,7 +165,7 @@ def render_pdf(cert: Certificate, html: str | None = None,
     return data
 
 
-def pdf_document(cert: Certificate) -> bytes:
+def pdf_document(cert: Certificate, theirs: Collection[str] = ()) -> bytes:
     """The certificate's PDF with its own figures drawn as PNG only: what a worker process
     renders while the main one writes the HTML (fjm_verify.background).
 
@@ -172,15 +173,33 @@ def pdf_document(cert: Certificate) -> bytes:
     ----------
     cert
         The certificate.
+    theirs
+        Keys of figures the parent draws meanwhile and sends as ``"figures"`` (a list of
+        :class:`~fjm_verify.report.figures.RenderedFigure` with their PNGs,
+        :func:`fjm_verify.background.receive`); the rest are drawn here.
 
     Returns
     -------
     bytes
         The PDF file's content, the same as :func:`render_pdf` gives.
     """
-    from .figures import render_figures
+    from ..background import receive
+    from .figures import in_report_order, render_figures
 
-    return render_pdf(cert, figures=render_figures(cert, png=True, svg=False))
+    own = render_figures(cert, png=True, svg=False,
+                         keys=[k for k in figure_keys() if k not in theirs])
+    sent = receive("figures") if theirs else []
+    keys = [f.key for f in sent]
+    if len(set(keys)) != len(keys) or not set(keys) <= set(theirs):
+        raise ValueError("pdf_document: the parent sent figures it was not to draw")
+    return render_pdf(cert, figures=in_report_order([*own, *sent]))
+
+
+def pdf_share() -> list[str]:
+    """The figures the main process draws for the PDF while a worker pages it
+    (:func:`pdf_document`'s ``theirs``): every second one, so that both processes have
+    their PNGs at about the same time (each figure costs about the same to draw)."""
+    return figure_keys()[1::2]
 
 
 def warm_up() -> None:
