@@ -454,3 +454,28 @@ def test_python_m_with_worker_processes_runs_the_verification_once(tmp_path):
     assert "in a second process" in proc.stderr
     assert sorted(p.name for p in out.iterdir()) == ["certificate.html", "certificate.json",
                                                      "certificate.pdf", "manifest.json"]
+
+
+def test_the_process_entry_point_keeps_exit_codes_and_output(tmp_path):
+    """``fjm_verify.__main__.run`` (the console script) ends the process without the
+    interpreter's teardown: the exit status, stdout and stderr are those of click's main, and
+    atexit handlers still run."""
+    import subprocess
+    import sys
+
+    def entry(*args: str, pre: str = "") -> subprocess.CompletedProcess[str]:
+        code = (f"import sys; {pre}sys.argv = ['fjm-verify', *{list(args)!r}]\n"
+                "from fjm_verify.__main__ import run; run()")
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                              cwd=ROOT, timeout=120)
+
+    version = entry("--version")
+    assert version.returncode == 0 and "fjm-verify, version" in version.stdout
+    missing = entry(str(tmp_path / "nowhere.yaml"))
+    assert missing.returncode == 2
+    assert "nowhere.yaml" in missing.stderr and "file not found" in missing.stderr
+    assert "Traceback" not in missing.stderr
+    bad = entry("--no-such-option")
+    assert bad.returncode == 2 and "no-such-option" in bad.stderr
+    hook = entry("--version", pre="import atexit; atexit.register(print, 'atexit ran'); ")
+    assert hook.returncode == 0 and hook.stdout.endswith("atexit ran\n")
