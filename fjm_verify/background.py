@@ -54,15 +54,21 @@ def jobs() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-_RECEIVE_TIMEOUT = 600.0
-"""Seconds a job waits in :func:`receive` before it fails (the parent then computes it)."""
+_RECEIVE_TIMEOUT = 120.0
+"""Seconds a job waits in :func:`receive` before it fails (the parent then computes it; the
+parent sends right after submitting, so only its own drawing time is waited for)."""
 
-# What the shared worker received for its jobs: (job id, key) -> value, and the job it runs
-# (worker side); in-process, the data of the job being computed (parent side).
+# What the shared worker received for its jobs: (job id, key) -> value, the job it runs, the
+# jobs it finished (data arriving for them is dropped) and whether the parent is gone (worker
+# side); in-process, the data of the job being computed (parent side).
 _received: dict[tuple[int, str], Any] = {}
 _received_cond = threading.Condition()
 _running: int | None = None
+_finished: set[int] = set()
+_parent_gone = False
 _local = threading.local()
+_UNREADABLE = object()
+"""Stands for input that did not pickle or unpickle: :func:`receive` fails at once."""
 
 
 def receive(key: str) -> Any:
@@ -92,9 +98,13 @@ def receive(key: str) -> Any:
         return data[key]
     with _received_cond:
         if _running is None or not _received_cond.wait_for(
-                lambda: (_running, key) in _received, timeout=_RECEIVE_TIMEOUT):
+                lambda: (_running, key) in _received or _parent_gone,
+                timeout=_RECEIVE_TIMEOUT):
             raise LookupError(f"nothing was sent under {key!r}")
-        return _received.pop((_running, key))
+        value = _received.get((_running, key), _UNREADABLE)
+    if value is _UNREADABLE:
+        raise LookupError(f"what was sent under {key!r} did not arrive")
+    return value
 
 
 @contextlib.contextmanager
@@ -149,7 +159,8 @@ def _serve(conn: Connection, imports: tuple[str, ...], idle: tuple[str, ...] = (
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the parent handles the interrupt
     inbox: queue.Queue[Any] = queue.Queue()
 
-    def receive() -> None:
+    def listen() -> None:
+        global _parent_gone
         while True:
             try:
                 msg = conn.recv()
@@ -160,17 +171,21 @@ def _serve(conn: Connection, imports: tuple[str, ...], idle: tuple[str, ...] = (
             if msg[0] == "data":       # ("data", id, key, payload): input of a job
                 try:
                     value = pickle.loads(msg[3])
-                except Exception:   # noqa: BLE001 - the job waits in vain and fails
-                    continue
+                except Exception:   # noqa: BLE001 - the job's receive fails at once
+                    value = _UNREADABLE
                 with _received_cond:
-                    _received[(msg[1], msg[2])] = value
-                    _received_cond.notify_all()
+                    if msg[1] not in _finished:
+                        _received[(msg[1], msg[2])] = value
+                        _received_cond.notify_all()
                 continue
             inbox.put(msg)
             if msg[0] == "stop":
+                with _received_cond:   # a job waiting for input would wait in vain
+                    _parent_gone = True
+                    _received_cond.notify_all()
                 return
 
-    threading.Thread(target=receive, daemon=True).start()
+    threading.Thread(target=listen, daemon=True).start()
     for name in imports:
         _idle_task(name)
     later = list(idle)
@@ -191,6 +206,7 @@ def _serve(conn: Connection, imports: tuple[str, ...], idle: tuple[str, ...] = (
             reply = ("failed", jid, None)
         with _received_cond:
             _running = None
+            _finished.add(jid)
             for stale in [k for k in _received if k[0] == jid]:
                 del _received[stale]
         try:
@@ -274,9 +290,12 @@ class _Shared:
         sent (the job then fails, and the parent computes it)."""
         try:
             payload = pickle.dumps(value)
+        except Exception:   # noqa: BLE001 - unpicklable: the job's receive fails at once
+            payload = b""
+        try:
             with self._send_lock:
                 self._conn.send(("data", jid, key, payload))
-        except Exception:   # noqa: BLE001 - unpicklable or gone
+        except Exception:   # noqa: BLE001 - gone: the parent computes the job itself
             pass
 
     def wait(self, jid: int) -> tuple[str, Any]:

@@ -42,6 +42,10 @@ def takes_more(x: int) -> tuple[int, int]:
     return x + background.receive("more"), os.getpid()
 
 
+def kind_of_more() -> tuple[str, int]:
+    return type(background.receive("more")).__name__, os.getpid()
+
+
 def takes_more_then_dies(x: int) -> int:
     more = background.receive("more")
     if os.environ.get("FJM_TEST_IN_PARENT") != str(os.getpid()):
@@ -182,6 +186,20 @@ def test_input_sent_to_a_job_reaches_its_fallback(mode: str) -> None:
     assert job.result() == 15
 
 
+def test_input_that_cannot_be_sent_makes_the_parent_compute_the_job(mode: str) -> None:
+    """An unpicklable input fails the worker's receive at once (not after its timeout), and
+    the parent computes the job with the input it kept."""
+    import time
+
+    job = Pending.later(kind_of_more)
+    job.submit()
+    start = time.monotonic()
+    job.send("more", threading.Lock())
+    kind, pid = job.result()
+    assert kind == "lock" and pid == os.getpid()
+    assert time.monotonic() - start < 60.0
+
+
 def test_receive_outside_a_job_or_for_a_key_never_sent_raises() -> None:
     with pytest.raises(LookupError, match="more"):
         background.receive("more")
@@ -199,3 +217,40 @@ def test_a_job_with_a_worker_of_its_own_takes_no_input_later(
     with pytest.raises(TypeError, match="takes no input later"):
         job.send("more", 1)
     assert job.result() == 9
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, dead but not reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads /proc")
+def test_a_worker_waiting_for_input_ends_when_its_parent_is_killed() -> None:
+    """A job blocked in receive() (the PDF's, while the parent draws its share) must not
+    outlive a parent killed hard (SIGKILL, the OOM killer, a CI timeout): once the pipe
+    closes the wait ends and the worker exits (it used to wait out the receive timeout)."""
+    import subprocess
+    import sys
+    import time
+
+    script = ("import os, signal, sys, time\n"
+              "from fjm_verify import background\n"
+              "assert background.start()\n"
+              "job = background.Pending.later(background.receive)\n"
+              "job.submit('never sent')\n"
+              "print(background._shared._proc.pid, flush=True)\n"
+              "time.sleep(1.5)\n"
+              "os.kill(os.getpid(), signal.SIGKILL)\n")
+    env = dict(os.environ, FJM_VERIFY_JOBS="2")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          env=env, timeout=120)
+    assert proc.returncode == -9, proc.stderr[-2000:]
+    worker = int(proc.stdout.split()[0])
+    deadline = time.monotonic() + 20.0
+    while _alive(worker) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _alive(worker), "the worker outlived its killed parent"
