@@ -28,8 +28,26 @@ def _code(exc: SystemExit) -> int:
     return 1
 
 
+def _flushed() -> bool:
+    """Flush stdout and stderr (a stream that is closed, None, is skipped); whether every
+    open one took its output."""
+    ok = True
+    for stream in (sys.stdout, sys.stderr):
+        if stream is None:
+            continue
+        try:
+            stream.flush()
+        except (OSError, ValueError):   # a closed pipe, a closed file
+            ok = False
+    return ok
+
+
 def run() -> None:
-    """Run the command line, then end the process at once with its exit status."""
+    """Run the command line, then end the process at once with its exit status.
+
+    A run whose output could not be delivered at the end (a pipe closed before its last
+    line) exits with 3, the status of an output error, where it would have exited with 0;
+    another status stands."""
     try:
         main()
         code = 0
@@ -37,10 +55,10 @@ def run() -> None:
         code = _code(exc)
     try:
         atexit._run_exitfuncs()     # what the interpreter would run at exit
-        sys.stdout.flush()
-        sys.stderr.flush()
-    except BaseException:   # noqa: BLE001 - a closed pipe, an interrupt: exit all the same
-        code = code or 1
+    except KeyboardInterrupt:       # during the handlers: the run is over all the same
+        code = code or 3
+    if not _flushed():
+        code = code or 3
     os._exit(code)
 
 

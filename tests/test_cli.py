@@ -479,3 +479,9 @@ def test_the_process_entry_point_keeps_exit_codes_and_output(tmp_path):
     assert bad.returncode == 2 and "no-such-option" in bad.stderr
     hook = entry("--version", pre="import atexit; atexit.register(print, 'atexit ran'); ")
     assert hook.returncode == 0 and hook.stdout.endswith("atexit ran\n")
+    for closed in ("1", "2"):          # a closed stream is no output error
+        code = ("import sys; sys.argv = ['fjm-verify', '--version']\n"
+                "from fjm_verify.__main__ import run; run()")
+        shut = subprocess.run(["sh", "-c", f'exec "$0" -c "$1" {closed}>&-', sys.executable,
+                               code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+        assert shut.returncode == 0, (closed, shut.stderr)
