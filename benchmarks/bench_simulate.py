@@ -178,6 +178,9 @@ def _bench(label: str, spec: RobotSpec, ctrl: Any, model: Any, count: int, horiz
     # accuracy against a tight reference, on scenarios that every loop ran (the Radau loop's
     # are spread over the same range as the LSODA loop's, so its ends are among them)
     peers = [k for k in loops if k.startswith("(b)")]
+    if not peers:
+        print("  no loop (b) ran: nothing to compare the accuracy with")
+        return
     common = set.intersection(*({int(i) for i in loops[k][2]} for k in peers))
     pool = np.array(sorted(common))
     r = min(ref_count, pool.size)
@@ -219,20 +222,29 @@ def _bench(label: str, spec: RobotSpec, ctrl: Any, model: Any, count: int, horiz
               f"{rtol / ladder[-1]:.3g}")
     # and the other way round: loosen each loop (on the reference scenarios) until its error
     # is no smaller than (a)'s at the run's tolerance, and compare at that accuracy
+    # (a loop already no more accurate than (a) at the base tolerance is matched there)
     for k in peers:
         name = k.split(",")[0]
+        if not errors[k] < eb:
+            print(f"  {name}: no more accurate than (a) at the base tolerance (matched there)")
+            continue
         method = "Radau" if "Radau" in k else "LSODA"
         for grow in ladder[1:]:
             lw, st, fails = _loop(loop, sc, ref_which, tr.t, rtol * grow, atol * grow, method)
             e = error(st)
             per = lw / ref_which.size
-            print(f"  {name} at rtol {rtol * grow:.3g}: {per:.3f} s per scenario, max state "
-                  f"error {e:.2e}{f', {fails} failed' if fails else ''}")
-            if fails or not e < eb:
-                if not fails:
-                    print(f"  at matched accuracy ({name} loosened to rtol {rtol * grow:.3g}) "
-                          f"(a) is {per * count / wall:.1f}x faster")
+            print(f"  {name} at rtol {rtol * grow:.3g}: {per:.3f} s per scenario on "
+                  f"{ref_which.size}, max state error {e:.2e}")
+            if fails:
+                print(f"  {name} at rtol {rtol * grow:.3g}: {fails} of {ref_which.size} "
+                      "failed; loosening stops")
                 break
+            if not e < eb:
+                print(f"  at matched accuracy ({name} loosened to rtol {rtol * grow:.3g}) "
+                      f"(a) is {per * count / wall:.1f}x faster")
+                break
+        else:
+            print(f"  {name}: still more accurate than (a) at rtol {rtol * ladder[-1]:.3g}")
 
 
 def main() -> None:
