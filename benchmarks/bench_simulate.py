@@ -229,12 +229,15 @@ def _bench(label: str, spec: RobotSpec, ctrl: Any, model: Any, count: int, horiz
             print(f"  {name}: no more accurate than (a) at the base tolerance (matched there)")
             continue
         method = "Radau" if "Radau" in k else "LSODA"
+        # the loop's cost at a looser tolerance, relative to its cost at the base tolerance on
+        # the same scenarios (scenarios differ in cost: the reference ones are a subset)
+        base_w, _, _ = _loop(loop, sc, ref_which, tr.t, rtol, atol, method)
         for grow in ladder[1:]:
             lw, st, fails = _loop(loop, sc, ref_which, tr.t, rtol * grow, atol * grow, method)
             e = error(st)
-            per = lw / ref_which.size
-            print(f"  {name} at rtol {rtol * grow:.3g}: {per:.3f} s per scenario on "
-                  f"{ref_which.size}, max state error {e:.2e}")
+            per = loops[k][0] / count * lw / base_w
+            print(f"  {name} at rtol {rtol * grow:.3g}: {lw / base_w:.2f} of its cost at the "
+                  f"base tolerance ({per:.3f} s per scenario), max state error {e:.2e}")
             if fails:
                 print(f"  {name} at rtol {rtol * grow:.3g}: {fails} of {ref_which.size} "
                       "failed; loosening stops")
