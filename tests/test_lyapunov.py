@@ -496,3 +496,26 @@ def test_input_validation():
         analyse(SEED_GAINS, EASY, SEED_LAYERS, Q1=np.eye(4), P1=np.eye(4), Q2=np.eye(4))
     with pytest.raises(LyapunovError, match="same length"):
         Gains((1.0,), (2.0, 2.0), (1.0,), (2.0,))
+
+
+def test_coarse_level_search_agrees_with_the_full_one():
+    """The gain search's inner 1-D search (5 levels, Brent to 1e-2 and only for an interior
+    best level) scores gains as the full one (9 levels, Brent to 1e-4) does, with fewer
+    solves; a best level at the grid's end costs the 5 grid solves alone."""
+    from fjm_verify.lyapunov.synthesis import _optimise, _SynthesisSDP
+
+    gains = Gains((4.0,), (4.0,), (25.0,), (10.0,))
+    ebar = BoundaryLayers(eps1=1.0, eps2=2.0, lambda_E2=0.0).eps_bar(1)
+    for c1, c2, interior in ((1.0, 1.5, False), (3.0, 0.5, True), (0.5, 3.0, True)):
+        sdp = _SynthesisSDP(1, EASY, GainBudget(lam_max_P1=c1, lam_max_P2=c2), "young-46",
+                            "per-joint")
+        lo, hi = sdp.param_range(gains)
+        full, d_full, n_full = _optimise(sdp, gains, ebar)
+        coarse, d_coarse, n_coarse = _optimise(sdp, gains, ebar, grid=5, coarse=True)
+        assert full is not None and coarse is not None
+        assert d_coarse == pytest.approx(d_full, rel=1e-6)
+        assert n_coarse < n_full
+        if interior:
+            assert lo < coarse.param < hi and n_coarse > 5
+        else:
+            assert coarse.param == pytest.approx(hi, rel=1e-12) and n_coarse == 5

@@ -200,7 +200,10 @@ def search_gains(
         if time.perf_counter() - t_start > time_limit:
             raise _Stop("time_limit")
         evals += 1
-        _, d, _ = _optimise(sdp, unpack(np.asarray(x, dtype=float)), ebar)
+        # Coarse: the search only ranks gains (5 grid points, no refinement at the grid's
+        # ends; docs/lyapunov.md); the chosen gains are synthesised in full below.
+        _, d, _ = _optimise(sdp, unpack(np.asarray(x, dtype=float)), ebar, grid=5,
+                            coarse=True)
         return math.log(d) if math.isfinite(d) and d > 0 else 1e6
 
     u1, z1 = _gains_to_x(np.array(spec_gains.L11), np.array(spec_gains.L21), w1)

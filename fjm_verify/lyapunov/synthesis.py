@@ -275,9 +275,15 @@ def _optimise(
     eps_bar: float,
     *,
     grid: int = 9,
+    coarse: bool = False,
     solver_opts: dict[str, Any] | None = None,
 ) -> tuple[_Candidate | None, float, int]:
     """Best candidate over the 1-D search variable: log-spaced grid, then bounded Brent.
+
+    ``coarse`` (the gain search's inner loop, which only ranks gains): Brent to 1e-2 in
+    log(x) instead of 1e-4, and only when the grid's best point is interior (a best point
+    at an end of the grid is exact there; refining between it and its neighbour would only
+    confirm it). The synthesis of the chosen gains runs the full search again.
 
     Returns (best candidate or None, its numpy-recomputed d_z, number of solves).
     """
@@ -308,7 +314,8 @@ def _optimise(
             xs = hi * np.geomspace(1e-3, 1.0 - 1e-6, grid)
         ds = [value(float(x)) for x in xs]
         k = int(np.argmin(ds))
-        if math.isfinite(ds[k]):
+        interior = 0 < k < len(xs) - 1
+        if math.isfinite(ds[k]) and (interior or not coarse):
             a = math.log(xs[max(k - 1, 0)])
             b = math.log(xs[min(k + 1, len(xs) - 1)])
             if b > a:
@@ -319,7 +326,7 @@ def _optimise(
 
                 scipy.optimize.minimize_scalar(
                     score, bounds=(a, b), method="bounded",
-                    options={"xatol": 1e-4, "maxiter": 30},
+                    options={"xatol": 1e-2 if coarse else 1e-4, "maxiter": 30},
                 )
     best_d, best = min(seen.values(), key=lambda dc: dc[0])
     if not math.isfinite(best_d):
