@@ -493,6 +493,43 @@ def test_figures_are_deterministic_and_carry_no_date(certified: Certificate,
         assert re.search(r'aria-label="[^"]+"', f.svg)
 
 
+def test_pdf_figures_are_opaque_rgb_pngs_with_savefigs_pixels(certified: Certificate) -> None:
+    """The PDF's figures: PNG without an alpha channel (WeasyPrint would split it into a
+    mask, a second encode per figure), the pixels those of matplotlib's own PNG writer."""
+    import base64
+    import io
+
+    import matplotlib
+    import numpy as np
+    from PIL import Image
+
+    drawn = [f for f in figs.render_figures(certified, png=True, svg=False) if f.png]
+    assert len(drawn) == len(_ALL)
+    spec = next(s for s in figs._specs() if s.key == drawn[0].key)
+    with matplotlib.rc_context(figs._RC):  # type: ignore[arg-type]
+        fig = spec.draw(figs._figure_data(certified.figures, spec.source), spec.key)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=figs.PRINT_DPI)
+    reference = np.asarray(Image.open(buf))
+    for f in drawn:
+        img = Image.open(io.BytesIO(base64.b64decode(f.png or "")))
+        assert img.format == "PNG" and img.mode == "RGB"
+    ours = np.asarray(Image.open(io.BytesIO(base64.b64decode(drawn[0].png or ""))))
+    assert reference.shape[:2] == ours.shape[:2] and (reference[..., 3] == 255).all()
+    assert (reference[..., :3] == ours).all()
+
+
+def test_the_pdfs_html_leaves_the_screen_only_tree_out(certified: Certificate,
+                                                       html_certified: str) -> None:
+    """The simulation tree is for the screen; the PDF's HTML omits it (WeasyPrint would style
+    its elements, about half the document's, only to hide them) and says where it is."""
+    printed = render_html(certified, figs.render_figures(certified, png=True, svg=False),
+                          raster=True)
+    assert "All simulation data" in html_certified and '<dl class="tree">' in html_certified
+    assert "All simulation data" not in printed and '<dl class="tree">' not in printed
+    assert "is in certificate.json, section" in printed
+
+
 def test_figures_use_the_data(certified: Certificate) -> None:
     """Changing the data changes the drawing; the guarantee lines follow d_z."""
     small = _only(certified, "worst_z", "violation")

@@ -160,12 +160,28 @@ PRINT_DPI = 150
 
 
 def _to_png(fig: Any) -> str:
-    """The figure as a base64 PNG at :data:`PRINT_DPI` (no metadata: deterministic). Always
-    from a figure drawn for it alone: its pixels then do not depend on whether an SVG was
-    written first (the layout engine's result does), so the PDF is the same whichever
-    process draws it."""
+    """The figure as a base64 PNG at :data:`PRINT_DPI`, RGB without an alpha channel (no
+    metadata: deterministic). Always from a figure drawn for it alone: its pixels then do
+    not depend on whether an SVG was written first (the layout engine's result does), so
+    the PDF is the same whichever process draws it.
+
+    The figures are opaque, so the alpha channel matplotlib renders carries nothing; a PNG
+    with one costs WeasyPrint a second decode and encode per figure (it stores the alpha as
+    a separate mask). The pixels are Agg's, as ``savefig(format="png")`` would write them.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    canvas = FigureCanvasAgg(fig)
+    dpi = fig.dpi
+    fig.dpi = PRINT_DPI
+    try:
+        rgba, size = canvas.print_to_buffer()
+    finally:
+        fig.dpi = dpi
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=PRINT_DPI, metadata={"Software": None})
+    Image.frombuffer("RGBA", size, rgba, "raw", "RGBA", 0, 1).convert("RGB").save(
+        buf, format="PNG")
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
