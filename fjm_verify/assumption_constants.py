@@ -491,19 +491,30 @@ def compute_constants(
         say(f"alpha: proving the lower bound (branch and bound, at most {boxes} boxes)")
         b_alpha = br.prove_alpha(spec, model, link_names, alpha.value, None, gap=gap,
                                  max_boxes=boxes)
-        say(f"beta: proving the upper bound (at most {boxes} boxes)")
-        b_beta = br.prove_max("beta", spec, model, link_names, beta.value, gap=gap,
-                              max_boxes=boxes)
-        b_e1 = None
-        if not d_known:
-            say(f"rho_E1: proving the upper bound (at most {boxes} boxes)")
-            b_e1 = br.prove_max("rho_E1", spec, model, link_names, rho_e1.value, gap=gap,
-                                max_boxes=boxes)
+        b_beta = b_e1 = None
+        vertices = br.stiffness_vertices(spec)
+        if vertices > br.MAX_STIFFNESS_VERTICES:
+            # Not attempted: the proofs enumerate the stiffness at its box's vertices.
+            why = (f"not proven: the proof enumerates the stiffness at the {vertices} "
+                   f"vertices of its box, more than its limit "
+                   f"{br.MAX_STIFFNESS_VERTICES} (at most 8 uncertain stiffnesses); the "
+                   "value is the sampled estimate")
+            say(f"beta, rho_E1: {why}")
+            beta = dataclasses.replace(beta, note=f"{beta.note}; {why}")
+            rho_e1 = dataclasses.replace(rho_e1, note=f"{rho_e1.note}; {why}")
+        else:
+            say(f"beta: proving the upper bound (at most {boxes} boxes)")
+            b_beta = br.prove_max("beta", spec, model, link_names, beta.value, gap=gap,
+                                  max_boxes=boxes)
+            if not d_known:
+                say(f"rho_E1: proving the upper bound (at most {boxes} boxes)")
+                b_e1 = br.prove_max("rho_E1", spec, model, link_names, rho_e1.value,
+                                    gap=gap, max_boxes=boxes)
         cond = max([worst_cond[0], alpha.max_condition, beta.max_condition,
                     rho_e1.max_condition]
                    + [b.max_condition for b in (b_alpha, b_beta, b_e1) if b is not None])
         alpha = _with_bracket(alpha, b_alpha, cond, b_alpha.upper)
-        beta = _with_bracket(beta, b_beta, cond, b_beta.lower)
+        beta = _with_bracket(beta, b_beta, cond, b_beta.lower if b_beta else beta.value)
         rho_e1 = _with_bracket(rho_e1, b_e1, cond, b_e1.lower if b_e1 else rho_e1.value)
     else:
         worst = max(worst_cond[0], alpha.max_condition, beta.max_condition,
@@ -681,7 +692,7 @@ def suggest_nominal(spec: RobotSpec, model: RobotModel, constants: Constants, *,
         value = search_extreme(_e1_norm_fn(spec, model, changes), spec, name="rho_E1",
                                maximise=True, samples=samples, starts=0, seed=seed,
                                box_names=_d_k_names(spec)).value
-        if boxes > 0:
+        if boxes > 0 and br.stiffness_vertices(spec) <= br.MAX_STIFFNESS_VERTICES:
             proven = br.prove_max("rho_E1", spec, model, _d_k_names(spec), value, gap=gap,
                                   max_boxes=boxes, nominal=changes)
         rule = ("Kbar and the nominal inertial parameters together, minimising the largest "

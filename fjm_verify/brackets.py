@@ -371,11 +371,31 @@ def _alpha_slope(e: _Enclosed, top: int = 6) -> Array:
     return ev - 32 * n * _U * scale - pert.sum(axis=-1).max(axis=-1) * (1 + 2 * n * _U)
 
 
+#: Most stiffness vertices the proofs of beta and rho_E1 enumerate (2^8: eight uncertain
+#: stiffnesses); beyond it the proof is not attempted (:func:`stiffness_vertices`).
+MAX_STIFFNESS_VERTICES = 256
+
+
+def stiffness_vertices(spec: Any) -> int:
+    """How many vertices the stiffness box has: 2^m for m stiffnesses with min < max (a
+    known stiffness is one value, not two ends)."""
+    m = sum(1 for i in range(spec.n)
+            if spec.parameter(f"links[{i}].joint.stiffness").min
+            < spec.parameter(f"links[{i}].joint.stiffness").max)
+    return 2 ** m
+
+
 def _stiffness(lay: Layout, spec: Any, b: int) -> tuple[Array, Array]:
     """The stiffness vertices (V, n) and the nominal stiffness (n,)."""
     names = [f"links[{i}].joint.stiffness" for i in range(spec.n)]
-    ends = [(spec.parameter(nm).min, spec.parameter(nm).max) for nm in names]
-    verts = np.array(sorted(set(itertools.product(*ends))), dtype=float)
+    count = stiffness_vertices(spec)
+    if count > MAX_STIFFNESS_VERTICES:
+        raise ValueError(f"{count} stiffness vertices, more than the proofs enumerate "
+                         f"({MAX_STIFFNESS_VERTICES}); check stiffness_vertices first")
+    # Each joint's distinct ends only: a known stiffness adds no factor of 2 (a 32-joint
+    # arm with known stiffnesses enumerated 2^32 equal tuples before they were deduplicated).
+    ends = [sorted({spec.parameter(nm).min, spec.parameter(nm).max}) for nm in names]
+    verts = np.array(list(itertools.product(*ends)), dtype=float)
     kbar = lay.kbar if lay.kbar is not None else \
         np.array([spec.parameter(nm).nominal for nm in names], dtype=float)
     return verts, kbar
@@ -890,6 +910,7 @@ def prove_max(which: str, spec: Any, model: RobotModel, d_names: Sequence[str],
         note=_note(res.upper, res.best, gap, res, max_boxes), witness=witness)
 
 
-__all__ = ["IM", "Bracket", "Layout", "Search", "alpha_lower", "beta_upper", "chain",
-           "e1_upper", "lapack_norm_up", "layout", "maximise", "norm2", "norm_up", "prove_alpha",
-           "prove_max", "relative_gap", "trusted_solve"]
+__all__ = ["IM", "MAX_STIFFNESS_VERTICES", "Bracket", "Layout", "Search", "alpha_lower",
+           "beta_upper", "chain", "e1_upper", "lapack_norm_up", "layout", "maximise", "norm2",
+           "norm_up", "prove_alpha", "prove_max", "relative_gap", "stiffness_vertices",
+           "trusted_solve"]

@@ -1188,3 +1188,43 @@ def test_the_same_inputs_give_identical_brackets(specs):
                lambda: br.e1_upper(lay, spec, lo, hi)):
         x, y = fn(), fn()
         assert all(np.array_equal(u, v) for u, v in zip(x, y, strict=True))
+
+
+def _chain(n, stiffness):
+    link = {"joint": {"type": "revolute", "dh": {"a": 0.3}, "stiffness": stiffness,
+                      "rotor_inertia": 0.01},
+            "mass": {"nominal": 1.0, "min": 0.9, "max": 1.1}, "com": [-0.15, 0.0, 0.0],
+            "inertia": {"xx": 0.0, "yy": 0.01, "zz": 0.01}}
+    return _spec({"name": f"chain {n}", "convention": "dh", "gravity": [0.0, -9.81, 0.0],
+                  "links": [link] * n})
+
+
+def test_known_stiffnesses_add_no_vertices():
+    """A known stiffness is one value: 30 known joints give one vertex, at once (the product
+    of 2^30 equal tuples was built before it was deduplicated: a 32-link spec hung)."""
+    spec = _chain(30, 50.0)
+    assert br.stiffness_vertices(spec) == 1
+    model = build_model(spec)
+    lay = br.layout(spec, model, [])
+    verts, kbar = br._stiffness(lay, spec, 1)
+    assert verts.shape == (1, 30) and (verts == 50.0).all() and (kbar == 50.0).all()
+    mixed = _chain(3, {"nominal": 50.0, "min": 40.0, "max": 60.0})
+    assert br.stiffness_vertices(mixed) == 8
+    assert br._stiffness(br.layout(mixed, build_model(mixed), []), mixed, 1)[0].shape == (8, 3)
+
+
+def test_too_many_uncertain_stiffnesses_skip_the_proof_and_say_so():
+    """Nine uncertain stiffnesses make 512 vertices: beta and rho_E1 keep their sampled
+    estimates, unproven, with the reason, and the run does not try to enumerate them."""
+    spec = _chain(9, {"nominal": 50.0, "min": 40.0, "max": 60.0})
+    assert br.stiffness_vertices(spec) == 512 > br.MAX_STIFFNESS_VERTICES
+    with pytest.raises(ValueError, match="512 stiffness vertices"):
+        br._stiffness(br.layout(spec, build_model(spec), []), spec, 1)
+    said = []
+    const = assumption_constants.compute_constants(
+        spec, build_model(spec), samples=limits.MIN_SAMPLES_CONSTANTS, starts=0, seed=0,
+        boxes=50, progress=said.append)
+    assert not const.beta.proven and not const.rho_E1.proven
+    for c in (const.beta, const.rho_E1):
+        assert "not proven" in c.note and "512 vertices" in c.note
+    assert any("512 vertices" in m for m in said)
