@@ -16,20 +16,24 @@ try:
 except metadata.PackageNotFoundError:  # imported from a source tree that was never installed
     __version__ = "0+unknown"
 
-from .spec import RobotSpec, load_spec
-
 if TYPE_CHECKING:
     from .model import RobotModel
+    from .spec import RobotSpec, load_spec
 
 __all__ = ["RobotSpec", "load_spec", "build_model", "simulate", "__version__"]
 
 
 def __getattr__(name: str) -> Any:
-    """``fjm_verify.simulate`` on first use (numpy/scipy heavy; the CLI loads it late)."""
-    if name == "simulate":
-        import importlib
+    """``fjm_verify.simulate`` on first use (numpy/scipy heavy; the CLI loads it late), and
+    ``RobotSpec``, ``load_spec`` from :mod:`fjm_verify.spec` (pydantic: about 1 s). Importing
+    the package itself stays cheap, so that the console script (``fjm_verify.__main__.run``)
+    has its signal handling in place before anything heavy is imported."""
+    import importlib
 
+    if name == "simulate":
         return importlib.import_module(".simulate", __name__)
+    if name in ("RobotSpec", "load_spec"):
+        return getattr(importlib.import_module(".spec", __name__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 

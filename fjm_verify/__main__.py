@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import atexit
 import os
+import signal
 import sys
-
-from .cli import main
+from types import FrameType
 
 
 def _code(exc: SystemExit) -> int:
@@ -42,21 +42,43 @@ def _flushed() -> bool:
     return ok
 
 
+#: Signals received by this process (SIGINT, SIGTERM), whoever handled them.
+_received: list[int] = []
+
+
+def _on_signal(signum: int, frame: FrameType | None) -> None:
+    """Record the signal and interrupt: a KeyboardInterrupt, the exception the run's own
+    handling (``fjm_verify.cli``) turns into exit 3 and cleans up after."""
+    _received.append(signum)
+    raise KeyboardInterrupt
+
+
 def run() -> None:
     """Run the command line, then end the process at once with its exit status.
 
     A run whose output could not be delivered at the end (a pipe closed before its last
     line) exits with 3, the status of an output error, where it would have exited with 0;
-    another status stands."""
+    another status stands. Ctrl-C and SIGTERM give 3 (interrupted) wherever they arrive:
+    the handlers are set before anything heavy is imported, an interrupt during the imports
+    or Click's parsing (Click says "Aborted!" and exits with 1) is mapped to 3 too."""
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
     try:
+        from .cli import main
+
         main()
         code = 0
     except SystemExit as exc:
         code = _code(exc)
+    except KeyboardInterrupt:
+        print("fjm-verify: interrupted; the run did not complete (exit 3)", file=sys.stderr)
+        code = 3
     try:
         atexit._run_exitfuncs()     # what the interpreter would run at exit
     except KeyboardInterrupt:       # during the handlers: the run is over all the same
         code = code or 3
+    if _received:
+        code = 3                    # interrupted: never a verdict
     if not _flushed():
         code = code or 3
     os._exit(code)

@@ -136,18 +136,35 @@ def _work(conn: Connection, fn: Callable[..., Any], args: tuple[Any, ...],
 
 
 @contextlib.contextmanager
-def sigint_ignored() -> Iterator[None]:
-    """SIGINT ignored while the block runs: a process started meanwhile starts with it ignored
-    (Python keeps an ignored SIGINT), so a terminal's Ctrl-C reaches only this process, which
-    stops its workers itself. A Ctrl-C within the block itself is lost: keep it short."""
+def sigint_ignored(hold: bool = True) -> Iterator[None]:
+    """Keep a Ctrl-C from the processes started while the block runs: the terminal's Ctrl-C
+    is this process's to handle (it stops its workers itself).
+
+    ``hold`` (the run's own workers, which set SIGINT to ignored as their first statement):
+    a SIGINT meanwhile is held and raised here when the block ends, never lost. Not
+    ``hold`` (workers started by a library, Dask's): SIGINT is ignored meanwhile, so that
+    they start with it ignored (Python keeps an ignored SIGINT across exec); a Ctrl-C within
+    the block is then lost (blocking it in this thread would not keep it: the kernel gives a
+    signal that this thread blocks to another thread, numpy's for one, which drops it while
+    it is ignored)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    held: list[int] = []
+
+    def keep(signum: int, frame: Any) -> None:
+        held.append(signum)
+
+    old = signal.signal(signal.SIGINT, keep if hold else signal.SIG_IGN)
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, old)
+        if held:
+            if callable(old):
+                old(signal.SIGINT, None)        # KeyboardInterrupt, as the Ctrl-C would
+            elif old == signal.SIG_DFL:
+                os.kill(os.getpid(), signal.SIGINT)
 
 
 def _serve(conn: Connection, imports: tuple[str, ...], idle: tuple[str, ...] = ()) -> None:

@@ -66,7 +66,7 @@ def client(scheduler: str | None, workers: int | None, say: Callable[[str], None
             n = workers or max(1, len(os.sched_getaffinity(0)))
             say(f"{stage}: starting a local Dask cluster of {n} worker process(es)")
             os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "error")
-            with sigint_ignored():   # the workers start with it ignored
+            with sigint_ignored(hold=False):   # the workers start with it ignored
                 cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                        dashboard_address="127.0.0.1:0", host="127.0.0.1")
             cl = Client(cluster)

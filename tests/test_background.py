@@ -254,3 +254,26 @@ def test_a_worker_waiting_for_input_ends_when_its_parent_is_killed() -> None:
     while _alive(worker) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not _alive(worker), "the worker outlived its killed parent"
+
+
+def test_a_ctrl_c_while_a_worker_starts_is_held_not_lost() -> None:
+    """A SIGINT that arrives while a worker is being started is raised when the block ends:
+    the run then stops with exit 3 instead of running on (it was lost: the signal went to
+    one of numpy's threads while SIGINT was ignored)."""
+    import signal
+    import time
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        reached = False
+        with pytest.raises(KeyboardInterrupt):
+            with background.sigint_ignored():
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)
+                reached = True        # not interrupted inside the block
+        assert reached
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        with background.sigint_ignored():       # nothing held: nothing raised
+            pass
+    finally:
+        signal.signal(signal.SIGINT, old)

@@ -456,6 +456,30 @@ def test_python_m_with_worker_processes_runs_the_verification_once(tmp_path):
                                                      "certificate.pdf", "manifest.json"]
 
 
+@pytest.mark.parametrize("signal_name", ["SIGINT", "SIGTERM"])
+def test_an_interrupt_during_the_imports_is_exit_3_without_a_traceback(signal_name):
+    """Ctrl-C or SIGTERM before the run's own handling is in place (the console script
+    imports the command line, about a second) is exit 3 with one line, not a traceback and
+    130 or 143; the signal is sent when the command line imports click."""
+    import subprocess
+    import sys
+
+    code = (f"import builtins, os, signal, sys\n"
+            f"sys.argv = ['fjm-verify', 'specs/seed_2link.yaml', '--out', 'unused']\n"
+            f"real = builtins.__import__\n"
+            f"def hook(name, *a, **k):\n"
+            f"    if name == 'click':\n"
+            f"        builtins.__import__ = real\n"
+            f"        os.kill(os.getpid(), signal.{signal_name})\n"
+            f"    return real(name, *a, **k)\n"
+            f"builtins.__import__ = hook\n"
+            f"from fjm_verify.__main__ import run; run()\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=ROOT, timeout=120)
+    assert done.returncode == 3, done.stderr
+    assert "Traceback" not in done.stderr and "interrupted" in done.stderr
+
+
 def test_the_process_entry_point_keeps_exit_codes_and_output(tmp_path):
     """``fjm_verify.__main__.run`` (the console script) ends the process without the
     interpreter's teardown: the exit status, stdout and stderr are those of click's main, and
