@@ -59,6 +59,11 @@ Exit codes:
      or an internal error (a bug; --debug shows it)
 """
 
+#: Largest seed on the command line: the spec's verification.seed takes numbers up to
+#: limits.MAX_MAGNITUDE, and a design writes --seed into its design.yaml.
+_MAX_SEED = int(limits.MAX_MAGNITUDE)
+
+
 
 class _DefaultGroup(click.Group):
     """A group whose unknown first argument is taken as the SPEC of the 'verify' command."""
@@ -185,8 +190,9 @@ Environment:
 @click.option("--out", "out_dir", type=_PathArg(file_okay=False, path_type=Path), default=None,
               help="Folder for the certificate [default: reports/<spec name>/; with several "
                    "specs, DIR/<spec name>/].")
-@click.option("--seed", type=click.IntRange(min=0, max=2**63 - 1), default=None,
-              help="Seed of every random draw [default: the spec's verification.seed].")
+@click.option("--seed", type=click.IntRange(min=0, max=_MAX_SEED), default=None,
+              help="Seed of every random draw, 0 to 10^12 (as the spec's "
+                   "verification.seed) [default: the spec's verification.seed].")
 @click.option("--quick", is_flag=True,
               help="Reduced sample counts (for CI); recorded in the certificate and its verdict.")
 @click.option("--simulate/--no-simulate", "simulate", default=True, show_default=True,
@@ -691,7 +697,7 @@ Exit codes:
 @click.option("--samples", type=click.IntRange(min=1, max=10_000), default=None,
               help="A seeded random design of this many variants instead of the grid "
                    "(ranges drawn uniformly, lists among their values).")
-@click.option("--design-seed", "design_seed", type=click.IntRange(min=0, max=2**63 - 1),
+@click.option("--design-seed", "design_seed", type=click.IntRange(min=0, max=_MAX_SEED),
               default=0, show_default=True, help="Seed of the --samples design.")
 @click.option("--out", "out_dir", type=_PathArg(file_okay=False, path_type=Path), default=None,
               help="Folder of the sweep [default: reports/<spec name>-sweep/]; each variant's "
@@ -830,8 +836,9 @@ Exit codes:
 @click.option("--structure", type=click.Choice(["computed-torque+robust", "robust-only"]),
               default=None, help="The controller structure to design [default: the spec's "
                                  "controller.structure, else computed-torque+robust].")
-@click.option("--seed", type=click.IntRange(min=0, max=2**63 - 1), default=None,
-              help="Seed of every random draw [default: the spec's verification.seed].")
+@click.option("--seed", type=click.IntRange(min=0, max=_MAX_SEED), default=None,
+              help="Seed of every random draw, 0 to 10^12 (as the spec's "
+                   "verification.seed) [default: the spec's verification.seed].")
 @click.option("--quick", is_flag=True,
               help="The chosen design's full verification at --quick's sample counts.")
 @click.option("--format", "formats", type=click.Choice(["json", "html", "pdf"]), multiple=True,

@@ -248,6 +248,12 @@ def variants(base: Any, varies: Sequence[Vary], samples: int | None = None, seed
     twice = sorted({f for f in fields if fields.count(f) > 1})
     if twice:
         raise UsageError(f"--vary {twice[0]}: the field is varied twice")
+    paths = [tuple(re.findall(r"[^.\[\]]+", f)) for f in fields]
+    for a, fa in zip(paths, fields, strict=True):
+        for b, fb in zip(paths, fields, strict=True):
+            if len(a) < len(b) and b[:len(a)] == a:
+                raise UsageError(f"--vary {fa} and --vary {fb}: the second lies inside the "
+                                 "first; vary one of them")
     if samples is None:
         ranges = [v.field for v in varies if v.is_range]
         if ranges:

@@ -111,8 +111,8 @@ def check(text: str, consts: Mapping[str, float], horizon: float, low: float, hi
         slope = float(slopes[k])
         if slope > rate * (1 + 1e-3) + tol:
             where = float(t[k] if k < quotient.size else t[k - quotient.size])
-            out.append(f"{label} changes at up to {slope:.6g} per second (near t = "
-                       f"{where:.6g} s), faster than rate {rate:g}")
+            out.append(f"{label} changes at {slope:.6g} per second or faster (the fastest "
+                       f"change sampled, near t = {where:.6g} s), faster than rate {rate:g}")
     if not out:
         hidden = _hunt(text, consts, t, low, high, rate, tol)
         if hidden:

@@ -1,4 +1,4 @@
-# expect: changes at up to 100 per second
+# expect: changes at 100 per second or faster
 # problems: 1
 # A fast oscillation whose period (2 pi/1000 s) is close to the spacing of evenly spaced
 # instants: the difference quotients alias it; the pointwise slope does not.

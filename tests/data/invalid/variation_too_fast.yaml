@@ -1,4 +1,4 @@
-# expect: robot.links[0].mass.variation: '1 + 0.2*sin(3*t)' changes at up to 0.6 per second
+# expect: robot.links[0].mass.variation: '1 + 0.2*sin(3*t)' changes at 0.6 per second or faster
 # expect: faster than rate 0.2
 # problems: 1
 # The variation changes faster than the declared rate bound (0.2*3 = 0.6 > 0.2).
