@@ -53,6 +53,10 @@ def _on_signal(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt
 
 
+def _record(signum: int, frame: FrameType | None) -> None:
+    _received.append(signum)
+
+
 def run() -> None:
     """Run the command line, then end the process at once with its exit status.
 
@@ -73,10 +77,11 @@ def run() -> None:
     except KeyboardInterrupt:
         print("fjm-verify: interrupted; the run did not complete (exit 3)", file=sys.stderr)
         code = 3
-    try:
-        atexit._run_exitfuncs()     # what the interpreter would run at exit
-    except KeyboardInterrupt:       # during the handlers: the run is over all the same
-        code = code or 3
+    # The run is over: a signal from here on is recorded (exit 3), not raised into the
+    # atexit handlers (which would skip the rest of one) or the final flush.
+    signal.signal(signal.SIGINT, _record)
+    signal.signal(signal.SIGTERM, _record)
+    atexit._run_exitfuncs()         # what the interpreter would run at exit
     if _received:
         code = 3                    # interrupted: never a verdict
     if not _flushed():

@@ -697,6 +697,10 @@ def suggest_nominal(spec: RobotSpec, model: RobotModel, constants: Constants, *,
                                   max_boxes=boxes, nominal=changes)
         rule = ("Kbar and the nominal inertial parameters together, minimising the largest "
                 "||E1|| over a fixed sample (Nelder-Mead from the midpoints of the ranges)")
+        if boxes > 0 and br.stiffness_vertices(spec) > br.MAX_STIFFNESS_VERTICES:
+            rule += (f"; its rho_E1 not proven: the proof enumerates the stiffness at the "
+                     f"{br.stiffness_vertices(spec)} vertices of its box, more than its limit "
+                     f"{br.MAX_STIFFNESS_VERTICES}: the sampled value")
     changes = {nm: float(v) for nm, v in zip(names, best.tolist(), strict=True)
                if not math.isclose(v, spec.parameter(nm).nominal, rel_tol=1e-12,
                                    abs_tol=1e-15)}

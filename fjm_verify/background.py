@@ -135,13 +135,18 @@ def _work(conn: Connection, fn: Callable[..., Any], args: tuple[Any, ...],
         conn.close()
 
 
+#: Set while :func:`sigint_ignored` starts processes; ``fjm_verify/__init__.py`` reads it.
+_WORKER_START = "FJM_VERIFY_WORKER_START"
+
+
 @contextlib.contextmanager
 def sigint_ignored(hold: bool = True) -> Iterator[None]:
     """Keep a Ctrl-C from the processes started while the block runs: the terminal's Ctrl-C
     is this process's to handle (it stops its workers itself).
 
-    ``hold`` (the run's own workers, which set SIGINT to ignored as their first statement):
-    a SIGINT meanwhile is held and raised here when the block ends, never lost. Not
+    ``hold`` (the run's own workers, which set SIGINT to ignored when they first import
+    fjm_verify, told so by an environment variable): a SIGINT meanwhile is held and raised
+    here when the block ends, never lost. Not
     ``hold`` (workers started by a library, Dask's): SIGINT is ignored meanwhile, so that
     they start with it ignored (Python keeps an ignored SIGINT across exec); a Ctrl-C within
     the block is then lost (blocking it in this thread would not keep it: the kernel gives a
@@ -156,15 +161,18 @@ def sigint_ignored(hold: bool = True) -> Iterator[None]:
         held.append(signum)
 
     old = signal.signal(signal.SIGINT, keep if hold else signal.SIG_IGN)
+    if hold:   # the processes started ignore SIGINT from their first import of fjm_verify
+        os.environ[_WORKER_START] = "1"
     try:
         yield
     finally:
+        os.environ.pop(_WORKER_START, None)
         signal.signal(signal.SIGINT, old)
         if held:
             if callable(old):
                 old(signal.SIGINT, None)        # KeyboardInterrupt, as the Ctrl-C would
             elif old == signal.SIG_DFL:
-                os.kill(os.getpid(), signal.SIGINT)
+                signal.raise_signal(signal.SIGINT)
 
 
 def _serve(conn: Connection, imports: tuple[str, ...], idle: tuple[str, ...] = ()) -> None:

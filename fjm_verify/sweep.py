@@ -245,10 +245,11 @@ def variants(base: Any, varies: Sequence[Vary], samples: int | None = None, seed
     import yaml
 
     fields = [v.field for v in varies]
-    twice = sorted({f for f in fields if fields.count(f) > 1})
+    same = [v.path for v in varies]
+    twice = sorted({v.field for v in varies if same.count(v.path) > 1})
     if twice:
         raise UsageError(f"--vary {twice[0]}: the field is varied twice")
-    paths = [tuple(re.findall(r"[^.\[\]]+", f)) for f in fields]
+    paths = [v.path for v in varies]
     for a, fa in zip(paths, fields, strict=True):
         for b, fb in zip(paths, fields, strict=True):
             if len(a) < len(b) and b[:len(a)] == a:

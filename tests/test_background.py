@@ -256,6 +256,7 @@ def test_a_worker_waiting_for_input_ends_when_its_parent_is_killed() -> None:
     assert not _alive(worker), "the worker outlived its killed parent"
 
 
+@pytest.mark.skipif(os.name != "posix", reason="os.kill with SIGINT ends the process elsewhere")
 def test_a_ctrl_c_while_a_worker_starts_is_held_not_lost() -> None:
     """A SIGINT that arrives while a worker is being started is raised when the block ends:
     the run then stops with exit 3 instead of running on (it was lost: the signal went to
@@ -277,3 +278,27 @@ def test_a_ctrl_c_while_a_worker_starts_is_held_not_lost() -> None:
             pass
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+def test_a_worker_ignores_sigint_from_its_first_import_of_the_package() -> None:
+    """The processes started in the block are told (environment) to ignore SIGINT as soon as
+    they import fjm_verify, before their job's modules load; the variable is gone after the
+    block and from the worker's own environment."""
+    import subprocess
+    import sys
+
+    probe = ("import os, signal, fjm_verify; "
+             "print(signal.getsignal(signal.SIGINT) == signal.SIG_IGN, "
+             "'FJM_VERIFY_WORKER_START' in os.environ)")
+    with background.sigint_ignored():
+        assert os.environ.get("FJM_VERIFY_WORKER_START") == "1"
+        started = subprocess.run([sys.executable, "-c", probe], capture_output=True,
+                                 text=True, timeout=60)
+    assert "FJM_VERIFY_WORKER_START" not in os.environ
+    assert started.stdout.split() == ["True", "False"], started.stderr
+    plain = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                           timeout=60)
+    import signal
+
+    inherited = str(signal.getsignal(signal.SIGINT) == signal.SIG_IGN)  # a background job's
+    assert plain.stdout.split() == [inherited, "False"], plain.stderr

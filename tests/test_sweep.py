@@ -71,8 +71,12 @@ def test_variants_grid_dedup_and_plain_parameters() -> None:
         sw.variants(base, [sw.parse_vary("robot.links[0].joint.stiffness.nominal=90")])
     with pytest.raises(UsageError, match="varied twice"):
         sw.variants(base, [sw.parse_vary("controller.eps1=1"), sw.parse_vary("controller.eps1=2")])
+    with pytest.raises(UsageError, match="varied twice"):    # the same field, spelt apart
+        sw.variants(base, [sw.parse_vary("robot.links[0].mass=1"),
+                           sw.parse_vary("robot.links[00].mass=2")])
     for pair in (("controller.eps1=1", "controller=2"), ("controller=2", "controller.eps1=1"),
-                 ("robot.links[0].mass=1", "robot.links[0].mass.min=0.5")):
+                 ("robot.links[0].mass=1", "robot.links[0].mass.min=0.5"),
+                 ("robot.links[00].mass=1", "robot.links[0].mass.min=0.5")):
         with pytest.raises(UsageError, match="lies inside the first"):   # in either order
             sw.variants(base, [sw.parse_vary(v) for v in pair])
     with pytest.raises(UsageError, match="a range a:b is for --samples"):
