@@ -67,7 +67,7 @@ def test_variants_grid_dedup_and_plain_parameters() -> None:
     assert [v.id for v in again] == [v.id for v in grid]     # stable ids
     quick = sw.variants(base, [sw.parse_vary("controller.eps1=1,2")], run={"quick": True})
     assert {v.id for v in quick}.isdisjoint(v.id for v in grid)   # other run settings
-    with pytest.raises(UsageError, match="is a plain number"):
+    with pytest.raises(UsageError, match=r"robot\.links\[0\]\.joint\.stiffness is a plain number"):
         sw.variants(base, [sw.parse_vary("robot.links[0].joint.stiffness.nominal=90")])
     with pytest.raises(UsageError, match="varied twice"):
         sw.variants(base, [sw.parse_vary("controller.eps1=1"), sw.parse_vary("controller.eps1=2")])
