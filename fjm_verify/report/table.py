@@ -69,8 +69,9 @@ def render_table(cert: Certificate, colour: bool = False) -> str:
     str
         The headline ``fjm-verify <spec name>: <VERDICT>`` (with the evidence detail when
         certified) and the reason line; a table of the constants (value, proven bracket,
-        method, samples, witness; entries that are not constants are left out); a table of
-        the checks; the repair suggestions when there are any. No trailing newline.
+        how the value was obtained, samples, witness; entries that are not constants are
+        left out); a table of the checks; the repair suggestions when there are any. No
+        trailing newline.
     """
     head = f"fjm-verify {cert.spec.name}: {cert.verdict.upper()}"
     if cert.verdict == "certified" and cert.evidence_detail:
@@ -87,7 +88,10 @@ def render_table(cert: Certificate, colour: bool = False) -> str:
         rows.append([name, _fmt(c.value),
                      _bracket(c.bound) if isinstance(c, Constant) else "-", kind,
                      str(c.samples), _witness(c.witness)])
-    lines += _grid(["constant", "value", "proven bracket", "method", "samples", "witness"], rows)
+    # "value from": how the value column was obtained (a sampled or optimised estimate, or a
+    # closed form); the proof is the bracket's, whose column says "proven".
+    lines += _grid(["constant", "value", "proven bracket", "value from", "samples", "witness"],
+                   rows)
     lines.append("")
     rows = [[c.id, c.equation, _fmt(c.value), f"{c.relation} {_fmt(c.limit)}", _fmt(c.margin),
              c.evidence, c.method, _fmt(c.holds)] for c in cert.checks]
