@@ -171,3 +171,21 @@ def test_target_radius_and_u_max_bind_the_choice(tmp_path: Path) -> None:
     assert not none.part["proven_impossible"] and math.isfinite(peaks[0])
     page = render_design_search(DesignSearch.model_validate(none.part))
     assert "NO DESIGN FOUND" in page and "<svg" in page and "no design within u_max" in page
+
+
+def test_a_missing_setpoint_or_operating_radius_names_file_line_and_field(tmp_path: Path
+                                                                          ) -> None:
+    """Exit 2 before any work, the message with file:line (the nearest line the file has)."""
+    runner = CliRunner()
+    bare = _partial("single_link_ct")
+    del bare["controller"]
+    no_radius = _partial("single_link_ct")
+    del no_radius["controller"]["region"]
+    for data, field in ((bare, "controller.setpoint"),
+                        (no_radius, "controller.region.operating.z_radius")):
+        src = _write(tmp_path, data, f"{field}.yaml")
+        res = runner.invoke(main, ["design", str(src), "--out", str(tmp_path / "out")])
+        assert res.exit_code == 2, res.output
+        assert f"{src}:" in res.output and f": {field}: the design needs" in res.output
+        line = res.output.split(f"{src}:")[-1].split(":")[0]
+        assert line.isdigit(), res.output

@@ -233,14 +233,24 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
     data, lines, sha = read_partial(path)
     validate = validator(sha)
     ctl = data["controller"]
+
+    def at(loc: tuple[str, ...]) -> str:
+        """``path:line`` of the nearest part of ``loc`` the file has (its parent's line)."""
+        from ..spec.messages import _line_of
+
+        line = _line_of(loc, lines)
+        return f"{path}:{line}" if line else path
+
     if "setpoint" not in ctl:
-        raise SpecError(path, [f"{path}: controller.setpoint: the design needs the desired "
-                               "link position q_d (numbers or constant expressions)"])
+        raise SpecError(path, [f"{at(('controller', 'setpoint'))}: controller.setpoint: the "
+                               "design needs the desired link position q_d (numbers or "
+                               "constant expressions)"])
     region = ctl.get("region")
     if not isinstance(region, dict) or not isinstance(region.get("operating"), dict) \
             or "z_radius" not in region["operating"]:
-        raise SpecError(path, [f"{path}: controller.region.operating.z_radius: the design needs "
-                               "the largest operating radius (the set where the model is "
+        where = at(("controller", "region", "operating", "z_radius"))
+        raise SpecError(path, [f"{where}: controller.region.operating.z_radius: the design "
+                               "needs the largest operating radius (the set where the model is "
                                "trusted), as controller: {region: {operating: {z_radius: R}}}"])
     from ..spec.loader import translate_urdf
 
