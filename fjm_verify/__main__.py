@@ -46,15 +46,16 @@ def _flushed() -> bool:
 _received: list[int] = []
 
 
+def _record(signum: int, frame: FrameType | None) -> None:
+    """Record the signal (the run ends with exit 3)."""
+    _received.append(signum)
+
+
 def _on_signal(signum: int, frame: FrameType | None) -> None:
     """Record the signal and interrupt: a KeyboardInterrupt, the exception the run's own
     handling (``fjm_verify.cli``) turns into exit 3 and cleans up after."""
-    _received.append(signum)
+    _record(signum, frame)
     raise KeyboardInterrupt
-
-
-def _record(signum: int, frame: FrameType | None) -> None:
-    _received.append(signum)
 
 
 def run() -> None:

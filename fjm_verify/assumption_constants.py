@@ -492,13 +492,8 @@ def compute_constants(
         b_alpha = br.prove_alpha(spec, model, link_names, alpha.value, None, gap=gap,
                                  max_boxes=boxes)
         b_beta = b_e1 = None
-        vertices = br.stiffness_vertices(spec)
-        if vertices > br.MAX_STIFFNESS_VERTICES:
-            # Not attempted: the proofs enumerate the stiffness at its box's vertices.
-            why = (f"not proven: the proof enumerates the stiffness at the {vertices} "
-                   f"vertices of its box, more than its limit "
-                   f"{br.MAX_STIFFNESS_VERTICES} (at most 8 uncertain stiffnesses); the "
-                   "value is the sampled estimate")
+        why = br.stiffness_proof_refused(spec)
+        if why:
             say(f"beta, rho_E1: {why}")
             beta = dataclasses.replace(beta, note=f"{beta.note}; {why}")
             rho_e1 = dataclasses.replace(rho_e1, note=f"{rho_e1.note}; {why}")
@@ -692,15 +687,14 @@ def suggest_nominal(spec: RobotSpec, model: RobotModel, constants: Constants, *,
         value = search_extreme(_e1_norm_fn(spec, model, changes), spec, name="rho_E1",
                                maximise=True, samples=samples, starts=0, seed=seed,
                                box_names=_d_k_names(spec)).value
-        if boxes > 0 and br.stiffness_vertices(spec) <= br.MAX_STIFFNESS_VERTICES:
+        refused = br.stiffness_proof_refused(spec) if boxes > 0 else None
+        if boxes > 0 and not refused:
             proven = br.prove_max("rho_E1", spec, model, _d_k_names(spec), value, gap=gap,
                                   max_boxes=boxes, nominal=changes)
         rule = ("Kbar and the nominal inertial parameters together, minimising the largest "
                 "||E1|| over a fixed sample (Nelder-Mead from the midpoints of the ranges)")
-        if boxes > 0 and br.stiffness_vertices(spec) > br.MAX_STIFFNESS_VERTICES:
-            rule += (f"; its rho_E1 not proven: the proof enumerates the stiffness at the "
-                     f"{br.stiffness_vertices(spec)} vertices of its box, more than its limit "
-                     f"{br.MAX_STIFFNESS_VERTICES}: the sampled value")
+        if refused:
+            rule += f"; its rho_E1 {refused}"
     changes = {nm: float(v) for nm, v in zip(names, best.tolist(), strict=True)
                if not math.isclose(v, spec.parameter(nm).nominal, rel_tol=1e-12,
                                    abs_tol=1e-15)}

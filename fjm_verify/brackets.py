@@ -379,19 +379,28 @@ MAX_STIFFNESS_VERTICES = 256
 def stiffness_vertices(spec: Any) -> int:
     """How many vertices the stiffness box has: 2^m for m stiffnesses with min < max (a
     known stiffness is one value, not two ends)."""
-    m = sum(1 for i in range(spec.n)
-            if spec.parameter(f"links[{i}].joint.stiffness").min
-            < spec.parameter(f"links[{i}].joint.stiffness").max)
-    return 2 ** m
+    ranges = [spec.parameter(f"links[{i}].joint.stiffness") for i in range(spec.n)]
+    return 2 ** sum(1 for p in ranges if p.min < p.max)
+
+
+def stiffness_proof_refused(spec: Any) -> str | None:
+    """Why the proofs of beta and rho_E1 are not attempted for ``spec`` (more stiffness
+    vertices than :data:`MAX_STIFFNESS_VERTICES`), or None when they are."""
+    count = stiffness_vertices(spec)
+    if count <= MAX_STIFFNESS_VERTICES:
+        return None
+    return (f"not proven: the proof enumerates the stiffness at the {count} vertices of its "
+            f"box, more than its limit {MAX_STIFFNESS_VERTICES} (at most 8 uncertain "
+            "stiffnesses); the value is the sampled estimate")
 
 
 def _stiffness(lay: Layout, spec: Any, b: int) -> tuple[Array, Array]:
     """The stiffness vertices (V, n) and the nominal stiffness (n,)."""
     names = [f"links[{i}].joint.stiffness" for i in range(spec.n)]
-    count = stiffness_vertices(spec)
-    if count > MAX_STIFFNESS_VERTICES:
-        raise ValueError(f"{count} stiffness vertices, more than the proofs enumerate "
-                         f"({MAX_STIFFNESS_VERTICES}); check stiffness_vertices first")
+    refused = stiffness_proof_refused(spec)
+    if refused:
+        raise ValueError(f"{stiffness_vertices(spec)} stiffness vertices: {refused} (check "
+                         "stiffness_proof_refused first)")
     # Each joint's distinct ends only: a known stiffness adds no factor of 2 (a 32-joint
     # arm with known stiffnesses enumerated 2^32 equal tuples before they were deduplicated).
     ends = [sorted({spec.parameter(nm).min, spec.parameter(nm).max}) for nm in names]
@@ -912,5 +921,5 @@ def prove_max(which: str, spec: Any, model: RobotModel, d_names: Sequence[str],
 
 __all__ = ["IM", "MAX_STIFFNESS_VERTICES", "Bracket", "Layout", "Search", "alpha_lower",
            "beta_upper", "chain", "e1_upper", "lapack_norm_up", "layout", "maximise", "norm2",
-           "norm_up", "prove_alpha", "prove_max", "relative_gap", "stiffness_vertices",
-           "trusted_solve"]
+           "norm_up", "prove_alpha", "prove_max", "relative_gap", "stiffness_proof_refused",
+           "stiffness_vertices", "trusted_solve"]

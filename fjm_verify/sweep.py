@@ -130,21 +130,17 @@ def parse_vary(text: str) -> Vary:
     return Vary(field, tuple(path), tuple(values), None)
 
 
-def _dotted(path: Sequence[str | int]) -> str:
-    """A path as the spec's messages write it: ``robot.links[0].mass``."""
-    return "".join(f"[{k}]" if isinstance(k, int) else ("." if i else "") + k
-                   for i, k in enumerate(path))
-
-
 def _set(data: Any, path: Sequence[str | int], value: Any, field: str) -> None:
     """Set ``value`` at ``path`` in ``data`` (in place). A parameter given as a plain number
     becomes {nominal, min, max} when one of those is set."""
+    from .spec.messages import _fmt_loc  # paths as the spec's own messages write them
+
     node = data
     for depth, key in enumerate(path[:-1]):
         nxt = path[depth + 1]
         if isinstance(key, int):
             if not isinstance(node, list) or not -len(node) <= key < len(node):
-                raise UsageError(f"--vary {field}: {_dotted(path[:depth])} has no "
+                raise UsageError(f"--vary {field}: {_fmt_loc(path[:depth])} has no "
                                  f"item [{key}]")
             child = node[key]
         else:
@@ -158,7 +154,7 @@ def _set(data: Any, path: Sequence[str | int], value: Any, field: str) -> None:
         if (isinstance(child, (int, float)) and not isinstance(child, bool)
                 and nxt in ("nominal", "min", "max") and depth + 1 == len(path) - 1):
             if nxt == "nominal":
-                where = _dotted(path[:-1])
+                where = _fmt_loc(path[:-1])
                 raise UsageError(f"--vary {field}: {where} is a plain number (a known value: "
                                  f"nominal = min = max); vary {where} itself, or give it a "
                                  "range {nominal, min, max} in the spec")
