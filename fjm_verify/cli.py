@@ -16,12 +16,10 @@ import json
 import math
 import os
 import shlex
-import shutil
 import signal
 import sys
 import tempfile
 import threading
-import time
 import traceback
 import warnings
 from collections.abc import Iterator
@@ -42,6 +40,7 @@ from .errors import (
     Terminated,
     UsageError,
 )
+from .progress import Progress
 
 if TYPE_CHECKING:
     from .background import Pending
@@ -92,71 +91,6 @@ def main() -> None:
     fjm-verify schema           print the JSON Schema of the spec format
                                 (--certificate: of certificate.json)
     """
-
-
-#: Progress prefixes of steps inside a stage (the integrator reports within the search and
-#: the comparison): they neither start a stage nor take its time.
-_SUBSTAGES = frozenset({"integrate"})
-
-
-class _Progress:
-    """Progress on stderr: a redrawn status line on a terminal, plain lines otherwise
-    (CI logs, pipes), nothing with --quiet."""
-
-    def __init__(self, quiet: bool) -> None:
-        from .report.github import progress_enabled
-
-        self.quiet = quiet
-        self.live = not quiet and progress_enabled(sys.stderr)
-        self.start = time.perf_counter()
-        self.drawn = False
-        self.stage = "start"
-        """The stage of the last message (its text before ':'), named by an internal error."""
-        self.seconds: dict[str, float] = {}
-        """Wall time per stage (--timings; never in the certificate)."""
-        self.since = self.start
-
-    def __call__(self, msg: str) -> None:
-        head, sep, _ = msg.partition(":")
-        if sep and len(head) <= 40 and head not in _SUBSTAGES:
-            self.enter(head)
-        if self.quiet:
-            return
-        if self.live:
-            width = shutil.get_terminal_size((100, 20)).columns
-            line = f"[{time.perf_counter() - self.start:6.1f} s] {msg}"[: max(width - 1, 20)]
-            sys.stderr.write("\r\033[K" + line)
-            sys.stderr.flush()
-            self.drawn = True
-        else:
-            click.echo(f"fjm-verify: {msg}", err=True)
-
-    def enter(self, stage: str) -> None:
-        """Start ``stage``, charging the time since the last change to the one before."""
-        now = time.perf_counter()
-        self.seconds[self.stage] = self.seconds.get(self.stage, 0.0) + now - self.since
-        self.stage, self.since = stage, now
-
-    def timings(self) -> str:
-        """The per-stage wall-time table (--timings), stages in the order first entered."""
-        self.enter(self.stage)
-        total = sum(self.seconds.values()) or 1.0
-        width = max([len(k) for k in self.seconds] + [5])
-        lines = [f"{'stage':<{width}}  {'seconds':>8}  {'share':>6}"]
-        lines += [f"{k:<{width}}  {v:8.2f}  {v / total:6.1%}" for k, v in self.seconds.items()
-                  if v >= 0.005]
-        lines.append(f"{'total':<{width}}  {total:8.2f}")
-        return "\n".join(lines)
-
-    def done(self) -> None:
-        if self.drawn:
-            sys.stderr.write("\r\033[K")
-            sys.stderr.flush()
-            self.drawn = False
-
-
-def _progress(quiet: bool) -> _Progress:
-    return _Progress(quiet)
 
 
 class _PathArg(click.Path):
@@ -292,7 +226,7 @@ def verify_cmd(spec_paths: tuple[Path, ...], out_dir: Path | None, seed: int | N
         Always, with the exit code: 0 certified (and the gate passed), 1 not certified or
         regressed, 2 invalid spec or usage, 3 incomplete; the worst over the specs.
     """
-    say = _progress(quiet)
+    say = Progress(quiet)
     if not debug:  # numpy's overflow warnings on hostile inputs: the checks say what matters
         warnings.filterwarnings("ignore", category=RuntimeWarning)
     formats = tuple(dict.fromkeys(formats))
@@ -379,7 +313,7 @@ def _out_folder(spec: Any, o: _Outputs, several: bool) -> Path:
 
 
 def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, quick: bool,
-                simulate: bool, say: _Progress, debug: bool) -> int:
+                simulate: bool, say: Progress, debug: bool) -> int:
     """Check every input, then verify each spec in turn."""
     from . import gate
     from .report import bundle
@@ -453,7 +387,7 @@ def _write_text(path: Path, text: str) -> None:
 
 
 def _verify(spec: RobotSpec, out: Path, o: _Outputs, old: Certificate | None,
-            seed: int | None, quick: bool, simulate: bool, say: _Progress,
+            seed: int | None, quick: bool, simulate: bool, say: Progress,
             amend: Any = None) -> int | None:
     """Verify one spec and write its certificate set and the CI outputs asked for.
 
@@ -501,7 +435,7 @@ def _verify(spec: RobotSpec, out: Path, o: _Outputs, old: Certificate | None,
 
 
 @contextlib.contextmanager
-def _dask(o: _Outputs, say: _Progress) -> Iterator[Any]:
+def _dask(o: _Outputs, say: Progress) -> Iterator[Any]:
     """A Dask client for the search's batches (--scheduler, --dask-workers), or None."""
     if o.scheduler is None and o.dask_workers is None:
         yield None
@@ -515,7 +449,7 @@ def _dask(o: _Outputs, say: _Progress) -> Iterator[Any]:
 
 
 def _report(spec: RobotSpec, cert: Certificate, out: Path, o: _Outputs, old: Certificate | None,
-            say: _Progress, pdf_job: Pending[bytes] | None) -> int:
+            say: Progress, pdf_job: Pending[bytes] | None) -> int:
     """Render and write every output of one run (the PDF by ``pdf_job``'s worker when it
     has one); the exit code."""
     from . import gate
@@ -617,7 +551,7 @@ def diff_cmd(old: Path, new: Path, max_regression: float, debug: bool) -> None:
         another schema or spec) or the tolerance is invalid, 3 on an interruption or an
         internal error.
     """
-    say = _progress(True)
+    say = Progress(True)
 
     def run() -> int:
         from . import gate
@@ -638,7 +572,7 @@ def diff_cmd(old: Path, new: Path, max_regression: float, debug: bool) -> None:
         sys.exit(_run_guarded(run, say, debug))
 
 
-def _run_guarded(fn: Any, say: _Progress, debug: bool, reraise_interrupt: bool = False) -> int:
+def _run_guarded(fn: Any, say: Progress, debug: bool, reraise_interrupt: bool = False) -> int:
     """Run ``fn``; every way it can end becomes one message on stderr and an exit code.
 
     A FjmError: its message and code. An interrupt (Ctrl-C, SIGTERM): exit 3, and nothing of
@@ -760,7 +694,7 @@ def sweep_cmd(spec_path: Path, vary: tuple[str, ...], samples: int | None, desig
     debug
         ``--debug``: the traceback of an internal error.
     """
-    say = _progress(quiet)
+    say = Progress(quiet)
 
     def run() -> int:
         from datetime import UTC, datetime
@@ -866,7 +800,7 @@ def design_cmd(spec_path: Path, out_dir: Path | None, target_radius: float | Non
         SPEC and the options of the same names (``--out`` None:
         ``reports/<spec file's stem>-design/``).
     """
-    say = _progress(quiet)
+    say = Progress(quiet)
     if not debug:
         warnings.filterwarnings("ignore", category=RuntimeWarning)
 
