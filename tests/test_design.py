@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ from click.testing import CliRunner
 
 from fjm_verify.cli import main
 from fjm_verify.design import DesignOptions, assumption2_proof, design, stiffness_lower_bound
-from fjm_verify.design.space import pareto
+from fjm_verify.design.space import Candidate, Screen, pareto, within_limits
 from fjm_verify.report.html import render_design_search
 from fjm_verify.results import DesignSearch
 from fjm_verify.spec import load_spec_text
@@ -145,11 +146,36 @@ def test_the_single_joint_design_certifies_and_round_trips(tmp_path: Path) -> No
     assert cert2["lyapunov"]["d_z"] == pytest.approx(cert["lyapunov"]["d_z"], rel=1e-12)
 
 
-def test_target_radius_and_u_max_bind_the_choice(tmp_path: Path) -> None:
+def test_target_radius_and_u_max_bind_the_choice(tmp_path: Path,
+                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """Four designs of one robot. Only the first analyses and searches its candidates; the
+    other three replay those results (neither the torque limits nor the target radius play
+    a part in them; a candidate the first design did not see fails the test), so that the
+    rest of each design, the choice and the statements included, runs for real."""
+    seen: dict[tuple[str, tuple[float, ...]], object] = {}
+    analyse, quick_search = Screen.analyse, Screen.quick_search
+
+    def key(c: Candidate) -> tuple[float, ...]:
+        return (c.index, c.z_radius, c.eps1, c.eps2, c.q2_scale)
+
+    def record(name: str, real):   # type: ignore[no-untyped-def]
+        def run(self: Screen, c: Candidate) -> object:
+            seen[(name, key(c))] = out = real(self, c)
+            return out
+        return run
+
+    def replay(name: str):   # type: ignore[no-untyped-def]
+        return lambda self, c: seen[(name, key(c))]
+
     src = _write(tmp_path, _partial("single_link_ct"))
+    monkeypatch.setattr(Screen, "analyse", record("analyse", analyse))
+    monkeypatch.setattr(Screen, "quick_search", record("search", quick_search))
     free = design(str(src), DesignOptions(), lambda msg: None)
+    monkeypatch.setattr(Screen, "analyse", replay("analyse"))
+    monkeypatch.setattr(Screen, "quick_search", replay("search"))
     sims = [c for c in free.part["candidates"] if c["simulated"] and c["uub"]]
-    assert len(sims) >= 2
+    assert len(sims) >= 2 and sum(k[0] == "search" for k in seen) == sum(
+        c["simulated"] for c in free.part["candidates"])
     peaks = sorted(max(c["peak_torque"]) for c in sims)
     # a target radius: the cheapest design with d_z <= R
     radius = max(c["d_z"] for c in sims)
@@ -171,6 +197,19 @@ def test_target_radius_and_u_max_bind_the_choice(tmp_path: Path) -> None:
     assert not none.part["proven_impossible"] and math.isfinite(peaks[0])
     page = render_design_search(DesignSearch.model_validate(none.part))
     assert "NO DESIGN FOUND" in page and "<svg" in page and "no design within u_max" in page
+
+
+def test_the_torque_ratio_ignores_unlimited_joints_and_names_an_excess() -> None:
+    c = Candidate(0, 1.0, 0.1, 0.1, 1.0, reason="held", simulated=True,
+                  peak_torque=(30.0, 500.0), uub=True)
+    assert within_limits(c, None).torque_ratio is None
+    ok = within_limits(c, np.array([60.0, math.inf]))
+    assert ok.torque_ratio == pytest.approx(0.5) and ok.reason == "held"
+    over = within_limits(c, np.array([20.0, 1000.0]))
+    assert over.torque_ratio == pytest.approx(1.5) and "u_max = 1.5 > 1" in over.reason
+    failed = within_limits(replace(c, uub=False, reason="left the ball"), np.array([20.0, 1.0]))
+    assert failed.torque_ratio == pytest.approx(500.0) and failed.reason == "left the ball"
+    assert within_limits(replace(c, peak_torque=(None, 1.0)), np.ones(2)).torque_ratio is None
 
 
 def test_a_missing_setpoint_or_operating_radius_names_file_line_and_field(tmp_path: Path

@@ -214,6 +214,19 @@ class Screen:
         Candidate
             ``c`` with its simulated peak torque, ratio to u_max and search outcome.
         """
+        peak, holds, why = self.quick_search(c)
+        return within_limits(replace(c, simulated=True, peak_torque=peak, uub=holds,
+                                     reason=c.reason if holds else why), u_max)
+
+    def quick_search(self, c: Candidate) -> tuple[tuple[float | None, ...], bool, str]:
+        """The quick worst-case search of ``c`` (the torque limits play no part in it).
+
+        Returns
+        -------
+        tuple
+            The peak |u_i| per joint (None: not finite), whether the trajectories stayed
+            in the ball, and the search's reason when they did not.
+        """
         from ..pipeline import quiet_numpy
         from ..simulate import stage
         from ..simulate.search import SearchBudget, search
@@ -230,16 +243,7 @@ class Screen:
                            seed=self.profile.seed)
         peak = tuple(None if not math.isfinite(float(v)) else float(v)
                      for v in found.peak_torque)
-        ratio = None
-        if u_max is not None and all(v is not None for v in peak):
-            lim = np.isfinite(u_max)
-            ratio = float(np.max(np.where(lim, np.array(peak, dtype=float)
-                                          / np.where(lim, u_max, 1.0), 0.0)))
-        reason = c.reason if found.uub_holds else found.uub_reason
-        if found.uub_holds and ratio is not None and ratio > 1.0:
-            reason = f"peak torque / u_max = {ratio:.4g} > 1 in the quick search"
-        return replace(c, simulated=True, peak_torque=peak, torque_ratio=ratio,
-                       uub=bool(found.uub_holds), reason=reason)
+        return peak, bool(found.uub_holds), str(found.uub_reason)
 
     def q2_scale(self, z_radius: float, eps: tuple[float, float]) -> tuple[float | None, str]:
         """Q2 = s I minimising d̄_z (with Q1 = I) over :data:`Q2_MULTIPLES` of rho_k^2.
@@ -342,3 +346,19 @@ def pareto(points: Sequence[tuple[float, float]]) -> list[bool]:
         flags.append(not any((c <= a and d <= b) and (c < a or d < b)
                              for j, (c, d) in enumerate(points) if j != i))
     return flags
+
+
+def within_limits(c: Candidate, u_max: np.ndarray | None) -> Candidate:
+    """``c`` (simulated) with its peak torque's ratio to ``u_max`` (inf: no limit on that
+    joint; None: no limits) and, when the search held but a limit is exceeded, that reason.
+    """
+    peak = c.peak_torque or ()
+    ratio = None
+    if u_max is not None and peak and all(v is not None for v in peak):
+        lim = np.isfinite(u_max)
+        ratio = float(np.max(np.where(lim, np.array(peak, dtype=float)
+                                      / np.where(lim, u_max, 1.0), 0.0)))
+    reason = c.reason
+    if c.uub and ratio is not None and ratio > 1.0:
+        reason = f"peak torque / u_max = {ratio:.4g} > 1 in the quick search"
+    return replace(c, torque_ratio=ratio, reason=reason)
