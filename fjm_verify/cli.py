@@ -809,7 +809,6 @@ def design_cmd(spec_path: Path, out_dir: Path | None, target_radius: float | Non
         from .design.command import run as run_design
 
         out = out_dir or Path("reports") / f"{spec_path.stem}-design"
-        _probe_folder(out, "--out")
         return run_design(spec_path, out, DesignOptions(structure=structure,
                                                         target_radius=target_radius,
                                                         seed=seed),

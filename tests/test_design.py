@@ -228,3 +228,14 @@ def test_a_missing_setpoint_or_operating_radius_names_file_line_and_field(tmp_pa
         assert f"{src}:" in res.output and f": {field}: the design needs" in res.output
         line = res.output.split(f"{src}:")[-1].split(":")[0]
         assert line.isdigit(), res.output
+        assert not (tmp_path / "out").exists()   # nothing written: no empty folder left
+
+
+def test_an_unwritable_out_folder_is_exit_2_once_the_spec_is_valid(tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    src = _write(tmp_path, _partial("single_link_ct"))
+    res = CliRunner().invoke(main, ["design", str(src), "--out", str(blocker / "sub")])
+    assert res.exit_code == 2, res.output
+    assert f"--out {blocker / 'sub'}: cannot write there" in res.output
+    assert "quick worst-case search" not in res.output

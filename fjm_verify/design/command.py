@@ -64,7 +64,8 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
     from ..results import DesignSearch
     from ..spec import load_spec_text
 
-    outcome = design(str(spec_path), options, say)
+    outcome = design(str(spec_path), options, say,
+                     ready=lambda: cli._probe_folder(out, "--out"))
     part = outcome.part
     if not outcome.choices:
         say.done()

@@ -198,7 +198,8 @@ def _apply_nominal(data: dict[str, Any], nominal: dict[str, float]) -> None:
             node.pop("biased", None)
 
 
-def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
+def design(path: str, options: DesignOptions, say: Progress,
+           ready: Callable[[], None] | None = None) -> DesignOutcome:
     """Search a controller for the spec at ``path`` (see the module docstring).
 
     Parameters
@@ -209,6 +210,9 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
         Structure, target radius, seed, simulation budget.
     say
         Progress messages.
+    ready
+        Called once the spec and the options are validated, before any work (the command
+        line checks its output folder there: an invalid spec leaves no folder behind).
 
     Returns
     -------
@@ -297,6 +301,8 @@ def design(path: str, options: DesignOptions, say: Progress) -> DesignOutcome:
     if options.target_radius is not None and not 0 < options.target_radius < math.inf:
         raise UsageError(f"--target-radius: expected a finite number > 0, got "
                          f"{options.target_radius}")
+    if ready is not None:
+        ready()
     u_max = spec0.u_max
     lb, proof = assumption2_proof(spec0)
     part: dict[str, Any] = {
