@@ -192,7 +192,9 @@ class ControllerAnalysis:
 
 
 def analyse_controller(spec: RobotSpec, model: RobotModel, constants: Constants,
-                       p: RunProfile, say: Progress) -> ControllerAnalysis:
+                       p: RunProfile, say: Progress,
+                       rho1: tuple[RhoFunction, BoundCheck] | None = None
+                       ) -> ControllerAnalysis:
     """The analytic stages of the spec's controller (see :class:`ControllerAnalysis`).
 
     Parameters
@@ -204,6 +206,11 @@ def analyse_controller(spec: RobotSpec, model: RobotModel, constants: Constants,
         The run's budgets (sample counts, seed).
     say
         Progress messages.
+    rho1
+        rho1 and its check from the analysis of a controller that differs from this one
+        only in its boundary layers (``fjm-verify design``): rho1 bounds ||w1||, which does
+        not depend on them (tests/test_design.py holds the two equal); None: fitted and
+        verified here.
 
     Returns
     -------
@@ -211,7 +218,7 @@ def analyse_controller(spec: RobotSpec, model: RobotModel, constants: Constants,
         Every result and check of the stages.
     """
     design = specified_design(spec, constants, p.constants_samples, p.seed)
-    ctrl, bound1, bound2 = _bounding(spec, model, design, constants, p, say)
+    ctrl, bound1, bound2 = _bounding(spec, model, design, constants, p, say, rho1)
     bounding_part = {"structure": spec.doc.controller.structure,
                      "rho1": bound1.as_dict(), "rho2": bound2.as_dict()}
 
@@ -255,10 +262,12 @@ def _nominal_fix(repair: Pending[NominalRepair], parts: dict[str, Any]) -> str:
 
 
 def _bounding(spec: RobotSpec, model: RobotModel, design: SpecifiedDesign,
-              constants: Constants, p: RunProfile, say: Progress
+              constants: Constants, p: RunProfile, say: Progress,
+              known1: tuple[RhoFunction, BoundCheck] | None = None
               ) -> tuple[RobustController, BoundCheck, BoundCheck]:
     """rho1 and rho2 (17)-(19), (32)-(34), fitted ('auto') or given, each verified on fresh
-    samples; rho2 only when rho1 is a bounding function (u1 is built from it)."""
+    samples (rho1: ``known1`` when given); rho2 only when rho1 is a bounding function (u1
+    is built from it)."""
     n = spec.n
     c1, c2 = constants.c1(n), constants.c2
     given1, given2 = rho_from_spec(spec, 1), rho_from_spec(spec, 2)
@@ -268,9 +277,12 @@ def _bounding(spec: RobotSpec, model: RobotModel, design: SpecifiedDesign,
         return build_controller(spec, model, design.lyap1.P, design.lyap2.P, r1, r2)
 
     m = p.bounding_samples
-    say(f"rho1: {'fitting and ' if given1 is None else ''}verifying over {m} samples")
-    rho1, chk1 = bound_rho1(spec, make_ctrl, c1, samples=m, starts=p.optimizer_starts,
-                            seed=p.seed, given=given1)
+    if known1 is not None:
+        rho1, chk1 = known1
+    else:
+        say(f"rho1: {'fitting and ' if given1 is None else ''}verifying over {m} samples")
+        rho1, chk1 = bound_rho1(spec, make_ctrl, c1, samples=m, starts=p.optimizer_starts,
+                                seed=p.seed, given=given1)
     if chk1.soundness is not None and not chk1.soundness.get("holds"):
         # u1 is built from rho1: where rho1 is undefined, so are u1, z2 and h2
         say("rho2: not verified (rho1 is not a bounding function on the operating set)")

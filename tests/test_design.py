@@ -239,3 +239,28 @@ def test_an_unwritable_out_folder_is_exit_2_once_the_spec_is_valid(tmp_path: Pat
     assert res.exit_code == 2, res.output
     assert f"--out {blocker / 'sub'}: cannot write there" in res.output
     assert "quick worst-case search" not in res.output
+
+
+def test_rho1_does_not_depend_on_the_boundary_layers_so_the_design_shares_it() -> None:
+    """The design fits rho1 once per operating radius (Screen.rho1_of): that rests on rho1
+    and its check being the same for controllers that differ only in eps1, eps2."""
+    from fjm_verify.assumption_constants import compute_constants
+    from fjm_verify.model import build_model
+    from fjm_verify.pipeline import analyse_controller
+    from fjm_verify.profile import RunProfile
+
+    text = (ROOT / "specs" / "single_link_ct.yaml").read_text()
+    out = []
+    for e1, e2 in (("1.0", "2.0"), ("0.05", "0.3")):
+        spec = load_spec_text(text.replace("eps1: 1.0", f"eps1: {e1}")
+                              .replace("eps2: 2.0", f"eps2: {e2}"))
+        assert float(spec.doc.controller.eps1) == float(e1)
+        p = RunProfile.of(spec, quick=True, seed=None, scenarios=None)
+        model = build_model(spec)
+        const = compute_constants(spec, model, samples=p.constants_samples,
+                                  starts=p.optimizer_starts, seed=p.seed,
+                                  boxes=p.bracket_boxes)
+        out.append(analyse_controller(spec, model, const, p, lambda msg: None))
+    assert out[0].bound1.as_dict() == out[1].bound1.as_dict()
+    assert out[0].ctrl.rho1.as_dict() == out[1].ctrl.rho1.as_dict()
+    assert out[0].bound2.as_dict() != out[1].bound2.as_dict()   # rho2 does depend on eps1

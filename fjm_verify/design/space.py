@@ -160,6 +160,10 @@ class Screen:
     profile: RunProfile
     validate: Callable[[dict[str, Any], LineMap, str], RobotSpec]
     say: Callable[[str], None]
+    rho1_of: dict[tuple[float, float], tuple[Any, Any]] = field(default_factory=dict)
+    """rho1 and its check per (operating radius, Q2 scale): candidates that differ only in
+    their boundary layers share them (rho1 bounds ||w1||, which does not depend on the
+    layers), so each is fitted and verified once."""
 
     def spec(self, c: Candidate) -> RobotSpec:
         """The validated spec of candidate ``c``."""
@@ -171,9 +175,11 @@ class Screen:
         from ..pipeline import analyse_controller, quiet_numpy
 
         spec = self.spec(c)
+        key = (c.z_radius, c.q2_scale)
         with quiet_numpy():
             an = analyse_controller(spec, self.model, self.constants, self.profile,
-                                    lambda msg: None)
+                                    lambda msg: None, rho1=self.rho1_of.get(key))
+        self.rho1_of.setdefault(key, (an.ctrl.rho1, an.bound1))
         res = an.result
         holds54 = bool(an.c54.holds)
         d_z = float(res.d_z) if holds54 and math.isfinite(float(res.d_z)) else None
