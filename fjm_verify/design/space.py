@@ -355,8 +355,21 @@ def pareto(points: Sequence[tuple[float, float]]) -> list[bool]:
 
 
 def within_limits(c: Candidate, u_max: np.ndarray | None) -> Candidate:
-    """``c`` (simulated) with its peak torque's ratio to ``u_max`` (inf: no limit on that
-    joint; None: no limits) and, when the search held but a limit is exceeded, that reason.
+    """``c`` (simulated) with its peak torque's ratio to the torque limits.
+
+    Parameters
+    ----------
+    c
+        A simulated candidate (its peak torque per joint, None where not finite).
+    u_max
+        The joints' torque limits (inf: no limit on that joint), or None (no limits).
+
+    Returns
+    -------
+    Candidate
+        ``c`` with ``torque_ratio`` (the largest peak / u_max over the limited joints; None
+        without limits or without a finite peak) and, when its search held but a limit is
+        exceeded, that as its reason.
     """
     peak = c.peak_torque or ()
     ratio = None
