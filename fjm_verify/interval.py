@@ -19,8 +19,9 @@ where a product, a power or ``exp`` of numbers that are not 0 underflows to 0: t
 is then not 0, and the bound moves outward to the smallest normal number (a product later
 scaled up, ``exp(-800)*1e300``, would otherwise be enclosed in [0, 0]). The results of
 functions that are never negative (abs, sqrt, exp, even powers, norms) are clipped at 0.
-Number literals are the numbers written: an integer literal is exact only if it is a float
-(Python rounds ``9007199254740993`` and ``1e23``; they are widened like ``0.1``). The crests of
+Number literals are the numbers written: a literal the float represents exactly (``2``,
+``0.5``) is kept as that float, any other (Python rounds ``0.1``, ``9007199254740993`` and
+``1e23``) is widened like a rounded result. The crests of
 sin and cos and the poles of tan are located in floating point only up to about an ulp of the
 argument (the float multiples of pi drift from the exact ones), so one that close to a box
 counts as inside it.
@@ -364,10 +365,13 @@ def _pow(a: Interval, b: Interval) -> Interval:
             g_lo, g_hi = _exp(_mul(b, lg))
             out_lo = np.where(pos, g_lo, out_lo)
             out_hi = np.where(pos, g_hi, out_hi)
-        # x >= 0 with a constant positive exponent: 0 ** y = 0, monotone increasing
-        nonneg = ~integer & ~pos & point & (y > 0) & (a[0] >= 0)
+        # x >= 0 (0 included) with a positive exponent: 0 ** y = 0, increasing in x, and
+        # for fixed x > 0 monotone in y, so the extremes are at the corners of the box
+        nonneg = ~integer & ~pos & (b[0] > 0) & (a[0] >= 0)
         if np.any(nonneg):
-            n_lo, n_hi = _out(np.maximum(a[0], 0.0) ** y, _tiny_power(a[1] ** y, a[1]))
+            x0 = np.maximum(a[0], 0.0)
+            n_lo, n_hi = _out(np.minimum(x0 ** b[0], x0 ** b[1]),
+                              _tiny_power(np.maximum(a[1] ** b[0], a[1] ** b[1]), a[1]))
             out_lo = np.where(nonneg, n_lo, out_lo)
             out_hi = np.where(nonneg, n_hi, out_hi)
     return out_lo, out_hi
@@ -423,24 +427,28 @@ def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interv
     tree = ast.parse(text.strip(), mode="eval").body
     ones = np.ones(size)
 
-    def point(v: float, exact: bool = True) -> Interval:
-        """A number: kept as is if it is an integer and ``exact`` (it is the float itself),
-        else widened like a rounded result."""
-        if exact and float(v).is_integer():
+    def point(v: float, exact: bool) -> Interval:
+        """A number: kept as is if ``exact`` (it is the float itself), else widened like a
+        rounded result."""
+        if exact:
             return v * ones, v * ones
         return _out(v * ones, v * ones)
 
     def walk(node: ast.AST) -> Interval:
         if isinstance(node, ast.Constant):
             assert isinstance(node.value, (int, float))  # the whitelist admits only numbers
+            # a literal the float represents exactly (2, 0.5, 0.75) stays a point: a power
+            # x ** 0.5 at x = 0 is then defined (an interval exponent around 0.5 is too, by
+            # its corners, but a point keeps the bound tighter)
             return point(float(node.value), _exact_literal(node, text.strip()))
         if isinstance(node, ast.Name):
-            if node.id in expr.CONSTANTS:
-                return point(expr.CONSTANTS[node.id])
+            if node.id in expr.CONSTANTS:   # pi, e: rounded
+                c = expr.CONSTANTS[node.id]
+                return point(c, float(c).is_integer())
             v = env[node.id]
             if isinstance(v, tuple):
                 return np.asarray(v[0], dtype=float), np.asarray(v[1], dtype=float)
-            return point(float(v))
+            return point(float(v), float(v).is_integer())
         if isinstance(node, ast.UnaryOp):
             a = walk(node.operand)
             return (-a[1], -a[0]) if isinstance(node.op, ast.USub) else a

@@ -198,3 +198,27 @@ def test_the_compiled_interval_product_and_sum_are_the_numpy_ones():
             # a zero bound may differ in sign only (min(-0, 0) is either): the same number
     lo, hi = iv.product_out(np.array([-2.0]), np.array([3.0]), np.array([-5.0]), np.array([1.0]))
     assert lo[0] < -15.0 and hi[0] > 10.0 and lo[0] > -15.0 * (1 + 1e-14)
+
+
+def test_a_fractional_power_of_a_quantity_that_may_be_zero_is_enclosed() -> None:
+    """x ** 0.5 on a box reaching x = 0 (a norm, an abs): 0.5 is an exact literal, so the
+    power is defined there (it was undefined, and a rho written so could never be proven);
+    an interval exponent (1/3, rounded) by the corners of the box. Each enclosure holds
+    sampled values, and x ** 0.5 with x possibly negative stays undefined."""
+    e = (np.array([-0.1, 0.0, 0.3]), np.array([0.1, 0.2, 2.0]))
+    xs = np.linspace(e[0], e[1], 2001)
+    for text, f in (("abs(e1)**0.5", lambda x: np.abs(x) ** 0.5),
+                    ("(e1**2)**0.75", lambda x: (x * x) ** 0.75),
+                    ("abs(e1)**(1/3)", lambda x: np.abs(x) ** (1 / 3)),
+                    ("abs(e1)**0.1", lambda x: np.abs(x) ** 0.1)):
+        lo, hi = interval.enclose(text, {"e1": e}, 3)
+        assert np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)), text
+        vals = f(xs)
+        assert np.all(lo <= vals.min(axis=0)) and np.all(vals.max(axis=0) <= hi), text
+        assert np.all(hi - vals.max(axis=0) <= 1e-9 * np.maximum(1.0, hi)), text   # tight
+    lo, hi = interval.enclose("e1**0.5", {"e1": e}, 3)
+    assert lo[0] == -math.inf and hi[0] == math.inf   # e1 < 0 possible: nothing claimed
+    lo, hi = interval.enclose("abs(e1)**(-0.5)", {"e1": e}, 3)
+    assert lo[0] == -math.inf and hi[0] == math.inf   # a pole at 0
+    lo, hi = interval.enclose("0.1 + 0*e1", {"e1": e}, 3)
+    assert np.all(lo < 0.1) and np.all(hi > 0.1)       # an inexact literal is widened
