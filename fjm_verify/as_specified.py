@@ -90,6 +90,41 @@ def specified_design(spec: RobotSpec, constants: Constants, samples: int, seed: 
         rho_k=rho_k(constants, sol1.P), coupling=coupling)
 
 
+def equation_problems(ctl: Any, n: int) -> list[tuple[str, str]]:
+    """What the Lyapunov equations (25), (37) refuse in a controller section, as
+    (field, reason): the same closed-loop matrices and solutions :func:`specified_design`
+    computes (milliseconds), so that the loader reports them before any work.
+
+    Parameters
+    ----------
+    ctl
+        The validated controller section (``fjm_verify.spec.document.Controller``).
+    n
+        Number of joints.
+
+    Returns
+    -------
+    list of (str, str)
+        Per subsystem at most one problem: the field to blame (``L11`` for the gains of
+        A1, ``Q1`` or ``P1`` for the matrix) and the Lyapunov stage's message.
+    """
+    gains = lyap.Gains(tuple(ctl.L11), tuple(ctl.L21), tuple(ctl.L12), tuple(ctl.L22))
+    out = []
+    for tag, (lp, lv), q, p in (("1", ("L11", "L21"), ctl.Q1, ctl.P1),
+                                ("2", ("L12", "L22"), ctl.Q2, ctl.P2)):
+        try:
+            a = gains.A1() if tag == "1" else gains.A2()
+        except lyap.LyapunovError as exc:
+            out.append((lp, f"{exc} (the gains {lp}, {lv})"))
+            continue
+        try:
+            _lyapunov(a, _matrix(q, n), _matrix(p, n), tag)
+        except lyap.LyapunovError as exc:
+            out.append(("Q" + tag if q is not None else "P" + tag,
+                        f"{exc} (with the gains {lp}, {lv})"))
+    return out
+
+
 def _matrix(raw: Any, n: int) -> np.ndarray | None:
     """A spec matrix field (identity, diagonal list or full) as an array."""
     if raw is None:

@@ -10,9 +10,10 @@ checks that hold (the simulation excluded: it can refute, never raise the level)
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 from . import limits
-from .assumption_constants import Constants
+from .assumption_constants import ConfigurationSet, Constants
 from .bounding_functions import BoundCheck
 from .results import EVIDENCE_LEVELS, Check, check, weakest_evidence
 from .spec import RobotSpec
@@ -280,6 +281,63 @@ def operating_region_check(d_all: float, rule: str, z_radius: float, holds54: bo
         "no guaranteed bound (condition (54) fails), so the trajectories are not shown to stay "
         "in the operating set", ev,
         max(parts) if holds54 and ev == "probabilistic" and parts else None)
+
+
+def configuration_range_check(spec: RobotSpec, config: ConfigurationSet,
+                              reach: Sequence[float] | None, region: Check) -> Check | None:
+    """The guaranteed ball inside the declared joint ranges, on which the constants were
+    computed (None when no joint declares one: a full turn covers every q).
+
+    ``reach[i]`` bounds |q_i(t) - q_d,i| along every trajectory (from the level that V never
+    exceeds), so the constants (alpha, rho_E1, max ||D^-1 K|| over the configuration set)
+    hold where the motion goes when q_d,i +- reach[i] lies in each declared range.
+
+    Parameters
+    ----------
+    spec
+        The validated spec (its setpoint).
+    config
+        The configuration set of the constants.
+    reach
+        Per joint the bound on |q_i(t) - q_d,i|; None without condition (54).
+    region
+        The check 'operating-region', whose bound and evidence this one shares.
+
+    Returns
+    -------
+    Check or None
+        The check 'configuration-range': the largest reach / room over the joints with a
+        declared range (room: the distance from q_d,i to the nearer end), limit 1.
+    """
+    declared = [i for i, src in enumerate(config.source) if src == "declared range"]
+    if not declared:
+        return None
+    qd = [float(v) for v in spec.setpoint]
+    ranges = ", ".join(f"q{i + 1} in [{config.lower[i]:g}, {config.upper[i]:g}]"
+                       for i in declared)
+    title = "the guaranteed ball stays inside the joints' declared ranges"
+    if reach is None:
+        return check("configuration-range", title, "(18), (38)", False, None, 1.0, "<=",
+                     region.method, "no guaranteed bound (condition (54) fails), so the motion "
+                     f"is not shown to stay in the declared ranges ({ranges}) on which the "
+                     "constants hold", region.evidence, None)
+    room = {i: min(qd[i] - config.lower[i], config.upper[i] - qd[i]) for i in declared}
+    ratio = {i: reach[i] / room[i] if room[i] > 0 else
+             (0.0 if reach[i] == 0 else math.inf) for i in declared}
+    worst = max(declared, key=lambda i: (ratio[i], -i))
+    inside = ratio[worst] <= 1.0
+    each = "; ".join(f"q{i + 1} in [{qd[i] - reach[i]:.6g}, {qd[i] + reach[i]:.6g}] of "
+                     f"[{config.lower[i]:g}, {config.upper[i]:g}]" for i in declared)
+    message = (f"along every trajectory {each} (|q_i - q_d,i| from the level V never exceeds); "
+               + ("inside the declared ranges" if inside else
+                  f"joint {worst + 1} leaves its declared range")
+               + ", where alpha, rho_E1 and max ||D^-1 K|| were computed"
+               + ("" if inside else ": widen the range, narrow the initial set, or shrink the "
+                  "guaranteed ball"))
+    value = ratio[worst]
+    return check("configuration-range", title, "(18), (38)", inside,
+                 value if math.isfinite(value) else None, 1.0, "<=", region.method, message,
+                 region.evidence, region.eps)
 
 
 def information_model_check(spec: RobotSpec) -> Check:

@@ -57,17 +57,29 @@ def coverage(spec: RobotSpec, c: Constants, bounding_samples: int | None = None
     region = spec.doc.controller.region
     return {
         "configuration": c.configuration.describe(),
-        "prismatic_note": (
-            "D is bounded over the declared prismatic joint range only; the constants hold "
-            "there, not for all q" if any(s == "declared range" for s in c.configuration.source)
-            else None
-        ),
+        "prismatic_note": _range_note(spec, c),
         "parameters": box,
         "initial_set": region.initial.model_dump(),
         "operating_set": region.operating.model_dump(),
         "sampled_not_proven": _not_proven(c),
         "scenario_bound": scenario,
     }
+
+
+def _range_note(spec: RobotSpec, c: Constants) -> str | None:
+    """What the declared joint ranges mean for the constants (None: no joint declares one)."""
+    declared = [i for i, s in enumerate(c.configuration.source) if s == "declared range"]
+    if not declared:
+        return None
+    links = spec.doc.robot.links
+    prismatic = [i + 1 for i in declared if links[i].joint.type == "prismatic"]
+    joints = ", ".join(str(i + 1) for i in declared)
+    head = ""
+    if prismatic:
+        head = (f"D may grow without bound in a prismatic joint's position (joint "
+                f"{', '.join(map(str, prismatic))}): ")
+    return (head + f"the constants are taken over the declared range of joint {joints} only, "
+            "not for all q; the check configuration-range keeps the guaranteed ball inside it")
 
 
 def _not_proven(c: Constants) -> list[str]:

@@ -71,9 +71,10 @@ MAX_MAGNITUDE = 1.0e12
 MIN_POSITIVE = 1.0e-12
 
 #: A symmetric positive definite matrix of a spec (P1, P2, Q1, Q2) whose smallest eigenvalue is
-#: at most this times its largest is refused: cond > 1e12 leaves about four digits of the
-#: Lyapunov quantities computed from it.
-MAX_CONDITION_EPS = 1.0e-12
+#: at most this times its largest is refused: cond > 1e10 leaves about six digits of the
+#: Lyapunov quantities computed from it. The Lyapunov stage refuses the same
+#: (``fjm_verify.lyapunov.tolerances.EIG_RTOL``, and for the solutions P of a given Q).
+MAX_CONDITION_EPS = 1.0e-10
 
 #: Largest condition number of the inertia matrix D on which a constant may rest: beyond it a
 #: solve with D loses more than 12 of its 16 digits, so neither a sampled value of

@@ -158,8 +158,8 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
         say("repair: collecting the suggested nominal values from the second process")
         fixes.insert(0, _nominal_fix(repair, parts))
     checks = _evidence_floors(checks, p, bound1.samples, bound2.samples)
-    others = [c for c in checks if not c.holds and c.id not in ("condition-54",
-                                                                "operating-region")]
+    others = [c for c in checks if not c.holds and c.id not in (
+        "condition-54", "operating-region", "configuration-range")]
     if undecided54 and not others:   # operating-region fails with (54): it has no bound
         say("lyapunov: condition (54) is within its round-off bound")
         raise lyap.Condition54Undecided(cond)  # the verdict would rest on round-off: exit 3
@@ -186,7 +186,8 @@ class ControllerAnalysis:
     """sup ||z(t)|| over the initial set (inf without (54))."""
     undecided54: bool
     checks: list[Check]
-    """condition-54, bounding-rho1, bounding-rho2, operating-region, information-model."""
+    """condition-54, bounding-rho1, bounding-rho2, operating-region, configuration-range (when
+    a joint declares a range), information-model."""
     bounding_part: dict[str, Any]
     lyapunov_part: dict[str, Any]
 
@@ -239,12 +240,21 @@ def analyse_controller(spec: RobotSpec, model: RobotModel, constants: Constants,
         d_all, rule = result.uniform_bound(result.initial_level(r0.z0))
         rule += " (max over the initial states and parameters sampled)"
     z_op = float(spec.doc.controller.region.operating.z_radius)
+    region = chk.operating_region_check(d_all, rule, z_op, c54.holds, r0.points,
+                                        p.r0_samples, c54.evidence, c54.eps)
+    reach = None
+    if math.isfinite(d_all):
+        # V <= gamma1 d_all^2 along every trajectory and V >= z1' P1 z1, so |e_i| <=
+        # sqrt(level (P1^-1)_ii) (a hair of slack for the rounding of the level)
+        level = d_all ** 2 * float(result.gamma1) * (1.0 + 1e-12)
+        inv = np.linalg.inv(np.asarray(result.P1, dtype=float))
+        reach = [math.sqrt(level * max(float(inv[i, i]), 0.0)) for i in range(spec.n)]
+    ranges = chk.configuration_range_check(spec, constants.configuration, reach, region)
     checks = [c54,
-               chk.bounding_check("bounding-rho1", "(17), (19)", bound1),
-               chk.bounding_check("bounding-rho2", "(32), (34)", bound2),
-               chk.operating_region_check(d_all, rule, z_op, c54.holds, r0.points,
-                                          p.r0_samples, c54.evidence, c54.eps),
-               chk.information_model_check(spec)]
+              chk.bounding_check("bounding-rho1", "(17), (19)", bound1),
+              chk.bounding_check("bounding-rho2", "(32), (34)", bound2),
+              region, *([ranges] if ranges is not None else []),
+              chk.information_model_check(spec)]
     lyapunov_part = {**result.to_dict(), "rho_k_forms": design.rho_k,
                      "initial_state_of_r0": r0.initial_state,
                      "parameters_of_r0": r0.parameters,

@@ -704,3 +704,22 @@ def test_an_oscillation_that_aliases_every_fixed_step_is_caught(minimal_text: st
         '      mass: {nominal: 1.0, min: 0.9, max: 1.1, variation: "1 + 0.05*sin(1e8*pi*t)", '
         "rate: 150}")
     assert any("faster than rate 150" in p for p in problems_of(text))
+
+
+@pytest.mark.parametrize(("old", "new", "field"), [
+    ("L11: [1.0]", "L11: [1e12]", "controller.L11"),       # Hurwitz only in exact arithmetic
+    ("L21: [2.0]", "L21: [1e-12]", "controller.L11"),
+    ("Q2: [8.0, 8.0]", "Q2: [1e6, 1e-5]", "controller.Q2"),
+    ("Q1: identity", "P1: [[1e6, 0], [0, 1e-5]]", "controller.P1"),
+])
+def test_gains_and_matrices_the_lyapunov_stage_refuses_are_refused_at_load(
+        old: str, new: str, field: str) -> None:
+    """Exit 2 with file:line and the field before any work (they were refused after the
+    constants had run, with a message calling -1 '>= 0')."""
+    text = (ROOT / "specs" / "single_link_ct.yaml").read_text()
+    assert old in text
+    with pytest.raises(SpecError) as info:
+        load_spec_text(text.replace(old, new), "g.yaml")
+    msg = str(info.value)
+    assert re.search(rf"g\.yaml:\d+: {re.escape(field)}", msg), msg
+    assert ">= 0" not in msg and "must be positive definite" not in msg

@@ -54,11 +54,17 @@ def hurwitz_check(A: ArrayLike, name: str = "A") -> NDArray[np.complex128]:
     eigs = eigs[np.argsort(eigs.real)]
     worst = float(eigs.real.max()) if eigs.size else -math.inf
     # A strict test: a pole on the imaginary axis is not Hurwitz, whatever the rounding.
-    if not worst < -1e-12 * max(1.0, float(np.abs(a).max(initial=0.0))):
+    margin = 1e-12 * max(1.0, float(np.abs(a).max(initial=0.0)))
+    if not worst < -margin:
+        what = (f"the largest real part is {worst:.6g} >= 0" if not worst < 0 else
+                f"the largest real part {worst:.6g} is not below -{margin:.3g} (1e-12 "
+                "max|A|): to working precision a pole on the imaginary axis, so the solution "
+                "P of (25)/(37) would keep no precision; make the gain ratio less extreme")
         raise LyapunovError(
-            f"{name} is not Hurwitz: eigenvalues {_fmt_eigs(eigs)}, the largest real part is "
-            f"{worst:.6g} >= 0; (25)/(37) then have no positive definite solution P"
-        )
+            f"{name} is not Hurwitz: eigenvalues {_fmt_eigs(eigs)}, {what}; (25)/(37) then "
+            "have no positive definite solution P" if not worst < 0 else
+            f"{name} is not Hurwitz to working precision: eigenvalues {_fmt_eigs(eigs)}, "
+            f"{what}")
     return eigs
 
 
@@ -111,10 +117,15 @@ def closed_loop_matrix(
             for j in range(n)
             if not (lp[j] > 0 and lv[j] > 0)
         ]
-        hint = "; ".join(bad) if bad else "no joint has a non-positive gain (rounding?)"
+        if not bad:   # every gain positive: Hurwitz in exact arithmetic, not numerically
+            slow = min(range(n), key=lambda j: min(lv[j] / 2.0, lp[j] / lv[j]))
+            raise LyapunovError(
+                f"{exc} [every gain is positive; joint {slow + 1} ({gain_names[0]} = "
+                f"{lp[slow]:.6g}, {gain_names[1]} = {lv[slow]:.6g}) has the slowest decay]"
+            ) from None
         raise LyapunovError(
             f"{exc} [{name} = [[0, I], [-diag({gain_names[0]}), -diag({gain_names[1]})]]; "
-            f"each joint needs {gain_names[0]} > 0 and {gain_names[1]} > 0: {hint}]"
+            f"each joint needs {gain_names[0]} > 0 and {gain_names[1]} > 0: {'; '.join(bad)}]"
         ) from None
     return A
 

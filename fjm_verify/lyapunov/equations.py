@@ -93,7 +93,10 @@ def _sym_pd(M: ArrayLike, what: str) -> tuple[FloatArray, FloatArray]:
     eig = np.linalg.eigvalsh(m)
     if not eig[0] > EIG_RTOL * abs(eig[-1]):
         raise LyapunovError(
-            f"{what}: must be positive definite, eigenvalues {_fmt_eigs(eig)}"
+            f"{what}: must be positive definite, eigenvalues {_fmt_eigs(eig)}" if eig[0] <= 0
+            else f"{what}: positive definite, but its smallest eigenvalue is not above "
+            f"{EIG_RTOL:g} times its largest (eigenvalues {_fmt_eigs(eig)}): closer to "
+            "singular, nothing computed from it keeps its precision"
         )
     return m, eig
 

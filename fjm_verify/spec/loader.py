@@ -399,18 +399,40 @@ def _validate(data: Any, lines: LineMap, path: str, sha: str) -> RobotSpec:
          for s in doc.controller.setpoint]
     )
     outside = []
-    for i, (link, qd) in enumerate(zip(doc.robot.links, setpoint, strict=True)):
+    q_error = doc.controller.region.initial.q_error or [0.0] * len(setpoint)
+    for i, (link, qd, w) in enumerate(zip(doc.robot.links, setpoint, q_error, strict=True)):
         rng = link.joint.range
-        if rng is not None and not rng[0] <= qd <= rng[1]:
+        if rng is None:
+            continue
+        where = (f"URDF joint {urdf.chain[i]!r}: its <limit> or "
+                 f"robot.joints.{urdf.chain[i]}.range" if urdf is not None
+                 else f"robot.links[{i}].joint.range")
+        if not rng[0] <= qd <= rng[1]:
             line = _line_of(("controller", "setpoint", i), lines) or 0
-            where = (f"URDF joint {urdf.chain[i]!r}: its <limit> or "
-                     f"robot.joints.{urdf.chain[i]}.range" if urdf is not None
-                     else f"robot.links[{i}].joint.range")
             outside.append(f"{path}:{line}: controller.setpoint[{i}]: {qd:g} lies outside the "
                            f"range [{rng[0]:g}, {rng[1]:g}] of joint {i + 1} ({where}), the "
                            "configuration set on which the constants are computed")
+            continue
+        # the initial states too: the constants (and so the theorem) say nothing of the
+        # configurations beyond the range (a rounding error's worth of slack at its ends)
+        slack = 1e-12 * max(1.0, abs(rng[0]), abs(rng[1]))
+        lo, hi = qd - float(w), qd + float(w)
+        if lo < rng[0] - slack or hi > rng[1] + slack:
+            loc = ("controller", "region", "initial", "q_error", i)
+            line = _line_of(loc, lines) or 0
+            outside.append(f"{path}:{line}: controller.region.initial.q_error[{i}]: the initial "
+                           f"set reaches q{i + 1} in [{lo:.6g}, {hi:.6g}] (setpoint {qd:.6g} "
+                           f"+- {float(w):g}), beyond the range [{rng[0]:g}, {rng[1]:g}] of "
+                           f"joint {i + 1} ({where}), the configuration set on which the "
+                           "constants are computed: narrow the initial set or widen the range")
     if outside:
         raise SpecError(path, outside)
+    from ..as_specified import equation_problems
+
+    refused = [f"{path}:{_line_of(('controller', name), lines) or 0}: controller.{name}: {why}"
+               for name, why in equation_problems(doc.controller, len(setpoint))]
+    if refused:
+        raise SpecError(path, refused)
     return RobotSpec(
         path=path,
         sha256=sha,

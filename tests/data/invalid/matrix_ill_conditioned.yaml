@@ -1,4 +1,4 @@
-# expect: controller.Q2: expected diagonal entries whose smallest is above 1e-12 times the largest
+# expect: controller.Q2: expected diagonal entries whose smallest is above 1e-10 times the largest
 # problems: 1
 # A weighting matrix so ill-conditioned that nothing computed from it is precise.
 format: fjm-verify/spec/1
