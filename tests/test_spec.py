@@ -723,3 +723,21 @@ def test_gains_and_matrices_the_lyapunov_stage_refuses_are_refused_at_load(
     msg = str(info.value)
     assert re.search(rf"g\.yaml:\d+: {re.escape(field)}", msg), msg
     assert ">= 0" not in msg and "must be positive definite" not in msg
+
+
+@pytest.mark.parametrize(("written", "why"), [
+    ("1_000", "'_' separators"), ("010", "octal"), ("0b11", "binary"), ("1:30", "base-60")])
+def test_yaml_11_numbers_that_yaml_12_reads_otherwise_are_refused(written: str, why: str
+                                                                   ) -> None:
+    text = (ROOT / "specs" / "single_link_ct.yaml").read_text()
+    with pytest.raises(SpecError) as info:
+        load_spec_text(text.replace("  eps1: 1.0", f"  eps1: {written}"), "y.yaml")
+    assert re.search(rf"y\.yaml:\d+: controller\.eps1: '{re.escape(written)}' is a YAML 1\.1",
+                     str(info.value)) and why in str(info.value)
+
+
+@pytest.mark.parametrize(("written", "value"), [("0x10", 16.0), ("07", 7.0), ("1e3", 1000.0)])
+def test_numbers_both_yaml_versions_agree_on_are_read(written: str, value: float) -> None:
+    text = (ROOT / "specs" / "single_link_ct.yaml").read_text()
+    spec = load_spec_text(text.replace("  eps1: 1.0", f"  eps1: {written}"), "y.yaml")
+    assert float(spec.doc.controller.eps1) == value

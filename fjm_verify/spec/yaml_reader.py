@@ -4,7 +4,8 @@ The YAML is composed with PyYAML's safe loader (``_SpecLoader``: no Python tags,
 construction; YAML 1.2 floats such as ``1e-3`` are read as numbers) and turned into plain data
 by ``_Reader``, which remembers the line of every node (a ``LineMap``) and refuses what the
 format does not allow: tags other than the core ones, merge keys, non-string and duplicate
-keys, YAML 1.1 base-60 numbers, recursive aliases. The size and depth limits of
+keys, the YAML 1.1 numbers YAML 1.2 reads otherwise (base 60, ``1_000``, octal ``010``,
+binary), recursive aliases. The size and depth limits of
 :mod:`fjm_verify.limits` are enforced before and while composing, so an alias bomb or a
 pathological nesting is refused quickly. ``_compose`` is the entry point: text in, data and
 line map out, or a :class:`~fjm_verify.errors.SpecError` with every problem found.
@@ -66,6 +67,20 @@ def _tag_text(tag: str) -> str:
     return "!!" + tag[len(_CORE):] if tag.startswith(_CORE) else tag
 
 
+def _yaml11_only(text: str, integer: bool) -> str | None:
+    """Why a number PyYAML read is refused: the YAML 1.1 forms whose value YAML 1.2 reads
+    differently or not at all (``1:30`` base 60, ``1_000``, ``010`` octal 8, ``0b101``)."""
+    if ":" in text:
+        return "a YAML 1.1 base-60 number"
+    if "_" in text:
+        return "a YAML 1.1 number with '_' separators (a string in YAML 1.2)"
+    if integer and re.fullmatch(r"[-+]?0[0-7]+", text) and int(text, 8) != int(text, 10):
+        return "a YAML 1.1 octal number (8 for 010; YAML 1.2 reads 010 as 10)"
+    if integer and re.fullmatch(r"[-+]?0b[01]+", text):
+        return "a YAML 1.1 binary number"
+    return None
+
+
 class _Reader:
     """Turns a composed YAML node tree into plain data, recording each node's line."""
 
@@ -93,10 +108,12 @@ class _Reader:
             return None
         if isinstance(node, yaml.ScalarNode):
             construct = _SCALAR_TAGS.get(node.tag)
-            if node.tag in (_CORE + "int", _CORE + "float") and ":" in str(node.value):
-                self.fail(line, loc, f"{_short(node.value, 40)} is a YAML 1.1 base-60 number; "
-                          "write the value in decimal (or quote it if it is text)")
-                return None
+            if node.tag in (_CORE + "int", _CORE + "float"):
+                why = _yaml11_only(str(node.value), node.tag == _CORE + "int")
+                if why is not None:
+                    self.fail(line, loc, f"{_short(node.value, 40)} is {why}; write the value "
+                              "in decimal (or quote it if it is text)")
+                    return None
             if construct is None:
                 self.fail(line, loc, f"YAML tag {_tag_text(node.tag)!r} is not allowed")
                 return None
