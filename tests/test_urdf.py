@@ -173,6 +173,15 @@ def test_rpy_round_trips_to_rounding_even_near_gimbal_lock() -> None:
     ("<robot name='x'><link name='a'/></robot>", {}, "has no moving joint"),
     ("<sdf version='1.6'/>", {}, "the top element is <sdf>, a URDF's is <robot>"),
     ("<robot><link name='a'>", {}, "not well-formed XML"),
+    # every inertia attribute is required (urdfdom requires them): a missing one is no zero
+    (two_link().replace(' izz="0.005"', "", 1), {}, "link 'l1' <inertial> <inertia izz>: missing"),
+    # a second element of one kind is refused: parsers read the first without a word
+    (two_link().replace('<mass value="0.5"/>', '<mass value="0.5"/><mass value="5"/>'), {},
+     "2 <mass> elements; a URDF parser reads only the first"),
+    (two_link().replace('<axis xyz="0 1 0"/>', '<axis xyz="0 1 0"/><axis xyz="1 0 0"/>', 1),
+     {}, "joint 'j1': 2 <axis> elements"),
+    (two_link().replace("</inertial></link>", "</inertial><inertial><mass value='9'/>"
+                        "</inertial></link>", 1), {}, "2 <inertial> elements"),
 ])
 def test_a_bad_urdf_or_section_is_one_clear_message(tmp_path: Path, urdf: str,
                                                     robot: dict, expected: str) -> None:

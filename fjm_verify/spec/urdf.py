@@ -183,8 +183,18 @@ def _numbers(text: str | None, count: int, where: str, default: Sequence[float] 
     return out
 
 
+def _one(elem: Any, tag: str, where: str) -> Any:
+    """The ``<tag>`` child of ``elem`` or None; two or more are refused (URDF parsers read
+    the first and ignore the rest without a word, which in a verified model hides a typo)."""
+    found = elem.findall(tag)
+    if len(found) > 1:
+        raise UrdfProblem([f"{where}: {len(found)} <{tag}> elements; a URDF parser reads only "
+                           "the first: keep the one you mean"])
+    return found[0] if found else None
+
+
 def _origin(elem: Any, where: str) -> Mat:
-    o = elem.find("origin")
+    o = _one(elem, "origin", where)
     if o is None:
         return np.eye(4)
     xyz = _numbers(o.get("xyz"), 3, f"{where} <origin xyz>", (0.0, 0.0, 0.0))
@@ -193,21 +203,22 @@ def _origin(elem: Any, where: str) -> Mat:
 
 
 def _inertial(link: Any, where: str) -> Inertial | None:
-    el = link.find("inertial")
+    el = _one(link, "inertial", where)
     if el is None:
         return None
     here = f"{where} <inertial>"
-    mass_el = el.find("mass")
+    mass_el = _one(el, "mass", here)
     if mass_el is None:
         raise UrdfProblem([f"{here}: no <mass>"])
     (mass,) = _numbers(mass_el.get("value"), 1, f"{here} <mass value>")
     if mass < 0:
         raise UrdfProblem([f"{here} <mass value>: expected a mass >= 0, got {mass:g}"])
-    inertia_el = el.find("inertia")
+    inertia_el = _one(el, "inertia", here)
     if inertia_el is None:
         raise UrdfProblem([f"{here}: no <inertia>"])
     keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
-    v = {k: _numbers(inertia_el.get(k), 1, f"{here} <inertia {k}>", (0.0,))[0] for k in keys}
+    # all six are required, as urdfdom requires them (a missing one is no zero)
+    v = {k: _numbers(inertia_el.get(k), 1, f"{here} <inertia {k}>")[0] for k in keys}
     tensor = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]],
                        [v["ixz"], v["iyz"], v["izz"]]])
     lam = np.linalg.eigvalsh(tensor)
@@ -341,7 +352,7 @@ def _joint(el: Any, name: str, where: str, links: Mapping[str, Any],
                            f"({', '.join(JOINT_TYPES)})"])
     ends = {}
     for end in ("parent", "child"):
-        e = el.find(end)
+        e = _one(el, end, where)
         link = e.get("link") if e is not None else None
         if not link:
             raise UrdfProblem([f"{where}: no <{end} link=...>"])
@@ -349,21 +360,22 @@ def _joint(el: Any, name: str, where: str, links: Mapping[str, Any],
             raise UrdfProblem([f"{where}: <{end} link={link[:60]!r}> names no <link> of the "
                                "URDF"])
         ends[end] = link
-    axis = np.array(_numbers(el.find("axis").get("xyz") if el.find("axis") is not None
-                             else None, 3, f"{where} <axis xyz>", (1.0, 0.0, 0.0)))
+    axis_el = _one(el, "axis", where)
+    axis = np.array(_numbers(axis_el.get("xyz") if axis_el is not None else None, 3,
+                             f"{where} <axis xyz>", (1.0, 0.0, 0.0)))
     norm = float(np.linalg.norm(axis))
     if kind in MOVING and not norm > 1e-12:
         raise UrdfProblem([f"{where} <axis xyz>: expected a non-zero vector, got "
                            f"{axis.tolist()}"])
     lower = upper = None
-    lim = el.find("limit")
+    lim = _one(el, "limit", where)
     if lim is not None and kind in ("revolute", "prismatic"):
         if lim.get("lower") is not None or lim.get("upper") is not None:
             lower = _numbers(lim.get("lower"), 1, f"{where} <limit lower>", (0.0,), True)[0]
             upper = _numbers(lim.get("upper"), 1, f"{where} <limit upper>", (0.0,), True)[0]
     return UrdfJoint(name, kind, ends["parent"], ends["child"], _origin(el, where),
                      axis / norm if norm > 0 else axis, lower, upper,
-                     el.find("mimic") is not None)
+                     _one(el, "mimic", where) is not None)
 
 
 def _reachable(doc: UrdfDocument) -> None:
