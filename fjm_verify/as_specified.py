@@ -10,6 +10,7 @@ import numpy as np
 
 from . import lyapunov as lyap
 from .assumption_constants import Constants, RhoK, rho_k
+from .errors import FjmError
 from .spec import RobotSpec
 
 
@@ -118,10 +119,23 @@ def equation_problems(ctl: Any, n: int) -> list[tuple[str, str]]:
             out.append((lp, f"{exc} (the gains {lp}, {lv})"))
             continue
         try:
-            _lyapunov(a, _matrix(q, n), _matrix(p, n), tag)
-        except lyap.LyapunovError as exc:
+            sol = _lyapunov(a, _matrix(q, n), _matrix(p, n), tag)
+        except FjmError as exc:   # LyapunovError, or the solver failing on these inputs
             out.append(("Q" + tag if q is not None else "P" + tag,
                         f"{exc} (with the gains {lp}, {lv})"))
+            continue
+        eig = np.asarray(sol.eig_P, dtype=float)
+        if q is not None and not eig[0] > lyap.EIG_RTOL * abs(eig[-1]):
+            # the residual check is relative to ||A|| ||P||: with extreme gains a P of the
+            # wrong sign passes it, so the solution itself is checked here
+            eq = 25 if tag == "1" else 37
+            out.append((lp, f"the solution P{tag} of ({eq}) for these gains and Q{tag} has "
+                        f"eigenvalues [{eig[0]:.6g} .. {eig[-1]:.6g}]: "
+                        + ("not positive definite in floating point"
+                           if eig[0] <= 0 else f"its smallest is not above {lyap.EIG_RTOL:g} "
+                           "times its largest")
+                        + f", so nothing computed from it keeps its precision; make the ratio "
+                        f"of {lp} to {lv} less extreme (the gains {lp}, {lv})"))
     return out
 
 

@@ -46,6 +46,10 @@ class ConfigurationSet:
     source: tuple[str, ...]
     """Per joint: 'full turn' (revolute without a range) or 'declared range'."""
 
+    def declared(self) -> list[int]:
+        """The joints whose interval is a declared range (0-based)."""
+        return [i for i, src in enumerate(self.source) if src == "declared range"]
+
     def describe(self) -> list[str]:
         return [
             f"q{i + 1} in [{lo:.6g}, {hi:.6g}] ({src})"

@@ -309,7 +309,7 @@ def configuration_range_check(spec: RobotSpec, config: ConfigurationSet,
         The check 'configuration-range': the largest reach / room over the joints with a
         declared range (room: the distance from q_d,i to the nearer end), limit 1.
     """
-    declared = [i for i, src in enumerate(config.source) if src == "declared range"]
+    declared = config.declared()
     if not declared:
         return None
     qd = [float(v) for v in spec.setpoint]

@@ -68,7 +68,7 @@ def coverage(spec: RobotSpec, c: Constants, bounding_samples: int | None = None
 
 def _range_note(spec: RobotSpec, c: Constants) -> str | None:
     """What the declared joint ranges mean for the constants (None: no joint declares one)."""
-    declared = [i for i, s in enumerate(c.configuration.source) if s == "declared range"]
+    declared = c.configuration.declared()
     if not declared:
         return None
     links = spec.doc.robot.links

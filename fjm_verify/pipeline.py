@@ -146,7 +146,8 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
 
         found = simulation.run(
             spec, model, ctrl, simulation.guarantee_of(
-                spec, result, design.gains, constants.c1(n), constants.c2, c54.holds),
+                spec, result, design.gains, constants.c1(n), constants.c2, c54.holds,
+                an.uniform_bound),
             p, say)
         parts["simulation"] = found.section
         parts["figures"].update(found.figures)
@@ -245,10 +246,15 @@ def analyse_controller(spec: RobotSpec, model: RobotModel, constants: Constants,
     reach = None
     if math.isfinite(d_all):
         # V <= gamma1 d_all^2 along every trajectory and V >= z1' P1 z1, so |e_i| <=
-        # sqrt(level (P1^-1)_ii) (a hair of slack for the rounding of the level)
-        level = d_all ** 2 * float(result.gamma1) * (1.0 + 1e-12)
-        inv = np.linalg.inv(np.asarray(result.P1, dtype=float))
-        reach = [math.sqrt(level * max(float(inv[i, i]), 0.0)) for i in range(spec.n)]
+        # sqrt(level (P1^-1)_ii); widened by the rounding of the level and of the inverse
+        # (relative error up to about 2n u cond(P1) on its diagonal)
+        p1 = np.asarray(result.P1, dtype=float)
+        eig = np.linalg.eigvalsh(p1)
+        slack = 1e-12 + 16 * p1.shape[0] * np.finfo(float).eps * float(eig[-1] / eig[0])
+        level = d_all ** 2 * float(result.gamma1) * (1.0 + slack)
+        inv = np.linalg.inv(p1)
+        reach = [math.sqrt(level * max(float(inv[i, i]), 0.0) * (1.0 + slack))
+                 for i in range(spec.n)]
     ranges = chk.configuration_range_check(spec, constants.configuration, reach, region)
     checks = [c54,
               chk.bounding_check("bounding-rho1", "(17), (19)", bound1),

@@ -79,9 +79,13 @@ def test_the_guaranteed_ball_leaving_the_range_fails_the_run(tmp_path: Path) -> 
                                         "--format", "json", "--quiet"])
         cert = json.loads((out / "certificate.json").read_text())
         c = next(c for c in cert["checks"] if c["id"] == "configuration-range")
-        ub = cert["lyapunov"]["uniform_bound"]["value"]
-        # the reach of the joint (value x room) is within ||z|| <= the uniform bound
-        assert 0 < c["value"] * room <= ub * (1 + 1e-9)
+        lyap = cert["lyapunov"]
+        ub = lyap["uniform_bound"]["value"]
+        # the joint's reach (value x room) is sqrt(gamma1 d^2 (P1^-1)_00), below d itself
+        inv = np.linalg.inv(np.array(lyap["P1"]))
+        expect = math.sqrt(lyap["gamma1"] * ub ** 2 * inv[0, 0])
+        assert c["value"] * room == pytest.approx(expect, rel=1e-9)
+        assert expect < ub
         verdicts[name] = (res.exit_code, c["holds"], cert["coverage"]["prismatic_note"])
     assert verdicts["narrow"][:2] == (1, False)
     assert verdicts["wide"][:2] == (0, True)
@@ -89,9 +93,10 @@ def test_the_guaranteed_ball_leaving_the_range_fails_the_run(tmp_path: Path) -> 
     assert "prismatic" not in str(verdicts["wide"][2])   # a revolute joint
 
 
-def test_the_reach_is_the_level_set_bound_of_each_joint() -> None:
-    """max e_i over z1' P1 z1 <= L is sqrt(L (P1^-1)_ii): checked against sampled points of
-    the ellipsoid's boundary (the bound pipeline.analyse_controller uses)."""
+def test_the_reach_formula_is_the_largest_joint_error_on_the_level_set() -> None:
+    """The formula the pipeline uses (tested through the certificate above): the largest
+    e_i over z1' P1 z1 <= L is sqrt(L (P1^-1)_ii), against sampled points of the ellipsoid's
+    boundary, and it is below sqrt(L / lambda_min(P1)), the bound on ||z1||."""
     rng = np.random.default_rng(3)
     a = rng.normal(size=(4, 4))
     p1 = a @ a.T + 0.5 * np.eye(4)

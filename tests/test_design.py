@@ -16,6 +16,7 @@ from click.testing import CliRunner
 from fjm_verify.cli import main
 from fjm_verify.design import DesignOptions, assumption2_proof, design, stiffness_lower_bound
 from fjm_verify.design.space import Candidate, Screen, pareto, within_limits
+from fjm_verify.errors import SpecError
 from fjm_verify.report.html import render_design_search
 from fjm_verify.results import DesignSearch
 from fjm_verify.spec import load_spec_text
@@ -264,3 +265,24 @@ def test_rho1_does_not_depend_on_the_boundary_layers_so_the_design_shares_it() -
     assert out[0].bound1.as_dict() == out[1].bound1.as_dict()
     assert out[0].ctrl.rho1.as_dict() == out[1].ctrl.rho1.as_dict()
     assert out[0].bound2.as_dict() != out[1].bound2.as_dict()   # rho2 does depend on eps1
+
+
+def test_the_spec_p1_the_design_replaces_is_not_solved_against_default_gains(tmp_path: Path
+                                                                            ) -> None:
+    """P1: identity is no Lyapunov matrix of the default gains (fjm-verify refuses it at
+    load), but the design replaces P1: its validation passes and the search starts."""
+    full = (ROOT / "specs" / "single_link_ct.yaml").read_text()
+    with pytest.raises(SpecError, match="controller.P1: the given P1 is not a Lyapunov matrix"):
+        load_spec_text(full.replace("Q1: identity", "P1: identity"), "p1.yaml")
+    data = _partial("single_link_ct")
+    data["controller"]["P1"] = "identity"
+    src = _write(tmp_path, data)
+
+    class Started(Exception):
+        pass
+
+    def ready() -> None:
+        raise Started
+
+    with pytest.raises(Started):
+        design(str(src), DesignOptions(), lambda msg: None, ready=ready)

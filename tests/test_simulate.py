@@ -416,6 +416,26 @@ def test_monitor_operating_set(seed_spec: RobotSpec, seed_model: Any, robust: An
     assert monitor(tr, robust, loose, model=seed_model).get("operating-set").holds
 
 
+def test_monitor_level_set(seed_spec: RobotSpec, seed_model: Any, robust: Any) -> None:
+    """V(z(t)) against the level the uniform bound rests on: a level below the largest V
+    seen fails (the scenario and time named), one above holds, none claimed holds."""
+    sc = _scenarios(seed_spec, 1)
+    tr = simulate(seed_spec, sc, robust, model=seed_model, horizon=0.3, outputs=4,
+                  options=IntegratorOptions(rtol=1e-4, atol=1e-6))
+    z = tr.z.reshape(-1, tr.z.shape[-1])
+    n2 = z.shape[1] // 2
+    v = (np.einsum("bi,ij,bj->b", z[:, :n2], robust.P1, z[:, :n2])
+         + np.einsum("bi,ij,bj->b", z[:, n2:], robust.P2, z[:, n2:]))
+    vmax = float(np.nanmax(v))
+    for level, holds in ((0.5 * vmax, False), (2.0 * vmax, True), (math.inf, True)):
+        g = Guarantee(d_z=1.0, T_z=0.0, c1=1.0, c2=1.0, v_level=level)
+        res = monitor(tr, robust, g, model=seed_model).get("level-set")
+        assert res.holds == holds, (level, res.note)
+        if not holds:
+            assert res.first is not None and res.violations > 0
+            assert res.worst_ratio == pytest.approx(2.0, rel=1e-9)
+
+
 # --------------------------------------------------------------------------------------------
 # Search and certificate section
 # --------------------------------------------------------------------------------------------

@@ -711,6 +711,9 @@ def test_an_oscillation_that_aliases_every_fixed_step_is_caught(minimal_text: st
     ("L21: [2.0]", "L21: [1e-12]", "controller.L11"),
     ("Q2: [8.0, 8.0]", "Q2: [1e6, 1e-5]", "controller.Q2"),
     ("Q1: identity", "P1: [[1e6, 0], [0, 1e-5]]", "controller.P1"),
+    # Q given: the solution P itself (a P of the wrong sign passes the relative residual)
+    ("L11: [1.0]\n  L21: [2.0]", "L11: [1e8]\n  L21: [1.0]", "controller.L11"),
+    ("L11: [1.0]\n  L21: [2.0]", "L11: [1e-8]\n  L21: [100.0]", "controller.L11"),
 ])
 def test_gains_and_matrices_the_lyapunov_stage_refuses_are_refused_at_load(
         old: str, new: str, field: str) -> None:

@@ -113,12 +113,14 @@ def read_partial(path: str) -> tuple[dict[str, Any], LineMap, str]:
     return data, lines, hashlib.sha256(raw).hexdigest()
 
 
-def validator(sha: str) -> Callable[[dict[str, Any], LineMap, str], RobotSpec]:
-    """The spec validation of ``fjm-verify`` for data derived from one file."""
+def validator(sha: str, equations: bool = True
+              ) -> Callable[[dict[str, Any], LineMap, str], RobotSpec]:
+    """The spec validation of ``fjm-verify`` for data derived from one file (``equations``:
+    with the Lyapunov equations of its controller section solved, as ``fjm-verify`` does)."""
     from ..spec.loader import _validate
 
     def run(data: dict[str, Any], lines: LineMap, path: str) -> RobotSpec:
-        return _validate(data, lines, path, sha)
+        return _validate(data, lines, path, sha, equations)
 
     return run
 
@@ -280,7 +282,10 @@ def design(path: str, options: DesignOptions, say: Progress,
         if q not in ctl and pm not in ctl:
             defaults[q] = "identity"
     say("design: validating the spec")
-    spec0 = validate({**data, "controller": {**defaults, **ctl}}, lines, path)
+    # the spec's own fields as given, but not (25), (37) with its P1, P2 or Q1, Q2, which the
+    # search replaces (and whose gains may be defaults the file does not contain)
+    spec0 = validator(sha, equations=False)({**data, "controller": {**defaults, **ctl}},
+                                            lines, path)
     ctl.setdefault("link_acceleration", "measured")
     ctl0 = spec0.doc.controller
     given = [k for k in GAIN_NAMES if k in ctl]

@@ -240,7 +240,8 @@ class Screen:
         an, spec = c.extra["analysis"], c.extra["spec"]
         n = self.n
         guarantee = stage.guarantee_of(spec, an.result, an.design.gains,
-                                       self.constants.c1(n), self.constants.c2, True)
+                                       self.constants.c1(n), self.constants.c2, True,
+                                       an.uniform_bound)
         # the quick scenario counts, but the full run's step budget: a loop the full
         # verification can resolve must not be screened out as too stiff
         budget = replace(self.profile.search_budget(spec), max_steps=SearchBudget().max_steps)

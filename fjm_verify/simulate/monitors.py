@@ -8,7 +8,10 @@ The analysis rests on three inequalities; a simulation can catch each one failin
 * ``lyapunov-decrease``: V̇ <= −γ3 ||z||² + ε̄, inequality (55), with V̇ computed along the true
   motion (V̇ = 2 z1ᵀP1 ż1 + 2 z2ᵀP2 ż2, ż from the plant and the torque actually applied);
 * ``operating-set``: ||z(t)|| <= z_radius, the region where the bounding functions are claimed
-  (THEORY.md pitfall 4); outside it the first two monitors prove nothing either way.
+  (THEORY.md pitfall 4); outside it the first two monitors prove nothing either way;
+* ``level-set``: V(z(t)) <= the level the certificate says V never exceeds from the initial
+  set (its uniform bound ||z(t)|| <= d and the joints' reach in 'configuration-range' follow
+  from it), at every point wherever it is.
 
 The first three count a violation only inside the operating set. A violation is a finding
 (scenario, time, state, σ), never an exception. The monitors are evaluated at the output
@@ -41,6 +44,9 @@ Array = NDArray[np.float64]
 #: Relative slack of the V̇ monitor: V̇ comes from finite-difference derivatives of u1.
 VDOT_RTOL = 1e-5
 
+#: Relative slack of the level-set monitor (V is a quadratic form of the simulated state).
+LEVEL_RTOL = 1e-9
+
 
 @dataclass(frozen=True)
 class Guarantee:
@@ -67,6 +73,10 @@ class Guarantee:
     """Factor of the ρ2 condition: 1 + λ_E2."""
     z_radius: float = math.inf
     """Radius of the operating set ||z|| <= z_radius."""
+    v_level: float = math.inf
+    """The level V = z1'P1 z1 + z2'P2 z2 never exceeds from the initial set (gamma1 times the
+    square of the uniform bound that 'operating-region' and 'configuration-range' rest on);
+    inf when none is claimed."""
     source: str = "given"
     """Where the numbers come from (e.g. 'lyapunov stage, young-46')."""
     time_constant: float = 0.0
@@ -200,7 +210,8 @@ def _finding(traj: Trajectories, box: InitialBox | None, row: int, value: float,
 def _summarise(name: str, text: str, traj: Trajectories, box: InitialBox | None,
                rows: NDArray[np.int64], inside: NDArray[np.bool_], value: Array, bound: Array,
                ratio: Array, violated: NDArray[np.bool_], sig: Array,
-               znorm: Array, meaningful: bool, why_not: str) -> MonitorResult:
+               znorm: Array, meaningful: bool, why_not: str,
+               where: str = "inside the operating set") -> MonitorResult:
     names = traj.scenarios.signals.box.names
     n_out = traj.t.size
     bad = violated & inside
@@ -225,7 +236,7 @@ def _summarise(name: str, text: str, traj: Trajectories, box: InitialBox | None,
                 f"first at t = {first.t:.4g} s in scenario {first.scenario} "
                 f"({first.method})")
     else:
-        note = f"holds at all {int(inside.sum())} points inside the operating set"
+        note = f"holds at all {int(inside.sum())} points {where}"
     return MonitorResult(name, text, int(rows.size), int(inside.sum()), nv, int(scen.size),
                          worst_ratio, holds, first, worst, note, meaningful)
 
@@ -297,7 +308,7 @@ def lyapunov_derivative(traj: Trajectories, ctrl: RobustController, model: Robot
 def monitor(traj: Trajectories, ctrl: RobustController, guarantee: Guarantee, *,
             model: RobotModel | None = None, box: InitialBox | None = None,
             progress: Callable[[str], None] | None = None) -> MonitorReport:
-    """Evaluate the four monitors along ``traj`` (simulated with the robust controller ``ctrl``).
+    """Evaluate the five monitors along ``traj`` (simulated with the robust controller ``ctrl``).
 
     Parameters
     ----------
@@ -317,7 +328,7 @@ def monitor(traj: Trajectories, ctrl: RobustController, guarantee: Guarantee, *,
     Returns
     -------
     MonitorReport
-        The four monitors with their worst findings, and where they were evaluated.
+        The five monitors with their worst findings, and where they were evaluated.
     """
     if traj.z is None:
         raise ValueError("monitor: the trajectories carry no error coordinates z")
@@ -361,6 +372,9 @@ def monitor(traj: Trajectories, ctrl: RobustController, guarantee: Guarantee, *,
             r2[sl] = ctrl.rho2(z1, z2)
             vdot[sl] = _undefined_as_nan(functools.partial(
                 _vdot_of, ctrl, mdl, x[r], zz, u[r], ddq[r], params, rates, b), b)
+    zr = z[rows]
+    v = (np.einsum("bi,ij,bj->b", zr[:, :2 * n], ctrl.P1, zr[:, :2 * n])
+         + np.einsum("bi,ij,bj->b", zr[:, 2 * n:], ctrl.P2, zr[:, 2 * n:]))
     g = guarantee
     inside = zn <= g.z_radius
     c1, c2 = g.c1, g.c2
@@ -390,7 +404,12 @@ def monitor(traj: Trajectories, ctrl: RobustController, guarantee: Guarantee, *,
                    rows, inside, vdot, vbound, excess, violv, sig, zn, True, ""),
         _summarise("operating-set", f"||z(t)|| <= z_radius = {g.z_radius:g}", traj, box, rows,
                    np.ones(m, dtype=bool), zn, np.full(m, g.z_radius),
-                   zn / g.z_radius if g.z_radius > 0 else zn, ~inside, sig, zn, True, ""),
+                   zn / g.z_radius if g.z_radius > 0 else zn, ~inside, sig, zn, True, "",
+                   "simulated"),
+        _summarise("level-set", f"V(z(t)) <= {g.v_level:.6g}, the level of the uniform bound",
+                   traj, box, rows, np.ones(m, dtype=bool), v, np.full(m, g.v_level),
+                   v / g.v_level if g.v_level > 0 else v,
+                   ~(v <= g.v_level * (1.0 + LEVEL_RTOL)), sig, zn, True, "", "simulated"),
     ]
     sampling = (f"at the {n_out} output points of each of {s_count} trajectories "
                 f"(every {traj.t[1] - traj.t[0]:.4g} s); not between them")

@@ -48,7 +48,7 @@ class SimulationStage:
 
 
 def guarantee_of(spec: RobotSpec, result: LyapunovResult, gains: Gains, c1: float, c2: float,
-                 holds54: bool) -> Guarantee:
+                 holds54: bool, uniform_bound: float = math.inf) -> Guarantee:
     """The guarantee the trajectories are compared with: (55)-(59) of the controller as
     specified, infinite when condition (54) does not hold.
 
@@ -64,6 +64,9 @@ def guarantee_of(spec: RobotSpec, result: LyapunovResult, gains: Gains, c1: floa
         The factors of (17) and (32).
     holds54
         Whether condition (54) holds; False makes d̄_z, T_z and R_z infinite.
+    uniform_bound
+        sup ||z(t)|| from the initial set (inf: none claimed); the level-set monitor checks
+        V(z(t)) <= gamma1 times its square.
 
     Returns
     -------
@@ -77,6 +80,8 @@ def guarantee_of(spec: RobotSpec, result: LyapunovResult, gains: Gains, c1: floa
         gamma1=float(result.gamma1), gamma2=float(result.gamma2),
         gamma3=float(result.condition.gamma3), eps_bar=float(result.eps_bar), c1=c1, c2=c2,
         z_radius=float(spec.doc.controller.region.operating.z_radius),
+        v_level=(float(result.gamma1) * uniform_bound ** 2 if holds54
+                 and math.isfinite(uniform_bound) else math.inf),
         source="lyapunov stage, controller as specified (young-46)",
         time_constant=gains.slowest_time_constant())
 

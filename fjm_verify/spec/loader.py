@@ -356,7 +356,8 @@ def translate_urdf(data: dict[str, Any], lines: LineMap, path: str
     return dict(out), urdf
 
 
-def _validate(data: Any, lines: LineMap, path: str, sha: str) -> RobotSpec:
+def _validate(data: Any, lines: LineMap, path: str, sha: str, equations: bool = True
+              ) -> RobotSpec:
     if not isinstance(data, Mapping):
         raise SpecError(path, [f"{path}:1: the spec must be a mapping of fields, got "
                                f"{type(data).__name__}"])
@@ -425,14 +426,13 @@ def _validate(data: Any, lines: LineMap, path: str, sha: str) -> RobotSpec:
                            f"+- {float(w):g}), beyond the range [{rng[0]:g}, {rng[1]:g}] of "
                            f"joint {i + 1} ({where}), the configuration set on which the "
                            "constants are computed: narrow the initial set or widen the range")
+    if equations:   # (25), (37) solved as the analysis will solve them (milliseconds)
+        from ..as_specified import equation_problems
+
+        outside += [f"{path}:{_line_of(('controller', name), lines) or 0}: controller.{name}: "
+                    f"{why}" for name, why in equation_problems(doc.controller, len(setpoint))]
     if outside:
         raise SpecError(path, outside)
-    from ..as_specified import equation_problems
-
-    refused = [f"{path}:{_line_of(('controller', name), lines) or 0}: controller.{name}: {why}"
-               for name, why in equation_problems(doc.controller, len(setpoint))]
-    if refused:
-        raise SpecError(path, refused)
     return RobotSpec(
         path=path,
         sha256=sha,
