@@ -531,7 +531,8 @@ def _check(name: str, rho: RhoFunction, source: str, factor: float, ratio: Ratio
     if factor <= 0:
         msg = (f"{name} cannot satisfy its condition: the factor "
                f"{'1 - sqrt(n) rho_E1' if name == 'rho1' else '1 + lambda_E2'} = {factor:.6g} "
-               "is not positive (an assumption fails)")
+               "is not positive (an assumption fails, at least at the proven end of its "
+               "constant's bracket, which the factor uses)")
         if not sound.holds:
             msg += f"; besides, {sound.message}"
         return BoundCheck(name, rho.as_dict(), source, factor, math.inf, False,
