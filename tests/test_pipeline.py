@@ -8,6 +8,7 @@ import pytest
 
 from fjm_verify import limits
 from fjm_verify.checks import evidence_floor
+from fjm_verify.errors import SpecError
 from fjm_verify.pipeline import RunOptions, verify
 from fjm_verify.results import Check, check
 from fjm_verify.spec import load_spec_text
@@ -52,14 +53,15 @@ def test_ten_samples_do_not_certify_what_twenty_thousand_do():
     assert bound.constants.samples == 10 and bound.constants.eps > 1
 
 
-def test_gains_beyond_floating_point_do_not_certify_nor_crash():
+def test_gains_beyond_floating_point_are_refused_at_load():
     text = (ROOT / "specs" / "single_link_ct.yaml").read_text().replace(
         "L12: [25.0]", "L12: [1.0e11]").replace(
         "  horizon: 10.0", "  horizon: 10.0\n  samples: {constants: 1000, bounding: 1000}")
-    cert = verify(load_spec_text(text, "stiff.yaml"), RunOptions(simulate=False))
-    c54 = next(c for c in cert.checks if c.id == "condition-54")
-    assert not c54.holds and "not numerically positive definite" in c54.message
-    assert cert.synthesis is not None and cert.synthesis.status == "not run"
+    # the solution P2 of (37) is not positive definite in floating point: refused at load,
+    # naming the gain (it was a not-certified run whose every later stage solved with it)
+    with pytest.raises(SpecError, match=r"stiff\.yaml:\d+: controller\.L12: the solution P2 "
+                                        r"of \(37\) .* not positive definite in floating point"):
+        load_spec_text(text, "stiff.yaml")
 
 
 def test_the_operating_region_states_the_eps_of_what_it_rests_on():

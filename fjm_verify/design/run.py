@@ -115,8 +115,21 @@ def read_partial(path: str) -> tuple[dict[str, Any], LineMap, str]:
 
 def validator(sha: str, equations: bool = True
               ) -> Callable[[dict[str, Any], LineMap, str], RobotSpec]:
-    """The spec validation of ``fjm-verify`` for data derived from one file (``equations``:
-    with the Lyapunov equations of its controller section solved, as ``fjm-verify`` does)."""
+    """The spec validation of ``fjm-verify`` for data derived from one file.
+
+    Parameters
+    ----------
+    sha
+        The SHA-256 of the file the data came from.
+    equations
+        With the Lyapunov equations (25), (37) of the controller section solved, as
+        ``fjm-verify`` does; False: the fields are validated as given only.
+
+    Returns
+    -------
+    callable
+        ``run(data, lines, path)``: the validated spec, or a SpecError.
+    """
     from ..spec.loader import _validate
 
     def run(data: dict[str, Any], lines: LineMap, path: str) -> RobotSpec:
