@@ -38,6 +38,7 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from decimal import Decimal
+from fractions import Fraction
 
 import numpy as np
 from numpy.typing import NDArray
@@ -404,6 +405,42 @@ def _exact_literal(node: ast.Constant, source: str) -> bool:
         Decimal(written) == Decimal(value)
 
 
+def _exact_value(node: ast.AST, source: str) -> float | None:
+    """The value of a constant subexpression of exact literals under + - * / (and integer
+    powers), when the float represents it exactly (rational arithmetic, so 1 + 1 is a point
+    2 and an exponent written ``(1+1)`` is an integer); None otherwise."""
+
+    def value(nd: ast.AST) -> Fraction | None:
+        if isinstance(nd, ast.Constant) and isinstance(nd.value, (int, float)) \
+                and not isinstance(nd.value, bool):
+            return Fraction(nd.value) if _exact_literal(nd, source) else None
+        if isinstance(nd, ast.UnaryOp) and isinstance(nd.op, (ast.USub, ast.UAdd)):
+            v = value(nd.operand)
+            return None if v is None else (-v if isinstance(nd.op, ast.USub) else v)
+        if isinstance(nd, ast.BinOp):
+            a, b = value(nd.left), value(nd.right)
+            if a is None or b is None:
+                return None
+            if isinstance(nd.op, ast.Add):
+                return a + b
+            if isinstance(nd.op, ast.Sub):
+                return a - b
+            if isinstance(nd.op, ast.Mult):
+                return a * b
+            if isinstance(nd.op, ast.Div):
+                return a / b if b != 0 else None
+            if isinstance(nd.op, ast.Pow) and b.denominator == 1 and abs(b) <= 64 \
+                    and (a != 0 or b >= 0):
+                return a ** int(b)
+        return None
+
+    v = value(node)
+    if v is None or abs(v) > 2.0 ** 1000:
+        return None
+    f = float(v)
+    return f if math.isfinite(f) and Fraction(f) == v else None
+
+
 def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interval:
     """An interval enclosure of expression ``text`` over ``size`` boxes.
 
@@ -453,6 +490,9 @@ def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interv
             a = walk(node.operand)
             return (-a[1], -a[0]) if isinstance(node.op, ast.USub) else a
         if isinstance(node, ast.BinOp):
+            exact = _exact_value(node, text.strip())
+            if exact is not None:   # 1 + 1, 4/2, 3*0.5: the float is the exact value
+                return point(exact, True)
             a, b = walk(node.left), walk(node.right)
             if isinstance(node.op, ast.Add):
                 # inf + (-inf) is NaN in numpy: two bounds that may cancel claim nothing

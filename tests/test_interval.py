@@ -222,3 +222,18 @@ def test_a_fractional_power_of_a_quantity_that_may_be_zero_is_enclosed() -> None
     assert lo[0] == -math.inf and hi[0] == math.inf   # a pole at 0
     lo, hi = interval.enclose("0.1 + 0*e1", {"e1": e}, 3)
     assert np.all(lo < 0.1) and np.all(hi > 0.1)       # an inexact literal is widened
+
+
+def test_a_constant_exponent_written_as_arithmetic_is_exact() -> None:
+    """e1**(1+1) is the square e1**2 (a constant subexpression of exact literals is the exact
+    float), so a negative base is defined; an inexact one (1/3, 0.1 + 0.2) stays an interval."""
+    e = (np.array([-0.3, 0.0]), np.array([0.2, 0.5]))
+    square = interval.enclose("e1**2", {"e1": e}, 2)
+    for text in ("e1**(1+1)", "e1**(2*1)", "e1**(4/2)", "e1**(3-1)", "e1**(2**1)"):
+        lo, hi = interval.enclose(text, {"e1": e}, 2)
+        assert np.array_equal(lo, square[0]) and np.array_equal(hi, square[1]), text
+    for text in ("e1**(1/3)", "e1**(0.1+0.2)"):
+        lo, hi = interval.enclose(text, {"e1": e}, 2)
+        assert lo[0] == -math.inf and hi[0] == math.inf, text   # e1 < 0: undefined
+    lo, hi = interval.enclose("(0.1 + 0.2) + 0*e1", {"e1": e}, 2)
+    assert np.all(lo < 0.1 + 0.2) and np.all(hi > 0.3)          # inexact: widened

@@ -739,8 +739,24 @@ def test_yaml_11_numbers_that_yaml_12_reads_otherwise_are_refused(written: str, 
                      str(info.value)) and why in str(info.value)
 
 
-@pytest.mark.parametrize(("written", "value"), [("0x10", 16.0), ("07", 7.0), ("1e3", 1000.0)])
+@pytest.mark.parametrize(("written", "value"), [("0x10", 16.0), ("07", 7.0), ("1e3", 1000.0),
+                                                ("+.5", 0.5), (".5", 0.5)])
 def test_numbers_both_yaml_versions_agree_on_are_read(written: str, value: float) -> None:
     text = (ROOT / "specs" / "single_link_ct.yaml").read_text()
     spec = load_spec_text(text.replace("  eps1: 1.0", f"  eps1: {written}"), "y.yaml")
     assert float(spec.doc.controller.eps1) == value
+
+
+def test_a_signed_number_with_a_leading_dot_is_a_number() -> None:
+    text = (ROOT / "specs" / "single_link_ct.yaml").read_text()
+    assert "setpoint: [0.5]" in text
+    spec = load_spec_text(text.replace("setpoint: [0.5]", "setpoint: [-.5]"), "y.yaml")
+    assert float(spec.setpoint[0]) == -0.5
+
+
+def test_an_indefinite_matrix_is_called_indefinite() -> None:
+    text = (ROOT / "specs" / "single_link_ct.yaml").read_text()
+    with pytest.raises(SpecError) as info:
+        load_spec_text(text.replace("Q1: identity", "P1: [[1.0, 2.0], [2.0, 1.0]]"), "y.yaml")
+    assert "controller.P1: expected a positive definite matrix, got eigenvalues -1 .. 3 (not " \
+        "positive definite)" in str(info.value)

@@ -207,11 +207,19 @@ def test_u_max_comes_from_the_joint_or_the_default(tmp_path: Path) -> None:
     assert spec.u_max[1] == 12.0 and spec.u_max[0] == float("inf")
 
 
-def test_a_revolute_range_of_a_full_turn_or_more_is_the_full_turn(tmp_path: Path) -> None:
+def test_a_placeholder_limit_is_the_full_turn_and_a_wide_one_is_kept(tmp_path: Path) -> None:
     urdf = two_link().replace('lower="-1" upper="1"', 'lower="-1e16" upper="1e16"', 1)
     spec = load_spec(write(tmp_path, urdf))
     assert spec.doc.robot.links[0].joint.range is None    # the angle's whole circle
     assert spec.doc.robot.links[1].joint.range == [-1.0, 1.0]
+    # stops more than a turn apart still stop the joint: kept, and a setpoint beyond them
+    # refused (it was dropped as a full turn and such a spec certified; found by a helper)
+    wide = two_link().replace('lower="-1" upper="1"', 'lower="1.0" upper="7.3"', 1)
+    inside = write(tmp_path, wide)
+    inside.write_text(spec_text("arm.urdf", 2, setpoint=[2.0, 0.0]))
+    assert load_spec(inside).doc.robot.links[0].joint.range == [1.0, 7.3]
+    assert "controller.setpoint[0]: 0 lies outside the range [1, 7.3]" in problems(
+        write(tmp_path, wide))
 
 
 def test_a_bad_inertia_where_nothing_moves_is_not_an_error(tmp_path: Path) -> None:

@@ -58,8 +58,9 @@ def hurwitz_check(A: ArrayLike, name: str = "A") -> NDArray[np.complex128]:
     if not worst < -margin:
         what = (f"the largest real part is {worst:.6g} >= 0" if not worst < 0 else
                 f"the largest real part {worst:.6g} is not below -{margin:.3g} (1e-12 "
-                "max|A|): to working precision a pole on the imaginary axis, so the solution "
-                "P of (25)/(37) would keep no precision; make the gain ratio less extreme")
+                "max|A|): relative to A's largest entry the slowest pole is not resolved in "
+                "floating point (its poles spread over too many orders of magnitude), so the "
+                "solution P of (25)/(37) would keep no precision; make the gains less extreme")
         raise LyapunovError(
             f"{name} is not Hurwitz: eigenvalues {_fmt_eigs(eigs)}, {what}; (25)/(37) then "
             "have no positive definite solution P" if not worst < 0 else

@@ -193,8 +193,11 @@ def lyapunov_from_p(A: ArrayLike, P: ArrayLike, name: str = "1") -> LyapunovSolu
         raise LyapunovError(
             f"the given P{name} is not a Lyapunov matrix for A{name}: Q{name} = "
             f"-(A{name}^T P{name} + P{name} A{name}) has eigenvalues {_fmt_eigs(eig_q)}, "
-            f"smallest {eig_q[0]:.6g} <= 0, so V{name} = z^T P{name} z can grow along "
-            f"z' = A{name} z; give Q{name} > 0 instead (P{name} is then the solution of "
+            + (f"smallest {eig_q[0]:.6g} <= 0, so V{name} = z^T P{name} z can grow along "
+               f"z' = A{name} z" if eig_q[0] <= 0 else
+               f"smallest {eig_q[0]:.6g}, not above {EIG_RTOL:g} times the largest: "
+               "positive, but no margin computed from it keeps its precision")
+            + f"; give Q{name} > 0 instead (P{name} is then the solution of "
             f"({25 if name == '1' else 37}))"
         )
     res = lyapunov_residual(a, p, q)

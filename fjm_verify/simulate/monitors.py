@@ -406,7 +406,9 @@ def monitor(traj: Trajectories, ctrl: RobustController, guarantee: Guarantee, *,
                    np.ones(m, dtype=bool), zn, np.full(m, g.z_radius),
                    zn / g.z_radius if g.z_radius > 0 else zn, ~inside, sig, zn, True, "",
                    "simulated"),
-        _summarise("level-set", f"V(z(t)) <= {g.v_level:.6g}, the level of the uniform bound",
+        _summarise("level-set", f"V(z(t)) <= {g.v_level:.6g}, the level of the uniform bound"
+                   if math.isfinite(g.v_level) else
+                   "V(z(t)) <= inf: no uniform bound is claimed (condition (54) fails)",
                    traj, box, rows, np.ones(m, dtype=bool), v, np.full(m, g.v_level),
                    v / g.v_level if g.v_level > 0 else v,
                    ~(v <= g.v_level * (1.0 + LEVEL_RTOL)), sig, zn, True, "", "simulated"),

@@ -408,7 +408,9 @@ def merge_monitors(reports: list[MonitorReport]) -> MonitorReport:
             note = (f"violated at {viol} of {inside} points in {scen} scenario(s); first at "
                     f"t = {first.t:.4g} s in scenario {first.scenario} ({first.method})")
         else:
-            note = f"holds at all {inside} points inside the operating set"
+            where = ("inside the operating set" if m0.name not in ("operating-set", "level-set")
+                     else "simulated")
+            note = f"holds at all {inside} points {where}"
         out.append(MonitorResult(m0.name, m0.inequality, points, inside, viol, scen, wr, holds,
                                  first, worst, note, meaningful))
     return MonitorReport(tuple(out), reports[0].sampling.split(" of each of")[0]

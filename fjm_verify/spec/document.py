@@ -722,6 +722,9 @@ class Controller(_Model):
             if not np.allclose(a, a.T, rtol=1e-10, atol=1e-12):
                 raise ValueError("expected a symmetric matrix")
             lam = np.linalg.eigvalsh(a)
+            if lam.min() <= 0:
+                raise ValueError("expected a positive definite matrix, got eigenvalues "
+                                 f"{lam.min():.6g} .. {lam.max():.6g} (not positive definite)")
             if lam.min() <= limits.MAX_CONDITION_EPS * lam.max():
                 raise ValueError("expected a positive definite matrix whose smallest eigenvalue "
                                  f"is above {limits.MAX_CONDITION_EPS:g} times its largest (got "

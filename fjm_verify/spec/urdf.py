@@ -621,8 +621,11 @@ def chain_links(chain: Chain) -> list[ChainLink]:
         rng = None
         if j.type in ("revolute", "prismatic") and j.lower is not None:
             rng = (float(j.lower), float(j.upper if j.upper is not None else 0.0))
-            if j.type == "revolute" and rng[1] - rng[0] >= 2 * math.pi:
-                rng = None   # a full turn or more: D, C, G are 2 pi-periodic in the angle
+            # the stops are kept whatever their width (a setpoint, an initial set or a
+            # guaranteed ball beyond them is checked against them); only a placeholder beyond
+            # every magnitude a spec may hold (urdfdom writes +-1e16 for "none") means none
+            if j.type == "revolute" and max(abs(rng[0]), abs(rng[1])) > limits.MAX_MAGNITUDE:
+                rng = None
         out.append(ChainLink(name, j.child, "prismatic" if j.type == "prismatic" else
                              "revolute", j.type == "continuous", [float(v) for v in T[:3, 3]],
                              rpy_of(T[:3, :3]), [float(v) for v in j.axis], rng,

@@ -51,6 +51,10 @@ _SpecLoader.add_implicit_resolver(
     list("-+0123456789."),
 )
 
+# and a signed number with a leading dot (-.5, +.5), which PyYAML's own float pattern misses
+_SpecLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]\.[0-9]+$"), list("-+"))
+
 _CORE = "tag:yaml.org,2002:"
 _CONSTRUCT = yaml.constructor.SafeConstructor()
 _SCALAR_TAGS: dict[str, Callable[[yaml.ScalarNode], Any]] = {
@@ -75,7 +79,8 @@ def _yaml11_only(text: str, integer: bool) -> str | None:
     if "_" in text:
         return "a YAML 1.1 number with '_' separators (a string in YAML 1.2)"
     if integer and re.fullmatch(r"[-+]?0[0-7]+", text) and int(text, 8) != int(text, 10):
-        return "a YAML 1.1 octal number (8 for 010; YAML 1.2 reads 010 as 10)"
+        return (f"a YAML 1.1 octal number ({int(text, 8)} there; YAML 1.2 reads it as "
+                f"{int(text, 10)})")
     if integer and re.fullmatch(r"[-+]?0b[01]+", text):
         return "a YAML 1.1 binary number"
     return None
