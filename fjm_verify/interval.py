@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import ast
 import math
+import operator
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from decimal import Decimal
@@ -405,6 +406,11 @@ def _exact_literal(node: ast.Constant, source: str) -> bool:
         Decimal(written) == Decimal(value)
 
 
+#: + - * on exact rationals (division and powers need their own guards).
+_RATIONAL_OPS: dict[type, Callable[[Fraction, Fraction], Fraction]] = {
+    ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul}
+
+
 def _exact_value(node: ast.AST, source: str) -> float | None:
     """The value of a constant subexpression of exact literals under + - * / (and integer
     powers), when the float represents it exactly (rational arithmetic, so 1 + 1 is a point
@@ -421,12 +427,9 @@ def _exact_value(node: ast.AST, source: str) -> float | None:
             a, b = value(nd.left), value(nd.right)
             if a is None or b is None:
                 return None
-            if isinstance(nd.op, ast.Add):
-                return a + b
-            if isinstance(nd.op, ast.Sub):
-                return a - b
-            if isinstance(nd.op, ast.Mult):
-                return a * b
+            ring = _RATIONAL_OPS.get(type(nd.op))
+            if ring is not None:
+                return ring(a, b)
             if isinstance(nd.op, ast.Div):
                 return a / b if b != 0 else None
             if isinstance(nd.op, ast.Pow) and b.denominator == 1 and abs(b) <= 64 \
