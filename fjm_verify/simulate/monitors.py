@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from ..bounding_functions import w1_norm, w2_norm
 from ..control import RobustController, link_jerk
 from ..errors import ModelError
+from .closedloop import lyapunov_value
 from .core import POST_CHUNK, InitialBox, Trajectories
 from .signals import rows_of
 
@@ -46,6 +47,14 @@ VDOT_RTOL = 1e-5
 
 #: Relative slack of the level-set monitor (V is a quadratic form of the simulated state).
 LEVEL_RTOL = 1e-9
+
+#: The monitors evaluated at every simulated point (the others inside the operating set only).
+EVERYWHERE = frozenset({"operating-set", "level-set"})
+
+
+def where_of(name: str) -> str:
+    """Where the monitor ``name`` counts its points, as its note says it."""
+    return "simulated" if name in EVERYWHERE else "inside the operating set"
 
 
 @dataclass(frozen=True)
@@ -210,8 +219,7 @@ def _finding(traj: Trajectories, box: InitialBox | None, row: int, value: float,
 def _summarise(name: str, text: str, traj: Trajectories, box: InitialBox | None,
                rows: NDArray[np.int64], inside: NDArray[np.bool_], value: Array, bound: Array,
                ratio: Array, violated: NDArray[np.bool_], sig: Array,
-               znorm: Array, meaningful: bool, why_not: str,
-               where: str = "inside the operating set") -> MonitorResult:
+               znorm: Array, meaningful: bool, why_not: str) -> MonitorResult:
     names = traj.scenarios.signals.box.names
     n_out = traj.t.size
     bad = violated & inside
@@ -236,7 +244,7 @@ def _summarise(name: str, text: str, traj: Trajectories, box: InitialBox | None,
                 f"first at t = {first.t:.4g} s in scenario {first.scenario} "
                 f"({first.method})")
     else:
-        note = f"holds at all {int(inside.sum())} points {where}"
+        note = f"holds at all {int(inside.sum())} points {where_of(name)}"
     return MonitorResult(name, text, int(rows.size), int(inside.sum()), nv, int(scen.size),
                          worst_ratio, holds, first, worst, note, meaningful)
 
@@ -373,8 +381,7 @@ def monitor(traj: Trajectories, ctrl: RobustController, guarantee: Guarantee, *,
             vdot[sl] = _undefined_as_nan(functools.partial(
                 _vdot_of, ctrl, mdl, x[r], zz, u[r], ddq[r], params, rates, b), b)
     zr = z[rows]
-    v = (np.einsum("bi,ij,bj->b", zr[:, :2 * n], ctrl.P1, zr[:, :2 * n])
-         + np.einsum("bi,ij,bj->b", zr[:, 2 * n:], ctrl.P2, zr[:, 2 * n:]))
+    v = lyapunov_value(ctrl.P1, ctrl.P2, zr[:, :2 * n], zr[:, 2 * n:])
     g = guarantee
     inside = zn <= g.z_radius
     c1, c2 = g.c1, g.c2
@@ -404,14 +411,13 @@ def monitor(traj: Trajectories, ctrl: RobustController, guarantee: Guarantee, *,
                    rows, inside, vdot, vbound, excess, violv, sig, zn, True, ""),
         _summarise("operating-set", f"||z(t)|| <= z_radius = {g.z_radius:g}", traj, box, rows,
                    np.ones(m, dtype=bool), zn, np.full(m, g.z_radius),
-                   zn / g.z_radius if g.z_radius > 0 else zn, ~inside, sig, zn, True, "",
-                   "simulated"),
+                   zn / g.z_radius if g.z_radius > 0 else zn, ~inside, sig, zn, True, ""),
         _summarise("level-set", f"V(z(t)) <= {g.v_level:.6g}, the level of the uniform bound"
                    if math.isfinite(g.v_level) else
                    "V(z(t)) <= inf: no uniform bound is claimed (condition (54) fails)",
                    traj, box, rows, np.ones(m, dtype=bool), v, np.full(m, g.v_level),
                    v / g.v_level if g.v_level > 0 else v,
-                   ~(v <= g.v_level * (1.0 + LEVEL_RTOL)), sig, zn, True, "", "simulated"),
+                   ~(v <= g.v_level * (1.0 + LEVEL_RTOL)), sig, zn, True, ""),
     ]
     sampling = (f"at the {n_out} output points of each of {s_count} trajectories "
                 f"(every {traj.t[1] - traj.t[0]:.4g} s); not between them")

@@ -36,7 +36,7 @@ from .core import IntegratorInfo, Scenarios, Trajectories, combine, initial_box
 from .core import plain_number as _num
 from .distribute import simulate as run_batch
 from .integrator import IntegratorOptions
-from .monitors import Guarantee, MonitorReport, MonitorResult, monitor
+from .monitors import Guarantee, MonitorReport, MonitorResult, monitor, where_of
 from .optimiser import DE_CR, evolve
 from .scenarios import Layout, initial_scenarios, latin
 
@@ -408,9 +408,7 @@ def merge_monitors(reports: list[MonitorReport]) -> MonitorReport:
             note = (f"violated at {viol} of {inside} points in {scen} scenario(s); first at "
                     f"t = {first.t:.4g} s in scenario {first.scenario} ({first.method})")
         else:
-            where = ("inside the operating set" if m0.name not in ("operating-set", "level-set")
-                     else "simulated")
-            note = f"holds at all {inside} points {where}"
+            note = f"holds at all {inside} points {where_of(m0.name)}"
         out.append(MonitorResult(m0.name, m0.inequality, points, inside, viol, scen, wr, holds,
                                  first, worst, note, meaningful))
     return MonitorReport(tuple(out), reports[0].sampling.split(" of each of")[0]
