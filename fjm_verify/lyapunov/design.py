@@ -55,17 +55,17 @@ def hurwitz_check(A: ArrayLike, name: str = "A") -> NDArray[np.complex128]:
     worst = float(eigs.real.max()) if eigs.size else -math.inf
     # A strict test: a pole on the imaginary axis is not Hurwitz, whatever the rounding.
     margin = 1e-12 * max(1.0, float(np.abs(a).max(initial=0.0)))
-    if not worst < -margin:
-        what = (f"the largest real part is {worst:.6g} >= 0" if not worst < 0 else
-                f"the largest real part {worst:.6g} is not below -{margin:.3g} (1e-12 "
-                "max|A|): relative to A's largest entry the slowest pole is not resolved in "
-                "floating point (its poles spread over too many orders of magnitude), so the "
-                "solution P of (25)/(37) would keep no precision; make the gains less extreme")
+    if not worst < 0:
         raise LyapunovError(
-            f"{name} is not Hurwitz: eigenvalues {_fmt_eigs(eigs)}, {what}; (25)/(37) then "
-            "have no positive definite solution P" if not worst < 0 else
-            f"{name} is not Hurwitz to working precision: eigenvalues {_fmt_eigs(eigs)}, "
-            f"{what}")
+            f"{name} is not Hurwitz: eigenvalues {_fmt_eigs(eigs)}, the largest real part is "
+            f"{worst:.6g} >= 0; (25)/(37) then have no positive definite solution P")
+    if not worst < -margin:
+        raise LyapunovError(
+            f"{name} is not Hurwitz to working precision: eigenvalues {_fmt_eigs(eigs)}, the "
+            f"largest real part {worst:.6g} is not below -{margin:.3g} (1e-12 max|A|): "
+            "relative to A's largest entry the slowest pole is not resolved in floating point "
+            "(its poles spread over too many orders of magnitude), so the solution P of "
+            "(25)/(37) would keep no precision; make the gains less extreme")
     return eigs
 
 
