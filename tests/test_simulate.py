@@ -141,6 +141,71 @@ def test_integrator_on_stiff_van_der_pol_matches_radau() -> None:
     assert res.steps[2] < res.steps[0]
 
 
+def _pilot_rhs(bad: set[int]) -> Any:
+    """Van der Pol (mu = 5); a scenario in ``bad`` has a right-hand side that no step
+    resolves (a sign switch at every scale of t), so it ends as step-underflow."""
+    def rhs(t: np.ndarray, y: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        f = np.stack([y[:, 1], 5.0 * (1 - y[:, 0] ** 2) * y[:, 1] - y[:, 0]], 1)
+        hit = np.isin(idx, list(bad))
+        f[hit, 0] = 1e3 * np.sign(np.sin(1e15 * t[hit]))
+        return f
+    return rhs
+
+
+def test_pilot_goes_first_and_changes_no_trajectory() -> None:
+    """With a pilot the others start once it has covered PILOT_RELEASE of the span; every
+    scenario's steps are its own, so the trajectories are those of one batch."""
+    t_out = np.linspace(0.0, 4.0, 9)
+    y0 = np.array([[2.0, 0.0], [1.0, 0.5], [-1.5, 0.2], [0.5, -1.0], [1.2, 1.0]])
+    opts = IntegratorOptions(rtol=1e-6, atol=1e-8)
+    rhs = _pilot_rhs(set())
+    plain = integrate(rhs, y0, t_out, opts)
+    led = integrate(rhs, y0, t_out, opts, pilot=2)
+    assert led.status_names == plain.status_names == ["ok"] * 5
+    np.testing.assert_allclose(led.y, plain.y, rtol=1e-13, atol=1e-13)
+    np.testing.assert_array_equal(led.steps, plain.steps)
+    assert led.iterations > plain.iterations        # the pilot's head start
+
+
+def test_an_unresolved_pilot_stops_the_others_before_they_start() -> None:
+    t_out = np.linspace(0.0, 4.0, 9)
+    y0 = np.array([[2.0, 0.0], [1.0, 0.5], [-1.5, 0.2], [0.5, -1.0]])
+    opts = IntegratorOptions(rtol=1e-6, atol=1e-8, h_min_rel=1e-9)
+    res = integrate(_pilot_rhs({1}), y0, t_out, opts, pilot=2)
+    assert res.status_names == ["ok", "step-underflow", "stopped", "stopped"]
+    assert list(res.steps[2:]) == [0, 0] and np.all(res.t_end[2:] == 0.0)
+    assert np.isnan(res.y[2:, 1:]).all() and np.array_equal(res.y[2:, 0], y0[2:])
+    # a bad scenario outside the pilot stops nothing
+    res = integrate(_pilot_rhs({3}), y0, t_out, opts, pilot=2)
+    assert res.status_names == ["ok", "ok", "ok", "step-underflow"]
+
+
+def test_chunked_batch_with_an_unresolved_pilot(monkeypatch: pytest.MonkeyPatch,
+                                                seed_spec: RobotSpec, seed_model: Any,
+                                                robust: Any) -> None:
+    """Beyond one chunk the first chunk (with the pilot) runs first; when its pilot cannot be
+    resolved the other chunks are not started: all of them end as 'stopped', shaped as a run."""
+    from fjm_verify.simulate import distribute
+
+    monkeypatch.setattr(distribute, "CHUNK", 3)
+    sc = _scenarios(seed_spec, 7)
+    opts = IntegratorOptions(rtol=1e-3, atol=1e-5, max_steps=2)
+    tr = distribute.simulate(seed_spec, sc, robust, model=seed_model, options=opts,
+                             horizon=1.0, outputs=5, pilot=2)
+    assert tr.status == ("max-steps", "max-steps", "stopped", *("stopped",) * 4)
+    assert tr.q.shape == (7, 5, 2) and tr.z is not None and tr.z.shape == (7, 5, 8)
+    np.testing.assert_array_equal(tr.q[3:, 0], sc.x0[3:, :2])
+    assert np.isnan(tr.q[3:, 1:]).all() and not tr.steps[2:].any()
+    # a resolvable pilot: the same trajectories as without one
+    opts = IntegratorOptions(rtol=1e-3, atol=1e-5)
+    led = distribute.simulate(seed_spec, sc, robust, model=seed_model, options=opts,
+                              horizon=0.5, outputs=5, pilot=2)
+    plain = distribute.simulate(seed_spec, sc, robust, model=seed_model, options=opts,
+                                horizon=0.5, outputs=5)
+    assert led.status == plain.status == ("ok",) * 7
+    np.testing.assert_allclose(led.q, plain.q, rtol=1e-12, atol=1e-14)
+
+
 def test_integrator_matches_solve_ivp_on_the_seed(seed_spec: RobotSpec, seed_model: Any,
                                                   robust: Any) -> None:
     """The seed's closed loop (robust-only controller, time-varying σ): state error <= 1e-6

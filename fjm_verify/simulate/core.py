@@ -292,7 +292,8 @@ class Trajectories:
     V: Array | None
     """Lyapunov function (39) along z, (S, T)."""
     status: tuple[str, ...]
-    """Per scenario: ok, diverged, non-finite, step-underflow, max-steps, time-limit."""
+    """Per scenario: ok, diverged, non-finite, step-underflow, max-steps, time-limit,
+    stopped (held back behind an unresolved pilot, never started)."""
     t_end: Array
     """Time each scenario reached (S,)."""
     steps: IntArray
@@ -400,7 +401,7 @@ def simulate(spec: RobotSpec, scenarios: Scenarios, controller: Any, *,
              options: IntegratorOptions | None = None, t_out: Array | None = None,
              horizon: float | None = None, outputs: int = DEFAULT_OUTPUTS,
              controller_nominal: Mapping[str, float] | None = None,
-             progress: Progress | None = None) -> Trajectories:
+             progress: Progress | None = None, pilot: int = 0) -> Trajectories:
     """Simulate the true closed loop for every scenario, batched.
 
     Parameters
@@ -432,6 +433,9 @@ def simulate(spec: RobotSpec, scenarios: Scenarios, controller: Any, *,
         estimate; None: the robust controller's own ``nominal`` (the spec's nominal values).
     progress
         Progress messages (about every 2 s).
+    pilot
+        The first ``pilot`` scenarios go first, the others end as ``stopped`` if one of
+        them cannot be resolved (:func:`fjm_verify.simulate.integrator.integrate`).
 
     Returns
     -------
@@ -460,7 +464,8 @@ def simulate(spec: RobotSpec, scenarios: Scenarios, controller: Any, *,
         t_out = output_times(horizon if horizon is not None else spec.doc.verification.horizon,
                              outputs)
     opt = options or IntegratorOptions()
-    res: IntegrationResult = integrate(loop.rhs, scenarios.x0, t_out, opt, progress=progress)
+    res: IntegrationResult = integrate(loop.rhs, scenarios.x0, t_out, opt, progress=progress,
+                                       pilot=pilot)
     zctrl = z_controller if z_controller is not None else (robust[0] if robust else None)
     u, ddq, z, v = _post(loop, zctrl, res.t, res.y)
     n = spec.n

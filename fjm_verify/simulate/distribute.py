@@ -14,6 +14,7 @@ each.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import pickle
 from collections.abc import Iterator
 from typing import Any
@@ -84,7 +85,9 @@ def simulate(spec: Any, scenarios: Scenarios, controller: Any, **kwargs: Any) ->
     spec, scenarios, controller
         As for :func:`fjm_verify.simulate.core.simulate`.
     **kwargs
-        Its keyword arguments (``progress`` is dropped on the cluster).
+        Its keyword arguments (``progress`` is dropped on the cluster). With ``pilot``, the
+        first chunk (which holds the pilot) runs first, and the others only if no scenario
+        of it ended ``stopped``: else they are ``stopped`` too, never started.
 
     Returns
     -------
@@ -98,6 +101,17 @@ def simulate(spec: Any, scenarios: Scenarios, controller: Any, **kwargs: Any) ->
              for a in range(0, scenarios.count, CHUNK)]
     chunks = [scenarios.take(r) for r in spans]
     assign = kwargs.pop("assign", None)
+    pilot = int(kwargs.pop("pilot", 0))
+    if pilot > 0:
+        # the pilot is in the first chunk: the others start only if it was resolved
+        if assign is not None:
+            raise ValueError("simulate: a pilot is for one controller's batch, not with assign")
+        head = simulate(spec, chunks[0], controller, **kwargs, pilot=pilot)
+        if "stopped" in head.status:
+            return _concat([head, *(_stopped(head, c) for c in chunks[1:])], scenarios)
+        rest = simulate(spec, scenarios.take(np.arange(CHUNK, scenarios.count)), controller,
+                        **kwargs)
+        return _concat([head, rest], scenarios)
 
     def part(r: Any) -> dict[str, Any]:   # a mixed batch's controller per scenario, sliced
         return {} if assign is None else {"assign": np.asarray(assign)[r]}
@@ -119,6 +133,29 @@ def simulate(spec: Any, scenarios: Scenarios, controller: Any, **kwargs: Any) ->
         client.cancel(futures)
         raise
     return _concat(list(parts), scenarios)
+
+
+def _stopped(like: Trajectories, scenarios: Scenarios) -> Trajectories:
+    """Trajectories of ``scenarios`` that were never started (status ``stopped``: held back
+    behind an unresolved pilot), shaped like ``like``'s: NaN after the initial state."""
+    s_count, t_count = scenarios.count, like.t.size
+
+    def nan(a: Any) -> Any:
+        return None if a is None else np.full((s_count, t_count, *a.shape[2:]), np.nan)
+
+    n = like.q.shape[2]
+    x0 = scenarios.x0
+    q, dq, theta, dtheta = (nan(like.q) for _ in range(4))
+    for arr, k in ((q, 0), (dq, 1), (theta, 2), (dtheta, 3)):
+        arr[:, 0] = x0[:, k * n:(k + 1) * n]
+    return Trajectories(
+        t=like.t, q=q, dq=dq, theta=theta, dtheta=dtheta, u=nan(like.u), ddq=nan(like.ddq),
+        z=nan(like.z), V=nan(like.V), status=("stopped",) * s_count,
+        t_end=np.full(s_count, like.t[0]), steps=np.zeros(s_count, dtype=np.int64),
+        rejected=np.zeros(s_count, dtype=np.int64),
+        integrator=dataclasses.replace(like.integrator, wall=0.0, rhs_rows=0, iterations=0),
+        controllers=(like.controllers[0],) * s_count, information=like.information,
+        scenarios=scenarios)
 
 
 def _chunk(shared: bytes, scenarios: Scenarios, kwargs: dict[str, Any]) -> Trajectories:

@@ -28,7 +28,8 @@ ONE right-hand-side call; after a rejected step it is reused (the state has not 
 
 A scenario ends with a status instead of raising: ``ok``, ``diverged`` (the state left the
 divergence limit), ``non-finite`` (NaN/inf that no step reduction cured), ``step-underflow``,
-``max-steps`` or ``time-limit``.
+``max-steps``, ``time-limit``, or ``stopped`` (held back behind a pilot that could not be
+resolved, never started; :func:`integrate`'s ``pilot``).
 """
 
 from __future__ import annotations
@@ -73,10 +74,14 @@ GAMMA_I = G.sum(axis=1) + GAMMA
 ORDER = 3
 """Order of the solution; the step controller uses the embedded order 2 (exponent 1/3)."""
 
-#: Status codes per scenario.
-RUNNING, OK, DIVERGED, NON_FINITE, UNDERFLOW, MAX_STEPS, TIME_LIMIT = range(7)
+#: Status codes per scenario (WAITING: held back behind the pilot, only while integrating).
+RUNNING, OK, DIVERGED, NON_FINITE, UNDERFLOW, MAX_STEPS, TIME_LIMIT, STOPPED, WAITING = range(9)
 STATUS_NAMES = ("running", "ok", "diverged", "non-finite", "step-underflow", "max-steps",
-                "time-limit")
+                "time-limit", "stopped")
+#: Statuses of a scenario the integrator could not resolve (not a failure of the loop).
+UNRESOLVED = (UNDERFLOW, MAX_STEPS, TIME_LIMIT)
+#: Fraction of the time span a pilot scenario covers before the others start (``pilot``).
+PILOT_RELEASE = 0.1
 
 _SAFETY = 0.9
 _FAC_MIN = 0.2
@@ -200,7 +205,7 @@ def _jacobian(rhs: BatchRHS, t: Array, y: Array, idx: IntArray) -> tuple[Array, 
 
 
 def integrate(rhs: BatchRHS, y0: Array, t_out: Array, options: IntegratorOptions | None = None,
-              *, progress: Progress | None = None, h0: float | None = None
+              *, progress: Progress | None = None, h0: float | None = None, pilot: int = 0
               ) -> IntegrationResult:
     """Integrate dy/dt = rhs(t, y) for a batch of scenarios, outputs at ``t_out``.
 
@@ -220,6 +225,13 @@ def integrate(rhs: BatchRHS, y0: Array, t_out: Array, options: IntegratorOptions
         Called with a short message about every five seconds of wall time.
     h0
         First step; None estimates it per scenario from the scaled size of y and f.
+    pilot
+        The first ``pilot`` scenarios go first: the others wait until every pilot scenario
+        has ended or covered :data:`PILOT_RELEASE` of the time span, and end as ``stopped``,
+        without a step, if a pilot scenario ends unresolved (step-underflow, max-steps,
+        time-limit) before that. A closed loop too stiff to resolve then costs the step
+        budget of the pilot alone, and a resolvable one a few iterations of the pilot more
+        than one batch (each scenario has its own steps, whenever it starts). 0: all at once.
 
     Returns
     -------
@@ -240,6 +252,10 @@ def integrate(rhs: BatchRHS, y0: Array, t_out: Array, options: IntegratorOptions
     out[:, 0] = y
     t = np.full(s_count, t_out[0])
     status = np.where(np.isfinite(y).all(axis=1), RUNNING, NON_FINITE).astype(np.int64)
+    lead = np.arange(min(max(pilot, 0), s_count))
+    if 0 < lead.size < s_count:
+        status[lead.size:][status[lead.size:] == RUNNING] = WAITING
+    release_at = t_out[0] + PILOT_RELEASE * (t_out[-1] - t_out[0])
     nxt = np.ones(s_count, dtype=np.int64)
     steps = np.zeros(s_count, dtype=np.int64)
     rejected = np.zeros(s_count, dtype=np.int64)
@@ -258,12 +274,20 @@ def integrate(rhs: BatchRHS, y0: Array, t_out: Array, options: IntegratorOptions
     eye = np.eye(d)
 
     while True:
+        waiting = status == WAITING
+        if waiting.any():
+            ahead = status[lead]
+            if np.isin(ahead, UNRESOLVED).any():
+                status[waiting] = STOPPED
+            elif ((ahead != RUNNING) | (t[lead] >= release_at)).all():
+                status[waiting] = RUNNING
         run = np.flatnonzero(status == RUNNING)
         if run.size == 0:
             break
         now = time.perf_counter()
         if opt.time_limit is not None and now - start > opt.time_limit:
             status[run] = TIME_LIMIT
+            status[status == WAITING] = TIME_LIMIT
             break
         if now - last_say > 5.0:
             last_say = now

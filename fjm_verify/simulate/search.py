@@ -52,7 +52,8 @@ DIVERGED_SCORE = 1e6
 FAILURE_STATUSES = ("diverged", "non-finite")
 #: Worst trajectories kept (||z||, V) for the certificate's figures.
 CASES = 6
-#: Scenarios simulated first, alone: if one cannot be resolved, the search stops there.
+#: Scenarios of the first batch that go first (the integrator's ``pilot``): if one of them
+#: cannot be resolved, the others are not started and the search stops there.
 PILOT = 4
 #: Statuses of a trajectory the integrator could not resolve (not a failure of the loop).
 UNRESOLVED_STATUSES = ("step-underflow", "max-steps", "time-limit")
@@ -460,12 +461,16 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
             return None
         return max(0.0, bud.time_limit - (time.perf_counter() - start))
 
-    def run(sc: Scenarios, label: str) -> Measure:
+    def run(sc: Scenarios, label: str, pilot: int = 0) -> Measure:
         lim = remaining()
         o = IntegratorOptions(rtol=bud.rtol, atol=bud.atol, max_steps=bud.max_steps,
                               time_limit=None if lim is None else max(lim, 1.0))
         tr = run_batch(spec, sc, ctrl, model=mdl, options=o, outputs=bud.outputs,
-                       progress=say)
+                       progress=say, **({"pilot": pilot} if pilot else {}))
+        if "stopped" in tr.status:   # held back behind an unresolved pilot: never started
+            started = [i for i, st in enumerate(tr.status) if st != "stopped"]
+            sc, tr = sc.take(started), tr.take(started)
+            label = f"pilot ({pilot} scenarios)"
         m = measure(tr, guarantee)
         mon = monitor(tr, ctrl, guarantee, model=mdl, box=ini)
         acc.add(sc, tr, m, mon)
@@ -483,27 +488,23 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
     batch1 = combine([first, layout.scenarios(pop_x)]) if n_random else first
     say(f"search: {batch1.count} scenarios (vertices, variation, random signals, optimiser "
         f"start), horizon {horizon:g} s")
-    # a pilot of the first scenarios: a closed loop too stiff to resolve within the step
+    # the first scenarios go first: a closed loop too stiff to resolve within the step
     # budget would otherwise spend the whole budget on every scenario of the batch
     n_pilot = min(PILOT, batch1.count)
-    m_pilot = run(batch1.take(np.arange(n_pilot)), f"pilot ({n_pilot} scenarios)")
-    unresolved = [st for st in acc.batches[0][1].status if st in UNRESOLVED_STATUSES]
+    m1 = run(batch1, "first batch", pilot=n_pilot)
+    ran = acc.batches[0][1].status
+    unresolved = [st for st in ran[:n_pilot] if st in UNRESOLVED_STATUSES]
     stopped = ""
     if unresolved:
+        upto = "the pilot" if len(ran) == n_pilot else "the first batch"
         stopped = (f"the pilot's {len(unresolved)} of {n_pilot} scenarios ended as "
                    f"{', '.join(sorted(set(unresolved)))} within {bud.max_steps} steps: the "
-                   "closed loop is too stiff to resolve, so the search stopped after the pilot")
+                   f"closed loop is too stiff to resolve, so the search stopped after {upto}")
         say(f"search: {stopped}")
-        m1 = m_pilot
         use_de = False
         for name in methods:
-            methods[name]["count"] = int(np.sum(np.array(first.method[:n_pilot]) == name)) \
+            methods[name]["count"] = int(np.sum(np.array(first.method[:len(ran)]) == name)) \
                 if name in set(first.method) else 0
-    elif n_pilot < batch1.count:
-        m_rest = run(batch1.take(np.arange(n_pilot, batch1.count)), "first batch")
-        m1 = _concat_measures(m_pilot, m_rest)
-    else:
-        m1 = m_pilot
     info = acc.batches[0][1].integrator
 
     # ---- optimiser: differential evolution, best/1/bin with dither, deferred updating -----
@@ -531,8 +532,8 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
                     "scenarios" + ("" if gens_done == bud.generations else
                                    "; stopped early by the time budget"),
         }
-    else:
-        methods["optimiser"] = {"count": 0, "note": stopped or
+    else:   # its first population may have run in the first batch
+        methods["optimiser"] = {"count": max(0, len(ran) - first.count), "note": stopped or
                                 "disabled by the budget or nothing to vary"}
 
     # ---- summary ---------------------------------------------------------------------------
@@ -607,13 +608,6 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
         series_t=acc.batches[0][1].t.copy(), cases=tuple(cases), peak_torque=peak_u,
         peak_torque_scenario=peak_at,
     )
-
-
-def _concat_measures(a: Measure, b: Measure) -> Measure:
-    """Two batches' measures as one (same t_ref)."""
-    return Measure(a.t_ref, a.rule, *(np.concatenate([getattr(a, k), getattr(b, k)])
-                                      for k in ("after", "ratio", "peak", "t_entry", "score",
-                                                "torque")))
 
 
 def _confirm(spec: RobotSpec, ctrl: RobustController, model: RobotModel, sc: Scenarios,
