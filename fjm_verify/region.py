@@ -77,14 +77,20 @@ def initial_radius(spec: RobotSpec, ctrl: RobustController, *, seed: int = 0,
     x = np.zeros((corners.shape[0] + 1, 4 * n))
     x[1:, vert] = corners * half[vert]
     rng = np.random.default_rng([seed, 7])
-    box = [p for p in spec.uncertain if p.param.max > p.param.min]
+    # every parameter whose true value may differ from the nominal one, a point range too
+    # (min = max away from a biased nominal: the plant is at that point, not at the nominal)
+    box = list(spec.uncertain)
     lo = np.array([p.param.min for p in box], dtype=float)
     hi = np.array([p.param.max for p in box], dtype=float)
     nominal = np.array([p.param.nominal for p in box], dtype=float)
-    if len(box) <= 6:
-        pick = np.array(list(itertools.product((0.0, 1.0), repeat=len(box))))
-    else:
-        pick = (rng.random((64, len(box))) < 0.5).astype(float)
+    ranged = np.flatnonzero(hi > lo)      # the others are at their one true value, lo
+    pick = np.zeros((1, len(box)))
+    if ranged.size and ranged.size <= 6:
+        pick = np.zeros((2 ** ranged.size, len(box)))
+        pick[:, ranged] = list(itertools.product((0.0, 1.0), repeat=ranged.size))
+    elif ranged.size:
+        pick = np.zeros((64, len(box)))
+        pick[:, ranged] = rng.random((64, ranged.size)) < 0.5
     sig_vertices = np.concatenate([nominal[None, :], lo + pick * (hi - lo)])
     xs = np.repeat(x, sig_vertices.shape[0], axis=0)
     sig = np.tile(sig_vertices, (x.shape[0], 1))

@@ -133,3 +133,54 @@ def test_a_rho1_not_finite_at_an_initial_state_is_named_in_the_error(seed_spec, 
     ctrl = control.build_controller(seed_spec, seed_model, _p(2, 1, 2), _p(2, 1, 2), rho1, rho2)
     with pytest.raises(SpecError, match=r"controller\.rho1: not finite at an initial state"):
         initial_radius(seed_spec, ctrl, samples=50)
+
+
+def _single_joint(stiffness: str, mass: str):
+    from pathlib import Path
+
+    from fjm_verify.spec import load_spec_text
+
+    text = (Path(__file__).resolve().parents[1] / "specs" / "single_link_ct.yaml").read_text()
+    for old, new in (("stiffness: {nominal: 1.0, min: 0.9, max: 1.1}", stiffness),
+                     ("mass: {nominal: 1.0, min: 0.9, max: 1.1}", mass),
+                     ("q_error: [0.05]", "q_error: [0.0]")):
+        assert old in text
+        text = text.replace(old, new)
+    return load_spec_text(text, "point_biased.yaml")
+
+
+def test_a_parameter_fixed_away_from_its_nominal_value_enters_z0():
+    """min = max away from a biased nominal: the plant is at that point. region.initial_radius
+    left such parameters out and so took z(0) at the nominal values (r0 = 0 for an initial
+    set at rest), although the springs, pre-deflected for the nominal model, do not hold the
+    true arm (found by a hostile test)."""
+    from fjm_verify.model import build_model
+    from fjm_verify.region import initial_radius
+
+    point = _single_joint("stiffness: {nominal: 1.0, min: 1.12, max: 1.12, biased: true}",
+                          "mass: {nominal: 1.0, min: 0.9, max: 0.9, biased: true}")
+    wide = _single_joint("stiffness: {nominal: 1.0, min: 1.12, max: 1.1200000001, biased: true}",
+                         "mass: {nominal: 1.0, min: 0.9, max: 0.9000000001, biased: true}")
+
+    def r0(spec):
+        model = build_model(spec)
+        rho1 = control.RhoFunction("norm2-polynomial", 1, (2.0,), 1)
+        rho2 = control.RhoFunction("norm2-polynomial", 2, (5.0,), 1)
+        ctrl = control.build_controller(spec, model, _p(1, 1, 2), _p(1, 25, 10), rho1, rho2)
+        return initial_radius(spec, ctrl, samples=50)
+
+    got, ref = r0(point), r0(wide)
+    assert got.parameters == {"links[0].joint.stiffness": 1.12, "links[0].mass": 0.9}
+    # by hand: at rest at q = 0.5 with theta - q = m g lc sin(q) / K of the nominal model,
+    # the true q'' = (K (theta - q) - m g lc sin q) / (m lc^2 + Izz) is 1.678 rad/s^2, and
+    # z2's second half is -d(u1)/dt, which carries it: z(0) is not 0
+    defl = 9.81 * 0.5 * np.sin(0.5)
+    ddq = (1.12 * defl - 0.9 * defl) / (0.9 * 0.25 + 1 / 12)
+    model = build_model(point)
+    q, dq, theta, _ = control.initial_states(point, model, np.zeros((1, 4)))
+    true = control.link_acceleration(model, q, dq, theta, {k: np.array([v]) for k, v in
+                                                          got.parameters.items()})
+    assert float(true[0, 0]) == pytest.approx(ddq, rel=1e-12) and ddq == pytest.approx(1.678,
+                                                                                         abs=1e-3)
+    assert got.radius > 1.0
+    assert got.radius == pytest.approx(ref.radius, rel=1e-6)

@@ -398,6 +398,8 @@ def monitor(traj: Trajectories, ctrl: RobustController, guarantee: Guarantee, *,
         excess = vdot - vbound
         violv = ~(excess <= slack)
     names = ("h1-bound", "h2-bound")
+    with np.errstate(invalid="ignore"):   # V = inf against no claimed level (inf): NaN
+        level_ratio = v / g.v_level if g.v_level > 0 else v
     out = [
         _summarise(names[0], "||w1|| <= c1 rho1(z1) (17), (19)", traj, box, rows, inside, w1,
                    b1, ratio1, viol1, sig, zn, c1 > 0,
@@ -416,8 +418,7 @@ def monitor(traj: Trajectories, ctrl: RobustController, guarantee: Guarantee, *,
                    if math.isfinite(g.v_level) else
                    "V(z(t)) <= inf: no uniform bound is claimed (condition (54) fails)",
                    traj, box, rows, np.ones(m, dtype=bool), v, np.full(m, g.v_level),
-                   v / g.v_level if g.v_level > 0 else v,
-                   ~(v <= g.v_level * (1.0 + LEVEL_RTOL)), sig, zn, True, ""),
+                   level_ratio, ~(v <= g.v_level * (1.0 + LEVEL_RTOL)), sig, zn, True, ""),
     ]
     sampling = (f"at the {n_out} output points of each of {s_count} trajectories "
                 f"(every {traj.t[1] - traj.t[0]:.4g} s); not between them")
