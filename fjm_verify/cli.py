@@ -236,7 +236,7 @@ def verify_cmd(spec_paths: tuple[Path, ...], out_dir: Path | None, seed: int | N
         code = _run_guarded(lambda: _verify_all(spec_paths, opts, seed, quick, simulate,
                                                 say, debug), say, debug)
     if timings:
-        click.echo(say.timings(), err=True)
+        _stderr(say.timings())
     sys.exit(code)
 
 
@@ -335,7 +335,7 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
             errors.append(problem)
     if errors:
         for failure in errors:
-            click.echo(f"fjm-verify: error: {failure}", err=True)
+            _stderr(f"fjm-verify: error: {failure}")
         return EXIT_INVALID
     say.enter("outputs")
     folders = [_out_folder(spec, o, several) for spec in specs]
@@ -572,6 +572,15 @@ def diff_cmd(old: Path, new: Path, max_regression: float, debug: bool) -> None:
         sys.exit(_run_guarded(run, say, debug))
 
 
+def _stderr(text: str) -> None:
+    """A line on stderr; none when stderr is closed (a pipe whose reader left): the exit
+    code still says what happened (click would make any failed write exit 1)."""
+    try:
+        click.echo(text, err=True)
+    except (OSError, ValueError):
+        pass
+
+
 def _run_guarded(fn: Any, say: Progress, debug: bool, reraise_interrupt: bool = False) -> int:
     """Run ``fn``; every way it can end becomes one message on stderr and an exit code.
 
@@ -586,27 +595,25 @@ def _run_guarded(fn: Any, say: Progress, debug: bool, reraise_interrupt: bool = 
         say.done()
         where = (f" in stage '{say.stage}'" if exc.exit_code == EXIT_INCOMPLETE
                  and say.stage not in ("start", "spec", "outputs", "command line") else "")
-        click.echo(f"fjm-verify: error{where}: {exc}", err=True)
+        _stderr(f"fjm-verify: error{where}: {exc}")
         return exc.exit_code
     except KeyboardInterrupt as exc:
         if reraise_interrupt:
             raise
         say.done()
         what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
-        click.echo(f"fjm-verify: {what}: no certificate set was left half-written (an "
-                   "unfinished one is never swapped in; the earlier set stays as it was)",
-                   err=True)
+        _stderr(f"fjm-verify: {what}: no certificate set was left half-written (an "
+                "unfinished one is never swapped in; the earlier set stays as it was)")
         return EXIT_INCOMPLETE
     except Exception as exc:  # noqa: BLE001 - the last line of defence: a bug, not a verdict
         say.done()
         if debug:
             traceback.print_exc(file=sys.stderr)
         text = str(exc).splitlines()[0] if str(exc) else ""
-        click.echo(f"fjm-verify: internal error in stage '{say.stage}': "
-                   f"{type(exc).__name__}{': ' + text[:300] if text else ''} (a bug in "
-                   "fjm-verify, not a verdict on the design; "
-                   + ("traceback above)" if debug else "--debug prints the traceback)"),
-                   err=True)
+        _stderr(f"fjm-verify: internal error in stage '{say.stage}': "
+                f"{type(exc).__name__}{': ' + text[:300] if text else ''} (a bug in "
+                "fjm-verify, not a verdict on the design; "
+                + ("traceback above)" if debug else "--debug prints the traceback)"))
         return EXIT_INCOMPLETE
 
 

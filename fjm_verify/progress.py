@@ -39,14 +39,17 @@ class Progress:
             self.enter(head)
         if self.quiet:
             return
-        if self.live:
-            width = shutil.get_terminal_size((100, 20)).columns
-            line = f"[{time.perf_counter() - self.start:6.1f} s] {msg}"[: max(width - 1, 20)]
-            sys.stderr.write("\r\033[K" + line)
-            sys.stderr.flush()
-            self.drawn = True
-        else:
-            click.echo(f"fjm-verify: {msg}", err=True)
+        try:
+            if self.live:
+                width = shutil.get_terminal_size((100, 20)).columns
+                line = f"[{time.perf_counter() - self.start:6.1f} s] {msg}"[: max(width - 1, 20)]
+                sys.stderr.write("\r\033[K" + line)
+                sys.stderr.flush()
+                self.drawn = True
+            else:
+                click.echo(f"fjm-verify: {msg}", err=True)
+        except (OSError, ValueError):   # stderr closed (a pipe whose reader left): go quiet
+            self.quiet, self.drawn = True, False
 
     def enter(self, stage: str) -> None:
         """Start ``stage``, charging the time since the last change to the one before."""
@@ -67,9 +70,12 @@ class Progress:
 
     def done(self) -> None:
         if self.drawn:
-            sys.stderr.write("\r\033[K")
-            sys.stderr.flush()
             self.drawn = False
+            try:
+                sys.stderr.write("\r\033[K")
+                sys.stderr.flush()
+            except (OSError, ValueError):
+                self.quiet = True
 
 
 __all__ = ["Progress"]

@@ -509,3 +509,34 @@ def test_the_process_entry_point_keeps_exit_codes_and_output(tmp_path):
         shut = subprocess.run(["sh", "-c", f'exec "$0" -c "$1" {closed}>&-', sys.executable,
                                code], capture_output=True, text=True, cwd=ROOT, timeout=120)
         assert shut.returncode == 0, (closed, shut.stderr)
+
+
+def test_a_closed_stderr_is_no_verdict(tmp_path):
+    """A progress reader that leaves (``fjm-verify spec 2>&1 | head -1``) closed stderr: click
+    turned the next progress line's broken pipe into exit 1, NOT CERTIFIED's code, and no
+    certificate was written. The run now goes on quietly, writes its set and exits with its
+    verdict's code (single_link_ct without simulation certifies: 0)."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fjm_verify", str(ROOT / "specs" / "single_link_ct.yaml"),
+         "--quick", "--no-simulate", "--format", "json", "--out", str(out)],
+        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stderr is not None and proc.stdout is not None
+    assert proc.stderr.readline().startswith("fjm-verify: ")
+    proc.stderr.close()
+    stdout = proc.stdout.read()
+    assert proc.wait(timeout=300) == 0, stdout
+    assert "CERTIFIED" in stdout and (out / "certificate.json").is_file()
+    # an invalid spec keeps its exit 2 when its message cannot be delivered
+    bad = tmp_path / "bad.yaml"
+    bad.write_text((ROOT / "specs" / "single_link_ct.yaml").read_text().replace(
+        "eps1: 1.0", "eps1: -1.0"))
+    proc = subprocess.Popen([sys.executable, "-m", "fjm_verify", str(bad), "--format",
+                             "json", "--out", str(tmp_path / "bad")], cwd=tmp_path,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    assert proc.stderr is not None
+    proc.stderr.close()     # before the message is written
+    assert proc.wait(timeout=120) == 2
