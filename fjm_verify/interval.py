@@ -523,6 +523,82 @@ def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interv
     return np.where(np.isnan(lo), -np.inf, lo), np.where(np.isnan(hi), np.inf, hi)
 
 
+def non_smooth(text: str, env: Mapping[str, Interval | float],
+               at_zero: Mapping[str, Interval] | None = None) -> list[str]:
+    """Where expression ``text`` may fail to be continuously differentiable with a bounded
+    second derivative over the box ``env``: each place a kink or an infinite slope may lie.
+
+    Checked, each by the interval enclosure of its argument over the box: ``abs(u)`` where
+    u = 0, ``min(a, b)``, ``max(a, b)`` where a = b (unless the call is raised to a power >= 2,
+    which smooths the kink to C¹ with a bounded second derivative), ``sqrt(u)`` and
+    ``u ** p`` (p < 2 not a whole number) where u = 0. An enclosure is an over-estimate, so
+    a place may be listed although its argument never vanishes there; a place not listed is
+    proven smooth. Everything else of the whitelist is smooth where finite.
+
+    Parameters
+    ----------
+    text
+        An expression :func:`fjm_verify.expr.parse` accepts.
+    env
+        Every free name: an interval (lo, hi) of length-1 arrays, or a number.
+    at_zero
+        For arguments that use only these names (and numbers), the box to check instead:
+        e.g. ``z1norm`` bounded away from 0, where an argument of ``z1norm`` alone may vanish
+        harmlessly at the origin.
+
+    Returns
+    -------
+    list of str
+        One line per place, in the order they appear.
+    """
+    expr.parse(text)  # the whitelist first
+    tree = ast.parse(text.strip(), mode="eval").body
+    found: list[str] = []
+
+    def vanishes(node: ast.AST) -> bool:
+        sub = ast.unparse(node)
+        box = env
+        if at_zero and expr.parse(sub).names <= set(at_zero) | {
+                k for k, v in env.items() if not isinstance(v, tuple)}:
+            box = {**env, **at_zero}
+        lo, hi = enclose(sub, box, 1)
+        return bool(lo[0] <= 0.0 <= hi[0])
+
+    def walk(node: ast.AST, smoothed: bool = False) -> None:
+        if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
+            plo, phi = enclose(ast.unparse(node.right), env, 1)
+            p = float(plo[0]) if plo[0] == phi[0] else None
+            whole = p is not None and p >= 0 and float(p).is_integer()
+            flagged = not whole and (p is None or p < 2) and vanishes(node.left)
+            if flagged:
+                what = ("its slope is infinite" if p is not None and p < 1 else
+                        "its second derivative is unbounded" if p is not None else
+                        "it may not be differentiable")
+                found.append(f"{ast.unparse(node)}: {what} where {ast.unparse(node.left)} = 0")
+            walk(node.left, smoothed=flagged or (p is not None and p >= 2))
+            walk(node.right)
+            return
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+            fn, args = node.func.id, node.args
+            if fn == "abs" and not smoothed and vanishes(args[0]):
+                found.append(f"{ast.unparse(node)}: a kink where {ast.unparse(args[0])} = 0")
+            elif fn in ("min", "max") and not smoothed and vanishes(
+                    ast.BinOp(args[0], ast.Sub(), args[1])):
+                found.append(f"{ast.unparse(node)}: a kink where {ast.unparse(args[0])} = "
+                             f"{ast.unparse(args[1])}")
+            elif fn == "sqrt" and vanishes(args[0]):
+                found.append(f"{ast.unparse(node)}: its slope is infinite where "
+                             f"{ast.unparse(args[0])} = 0")
+            for a in args:
+                walk(a)
+            return
+        for child in ast.iter_child_nodes(node):
+            walk(child)
+
+    walk(tree)
+    return found
+
+
 def bisect(lo: Array, hi: Array, axis: NDArray[np.intp]) -> Interval:
     """Boxes [lo, hi] (B, d) cut in two at the midpoint of side ``axis[b]`` of box b: the
     lower halves, then the upper halves, (2B, d) each.

@@ -237,3 +237,47 @@ def test_a_constant_exponent_written_as_arithmetic_is_exact() -> None:
         assert lo[0] == -math.inf and hi[0] == math.inf, text   # e1 < 0: undefined
     lo, hi = interval.enclose("(0.1 + 0.2) + 0*e1", {"e1": e}, 2)
     assert np.all(lo < 0.1 + 0.2) and np.all(hi > 0.3)          # inexact: widened
+
+
+_KINK_BOX = {"e1": (np.array([-3.0]), np.array([3.0])), "de1": (np.array([-3.0]), np.array([3.0])),
+             "z1norm": (np.array([0.0]), np.array([3.0])), "c": 2.0}
+_AWAY = {"z1norm": (np.array([1e-9]), np.array([3.0]))}
+
+
+@pytest.mark.parametrize("text, where", [
+    ("1 + abs(de1)", "abs(de1): a kink where de1 = 0"),
+    ("max(e1, de1) + 2", "max(e1, de1): a kink where e1 = de1"),
+    ("min(e1, 1)**1.5 + 5", "its second derivative is unbounded where min(e1, 1) = 0"),
+    ("sqrt(e1**2 + de1**2)", "sqrt(e1 ** 2 + de1 ** 2): its slope is infinite"),
+    ("abs(e1)**0.5", "abs(e1) ** 0.5: its slope is infinite where abs(e1) = 0"),
+    ("abs(z1norm - 1)", "a kink where z1norm - 1 = 0"),
+    ("(1 + e1)**c**0.5", "where 1 + e1 = 0"),
+])
+def test_non_smooth_finds_kinks_and_infinite_slopes(text: str, where: str) -> None:
+    found = interval.non_smooth(text, _KINK_BOX, _AWAY)
+    assert len(found) == 1 and where in found[0], found
+
+
+@pytest.mark.parametrize("text", [
+    "1 + z1norm + z1norm**2",          # a kink at z1 = 0 alone
+    "sqrt(z1norm) + z1norm**0.5",      # an infinite slope at z1 = 0 alone
+    "sqrt(1 + e1**2 + de1**2)",        # argument >= 1
+    "abs(de1)**2 + max(0, e1)**2",     # kinks smoothed by a square
+    "abs(e1 + 4) + min(e1, 5) + max(de1, -3.5)",   # never switch in the box
+    "e1**3 + de1**c + exp(e1) * tanh(de1)",
+])
+def test_non_smooth_passes_smooth_forms(text: str) -> None:
+    assert interval.non_smooth(text, _KINK_BOX, _AWAY) == []
+
+
+def test_non_smooth_agrees_with_the_sampled_second_difference() -> None:
+    """Where non_smooth finds nothing, the second difference of the expression stays bounded
+    on a fine grid; where it finds a kink, it grows like 1/h there."""
+    grid = np.linspace(-3.0, 3.0, 6001)
+    h = grid[1] - grid[0]
+    for text, smooth in (("1 + abs(de1 - 0.3)", False), ("sqrt(de1**2 + 0.01)", True),
+                         ("max(0, de1)**2", True), ("max(0.5, de1)", False)):
+        assert (interval.non_smooth(text, _KINK_BOX, _AWAY) == []) is smooth
+        f = expr.parse(text)({"de1": grid, "e1": 0.0, "z1norm": 1.0, "c": 2.0})
+        second = np.abs(np.diff(np.asarray(f, dtype=float), 2)) / h**2
+        assert bool(second.max() < 1e3) is smooth, (text, second.max())

@@ -34,7 +34,7 @@ from pydantic import (
     model_validator,
 )
 
-from .. import expr, limits, variation
+from .. import expr, interval, limits, variation
 from ..errors import ExpressionError
 from .messages import Loc, _Issues, _raise, _short
 
@@ -687,6 +687,36 @@ class Controller(_Model):
     rho1: Rho = Field(default="auto", description="Bounding function rho1 of (19).")
     rho2: Rho = Field(default="auto", description="Bounding function rho2 of (34).")
     region: Region = Field(description="The region the certificate covers.")
+
+    @model_validator(mode="after")
+    def _rho1_smooth(self, info: ValidationInfo) -> Controller:
+        # u1 (23) is built from rho1 and du1/dt is part of z2: the theorem takes rho1 C^2
+        # (the paper, before (19)); a kink of rho1 where alpha1 != 0 makes du1/dt jump, and
+        # an unbounded second derivative makes d2u1/dt2, which rho2 must bound, unbounded.
+        # A kink at z1 = 0 alone is harmless (alpha1 = 0 there: alpha1 rho1^2 is C^1), so an
+        # argument of z1norm alone is checked away from the origin.
+        if not isinstance(self.rho1, RhoExpression) or _context(info).get("n") is None:
+            return self
+        n = int(_context(info)["n"])
+        radius = float(self.region.operating.z_radius)
+        consts = _context(info).get("constants", {})
+        box: dict[str, Any] = {name: (np.array([-radius]), np.array([radius]))
+                               for name in rho_variables(n, "rho1")}
+        box["z1norm"] = (np.array([0.0]), np.array([radius]))
+        try:
+            places = interval.non_smooth(self.rho1.expression, {**consts, **box}, at_zero={
+                "z1norm": (np.array([radius * 1e-9]), np.array([radius]))})
+        except (ExpressionError, KeyError):   # reported at the expression or the constant
+            return self
+        if places:
+            raise _Issues([(("rho1", "expression"), (
+                "rho1 must be continuously differentiable with a bounded second derivative on "
+                f"the operating set ||z|| <= {radius:g} (the theorem takes it C^2: u1 (23) is "
+                "built from it, du1/dt is part of z2 and rho2 must bound d2u1/dt2), but "
+                + "; ".join(places) + ". Use a smooth form: sqrt(x**2 + c**2) instead of "
+                "abs(x), a polynomial in z1norm, or raise the kink to a power >= 2 "
+                "(max(0, x)**2)"))])
+        return self
 
     @field_validator("L11", "L21", "L12", "L22")
     @classmethod
