@@ -326,6 +326,10 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
     if not math.isfinite(o.max_regression):
         raise UsageError(f"--max-regression: expected a finite percentage, got "
                          f"{o.max_regression}")
+    formats = [p for p in spec_paths if str(p) in ("json", "html", "pdf") and not p.exists()]
+    if formats:
+        raise UsageError(f"{formats[0]}: no such spec file; for several formats repeat the "
+                         "option: --format json --format html --format pdf")
     say.enter("spec")
     specs, errors = [], []
     for path in spec_paths:

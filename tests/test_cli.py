@@ -540,3 +540,14 @@ def test_a_closed_stderr_is_no_verdict(tmp_path):
     assert proc.stderr is not None
     proc.stderr.close()     # before the message is written
     assert proc.wait(timeout=120) == 2
+
+
+def test_formats_after_one_option_are_told_how_to_write_them(tmp_path, monkeypatch):
+    """'--format json html' reads html as a second SPEC: the message says how to write it."""
+    monkeypatch.chdir(tmp_path)
+    result = _run([ROOT / "specs" / "single_link_ct.yaml", "--format", "json", "html",
+                   "--out", tmp_path / "out"])
+    assert result.exit_code == 2
+    assert "html: no such spec file" in result.output
+    assert "--format json --format html" in result.output
+    assert not (tmp_path / "out").exists()
