@@ -526,14 +526,21 @@ def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interv
 def non_smooth(text: str, env: Mapping[str, Interval | float],
                at_zero: Mapping[str, Interval] | None = None) -> list[str]:
     """Where expression ``text`` may fail to be continuously differentiable with a bounded
-    second derivative over the box ``env``: each place a kink or an infinite slope may lie.
+    second derivative over the box ``env``, or to be finite: each place where a kink, an
+    infinite slope, an unbounded second derivative or a singularity may lie.
 
-    Checked, each by the interval enclosure of its argument over the box: ``abs(u)`` where
-    u = 0, ``min(a, b)``, ``max(a, b)`` where a = b (unless the call is raised to a power >= 2,
-    which smooths the kink to C¹ with a bounded second derivative), ``sqrt(u)`` and
-    ``u ** p`` (p < 2 not a whole number) where u = 0. An enclosure is an over-estimate, so
-    a place may be listed although its argument never vanishes there; a place not listed is
-    proven smooth. Everything else of the whitelist is smooth where finite.
+    Checked, each by the interval enclosure of its argument over the box:
+
+    * kinks (Lipschitz): ``abs(u)`` where u = 0, ``min(a, b)``, ``max(a, b)`` where a = b,
+      unless the call is raised to a power >= 2 (C¹ then, with a bounded second derivative);
+    * ``u ** p``, p < 2 not a whole number (or not a number): where u = 0 the slope is
+      infinite (p < 1) or the second derivative unbounded (1 < p < 2); ``sqrt(u)`` likewise;
+    * singularities: ``log(u)`` where u <= 0, ``a / v`` and ``u ** p`` (p < 0) where v, u = 0,
+      ``tan(u)`` where cos u = 0.
+
+    An enclosure is an over-estimate, so a place may be listed although its argument never
+    vanishes there; a place not listed is proven free of these. The other functions of the
+    whitelist are smooth.
 
     Parameters
     ----------
@@ -542,9 +549,9 @@ def non_smooth(text: str, env: Mapping[str, Interval | float],
     env
         Every free name: an interval (lo, hi) of length-1 arrays, or a number.
     at_zero
-        For arguments that use only these names (and numbers), the box to check instead:
-        e.g. ``z1norm`` bounded away from 0, where an argument of ``z1norm`` alone may vanish
-        harmlessly at the origin.
+        For the kinds that are harmless at one point of these variables (a kink, or an
+        unbounded second derivative of a power p >= 1): the box to check an argument that
+        uses only these names (and numbers) on, e.g. ``z1norm`` bounded away from 0.
 
     Returns
     -------
@@ -553,45 +560,66 @@ def non_smooth(text: str, env: Mapping[str, Interval | float],
     """
     expr.parse(text)  # the whitelist first
     tree = ast.parse(text.strip(), mode="eval").body
+    fixed = {k for k, v in env.items() if not isinstance(v, tuple)}
     found: list[str] = []
 
-    def vanishes(node: ast.AST) -> bool:
+    def bounds(node: ast.AST, exempt: bool = False) -> tuple[float, float]:
         sub = ast.unparse(node)
         box = env
-        if at_zero and expr.parse(sub).names <= set(at_zero) | {
-                k for k, v in env.items() if not isinstance(v, tuple)}:
+        if exempt and at_zero and expr.parse(sub).names <= set(at_zero) | fixed:
             box = {**env, **at_zero}
         lo, hi = enclose(sub, box, 1)
-        return bool(lo[0] <= 0.0 <= hi[0])
+        return float(lo[0]), float(hi[0])
+
+    def vanishes(node: ast.AST, exempt: bool = False) -> bool:
+        lo, hi = bounds(node, exempt)
+        return lo <= 0.0 <= hi or math.isnan(lo) or math.isnan(hi)
+
+    def say(node: ast.AST, what: str) -> None:
+        found.append(f"{ast.unparse(node)}: {what}")
 
     def walk(node: ast.AST, smoothed: bool = False) -> None:
         if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
-            plo, phi = enclose(ast.unparse(node.right), env, 1)
-            p = float(plo[0]) if plo[0] == phi[0] else None
-            whole = p is not None and p >= 0 and float(p).is_integer()
-            flagged = not whole and (p is None or p < 2) and vanishes(node.left)
-            if flagged:
-                what = ("its slope is infinite" if p is not None and p < 1 else
-                        "its second derivative is unbounded" if p is not None else
-                        "it may not be differentiable")
-                found.append(f"{ast.unparse(node)}: {what} where {ast.unparse(node.left)} = 0")
+            plo, phi = bounds(node.right)
+            p = plo if plo == phi else None
+            base = ast.unparse(node.left)
+            flagged = False
+            if p is not None and p < 0 and vanishes(node.left):
+                say(node, f"not finite where {base} = 0")
+                flagged = True
+            elif p is not None and p >= 0 and float(p).is_integer():
+                pass
+            elif (p is None or p < 1) and vanishes(node.left):
+                say(node, f"its slope is infinite where {base} = 0" if p is not None else
+                    f"it may not be differentiable where {base} = 0")
+                flagged = True
+            elif p is not None and p < 2 and vanishes(node.left, exempt=True):
+                say(node, f"its second derivative is unbounded where {base} = 0")
+                flagged = True
             walk(node.left, smoothed=flagged or (p is not None and p >= 2))
             walk(node.right)
             return
-        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+        if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Div):
+            if vanishes(node.right):
+                say(node, f"not finite where {ast.unparse(node.right)} = 0")
+        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
             fn, args = node.func.id, node.args
-            if fn == "abs" and not smoothed and vanishes(args[0]):
-                found.append(f"{ast.unparse(node)}: a kink where {ast.unparse(args[0])} = 0")
+            arg = ast.unparse(args[0])
+            if fn == "abs" and not smoothed and vanishes(args[0], exempt=True):
+                say(node, f"a kink where {arg} = 0")
             elif fn in ("min", "max") and not smoothed and vanishes(
-                    ast.BinOp(args[0], ast.Sub(), args[1])):
-                found.append(f"{ast.unparse(node)}: a kink where {ast.unparse(args[0])} = "
-                             f"{ast.unparse(args[1])}")
+                    ast.BinOp(args[0], ast.Sub(), args[1]), exempt=True):
+                say(node, f"a kink where {arg} = {ast.unparse(args[1])}")
             elif fn == "sqrt" and vanishes(args[0]):
-                found.append(f"{ast.unparse(node)}: its slope is infinite where "
-                             f"{ast.unparse(args[0])} = 0")
-            for a in args:
-                walk(a)
-            return
+                say(node, f"its slope is infinite where {arg} = 0")
+            elif fn == "log" and bounds(args[0])[0] <= 0.0:
+                say(node, f"not finite where {arg} <= 0")
+            elif fn == "tan":
+                lo, hi = bounds(args[0])
+                # an odd multiple of pi/2 in [lo, hi] (or bounds that claim nothing)
+                k = math.ceil(lo / math.pi - 0.5) if math.isfinite(lo) else None
+                if k is None or not math.isfinite(hi) or (k + 0.5) * math.pi <= hi:
+                    say(node, f"not finite where cos({arg}) = 0")
         for child in ast.iter_child_nodes(node):
             walk(child)
 

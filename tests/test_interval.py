@@ -252,6 +252,13 @@ _AWAY = {"z1norm": (np.array([1e-9]), np.array([3.0]))}
     ("abs(e1)**0.5", "abs(e1) ** 0.5: its slope is infinite where abs(e1) = 0"),
     ("abs(z1norm - 1)", "a kink where z1norm - 1 = 0"),
     ("(1 + e1)**c**0.5", "where 1 + e1 = 0"),
+    # an infinite slope at z1 = 0 is not harmless: with rho1 = c0 + sqrt(||z1||), u1 ~
+    # alpha1 rho1^2 holds alpha1 ||z1||^(1/2), whose second derivative is unbounded there
+    ("1 + sqrt(z1norm)", "sqrt(z1norm): its slope is infinite where z1norm = 0"),
+    ("exp(0.5*log(e1**2))", "log(e1 ** 2): not finite where e1 ** 2 <= 0"),
+    ("1 + 1/z1norm", "1 / z1norm: not finite where z1norm = 0"),
+    ("2 + z1norm**(-0.5)", "not finite where z1norm = 0"),
+    ("2 + tan(e1)", "tan(e1): not finite where cos(e1) = 0"),
 ])
 def test_non_smooth_finds_kinks_and_infinite_slopes(text: str, where: str) -> None:
     found = interval.non_smooth(text, _KINK_BOX, _AWAY)
@@ -260,7 +267,8 @@ def test_non_smooth_finds_kinks_and_infinite_slopes(text: str, where: str) -> No
 
 @pytest.mark.parametrize("text", [
     "1 + z1norm + z1norm**2",          # a kink at z1 = 0 alone
-    "sqrt(z1norm) + z1norm**0.5",      # an infinite slope at z1 = 0 alone
+    "abs(z1norm) + z1norm**1.5",       # a kink, an unbounded second derivative at z1 = 0 alone
+    "1 / (1 + e1**2) + log(2 + de1**2) + tan(0.4 * e1)",   # no singularity in the box
     "sqrt(1 + e1**2 + de1**2)",        # argument >= 1
     "abs(de1)**2 + max(0, e1)**2",     # kinks smoothed by a square
     "abs(e1 + 4) + min(e1, 5) + max(de1, -3.5)",   # never switch in the box

@@ -80,10 +80,10 @@ def test_the_operating_region_states_the_eps_of_what_it_rests_on():
     assert not none.holds and none.evidence == "proven" and none.eps is None
 
 
-@pytest.mark.parametrize("rho1", ["1 + log(2 - de1)", "exp(100*z1norm)"])
+@pytest.mark.parametrize("rho1", ["1 + exp(80*z1norm) - exp(80*z1norm)", "exp(100*z1norm)"])
 def test_a_rho1_undefined_away_from_the_setpoint_is_a_verdict_not_a_crash(rho1):
-    """The seed with a rho1 defined at z = 0 (the spec reader's check) but NaN (de1 > 2) or
-    overflowing (||z1|| > 7.1) inside the operating set. Its factor already fails
+    """The seed with a rho1 defined at z = 0 (the spec reader's check) but NaN (inf - inf for
+    ||z1|| > 8.9) or overflowing (||z1|| > 7.1) inside the operating set. Its factor already fails
     (Assumption 2), and the soundness of rho1 is still checked, so rho2 is not evaluated
     through an undefined u1; the monitors count the points where u1 is undefined as
     violations instead of stopping the run; the comparison, whose robust runs stop as
