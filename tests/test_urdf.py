@@ -145,6 +145,13 @@ def test_rpy_round_trips_to_rounding_even_near_gimbal_lock() -> None:
     (two_link().replace('type="revolute"><parent link="l1"',
                         'type="revolute"><mimic joint="j1"/><parent link="l1"'), {},
      "has <mimic>: a joint driven by another has no spring and motor of its own"),
+    # locked, a mimic of a moving joint would be held at 0 while the real one follows it
+    (two_link().replace('type="revolute"><parent link="l1"',
+                        'type="revolute"><mimic joint="j1"/><parent link="l1"'),
+     {"locked": ["j2"]}, "robot.locked: joint 'j2' of"),
+    (two_link().replace('type="revolute"><parent link="l1"',
+                        'type="revolute"><mimic joint="j1"/><parent link="l1"'),
+     {"locked": ["j2"]}, "follows joint 'j1', which moves"),
     (two_link().replace('name="j1" type="revolute"', 'name="j1" type="floating"'), {},
      "is floating: fjm-verify models fixed-base serial arms"),
     (two_link().replace('name="j1" type="revolute"', 'name="j1" type="planar"'), {},
@@ -317,3 +324,15 @@ def test_the_cli_exits_2_with_the_message_and_no_traceback(tmp_path: Path) -> No
     assert "robot.urdf:" in out.stderr and "'x' is not a number" in out.stderr
     assert "Traceback" not in out.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_a_locked_mimic_loads_only_with_its_leader_locked_at_offset_0(tmp_path: Path) -> None:
+    """Held at 0, a mimic joint is where the real one is only when its leader is held at 0
+    and its offset is 0: then the URDF loads with one chain joint; an offset is refused."""
+    text = two_link(joint("j3", "l2", "l3", extra='<mimic joint="j1"/>')
+                    + LINK.format("l3", 0.2))
+    spec = load_spec(write(tmp_path, text, n=1, locked=["j1", "j3"]))
+    assert spec.n == 1 and spec.doc.robot.links[0].name == "l2 (joint j2)"
+    shifted = text.replace('<mimic joint="j1"/>', '<mimic joint="j1" offset="0.1"/>')
+    assert "has the offset 0.1" in problems(write(tmp_path, shifted, n=1,
+                                                  locked=["j1", "j3"]))

@@ -140,7 +140,8 @@ class UrdfJoint:
     axis: Mat
     lower: float | None
     upper: float | None
-    mimic: bool
+    mimic: tuple[str, float] | None
+    """``<mimic joint=... offset=...>``: the joint it follows and its offset; None: none."""
 
 
 @dataclass(frozen=True)
@@ -373,9 +374,12 @@ def _joint(el: Any, name: str, where: str, links: Mapping[str, Any],
         if lim.get("lower") is not None or lim.get("upper") is not None:
             lower = _numbers(lim.get("lower"), 1, f"{where} <limit lower>", (0.0,), True)[0]
             upper = _numbers(lim.get("upper"), 1, f"{where} <limit upper>", (0.0,), True)[0]
+    mimic_el = _one(el, "mimic", where)
+    mimic = None if mimic_el is None else (
+        str(mimic_el.get("joint") or ""),
+        _numbers(mimic_el.get("offset"), 1, f"{where} <mimic offset>", (0.0,), True)[0])
     return UrdfJoint(name, kind, ends["parent"], ends["child"], _origin(el, where),
-                     axis / norm if norm > 0 else axis, lower, upper,
-                     _one(el, "mimic", where) is not None)
+                     axis / norm if norm > 0 else axis, lower, upper, mimic)
 
 
 def _reachable(doc: UrdfDocument) -> None:
@@ -527,7 +531,23 @@ def chain_of(doc: UrdfDocument, tip_link: str | None, locked: Iterable[str]) -> 
         if doc.joints[n].mimic:
             raise UrdfProblem([f"robot.urdf: joint {n!r} of {doc.path} has <mimic>: a joint "
                                "driven by another has no spring and motor of its own in "
-                               "Spong's model; lock it (robot.locked) or remove the mimic"])
+                               "Spong's model, and fjm-verify does not model the coupling; "
+                               "remove the <mimic> to verify it as a joint of its own"])
+    for n in held:
+        # a locked joint is held at 0; a mimic follows its leader (times a multiplier, plus
+        # its offset): the same only while the leader is held at 0 too and the offset is 0
+        follow = doc.joints[n].mimic
+        if follow is None:
+            continue
+        leader, offset = follow
+        if leader not in held or offset != 0.0:
+            why = (f"follows joint {leader!r}, which moves" if leader not in held else
+                   f"has the offset {offset:g}")
+            raise UrdfProblem([f"robot.locked: joint {n!r} of {doc.path} has <mimic> and "
+                               f"{why}: locked, it would be held at 0 while the real joint "
+                               "moves with its leader (a wrong inertia matrix), and "
+                               "fjm-verify does not model the coupling; lock its leader too "
+                               "(with offset 0), or remove the <mimic>"])
     rigid = frozenset(n for n in doc.joints if n not in set(chain))
     return Chain(doc, tuple(chain), rigid)
 
