@@ -612,7 +612,10 @@ def _run_guarded(fn: Any, say: Progress, debug: bool, reraise_interrupt: bool = 
     except Exception as exc:  # noqa: BLE001 - the last line of defence: a bug, not a verdict
         say.done()
         if debug:
-            traceback.print_exc(file=sys.stderr)
+            try:
+                traceback.print_exc(file=sys.stderr)
+            except (OSError, ValueError):
+                pass
         text = str(exc).splitlines()[0] if str(exc) else ""
         _stderr(f"fjm-verify: internal error in stage '{say.stage}': "
                 f"{type(exc).__name__}{': ' + text[:300] if text else ''} (a bug in "

@@ -46,6 +46,7 @@ from numpy.typing import NDArray
 
 from . import dynamics_kernel as _dk
 from . import expr
+from .errors import ExpressionError
 
 Array = NDArray[np.float64]
 Interval = tuple[Array, Array]
@@ -524,23 +525,25 @@ def enclose(text: str, env: Mapping[str, Interval | float], size: int) -> Interv
 
 
 def non_smooth(text: str, env: Mapping[str, Interval | float],
-               at_zero: Mapping[str, Interval] | None = None) -> list[str]:
+               harmless_zero: str | None = None) -> list[str]:
     """Where expression ``text`` may fail to be continuously differentiable with a bounded
     second derivative over the box ``env``, or to be finite: each place where a kink, an
     infinite slope, an unbounded second derivative or a singularity may lie.
 
     Checked, each by the interval enclosure of its argument over the box:
 
-    * kinks (Lipschitz): ``abs(u)`` where u = 0, ``min(a, b)``, ``max(a, b)`` where a = b,
-      unless the call is raised to a power >= 2 (C¹ then, with a bounded second derivative);
+    * kinks: ``abs(u)`` where u = 0, ``min(a, b)``, ``max(a, b)`` where a = b; a power p >= 2
+      of the call smooths the kink to C¹ (with a bounded second derivative) only where the
+      call is 0 at the switch: always for ``abs``, for ``min``/``max`` when one argument is 0;
     * ``u ** p``, p < 2 not a whole number (or not a number): where u = 0 the slope is
-      infinite (p < 1) or the second derivative unbounded (1 < p < 2); ``sqrt(u)`` likewise;
+      infinite (p < 1) or the second derivative unbounded (1 <= p < 2); ``sqrt(u)`` likewise;
     * singularities: ``log(u)`` where u <= 0, ``a / v`` and ``u ** p`` (p < 0) where v, u = 0,
       ``tan(u)`` where cos u = 0.
 
     An enclosure is an over-estimate, so a place may be listed although its argument never
     vanishes there; a place not listed is proven free of these. The other functions of the
-    whitelist are smooth.
+    whitelist are smooth. A subexpression that cannot be enclosed (too deeply nested) is
+    listed as such: nothing is waived unchecked.
 
     Parameters
     ----------
@@ -548,10 +551,11 @@ def non_smooth(text: str, env: Mapping[str, Interval | float],
         An expression :func:`fjm_verify.expr.parse` accepts.
     env
         Every free name: an interval (lo, hi) of length-1 arrays, or a number.
-    at_zero
-        For the kinds that are harmless at one point of these variables (a kink, or an
-        unbounded second derivative of a power p >= 1): the box to check an argument that
-        uses only these names (and numbers) on, e.g. ``z1norm`` bounded away from 0.
+    harmless_zero
+        A variable whose zero is harmless for a kink or for a power 1 <= p < 2 of it, when
+        the argument is that variable itself (``abs(z1norm)``, ``z1norm**1.5``,
+        ``max(z1norm, 0)``): not an infinite slope, not a singularity, and not an argument
+        that merely contains it (``max(z1norm, 1e-9)`` has its kink where z1norm = 1e-9).
 
     Returns
     -------
@@ -559,72 +563,101 @@ def non_smooth(text: str, env: Mapping[str, Interval | float],
         One line per place, in the order they appear.
     """
     expr.parse(text)  # the whitelist first
-    tree = ast.parse(text.strip(), mode="eval").body
-    fixed = {k for k, v in env.items() if not isinstance(v, tuple)}
+    src = text.strip()
+    tree = ast.parse(src, mode="eval").body
     found: list[str] = []
 
-    def bounds(node: ast.AST, exempt: bool = False) -> tuple[float, float]:
-        sub = ast.unparse(node)
-        box = env
-        if exempt and at_zero and expr.parse(sub).names <= set(at_zero) | fixed:
-            box = {**env, **at_zero}
-        lo, hi = enclose(sub, box, 1)
+    def seg(node: ast.AST) -> str:
+        """The node's own text (no recursion, unlike ast.unparse, whatever its length)."""
+        return ast.get_source_segment(src, node) or ""
+
+    def bounds(sub: str) -> tuple[float, float] | None:
+        try:
+            lo, hi = enclose(sub, env, 1)
+        except (RecursionError, ExpressionError):
+            return None
         return float(lo[0]), float(hi[0])
 
-    def vanishes(node: ast.AST, exempt: bool = False) -> bool:
-        lo, hi = bounds(node, exempt)
-        return lo <= 0.0 <= hi or math.isnan(lo) or math.isnan(hi)
+    def vanishes(sub: str) -> bool:
+        b = bounds(sub)
+        return b is None or not (b[0] > 0.0 or b[1] < 0.0)
+
+    def zero(node: ast.AST) -> bool:
+        b = bounds(seg(node))
+        return b is not None and b[0] == b[1] == 0.0
+
+    def bare(node: ast.AST) -> bool:
+        return harmless_zero is not None and isinstance(node, ast.Name) \
+            and node.id == harmless_zero
 
     def say(node: ast.AST, what: str) -> None:
-        found.append(f"{ast.unparse(node)}: {what}")
+        found.append(f"{seg(node)}: {what}")
 
-    def walk(node: ast.AST, smoothed: bool = False) -> None:
+    # (node, 0 | SMOOTHED: the argument of a power >= 2 | REPORTED: of a power reported)
+    todo: list[tuple[ast.AST, int]] = [(tree, 0)]
+    while todo:
+        node, smoothed = todo.pop()
         if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
-            plo, phi = bounds(node.right)
-            p = plo if plo == phi else None
-            base = ast.unparse(node.left)
-            flagged = False
-            if p is not None and p < 0 and vanishes(node.left):
-                say(node, f"not finite where {base} = 0")
-                flagged = True
-            elif p is not None and p >= 0 and float(p).is_integer():
-                pass
-            elif (p is None or p < 1) and vanishes(node.left):
-                say(node, f"its slope is infinite where {base} = 0" if p is not None else
-                    f"it may not be differentiable where {base} = 0")
-                flagged = True
-            elif p is not None and p < 2 and vanishes(node.left, exempt=True):
+            p = bounds(seg(node.right))
+            base = seg(node.left)
+            flagged = True
+            if p is None:
+                say(node, "too deeply nested to check for kinks")
+            elif p[0] == p[1] and p[0] >= 0 and float(p[0]).is_integer() or p[0] >= 2:
+                flagged = False
+            elif p[1] < 0:
+                if vanishes(base):
+                    say(node, f"not finite where {base} = 0")
+                else:
+                    flagged = False
+            elif p[0] < 1:
+                if vanishes(base):
+                    say(node, f"its slope is infinite where {base} = 0" if p[0] >= 0 else
+                        f"it may not be finite or differentiable where {base} = 0")
+                else:
+                    flagged = False
+            elif not bare(node.left) and vanishes(base):
                 say(node, f"its second derivative is unbounded where {base} = 0")
-                flagged = True
-            walk(node.left, smoothed=flagged or (p is not None and p >= 2))
-            walk(node.right)
-            return
+            else:
+                flagged = False
+            todo.append((node.right, 0))
+            todo.append((node.left, _REPORTED if flagged else
+                         _SMOOTHED if p is not None and p[0] >= 2 else 0))
+            continue
         if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Div):
-            if vanishes(node.right):
-                say(node, f"not finite where {ast.unparse(node.right)} = 0")
+            if vanishes(seg(node.right)):
+                say(node, f"not finite where {seg(node.right)} = 0")
         elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
             fn, args = node.func.id, node.args
-            arg = ast.unparse(args[0])
-            if fn == "abs" and not smoothed and vanishes(args[0], exempt=True):
-                say(node, f"a kink where {arg} = 0")
-            elif fn in ("min", "max") and not smoothed and vanishes(
-                    ast.BinOp(args[0], ast.Sub(), args[1]), exempt=True):
-                say(node, f"a kink where {arg} = {ast.unparse(args[1])}")
-            elif fn == "sqrt" and vanishes(args[0]):
-                say(node, f"its slope is infinite where {arg} = 0")
-            elif fn == "log" and bounds(args[0])[0] <= 0.0:
-                say(node, f"not finite where {arg} <= 0")
+            arg = seg(args[0])
+            if fn == "abs":
+                if not smoothed and not bare(args[0]) and vanishes(arg):
+                    say(node, f"a kink where {arg} = 0")
+            elif fn in ("min", "max"):
+                at_zero = zero(args[0]) or zero(args[1])
+                harmless = at_zero and (bare(args[0]) or bare(args[1]))
+                if smoothed != _REPORTED and not (smoothed and at_zero) and not harmless \
+                        and vanishes(f"({arg}) - ({seg(args[1])})"):
+                    say(node, f"a kink where {arg} = {seg(args[1])}")
+            elif fn == "sqrt":
+                if vanishes(arg):
+                    say(node, f"its slope is infinite where {arg} = 0")
+            elif fn == "log":
+                b = bounds(arg)
+                if b is None or b[0] <= 0.0:
+                    say(node, f"not finite where {arg} <= 0")
             elif fn == "tan":
-                lo, hi = bounds(args[0])
+                b = bounds(arg)
                 # an odd multiple of pi/2 in [lo, hi] (or bounds that claim nothing)
-                k = math.ceil(lo / math.pi - 0.5) if math.isfinite(lo) else None
-                if k is None or not math.isfinite(hi) or (k + 0.5) * math.pi <= hi:
+                k = math.ceil(b[0] / math.pi - 0.5) if b and math.isfinite(b[0]) else None
+                if b is None or k is None or not math.isfinite(b[1]) \
+                        or (k + 0.5) * math.pi <= b[1]:
                     say(node, f"not finite where cos({arg}) = 0")
-        for child in ast.iter_child_nodes(node):
-            walk(child)
-
-    walk(tree)
+        todo.extend((child, 0) for child in reversed(list(ast.iter_child_nodes(node))))
     return found
+
+
+_SMOOTHED, _REPORTED = 1, 2
 
 
 def bisect(lo: Array, hi: Array, axis: NDArray[np.intp]) -> Interval:

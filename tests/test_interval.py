@@ -241,24 +241,28 @@ def test_a_constant_exponent_written_as_arithmetic_is_exact() -> None:
 
 _KINK_BOX = {"e1": (np.array([-3.0]), np.array([3.0])), "de1": (np.array([-3.0]), np.array([3.0])),
              "z1norm": (np.array([0.0]), np.array([3.0])), "c": 2.0}
-_AWAY = {"z1norm": (np.array([1e-9]), np.array([3.0]))}
+_AWAY = "z1norm"
 
 
 @pytest.mark.parametrize("text, where", [
     ("1 + abs(de1)", "abs(de1): a kink where de1 = 0"),
     ("max(e1, de1) + 2", "max(e1, de1): a kink where e1 = de1"),
     ("min(e1, 1)**1.5 + 5", "its second derivative is unbounded where min(e1, 1) = 0"),
-    ("sqrt(e1**2 + de1**2)", "sqrt(e1 ** 2 + de1 ** 2): its slope is infinite"),
-    ("abs(e1)**0.5", "abs(e1) ** 0.5: its slope is infinite where abs(e1) = 0"),
+    ("sqrt(e1**2 + de1**2)", "sqrt(e1**2 + de1**2): its slope is infinite"),
+    ("abs(e1)**0.5", "abs(e1)**0.5: its slope is infinite where abs(e1) = 0"),
     ("abs(z1norm - 1)", "a kink where z1norm - 1 = 0"),
     ("(1 + e1)**c**0.5", "where 1 + e1 = 0"),
     # an infinite slope at z1 = 0 is not harmless: with rho1 = c0 + sqrt(||z1||), u1 ~
     # alpha1 rho1^2 holds alpha1 ||z1||^(1/2), whose second derivative is unbounded there
     ("1 + sqrt(z1norm)", "sqrt(z1norm): its slope is infinite where z1norm = 0"),
-    ("exp(0.5*log(e1**2))", "log(e1 ** 2): not finite where e1 ** 2 <= 0"),
-    ("1 + 1/z1norm", "1 / z1norm: not finite where z1norm = 0"),
+    ("exp(0.5*log(e1**2))", "log(e1**2): not finite where e1**2 <= 0"),
+    ("1 + 1/z1norm", "1/z1norm: not finite where z1norm = 0"),
     ("2 + z1norm**(-0.5)", "not finite where z1norm = 0"),
     ("2 + tan(e1)", "tan(e1): not finite where cos(e1) = 0"),
+    # a square smooths a kink only where the call is 0 at the switch (review)
+    ("1 + max(1, de1)**2", "max(1, de1): a kink where 1 = de1"),
+    # the harmless zero is z1norm's own, not a kink near it (review)
+    ("1 + max(z1norm, 1e-9)", "a kink where z1norm = 1e-9"),
 ])
 def test_non_smooth_finds_kinks_and_infinite_slopes(text: str, where: str) -> None:
     found = interval.non_smooth(text, _KINK_BOX, _AWAY)
@@ -267,7 +271,8 @@ def test_non_smooth_finds_kinks_and_infinite_slopes(text: str, where: str) -> No
 
 @pytest.mark.parametrize("text", [
     "1 + z1norm + z1norm**2",          # a kink at z1 = 0 alone
-    "abs(z1norm) + z1norm**1.5",       # a kink, an unbounded second derivative at z1 = 0 alone
+    "abs(z1norm) + z1norm**1.5 + max(z1norm, 0)",   # at z1 = 0 alone
+    "abs(de1)**(c + 1) + max(0, e1)**c",   # exponents of constants >= 2 (review)
     "1 / (1 + e1**2) + log(2 + de1**2) + tan(0.4 * e1)",   # no singularity in the box
     "sqrt(1 + e1**2 + de1**2)",        # argument >= 1
     "abs(de1)**2 + max(0, e1)**2",     # kinks smoothed by a square
@@ -288,4 +293,15 @@ def test_non_smooth_agrees_with_the_sampled_second_difference() -> None:
         assert (interval.non_smooth(text, _KINK_BOX, _AWAY) == []) is smooth
         f = expr.parse(text)({"de1": grid, "e1": 0.0, "z1norm": 1.0, "c": 2.0})
         second = np.abs(np.diff(np.asarray(f, dtype=float), 2)) / h**2
-        assert bool(second.max() < 1e3) is smooth, (text, second.max())
+        # a kink's slope jump j shows as j / h = 1000 j; the smooth ones stay below 20
+        assert bool(second.max() < 200) is smooth, (text, second.max())
+
+
+def test_non_smooth_walks_long_expressions() -> None:
+    """A long chain (450 terms inside a sqrt) is walked without recursion: a smooth one
+    passes, and what cannot be enclosed is listed, never waived (review: RecursionError)."""
+    body = "+".join(["0*e1"] * 450)
+    assert interval.non_smooth(f"1.3 + 0.25*z1norm + sqrt(1 + {body})", _KINK_BOX,
+                               _AWAY) == []
+    kinks = interval.non_smooth("+".join(["abs(e1)"] * 450), _KINK_BOX, _AWAY)
+    assert len(kinks) == 450

@@ -178,6 +178,10 @@ def test_an_unresolved_pilot_stops_the_others_before_they_start() -> None:
     # a bad scenario outside the pilot stops nothing
     res = integrate(_pilot_rhs({3}), y0, t_out, opts, pilot=2)
     assert res.status_names == ["ok", "ok", "ok", "step-underflow"]
+    # the time limit before the release: the waiting ones never started (review)
+    res = integrate(_pilot_rhs(set()), y0, t_out, dataclasses.replace(opts, time_limit=0.0),
+                    pilot=2)
+    assert res.status_names == ["time-limit"] * 2 + ["stopped"] * 2
 
 
 def test_chunked_batch_with_an_unresolved_pilot(monkeypatch: pytest.MonkeyPatch,

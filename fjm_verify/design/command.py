@@ -76,8 +76,11 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
         for path in stale:
             path.unlink()
         if stale:
-            click.echo(f"design: removed the earlier design's files from {out}: "
-                       + ", ".join(p.name for p in stale), err=True)
+            try:    # a closed stderr is no reason to stop (the exit code says what happened)
+                click.echo(f"design: removed the earlier design's files from {out}: "
+                           + ", ".join(p.name for p in stale), err=True)
+            except (OSError, ValueError):
+                pass
         search = DesignSearch.model_validate(part)
         write_atomically(out / "design_search.json",
                          (search.model_dump_json(indent=2) + "\n").encode("utf-8"))

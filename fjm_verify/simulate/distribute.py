@@ -7,7 +7,7 @@ count, so the certificate is the same byte for byte whatever the number of worke
 (the batched integrator gives each scenario its own step, but numpy's vectorised reductions
 may round a row differently at another position in a larger batch, so the chunks are fixed,
 not chosen per cluster). With a Dask client set (:func:`using`) the chunks run on the cluster
-and are joined in order. The default search (batches of 188 and 64 scenarios) is one chunk
+and are joined in order. The default search (batches of 192 and 64 scenarios) is one chunk
 each.
 """
 
@@ -109,6 +109,10 @@ def simulate(spec: Any, scenarios: Scenarios, controller: Any, **kwargs: Any) ->
         head = simulate(spec, chunks[0], controller, **kwargs, pilot=pilot)
         if "stopped" in head.status:
             return _concat([head, *(_stopped(head, c) for c in chunks[1:])], scenarios)
+        opts = kwargs.get("options")
+        if opts is not None and opts.time_limit is not None:   # one budget for the batch
+            kwargs["options"] = dataclasses.replace(
+                opts, time_limit=max(0.0, opts.time_limit - head.integrator.wall))
         rest = simulate(spec, scenarios.take(np.arange(CHUNK, scenarios.count)), controller,
                         **kwargs)
         return _concat([head, rest], scenarios)

@@ -229,9 +229,11 @@ def integrate(rhs: BatchRHS, y0: Array, t_out: Array, options: IntegratorOptions
         The first ``pilot`` scenarios go first: the others wait until every pilot scenario
         has ended or covered :data:`PILOT_RELEASE` of the time span, and end as ``stopped``,
         without a step, if a pilot scenario ends unresolved (step-underflow, max-steps,
-        time-limit) before that. A closed loop too stiff to resolve then costs the step
-        budget of the pilot alone, and a resolvable one a few iterations of the pilot more
-        than one batch (each scenario has its own steps, whenever it starts). 0: all at once.
+        time-limit) before that, or the time limit comes first. A closed loop too stiff to
+        resolve from its start then costs the step budget of the pilot alone (one that
+        becomes so only after the release costs the batch's, as without a pilot), and a
+        resolvable one a few iterations of the pilot more than one batch (each scenario has
+        its own steps, whenever it starts). 0: all at once.
 
     Returns
     -------
@@ -287,7 +289,7 @@ def integrate(rhs: BatchRHS, y0: Array, t_out: Array, options: IntegratorOptions
         now = time.perf_counter()
         if opt.time_limit is not None and now - start > opt.time_limit:
             status[run] = TIME_LIMIT
-            status[status == WAITING] = TIME_LIMIT
+            status[status == WAITING] = STOPPED    # never started
             break
         if now - last_say > 5.0:
             last_say = now

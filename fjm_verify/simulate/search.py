@@ -35,7 +35,7 @@ from . import signals as sg
 from .core import IntegratorInfo, Scenarios, Trajectories, combine, initial_box
 from .core import plain_number as _num
 from .distribute import simulate as run_batch
-from .integrator import IntegratorOptions
+from .integrator import STATUS_NAMES, UNRESOLVED, IntegratorOptions
 from .monitors import Guarantee, MonitorReport, MonitorResult, monitor, where_of
 from .optimiser import DE_CR, evolve
 from .scenarios import Layout, initial_scenarios, latin
@@ -56,7 +56,7 @@ CASES = 6
 #: cannot be resolved, the others are not started and the search stops there.
 PILOT = 4
 #: Statuses of a trajectory the integrator could not resolve (not a failure of the loop).
-UNRESOLVED_STATUSES = ("step-underflow", "max-steps", "time-limit")
+UNRESOLVED_STATUSES = tuple(STATUS_NAMES[code] for code in UNRESOLVED)
 
 
 @dataclass(frozen=True)
@@ -497,9 +497,11 @@ def search(spec: RobotSpec, ctrl: RobustController, guarantee: Guarantee, *,
     stopped = ""
     if unresolved:
         upto = "the pilot" if len(ran) == n_pilot else "the first batch"
+        why = ("the search's wall-clock budget ran out" if set(unresolved) == {"time-limit"}
+               else f"within {bud.max_steps} steps: the closed loop is too stiff to resolve")
         stopped = (f"the pilot's {len(unresolved)} of {n_pilot} scenarios ended as "
-                   f"{', '.join(sorted(set(unresolved)))} within {bud.max_steps} steps: the "
-                   f"closed loop is too stiff to resolve, so the search stopped after {upto}")
+                   f"{', '.join(sorted(set(unresolved)))} ({why}), so the search stopped "
+                   f"after {upto}")
         say(f"search: {stopped}")
         use_de = False
         for name in methods:

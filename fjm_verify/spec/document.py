@@ -690,11 +690,12 @@ class Controller(_Model):
 
     @model_validator(mode="after")
     def _rho1_smooth(self, info: ValidationInfo) -> Controller:
-        # u1 (23) is built from rho1 and du1/dt is part of z2: the theorem takes rho1 C^2
-        # (the paper, before (19)); a kink of rho1 where alpha1 != 0 makes du1/dt jump, and
-        # an unbounded second derivative makes d2u1/dt2, which rho2 must bound, unbounded.
-        # A kink at z1 = 0 alone is harmless (alpha1 = 0 there: alpha1 rho1^2 is C^1), so an
-        # argument of z1norm alone is checked away from the origin.
+        # u1 (23) is built from rho1 and du1/dt is part of z2; the paper takes rho1 C^2
+        # (before (19)). What the analysis uses is weaker: C^1 with a bounded second
+        # derivative. A kink of rho1 where alpha1 != 0 makes du1/dt jump, an unbounded second
+        # derivative makes d2u1/dt2, which rho2 must bound, unbounded. A kink of ||z1|| at
+        # z1 = 0 is harmless (alpha1 = 0 there, and alpha1 rho1^2 stays C^1 with a bounded
+        # second derivative), so abs(z1norm), z1norm**1.5, max(z1norm, 0) pass.
         if not isinstance(self.rho1, RhoExpression) or _context(info).get("n") is None:
             return self
         n = int(_context(info)["n"])
@@ -704,17 +705,17 @@ class Controller(_Model):
                                for name in rho_variables(n, "rho1")}
         box["z1norm"] = (np.array([0.0]), np.array([radius]))
         try:
-            places = interval.non_smooth(self.rho1.expression, {**consts, **box}, at_zero={
-                "z1norm": (np.array([radius * 1e-9]), np.array([radius]))})
+            places = interval.non_smooth(self.rho1.expression, {**consts, **box},
+                                         harmless_zero="z1norm")
         except (ExpressionError, KeyError):   # reported at the expression or the constant
             return self
         if places:
             raise _Issues([(("rho1", "expression"), (
                 "rho1 must be continuously differentiable with a bounded second derivative on "
-                f"the operating set ||z|| <= {radius:g} (the theorem takes it C^2: u1 (23) is "
-                "built from it, du1/dt is part of z2 and rho2 must bound d2u1/dt2), but "
+                f"the operating set ||z|| <= {radius:g} (u1 (23) is built from it, du1/dt is "
+                "part of z2 and rho2 must bound d2u1/dt2; the paper takes it C^2), but "
                 + "; ".join(places) + ". Use a smooth form: sqrt(x**2 + c**2) instead of "
-                "abs(x), a polynomial in z1norm, or raise the kink to a power >= 2 "
+                "abs(x), a polynomial in z1norm, or a kink at 0 raised to a power >= 2 "
                 "(max(0, x)**2)"))])
         return self
 
