@@ -58,6 +58,20 @@ def _on_signal(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt
 
 
+def _output_lost(code: int) -> int:
+    """3 when stdout's reader left before the run's output was delivered and the status
+    would have been 0; click's own answer to a broken pipe (exit 1, the code of NOT
+    CERTIFIED, with stdout swapped for a wrapper that swallows the rest) is 3 whatever the
+    run was: no verdict was delivered."""
+    cli = sys.modules.get("fjm_verify.cli")       # imported by then, unless that failed
+    utils = sys.modules.get("click.utils")
+    if utils is not None and isinstance(sys.stdout, utils.PacifyFlushWrapper):
+        return 3
+    if getattr(cli, "stdout_lost", False):
+        return code or 3
+    return code
+
+
 def run() -> None:
     """Run the command line, then end the process at once with its exit status.
 
@@ -72,9 +86,9 @@ def run() -> None:
         from .cli import main
 
         main()
-        code = 0
+        code = _output_lost(0)
     except SystemExit as exc:
-        code = _code(exc)
+        code = _output_lost(_code(exc))
     except KeyboardInterrupt:
         print("fjm-verify: interrupted; the run did not complete (exit 3)", file=sys.stderr)
         code = 3

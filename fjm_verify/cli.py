@@ -495,16 +495,16 @@ def _report(spec: RobotSpec, cert: Certificate, out: Path, o: _Outputs, old: Cer
                                say=say)
     say.done()
     path = written[0]
-    click.echo(reporter("table")(cert, ctx))
+    _stdout(reporter("table")(cert, ctx))
     for item in written[:-1]:
-        click.echo(f"certificate: {item}")
-    click.echo(f"manifest: {written[-1]} (the SHA-256 of every file of this run)")
+        _stdout(f"certificate: {item}")
+    _stdout(f"manifest: {written[-1]} (the SHA-256 of every file of this run)")
     if old is not None:
         decision = gate.compare(old, cert, o.max_regression, old_label=str(o.baseline),
                                 new_label=str(path))
         ctx = dataclasses.replace(ctx, decision=decision)
-        click.echo("")
-        click.echo(markdown.diff_table(decision))
+        _stdout("")
+        _stdout(markdown.diff_table(decision))
     if o.junit_path is not None:
         _write_text(o.junit_path, str(reporter("junit")(cert, ctx)))
     md = str(reporter("markdown")(cert, ctx))
@@ -514,7 +514,7 @@ def _report(spec: RobotSpec, cert: Certificate, out: Path, o: _Outputs, old: Cer
     if os.environ.get("GITHUB_ACTIONS") == "true":
         annotations = str(reporter("annotations")(cert, ctx))
         if annotations:
-            click.echo(annotations)
+            _stdout(annotations)
     return gate.exit_code(cert.verdict, ctx.decision)
 
 
@@ -574,6 +574,23 @@ def diff_cmd(old: Path, new: Path, max_regression: float, debug: bool) -> None:
 
     with _signals_as_interrupts():
         sys.exit(_run_guarded(run, say, debug))
+
+
+#: Set when a line for stdout could not be written (a pipe whose reader left): the run
+#: goes on, writes its files, and ``fjm_verify.__main__`` exits 3 where it would exit 0.
+stdout_lost = False
+
+
+def _stdout(text: object) -> None:
+    """A line on stdout; none once stdout is closed (recorded in :data:`stdout_lost`, so
+    that the CI outputs after it are still written and the exit code says so)."""
+    global stdout_lost
+    if stdout_lost:
+        return
+    try:
+        click.echo(text)
+    except (OSError, ValueError):
+        stdout_lost = True
 
 
 def _stderr(text: str) -> None:

@@ -551,3 +551,31 @@ def test_formats_after_one_option_are_told_how_to_write_them(tmp_path, monkeypat
     assert "html: no such spec file" in result.output
     assert "--format json --format html" in result.output
     assert not (tmp_path / "out").exists()
+
+
+def test_a_closed_stdout_still_writes_the_ci_outputs(tmp_path):
+    """'fjm-verify SPEC --junit J --summary S | true': the reader of stdout is gone before the
+    table. The table's broken pipe was an 'internal error' (exit 3 naming a bug) and the
+    JUnit report and the summary were never written; now they are, and the exit is 3 (the
+    output was not delivered) where the verdict's would be 0. A command that only prints
+    (schema) exits 3 too, not click's 1 (NOT CERTIFIED's code)."""
+    import subprocess
+    import sys
+
+    def closed(*args):
+        proc = subprocess.Popen([sys.executable, "-m", "fjm_verify", *map(str, args)],
+                                cwd=tmp_path, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        assert proc.stdout is not None
+        proc.stdout.close()
+        _, err = proc.communicate(timeout=300)
+        return proc.returncode, err
+
+    code, err = closed(ROOT / "specs" / "single_link_ct.yaml", "--quick", "--no-simulate",
+                       "--format", "json", "--out", tmp_path / "out", "--junit",
+                       tmp_path / "j.xml", "--summary", tmp_path / "s.md", "--quiet")
+    assert code == 3 and "internal error" not in err, err
+    assert (tmp_path / "out" / "certificate.json").is_file()
+    assert "CERTIFIED" in (tmp_path / "s.md").read_text()
+    assert "<testsuite" in (tmp_path / "j.xml").read_text()
+    assert closed("schema")[0] == 3

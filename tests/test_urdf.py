@@ -164,6 +164,9 @@ def test_rpy_round_trips_to_rounding_even_near_gimbal_lock() -> None:
      "<limit lower upper> = [1, 1] is empty"),
     (two_link().replace('<mass value="0.5"/>', '<mass value="-0.5"/>'), {},
      "link 'l2' <inertial> <mass value>: expected a mass >= 0"),
+    # as for a spec's own masses (a hostile test: 1e-20 kg loaded from a URDF, not a spec)
+    (two_link().replace('<mass value="0.5"/>', '<mass value="1e-20"/>'), {},
+     "<mass value>: 1e-20 is below the smallest positive value accepted, 1e-12"),
     (two_link().replace('ixx="0.01" ixy="0"', 'ixx="0.001" ixy="0"', 1), {},
      "breaks the triangle inequality"),
     (two_link().replace('izz="0.005"', 'izz="-0.005"', 1), {}, "not positive semidefinite"),

@@ -226,7 +226,10 @@ def _inertial(link: Any, where: str) -> Inertial | None:
     tol = 1e-12 * max(1.0, float(np.abs(tensor).max()))
     moments = ", ".join(f"{x:.6g}" for x in lam)
     problem = None
-    if lam.min() < -tol:
+    if 0 < mass < limits.MIN_POSITIVE:   # as for a spec's own masses (0: a massless frame)
+        problem = (f"{here} <mass value>: {mass:g} is below the smallest positive value "
+                   f"accepted, {limits.MIN_POSITIVE:g} (docs/limits.md); 0 means massless")
+    elif lam.min() < -tol:
         problem = (f"{here} <inertia>: not positive semidefinite (principal moments "
                    f"{moments}): no rigid body has it")
     elif 2 * lam.max() > lam.sum() + tol:
