@@ -14,7 +14,8 @@ What counts as a weaker guarantee (a *regression*):
 * a check's signed margin shrank, relative to ``|old margin|``;
 * a check that held now fails, or a check of the baseline is missing from the new certificate;
 * the verdict or a check that holds rests on weaker evidence (proven -> probabilistic ->
-  estimate);
+  estimate), or on a probabilistic claim with a larger eps (fewer samples: the sampled
+  margin of such a check looks better only because fewer points were tried);
 * the worst simulated ratio ``||z||/d̄_z`` grew (``simulation.worst.ratio_to_d_z``);
 * a quantity the baseline had (a Lyapunov section, a simulation section) is gone.
 
@@ -562,6 +563,15 @@ def _compare_check(
     return change
 
 
+def _eps_changed(old: Check | None, new: Check | None) -> bool:
+    """Whether both are probabilistic claims at the same evidence level with different eps."""
+    if old is None or new is None or old.evidence != new.evidence:
+        return False
+    a, b = _number(old.eps), _number(new.eps)
+    return a is not None and b is not None and not math.isclose(
+        a, b, rel_tol=NOISE_RTOL, abs_tol=NOISE_ATOL)
+
+
 def _iter_context_notes(old: Certificate, new: Certificate) -> Iterator[str]:
     oq, nq = old.quick, new.quick
     if oq != nq:
@@ -664,8 +674,15 @@ def compare(
     oc = {c.id: c for c in old.checks}
     nc = {c.id: c for c in new.checks}
     order = list(nc) + [cid for cid in oc if cid not in nc]
+    resampled = {cid for cid in order if _eps_changed(oc.get(cid), nc.get(cid))}
     for cid in order:
-        row = _compare_check(cid, oc.get(cid), nc.get(cid), tol, notes)
+        o, n = oc.get(cid), nc.get(cid)
+        if cid in resampled and o is not None and n is not None and o.holds and n.holds:
+            notes.append(f"check {_check_name(n)}: margin {_fmt(_number(o.margin))} -> "
+                         f"{_fmt(_number(n.margin))} not compared: its eps changed (another "
+                         f"sample size; see checks.{cid}.eps)")
+            continue
+        row = _compare_check(cid, o, n, tol, notes)
         if row is not None:
             rows.append(row)
 
@@ -684,6 +701,21 @@ def compare(
             rows.append(Change(metric, oe, ne, None, "regressed" if worse else "improved",
                                f"{metric}: {'weakened' if worse else 'strengthened'} from "
                                f"{oe} to {ne}"))
+    # at the same level, a probabilistic claim is weaker when its eps (the probability of the
+    # set where it may fail) grew: fewer samples. Its sampled margin then looks better only
+    # because fewer points were tried, so the weaker claim is a regression whatever the margin
+    for cid in order:
+        o, n = oc.get(cid), nc.get(cid)
+        if cid not in resampled or o is None or n is None or not n.holds:
+            continue
+        oe_, ne_ = float(o.eps or 0.0), float(n.eps or 0.0)
+        worse = ne_ > oe_
+        rows.append(Change(f"checks.{cid}.eps", oe_, ne_, _pct(oe_, ne_),
+                           "regressed" if worse else "improved",
+                           f"checks.{cid}.eps: the {n.evidence} claim "
+                           f"{'weakened' if worse else 'strengthened'} from eps = {_fmt(oe_)} "
+                           f"to {_fmt(ne_)} (a {'smaller' if worse else 'larger'} sample: "
+                           "its margin is not comparable with the baseline's)"))
 
     metric, read, what = _SIMULATION
     row = _compare_optional(metric, what, read(old), read(new),

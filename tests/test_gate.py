@@ -544,3 +544,23 @@ def test_an_unterminated_string_of_escaped_quotes_is_refused_promptly(tmp_path):
     bad.write_text('{"a": "' + '\\"' * 200_000, encoding="utf-8")
     with pytest.raises(BaselineError, match="not a certificate: invalid JSON"):
         load_certificate(bad)
+
+
+def test_a_larger_eps_is_weaker_evidence_whatever_the_margin():
+    """Fewer samples: eps 20x larger and the sampled margin larger (fewer points tried). The
+    gate called this 'improved' and passed (hostile test); now the weaker probabilistic claim
+    is a regression, its margin is not compared (a note says why), and the reverse (more
+    samples, a smaller sampled margin) passes as strengthened evidence."""
+    base = ct_quick()
+    eps = base.find("bounding-rho1").eps
+    few = with_check(base, "bounding-rho1", margin=0.2, eps=20 * eps)
+    decision = compare(base, few)
+    assert not decision.passed
+    assert _metrics(decision.regressions) == {"checks.bounding-rho1.eps"}
+    assert "checks.bounding-rho1.margin" not in _metrics(decision.changes)
+    assert any("bounding-rho1" in n and "not compared" in n for n in decision.notes)
+    back = compare(few, base)
+    assert back.passed and "checks.bounding-rho1.eps" in _metrics(back.improvements)
+    # the same eps: margins compare as before
+    same = compare(base, with_check(base, "bounding-rho1", margin=0.05))
+    assert _metrics(same.regressions) == {"checks.bounding-rho1.margin"}
