@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from .errors import FjmError, SpecError, Terminated, UsageError
+from .results.base import encode_real
 
 SCHEMA = "fjm-verify/sweep/1"
 
@@ -417,7 +418,8 @@ class Outcome:
     error: str = ""
 
     def row(self) -> dict[str, Any]:
-        d_z = self.d_z if self.d_z is None or math.isfinite(self.d_z) else str(self.d_z)
+        # a non-finite d_z as the certificate writes it ('Infinity'; was Python's 'inf')
+        d_z = None if self.d_z is None else encode_real(self.d_z)
         return {"id": self.variant.id, "values": self.variant.values, "status": self.status,
                 "verdict": self.verdict, "d_z": d_z, "failing": list(self.failing),
                 "reason": self.reason, "error": self.error}

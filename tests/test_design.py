@@ -138,6 +138,10 @@ def test_the_single_joint_design_certifies_and_round_trips(tmp_path: Path) -> No
     assert cert["spec"]["path"].endswith("design.yaml")
     text = (out / "design.yaml").read_text()
     assert text.startswith("# Written by 'fjm-verify design'")
+    # a --quick design says how to reproduce its numbers: with --quick (hostile test: the
+    # printed command without it ran the full counts and did not certify)
+    assert "# Verified with --quick (reduced samples)" in text
+    assert f"'fjm-verify {out / 'design.yaml'} --quick' verifies it again" in res.output
     assert yaml.safe_load(text)["verification"]["seed"] == 1 == cert["provenance"]["seed"]
     again = CliRunner().invoke(main, [str(out / "design.yaml"), "--out", str(tmp_path / "v"),
                                       "--quick", "--format", "json", "-q"])

@@ -258,3 +258,17 @@ def test_a_changed_urdf_or_a_misspelt_middle_field(tmp_path: Path) -> None:
     assert cert["spec"]["urdf"]["sha256"] == hashlib.sha256(urdf.read_bytes()).hexdigest()
     typo = _sweep(tmp_path / "t", "--serial", vary=("controllr.eps1=1,2",))
     assert typo.returncode == 2 and "unknown key 'controllr'" in typo.stderr
+
+
+def test_a_non_finite_d_z_is_written_as_the_certificate_writes_it() -> None:
+    """sweep.json wrote Python's 'inf' where certificate.json writes 'Infinity' (hostile
+    test): one spelling for a consumer of both."""
+    import math
+
+    from fjm_verify.sweep import Outcome, Variant
+
+    v = Variant("abc", {"controller.eps1": 1.0}, "")
+    assert Outcome(v, "not-certified", "not-certified", math.inf).row()["d_z"] == "Infinity"
+    assert Outcome(v, "certified", "certified", 2.5).row()["d_z"] == 2.5
+    assert Outcome(v, "invalid").row()["d_z"] is None
+    json.dumps(Outcome(v, "failed", None, math.nan).row(), allow_nan=False)

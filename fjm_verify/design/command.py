@@ -101,8 +101,13 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
     tries = outcome.choices[:FULL_RUNS]
     path = out / "design.yaml"
     refused: list[int] = []
+    again = f"fjm-verify {path}" + (" --quick" if quick else "")
     for k, (index, data, header) in enumerate(tries):
         last = k == len(tries) - 1
+        if quick:   # the numbers are a --quick run's: say so where the design is kept
+            header = [*header, f"Verified with --quick (reduced samples): '{again}' gives "
+                      "the same numbers; a release needs the full run (without --quick), "
+                      "which samples more and may not certify a design this stiff."]
         if refused:
             header = [*header, "Not the first choice: the full verification did not certify "
                       + ", ".join(f"candidate {i + 1}" for i in refused)
@@ -128,7 +133,8 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
             for name in ("design_search.json", "design_search.html"):   # an earlier 'no design'
                 if (out / name).exists():
                     (out / name).unlink()
-            click.echo(f"design: {path} (the spec of the chosen design; "
-                       f"'fjm-verify {path}' verifies it again)")
+            click.echo(f"design: {path} (the spec of the chosen design; '{again}' verifies "
+                       "it again" + ("; without --quick for a release certificate)" if quick
+                                     else ")"))
             return code
     return 1
