@@ -64,8 +64,9 @@ def _output_lost(code: int) -> int:
     CERTIFIED, with stdout swapped for a wrapper that swallows the rest) is 3 whatever the
     run was: no verdict was delivered."""
     cli = sys.modules.get("fjm_verify.cli")       # imported by then, unless that failed
-    utils = sys.modules.get("click.utils")
-    if utils is not None and isinstance(sys.stdout, utils.PacifyFlushWrapper):
+    # by its name (click 8.5 calls it _PacifyFlushWrapper and warns on any use of the old
+    # public name, which would print a DeprecationWarning on every run); a test holds it
+    if type(sys.stdout).__name__.lstrip("_") == "PacifyFlushWrapper":
         return 3
     if getattr(cli, "stdout_lost", False):
         return code or 3

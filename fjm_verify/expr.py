@@ -20,6 +20,7 @@ from __future__ import annotations
 import ast
 import functools
 import math
+import unicodedata
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -131,6 +132,17 @@ def parse(text: str, allowed_names: frozenset[str] | set[str] | None = None) -> 
         raise ExpressionError(f"expression longer than {MAX_LENGTH} characters")
     if not text.strip():
         raise ExpressionError("empty expression")
+    # what is shown is what is evaluated: no comment (hidden text after '#'), no control or
+    # format character (terminal escapes, a right-to-left override, zero-width spaces) and
+    # nothing outside ASCII (Python folds a fullwidth 'ｅ1' into the name e1)
+    odd = next((c for c in text if c == "#" or not (c.isascii() and (c.isprintable()
+                                                                  or c in " \t\n"))), None)
+    if odd is not None:
+        what = ("a comment ('#')" if odd == "#" else
+                f"the character {unicodedata.name(odd, repr(odd))} (U+{ord(odd):04X})")
+        raise ExpressionError(f"{what} in {_short(text)}: an expression is printable ASCII "
+                              "(numbers, names, + - * / ** and parentheses), so that the text "
+                              "shown in the certificate is the formula evaluated")
     try:
         # ast.parse only builds the syntax tree; nothing in it is executed.
         tree = ast.parse(text.strip(), mode="eval")

@@ -574,7 +574,7 @@ def test_a_closed_stdout_still_writes_the_ci_outputs(tmp_path):
     code, err = closed(ROOT / "specs" / "single_link_ct.yaml", "--quick", "--no-simulate",
                        "--format", "json", "--out", tmp_path / "out", "--junit",
                        tmp_path / "j.xml", "--summary", tmp_path / "s.md", "--quiet")
-    assert code == 3 and "internal error" not in err, err
+    assert code == 3 and "internal error" not in err and "Warning" not in err, err
     assert (tmp_path / "out" / "certificate.json").is_file()
     assert "CERTIFIED" in (tmp_path / "s.md").read_text()
     assert "<testsuite" in (tmp_path / "j.xml").read_text()

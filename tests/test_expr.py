@@ -159,7 +159,14 @@ def test_float_semantics_no_huge_integers() -> None:
         ("import os", "does not parse"),
         ("", "empty expression"),
         ("   ", "empty expression"),
-        ("\x00", "does not parse"),
+        ("\x00", "the character '\\x00' (U+0000)"),
+        # what is shown is what is evaluated (a hostile test: a comment, a terminal escape, a
+        # right-to-left override carried hidden text into the certificate)
+        ("1 + e1 # + 5*e1", "a comment ('#')"),
+        ("1 + \x1b[31me1", "(U+001B)"),
+        ("1 + \u202ee1", "RIGHT-TO-LEFT OVERRIDE (U+202E)"),
+        ("1 + e1\u200b", "ZERO WIDTH SPACE (U+200B)"),
+        ("\uff45" + "1 + 1", "FULLWIDTH LATIN SMALL LETTER E"),
     ],
 )
 def test_rejected(text: str, message: str) -> None:

@@ -760,3 +760,15 @@ def test_an_indefinite_matrix_is_called_indefinite() -> None:
         load_spec_text(text.replace("Q1: identity", "P1: [[1.0, 2.0], [2.0, 1.0]]"), "y.yaml")
     assert "controller.P1: expected a positive definite matrix, got eigenvalues -1 .. 3 (not " \
         "positive definite)" in str(info.value)
+
+
+def test_a_hostile_key_is_escaped_in_the_field_path(minimal_text: str) -> None:
+    """A key holding terminal escapes (set the title, return the carriage, overwrite the line
+    with 'FAKE: CERTIFIED') was printed raw in the field path of an exit-2 message."""
+    key = r"bad\e]0;pwned\a\r\u202eFAKE: CERTIFIED"     # YAML escapes: ESC, BEL, CR, RLO
+    text = minimal_text.replace("controller:\n", f'controller:\n  "{key}": 1\n', 1)
+    assert text != minimal_text
+    found = problems_of(text)
+    assert found and all("\x1b" not in p and "\r" not in p and "\u202e" not in p
+                         for p in found), found
+    assert any("\\x1b]0;pwned" in p for p in found), found

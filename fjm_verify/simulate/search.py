@@ -647,9 +647,10 @@ def _uub(g: Guarantee, counts: Mapping[str, int], total: int, ratio: Array, t_en
         if counts.get("step-underflow") or counts.get("max-steps"):
             hint = (" (step-underflow / max-steps: the closed loop is too stiff or too fast "
                     "to resolve within the step budget, typically a boundary layer whose gain "
-                    "rho2^2/eps2 is far above the motion's bandwidth; a digital controller "
-                    "could not realise it either: raise eps2 or use a smaller rho2, see "
-                    "docs/simulation.md)")
+                    "rho2^2/eps2 is far above the motion's bandwidth, which a digital "
+                    "controller could not realise either: raise eps2 or use a smaller rho2; "
+                    "or a parameter signal too fast for the budget (a variation of many "
+                    "periods over the horizon, a large rate): see docs/simulation.md)")
         return False, (f"{not_ok} of {total} scenarios did not complete ({bad}); a diverged "
                        f"or unresolved trajectory cannot be shown to stay in the ball{hint}")
     if total < limits.MIN_SCENARIOS:
@@ -666,6 +667,17 @@ def _uub(g: Guarantee, counts: Mapping[str, int], total: int, ratio: Array, t_en
         return False, ("every trajectory stays within d_z after T_z, but monitor(s) "
                        f"{', '.join(failed)} fail, so the premises of Theorem 1 do not hold "
                        "along the simulated motion")
+    # what the test shows when the claim lies beyond it (a hostile test read "after T_z"
+    # into a pass whose T_z was 60 times the horizon)
+    beyond = ""
+    if not g.T_z <= horizon:
+        beyond = (f"; T_z = {g.T_z:.4g} s lies beyond the horizon, so the ball was checked "
+                  f"from t = {t_ref:.4g} s, before T_z: a stronger test than the claim, whose "
+                  "part after T_z is not simulated")
+    if g.d_z >= g.z_radius:
+        beyond += (f"; d_z is not inside the operating ball ||z|| <= {g.z_radius:g}, which "
+                   "the operating-set monitor holds every point to: this check adds nothing "
+                   "to it (the uniform bound of operating-region is the guarantee that binds)")
     return True, (f"all {total} trajectories, each integrated over the whole horizon of "
                   f"{horizon:g} s, stay within d_z = {g.d_z:.6g} after t = {t_ref:.4g} s "
-                  f"(largest ratio {np.nanmax(ratio):.4g}) and every monitor holds")
+                  f"(largest ratio {np.nanmax(ratio):.4g}) and every monitor holds{beyond}")

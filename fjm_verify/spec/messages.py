@@ -55,7 +55,8 @@ def _fmt_loc(loc: Sequence[Any]) -> str:
         elif part == "<key>":
             continue
         else:
-            out += ("." if out else "") + str(part)
+            text = str(part)   # a key of the spec: escaped when it would act on a terminal
+            out += ("." if out else "") + (text if text.isprintable() else repr(text))
     out = out or "(top level)"
     return out if len(out) <= 100 else out[:97] + "..."
 
