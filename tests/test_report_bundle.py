@@ -60,3 +60,50 @@ def test_a_failed_write_leaves_the_earlier_set_and_no_temporary_file(tmp_path, m
     monkeypatch.undo()
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
     assert json.loads((tmp_path / "manifest.json").read_text())["seed"] == 1
+
+
+def test_two_runs_swap_their_sets_in_turn(tmp_path, monkeypatch):
+    """Two runs into one --out: while one swaps its set in, the folder is locked, so the
+    other waits and the folder ends with one run's complete set, not a mix (a hostile
+    reading of write_set, which renamed file by file with no lock)."""
+    import fcntl
+    import multiprocessing
+    import os
+    from pathlib import Path
+
+    bundle.write_set(tmp_path, {"certificate.json": b"first\n"}, SPEC, 1)
+    held = []
+    real_replace = Path.replace
+
+    def replace(self, target):
+        fd = os.open(tmp_path, os.O_RDONLY)   # a second open file: flock sees another owner
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            held.append(False)
+        except BlockingIOError:
+            held.append(True)
+        finally:
+            os.close(fd)
+        return real_replace(self, target)
+
+    monkeypatch.setattr(Path, "replace", replace)
+    bundle.write_set(tmp_path, {"certificate.json": b"second\n",
+                                "certificate.html": b"<html>"}, SPEC, 2)
+    assert held and all(held)       # every rename of the swap ran under the lock
+    monkeypatch.undo()
+    # two processes at once, each many times (each swap locked): a complete set remains
+    ctx = multiprocessing.get_context("fork")
+    procs = [ctx.Process(target=_swap_often, args=(tmp_path, k)) for k in range(2)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(timeout=120)
+        assert p.exitcode == 0
+    man = bundle.check_set(tmp_path)
+    assert man["seed"] in (0, 1)
+
+
+def _swap_often(folder, k):
+    for i in range(30):
+        bundle.write_set(folder, {"certificate.json": f"run {k} {i}\n".encode(),
+                                  "certificate.html": f"{k} {i}".encode()}, SPEC, k)

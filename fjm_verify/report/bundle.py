@@ -51,6 +51,23 @@ def _signals_held() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
+@contextlib.contextmanager
+def _folder_locked(out: Path) -> Iterator[None]:
+    """An exclusive advisory lock (flock) on the folder itself while the block runs: another
+    fjm-verify swapping a set into the same folder waits (POSIX; elsewhere no lock)."""
+    try:
+        import fcntl
+    except ImportError:     # not POSIX
+        yield
+        return
+    fd = os.open(out, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)        # releases the lock
+
+
 def manifest(files: Mapping[str, bytes], spec: Mapping[str, Any], seed: int
              ) -> dict[str, Any]:
     """The manifest of a set of certificate files (name -> content).
@@ -133,9 +150,12 @@ def write_set(out: Path, files: Mapping[str, bytes], spec: Mapping[str, Any], se
             raise OutputError(f"{out}: cannot write the certificate: "
                               f"{exc.strerror or exc}") from None
         raise
-    stale = [name for name in FILES.values() if name not in data and (out / name).exists()]
     try:
-        with _signals_held():
+        # one swap at a time in a folder: two runs into one --out swap their sets in turn,
+        # so the folder holds one run's complete set, never a mix of both
+        with _signals_held(), _folder_locked(out):
+            stale = [name for name in FILES.values()
+                     if name not in data and (out / name).exists()]
             (out / MANIFEST).unlink(missing_ok=True)
             for name in data:
                 tmps[name].replace(out / name)
