@@ -529,6 +529,10 @@ def _flip_to_holding(d: dict[str, Any], cid: str) -> None:
      r"the reason does not name the failing checks"),
     (CT_QUICK, lambda d: d["provenance"].update(seed=-5), r"provenance\.seed"),
     (CT_QUICK, lambda d: d["checks"][4].update(eps=-1.0), r"eps -1\.0 is negative"),
+    # a certified verdict has a finite ultimate bound (condition (54) holds): a hand-edited
+    # baseline with d_z = Infinity was read, and 'improved' by any finite one (hostile test)
+    (CT_QUICK, lambda d: d["lyapunov"].update(d_z="Infinity", R_z="Infinity"),
+     r"verdict 'certified' without a finite d_z and R_z"),
 ])
 def test_a_certificate_that_contradicts_itself_is_refused(path, edit, pattern):
     data = raw(path)

@@ -97,6 +97,13 @@ class Certificate(Model):
         if failing and not self.reason.startswith("fails: " + ", ".join(failing)):
             raise ValueError(f"the reason does not name the failing checks "
                              f"({', '.join(failing)}): a certificate the tool did not write")
+        lyap = self.lyapunov
+        if self.verdict == "certified" and lyap is not None:
+            bad = [k for k in ("d_z", "R_z") if not (getattr(lyap, k) is not None
+                                                    and math.isfinite(getattr(lyap, k)))]
+            if bad:   # condition (54) holds in a certified one: its bound is finite
+                raise ValueError(f"verdict 'certified' without a finite {' and '.join(bad)}: "
+                                 "a certificate the tool did not write")
         return self
 
     # ---- reading ------------------------------------------------------------------------------
