@@ -17,7 +17,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -34,8 +34,13 @@ from pydantic import (
     model_validator,
 )
 
-from .. import expr, interval, limits, variation
+from .. import expr, limits, variation
 from ..errors import ExpressionError
+from .expressions import _RHO_VARIABLE as _RHO_VARIABLE
+from .expressions import _evaluate as _evaluate
+from .expressions import _expression as _expression
+from .expressions import rho1_kinks
+from .expressions import rho_variables as rho_variables
 from .messages import Loc, _Issues, _raise, _short
 
 FORMAT = "fjm-verify/spec/1"
@@ -57,91 +62,6 @@ class _Model(BaseModel):
 
 def _context(info: ValidationInfo) -> Mapping[str, Any]:
     return info.context or {}
-
-
-# --------------------------------------------------------------------------------------------
-# Expressions in the spec
-# --------------------------------------------------------------------------------------------
-
-_RHO_VARIABLE = re.compile(r"(d?e|d?s)[0-9]+|z[12]?norm")
-
-
-def rho_variables(n: int, which: Literal["rho1", "rho2"]) -> frozenset[str]:
-    """Names a bounding-function expression may use besides the spec's constants.
-
-    rho1 bounds h1 (15), a function of z1 = (e, de) only, so it may use ``e1..en`` (link
-    position errors q_i - q_d,i), ``de1..den`` (link velocities) and ``z1norm`` = ||z1||. rho2
-    bounds h2 (28), which depends on the whole error state, so it may also use ``s1..sn``
-    (Z3 = theta - u1), ``ds1..dsn`` (Z4 = dtheta - du1), ``z2norm`` = ||z2|| and
-    ``znorm`` = ||(z1, z2)||.
-
-    Parameters
-    ----------
-    n
-        Number of joints.
-    which
-        The bounding function, 'rho1' or 'rho2'.
-
-    Returns
-    -------
-    frozenset of str
-        The variable names allowed in its expression.
-    """
-    names = {f"{p}{i}" for p in ("e", "de") for i in range(1, n + 1)} | {"z1norm"}
-    if which == "rho2":
-        names |= {f"{p}{i}" for p in ("s", "ds") for i in range(1, n + 1)}
-        names |= {"z2norm", "znorm"}
-    return frozenset(names)
-
-
-def _vocabulary(variables: Sequence[str] | frozenset[str]) -> str:
-    """Readable list of names, e.g. ``e1..e2, de1..de2, z1norm and the names under 'constants'``."""
-    groups: dict[str, list[int]] = {}
-    single: list[str] = []
-    for name in variables:
-        m = re.fullmatch(r"([a-z]+)([0-9]+)", name)
-        if m and name not in ("z1norm", "z2norm"):
-            groups.setdefault(m.group(1), []).append(int(m.group(2)))
-        else:
-            single.append(name)
-    order = {"e": 0, "de": 1, "s": 2, "ds": 3}
-    parts = [
-        f"{p}{min(ix)}..{p}{max(ix)}" if len(ix) > 1 else f"{p}{ix[0]}"
-        for p, ix in sorted(groups.items(), key=lambda kv: (order.get(kv[0], 9), kv[0]))
-    ]
-    parts += sorted(single)
-    parts.append("the names under 'constants'")
-    return ", ".join(parts[:-1]) + " and " + parts[-1] if len(parts) > 1 else parts[0]
-
-
-def _expression(
-    text: str, variables: frozenset[str], ctx: Mapping[str, Any], what: str
-) -> tuple[expr.Expression | None, str | None]:
-    """Parse a spec expression that may use ``variables`` and the spec's constants.
-
-    ``what`` names the expression in the message about an unknown name ("rho1 may use ...").
-    Returns ``(expression, None)``, ``(None, message)``, or ``(None, None)`` when the text uses
-    a constant that is itself invalid (that problem is reported at the constant).
-    """
-    consts: Mapping[str, float] = ctx.get("constants", {})
-    bad: frozenset[str] = ctx.get("bad_constants", frozenset())
-    try:
-        e = expr.parse(text, allowed_names=None)
-    except ExpressionError as exc:
-        return None, str(exc)
-    unknown = e.names - variables - set(consts) - bad
-    if unknown:
-        names = ", ".join(repr(u) for u in sorted(unknown))
-        allowed = (f"{what} may use {_vocabulary(variables)}" if what != "a constant" else
-                   "a constant may use only the constants defined above it")
-        return None, f"unknown name{'s' if len(unknown) > 1 else ''} {names}: {allowed}"
-    if e.names & bad:
-        return None, None
-    return e, None
-
-
-def _evaluate(e: expr.Expression, env: Mapping[str, Any]) -> np.ndarray:
-    return np.asarray(e(env), dtype=float)
 
 
 # --------------------------------------------------------------------------------------------
@@ -688,37 +608,6 @@ class Controller(_Model):
     rho2: Rho = Field(default="auto", description="Bounding function rho2 of (34).")
     region: Region = Field(description="The region the certificate covers.")
 
-    @model_validator(mode="after")
-    def _rho1_smooth(self, info: ValidationInfo) -> Controller:
-        # u1 (23) is built from rho1 and du1/dt is part of z2; the paper takes rho1 C^2
-        # (before (19)). What the analysis uses is weaker: C^1 with a bounded second
-        # derivative. A kink of rho1 where alpha1 != 0 makes du1/dt jump, an unbounded second
-        # derivative makes d2u1/dt2, which rho2 must bound, unbounded. A kink of ||z1|| at
-        # z1 = 0 is harmless (alpha1 = 0 there, and alpha1 rho1^2 stays C^1 with a bounded
-        # second derivative), so abs(z1norm), z1norm**1.5, max(z1norm, 0) pass.
-        if not isinstance(self.rho1, RhoExpression) or _context(info).get("n") is None:
-            return self
-        n = int(_context(info)["n"])
-        radius = float(self.region.operating.z_radius)
-        consts = _context(info).get("constants", {})
-        box: dict[str, Any] = {name: (np.array([-radius]), np.array([radius]))
-                               for name in rho_variables(n, "rho1")}
-        box["z1norm"] = (np.array([0.0]), np.array([radius]))
-        try:
-            places = interval.non_smooth(self.rho1.expression, {**consts, **box},
-                                         harmless_zero="z1norm")
-        except (ExpressionError, KeyError):   # reported at the expression or the constant
-            return self
-        if places:
-            raise _Issues([(("rho1", "expression"), (
-                "rho1 must be continuously differentiable with a bounded second derivative on "
-                f"the operating set ||z|| <= {radius:g} (u1 (23) is built from it, du1/dt is "
-                "part of z2 and rho2 must bound d2u1/dt2; the paper takes it C^2), but "
-                + "; ".join(places) + ". Use a smooth form: sqrt(x**2 + c**2) instead of "
-                "abs(x), a polynomial in z1norm, or a kink at 0 raised to a power >= 2 "
-                "(max(0, x)**2)"))])
-        return self
-
     @field_validator("L11", "L21", "L12", "L22")
     @classmethod
     def _gain(cls, v: list[float], info: ValidationInfo) -> list[float]:
@@ -803,6 +692,17 @@ class Controller(_Model):
             raise _Issues([(("expression",), f"{which} must be continuous (the theorem's "
                             "bounding functions are; sign() jumps): use abs(), a norm or a "
                             "smooth saturation such as tanh()")])
+        radius = ctx.get("z_radius")
+        places = [] if e is None or which == "rho2" or radius is None else rho1_kinks(
+            v.expression, n, radius, ctx.get("constants", {}))
+        if places:
+            raise _Issues([(("expression",), (
+                "rho1 must be continuously differentiable with a bounded second derivative on "
+                f"the operating set ||z|| <= {radius:g} (u1 (23) is built from it, du1/dt is "
+                "part of z2 and rho2 must bound d2u1/dt2; the paper takes it C^2), but "
+                + "; ".join(places) + ". Use a smooth form: sqrt(x**2 + c**2) instead of "
+                "abs(x), a polynomial in z1norm, or a kink at 0 raised to a power >= 2 "
+                "(max(0, x)**2)"))])
         if e is not None:
             # A bounding function bounds a norm: finite and >= 0. Probe it at the origin and
             # at two symmetric points.

@@ -385,7 +385,7 @@ def _validate(data: Any, lines: LineMap, path: str, sha: str, equations: bool = 
     controller = data.get("controller")
     controller_keys = frozenset(controller) if isinstance(controller, Mapping) else None
     context = {"n": n, "convention": convention, "constants": consts, "bad_constants": bad,
-               "horizon": horizon}
+               "horizon": horizon, "z_radius": _z_radius(data)}
     if controller_keys is not None:
         context["controller_keys"] = controller_keys
     doc: SpecDocument | None = None
@@ -442,6 +442,18 @@ def _validate(data: Any, lines: LineMap, path: str, sha: str, equations: bool = 
         setpoint=setpoint,
         urdf=urdf,
     )
+
+
+def _z_radius(data: Mapping[str, Any]) -> float | None:
+    """The operating radius when it is a valid number (rho1's smoothness is checked on its
+    ball), else None (the field reports its own problem; the check waits for it)."""
+    node: Any = data
+    for key in ("controller", "region", "operating", "z_radius"):
+        node = node.get(key) if isinstance(node, Mapping) else None
+    if isinstance(node, (int, float)) and not isinstance(node, bool) \
+            and limits.MIN_POSITIVE <= node <= limits.MAX_MAGNITUDE:
+        return float(node)
+    return None
 
 
 def _horizon(data: Mapping[str, Any]) -> float:
