@@ -84,13 +84,10 @@ def initial_radius(spec: RobotSpec, ctrl: RobustController, *, seed: int = 0,
     hi = np.array([p.param.max for p in box], dtype=float)
     nominal = np.array([p.param.nominal for p in box], dtype=float)
     ranged = np.flatnonzero(hi > lo)      # the others are at their one true value, lo
-    pick = np.zeros((1, len(box)))
-    if ranged.size and ranged.size <= 6:
-        pick = np.zeros((2 ** ranged.size, len(box)))
-        pick[:, ranged] = list(itertools.product((0.0, 1.0), repeat=ranged.size))
-    elif ranged.size:
-        pick = np.zeros((64, len(box)))
-        pick[:, ranged] = rng.random((64, ranged.size)) < 0.5
+    corners = np.array(list(itertools.product((0.0, 1.0), repeat=ranged.size))) \
+        if ranged.size <= 6 else (rng.random((64, ranged.size)) < 0.5).astype(float)
+    pick = np.zeros((corners.shape[0], len(box)))
+    pick[:, ranged] = corners
     sig_vertices = np.concatenate([nominal[None, :], lo + pick * (hi - lo)])
     xs = np.repeat(x, sig_vertices.shape[0], axis=0)
     sig = np.tile(sig_vertices, (x.shape[0], 1))

@@ -76,11 +76,8 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
         for path in stale:
             path.unlink()
         if stale:
-            try:    # a closed stderr is no reason to stop (the exit code says what happened)
-                click.echo(f"design: removed the earlier design's files from {out}: "
-                           + ", ".join(p.name for p in stale), err=True)
-            except (OSError, ValueError):
-                pass
+            cli._stderr(f"design: removed the earlier design's files from {out}: "
+                        + ", ".join(p.name for p in stale))
         search = DesignSearch.model_validate(part)
         write_atomically(out / "design_search.json",
                          (search.model_dump_json(indent=2) + "\n").encode("utf-8"))
