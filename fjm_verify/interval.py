@@ -600,26 +600,21 @@ def non_smooth(text: str, env: Mapping[str, Interval | float],
         if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
             p = bounds(seg(node.right))
             base = seg(node.left)
-            flagged = True
+            what: str | None = None
             if p is None:
-                say(node, "too deeply nested to check for kinks")
+                what = "too deeply nested to check for kinks"
             elif p[0] == p[1] and p[0] >= 0 and float(p[0]).is_integer() or p[0] >= 2:
-                flagged = False
+                pass                                    # a polynomial, or C² at a zero
             elif p[1] < 0:
-                if vanishes(base):
-                    say(node, f"not finite where {base} = 0")
-                else:
-                    flagged = False
+                what = f"not finite where {base} = 0"
             elif p[0] < 1:
-                if vanishes(base):
-                    say(node, f"its slope is infinite where {base} = 0" if p[0] >= 0 else
+                what = (f"its slope is infinite where {base} = 0" if p[0] >= 0 else
                         f"it may not be finite or differentiable where {base} = 0")
-                else:
-                    flagged = False
-            elif not bare(node.left) and vanishes(base):
-                say(node, f"its second derivative is unbounded where {base} = 0")
-            else:
-                flagged = False
+            elif not bare(node.left):
+                what = f"its second derivative is unbounded where {base} = 0"
+            flagged = what is not None and (p is None or vanishes(base))
+            if flagged:
+                say(node, what or "")
             todo.append((node.right, 0))
             todo.append((node.left, _REPORTED if flagged else
                          _SMOOTHED if p is not None and p[0] >= 2 else 0))
