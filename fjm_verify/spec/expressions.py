@@ -107,6 +107,17 @@ def rho1_kinks(text: str, n: int, radius: float, constants: Mapping[str, float])
     stays C¹ with a bounded second derivative), so abs(z1norm), z1norm**1.5, max(z1norm, 0)
     pass.
 
+    Parameters
+    ----------
+    text
+        The rho1 expression.
+    n
+        Number of joints.
+    radius
+        The operating radius ``controller.region.operating.z_radius``.
+    constants
+        The spec's constants by name.
+
     Returns
     -------
     list of str
