@@ -9,6 +9,9 @@ horizon (docs/limits.md):
   between neighbouring instants, and the exact derivative at every instant
   (:func:`fjm_verify.expr.slope`), which a fast oscillation cannot alias away;
 - between the instants, an interval search for poles, excursions and jumps (:func:`_hunt`);
+- then a proof that min <= σ(t) <= max on the whole horizon (:func:`prove_range`): branch and
+  bound with interval enclosures of σ on boxes of t; an excursion narrower than any sample
+  (a spike of 1e-10 s) is refuted at a point, and one the boxes cannot resolve is refused;
 - then a proof that |dσ/dt| <= rate on the whole horizon (:func:`prove_rate`): branch and
   bound with interval enclosures of the symbolic derivative (:func:`fjm_verify.expr.derivative`)
   on boxes of t. A declared rate below the proven one is refuted with both numbers; one that
@@ -30,6 +33,9 @@ HUNT_BOXES = 200_000
 
 #: Budget of the proof of the rate bound (boxes of t).
 RATE_BOXES = 400_000
+
+#: Budget of the proof of the range (boxes of t).
+RANGE_BOXES = 400_000
 
 #: Relative tolerance of the rate bound, the same as the sampled check's: the proof shows
 #: |dσ/dt| <= rate (1 + RATE_TOLERANCE).
@@ -117,11 +123,79 @@ def check(text: str, consts: Mapping[str, float], horizon: float, low: float, hi
         hidden = _hunt(text, consts, t, low, high, rate, tol)
         if hidden:
             out.append(f"{label} {hidden}")
+    if not out:
+        problem = prove_range(text, consts, horizon, low, high, tol)
+        if problem:
+            out.append(f"{label} {problem}")
     if not out and rate is not None:
         problem = prove_rate(text, consts, horizon, rate, tol)
         if problem:
             out.append(f"{label} {problem}")
     return out
+
+
+def prove_range(text: str, consts: Mapping[str, float], horizon: float, low: float,
+                high: float, tol: float = 0.0) -> str | None:
+    """Prove low - tol <= σ(t) <= high + tol on [0, horizon], or say why not.
+
+    Branch and bound (:func:`fjm_verify.interval.branch_and_bound_lower`) on
+    min(σ − low, high − σ) + tol with interval enclosures of σ on boxes of t; every box's
+    centre is evaluated, so an excursion is refuted at a point once a box is as narrow as it.
+    A variation that touches a bound (``1 + 0.2*sin(t)`` with max 1.2) is proven, the
+    enclosures shrinking onto it within ``tol``.
+
+    Parameters
+    ----------
+    text
+        The expression in ``t``.
+    consts
+        The spec's constants.
+    horizon
+        The simulated horizon [s].
+    low, high
+        The parameter's [min, max].
+    tol
+        Absolute slack on both bounds.
+
+    Returns
+    -------
+    str or None
+        None when proven, else the problem, to follow the variation's label in a message: a
+        point outside [min, max] (its value), or the budget that ran out.
+    """
+    e = expr.parse(text)
+    lo_limit, hi_limit = low - tol, high + tol
+
+    def enclosure(lo: np.ndarray, hi: np.ndarray) -> interval.Interval:
+        a, b = interval.enclose(text, {"t": (lo[:, 0], hi[:, 0]), **consts}, lo.shape[0])
+        return np.minimum(a - lo_limit, hi_limit - b), np.minimum(b - lo_limit, hi_limit - a)
+
+    def sigma(x: np.ndarray) -> np.ndarray:
+        with np.errstate(all="ignore"):
+            return np.broadcast_to(np.asarray(e({"t": x[:, 0], **consts}), dtype=float),
+                                   x.shape[:1])
+
+    def value(x: np.ndarray) -> np.ndarray:
+        v = sigma(x)
+        return np.minimum(v - lo_limit, hi_limit - v)
+
+    def everywhere(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        return np.ones(lo.shape[0], dtype=bool)
+
+    proof = interval.branch_and_bound_lower(
+        enclosure, value, np.array([0.0]), np.array([float(horizon)]), everywhere,
+        lambda x: np.ones(x.shape[0], dtype=bool), max_boxes=RANGE_BOXES, max_active=65536)
+    if proof.status == "proven":
+        return None
+    if proof.status == "refuted":
+        assert proof.witness is not None
+        at = float(sigma(proof.witness[None, :])[0])
+        return (f"leaves [min, max] = [{low:g}, {high:g}] at t = "
+                f"{float(proof.witness[0]):.12g} s (it is {at:.6g} there)")
+    return (f"could not be shown to stay within [min, max] = [{low:g}, {high:g}] on "
+            f"[0, {horizon:g}] s within {RANGE_BOXES} interval boxes of t (an excursion "
+            "narrower than the boxes can resolve, or an expression too entangled for "
+            "interval bounds): simplify the variation or widen [min, max]")
 
 
 def prove_rate(text: str, consts: Mapping[str, float], horizon: float, rate: float,

@@ -182,3 +182,19 @@ def test_a_variation_with_sign_is_refused_when_it_has_a_rate() -> None:
     text = "1 + 0.25*(sign(t - 3.0000123) - sign(t - 3.0000123000001))"
     problem = variation.check(text, {}, 10.0, 0.9, 1.6, 0.01, "variation")
     assert problem and "sign()" in problem[0]
+
+
+def test_the_range_of_a_variation_is_proven_refuted_at_a_point_or_refused() -> None:
+    """variation.prove_range: a variation touching its bounds is proven; an excursion of
+    1e-10 s is refuted at a point; one narrower than any box of t is refused (not assumed
+    inside, as the end values of the narrowest boxes used to show)."""
+    from fjm_verify import variation
+
+    assert variation.prove_range("1 + 0.2*sin(t)", {}, 20.0, 0.8, 1.2, 1.2e-9) is None
+    assert variation.prove_range("1 + 0.1*sin(3*t)*cos(2*t)", {}, 20.0, 0.8, 1.2) is None
+    spike = variation.prove_range("1 + 0.09*sin(t) - 1.5*exp(-((t - 3)/1e-10)**2)", {}, 10.0,
+                                  0.9, 1.1)
+    assert spike is not None and spike.startswith("leaves [min, max] = [0.9, 1.1] at t = 2.9999")
+    hidden = variation.prove_range("1 + 0.09*sin(t) - 1.5*exp(-((t - 3.3)/1e-300)**2)", {},
+                                   10.0, 0.9, 1.1)
+    assert hidden is not None and hidden.startswith("could not be shown to stay within")

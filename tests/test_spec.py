@@ -518,6 +518,12 @@ def with_mass(text: str, mass: str, horizon: float | None = None) -> str:
         ("{nominal: 1.0, min: 0.9, max: 1.1, time_varying: true}", None, "needs 'rate'"),
         ("{nominal: 1.0, min: 0.9, max: 1.1, variation: 1 + 0.1*cos(2*t)}", None, "needs 'rate'"),
         ("{nominal: 1.0, min: 0.9, max: 1.1, variation: '1.0', rate: 0.0}", None, None),
+        # an excursion of 1e-10 s, between any two checked instants, with an honest rate:
+        # the range proof refutes it at a point (the stiffness went negative there)
+        ("{nominal: 1.0, min: 0.9, max: 1.1, variation: '1 + 0.09*sin(t) - 1.5*exp(-((t - 3)"
+         "/1e-10)**2)', rate: 2e10}", None, "leaves [min, max] = [0.9, 1.1] at t = 2.9999999"),
+        ("{nominal: 1.0, min: 0.9, max: 1.1, variation: '1 + 0.09*sin(t) + 0.02*exp(-((t - 1.5)"
+         "/1e-10)**2)', rate: 2e10}", None, "leaves [min, max] = [0.9, 1.1] at t = 1.4999999"),
     ],
 )
 def test_time_variation(minimal_text: str, mass: str, horizon: float | None,
