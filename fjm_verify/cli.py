@@ -306,6 +306,19 @@ def _probe_file(path: Path, option: str) -> Path:
     return real
 
 
+def _set_of(folder: Path) -> str | None:
+    """The spec name in the manifest of the certificate set in ``folder`` (None: no set, or
+    a manifest that does not name one)."""
+    from .report import bundle
+
+    try:
+        data = json.loads((folder / bundle.MANIFEST).read_text(encoding="utf-8"))
+        name = data["spec"]["name"]
+    except (OSError, ValueError, TypeError, KeyError):
+        return None
+    return name if isinstance(name, str) else None
+
+
 def _out_folder(spec: Any, o: _Outputs, several: bool) -> Path:
     if o.out_dir is not None and not several:
         return o.out_dir
@@ -358,6 +371,20 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
         gate.check_baseline(old, specs[0].name, str(o.baseline))
     taken = {Path(os.path.realpath(folder)) / name: f"the certificate set in {folder}"
              for folder in folders for name in (*bundle.FILES.values(), bundle.MANIFEST)}
+    for spec in specs:   # the set's files are written or removed: never an input among them
+        real = Path(os.path.realpath(spec.path))
+        if real in taken:
+            raise UsageError(f"{spec.path}: is {real.name} of {taken[real]}, which this run "
+                             "writes or removes; move the spec or choose another --out")
+    for folder, spec in zip(folders, specs, strict=True):
+        other = _set_of(folder)
+        if other is not None and other != spec.name:
+            raise UsageError(f"--out {folder}: holds the certificate set of spec {other!r} "
+                             f"(its {bundle.MANIFEST}); this run of {spec.name!r} would "
+                             "replace it: choose another folder, or remove that set first")
+    inputs = {Path(os.path.realpath(spec.path)): f"the spec {spec.path}" for spec in specs}
+    if o.baseline is not None:
+        inputs[Path(os.path.realpath(o.baseline))] = f"the --baseline {o.baseline}"
     step_summary = os.environ.get("GITHUB_STEP_SUMMARY", "")
     resolved: dict[str, Path | None] = {}
     for target, option in ((o.junit_path, "--junit"), (o.summary_path, "--summary"),
@@ -369,6 +396,9 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
         if real in taken:
             raise UsageError(f"{option} {target}: is a file of {taken[real]}; write it "
                              "elsewhere")
+        if real in inputs:
+            raise UsageError(f"{option} {target}: is {inputs[real]}, an input of this run; "
+                             "write it elsewhere")
         taken[real] = option
         resolved[option] = real
     o = dataclasses.replace(o, junit_path=resolved.get("--junit"),

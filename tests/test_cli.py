@@ -422,6 +422,53 @@ def test_summary_onto_the_certificate_set_is_refused(fake_verify, tmp_path, name
     assert fake_verify == []
 
 
+@pytest.mark.parametrize("option", ["--summary", "--junit"])
+def test_an_output_file_onto_the_spec_or_the_baseline_is_refused(fake_verify, tmp_path,
+                                                                  option):
+    """--summary or --junit naming the spec being verified, or the --baseline, would
+    overwrite an input: exit 2 before any work, both inputs unchanged."""
+    spec = tmp_path / "s.yaml"
+    shutil.copy(LINK_CT, spec)
+    before = spec.read_bytes()
+    result = _invoke([spec, "--out", tmp_path / "o", option, spec, "-q"])
+    assert result.exit_code == 2 and "an input of this run" in result.output, result.output
+    assert spec.read_bytes() == before and fake_verify == []
+    first = _invoke([spec, "--out", tmp_path / "o", "--format", "json", "-q"])
+    assert first.exit_code == 0, first.output
+    base = tmp_path / "base.json"
+    shutil.copy(tmp_path / "o" / "certificate.json", base)
+    kept = base.read_bytes()
+    result = _invoke([spec, "--out", tmp_path / "o2", "--baseline", base, option, base, "-q"])
+    assert result.exit_code == 2 and "the --baseline" in result.output, result.output
+    assert base.read_bytes() == kept and fake_verify == ["single_link_ct"]
+
+
+def test_a_spec_among_the_files_of_its_certificate_set_is_refused(fake_verify, tmp_path):
+    """A spec saved as DIR/certificate.html, verified with --out DIR --format json, was
+    removed as a stale file of an earlier run."""
+    out = tmp_path / "o"
+    out.mkdir()
+    spec = out / "certificate.html"
+    shutil.copy(LINK_CT, spec)
+    result = _invoke([spec, "--out", out, "--format", "json", "-q"])
+    assert result.exit_code == 2 and "which this run writes or removes" in result.output
+    assert spec.read_bytes() == LINK_CT.read_bytes() and fake_verify == []
+
+
+def test_another_specs_certificate_set_in_the_folder_is_not_replaced(fake_verify, tmp_path):
+    """--out DIR holding the set of another spec (its manifest names it) is refused, as two
+    specs of one name in one run are; the same spec again replaces its own set."""
+    out = tmp_path / "o"
+    assert _invoke([LINK_CT, "--out", out, "--format", "json", "-q"]).exit_code == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    result = _invoke([SEED, "--out", out, "--format", "json", "-q"])
+    assert result.exit_code == 2, result.output
+    assert "holds the certificate set of spec 'single_link_ct'" in result.output
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert _invoke([LINK_CT, "--out", out, "--format", "json", "-q"]).exit_code == 0
+    assert fake_verify == ["single_link_ct", "single_link_ct"]
+
+
 def test_an_empty_path_is_a_usage_error(fake_verify):
     result = _invoke([LINK_CT, "--out", "", "-q"])
     assert result.exit_code == 2 and "empty string" in result.output

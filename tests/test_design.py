@@ -107,6 +107,21 @@ def test_a_spec_without_setpoint_is_refused_before_any_work(tmp_path: Path) -> N
     assert "controller.setpoint" in res.output and "Traceback" not in res.output
 
 
+@pytest.mark.parametrize("name", ["design.yaml", "certificate.json", "design_search.html"])
+def test_an_input_among_the_files_the_design_writes_is_refused(tmp_path: Path,
+                                                                name: str) -> None:
+    """design DIR/design.yaml --out DIR replaced its own input without a word."""
+    out = tmp_path / "o"
+    out.mkdir()
+    src = out / name
+    src.write_text(yaml.safe_dump(_partial("single_link_ct"), sort_keys=False))
+    before = src.read_bytes()
+    res = CliRunner().invoke(main, ["design", str(src), "--out", str(out), "--quick"])
+    assert res.exit_code == 2, res.output
+    assert "is a file this design writes or removes" in res.output
+    assert src.read_bytes() == before and sorted(p.name for p in out.iterdir()) == [name]
+
+
 def test_a_bad_robot_field_names_the_file_and_line(tmp_path: Path) -> None:
     data = _partial("single_link_ct")
     data["robot"]["links"][0]["mass"] = {"nominal": -1.0, "min": -2.0, "max": 1.0}

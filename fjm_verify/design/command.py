@@ -3,11 +3,13 @@ the full verification of the chosen design (its certificate set beside design.ya
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
 import click
 
+from ..errors import UsageError
 from .run import DesignOptions, design
 
 #: Designs the full verification tries, best first, before giving up.
@@ -64,6 +66,11 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
     from ..results import DesignSearch
     from ..spec import load_spec_text
 
+    written = (*FILES.values(), MANIFEST, "design.yaml", "design_search.json",
+               "design_search.html")
+    if os.path.realpath(spec_path) in {os.path.realpath(out / name) for name in written}:
+        raise UsageError(f"{spec_path}: is a file this design writes or removes in "
+                               f"--out {out}; copy it elsewhere or choose another --out")
     outcome = design(str(spec_path), options, say,
                      ready=lambda: cli._probe_folder(out, "--out"))
     part = outcome.part
