@@ -38,7 +38,7 @@ from .control import (
     h2_nominal,
     state_from_z,
 )
-from .errors import BoundsError
+from .errors import BoundsError, ModelError
 from .optimise import maximise_batch
 from .spec import RobotSpec
 
@@ -259,6 +259,35 @@ def w2_norm(ctrl: RobustController, z: Array, params: Mapping[str, Array],
 # --------------------------------------------------------------------------------------------
 
 Ratio = Callable[[Array], Array]
+
+
+def finite_rows(f: Ratio, x: Array) -> Array:
+    """``f(x)`` per row, +inf for the rows where the model meets a value that is not finite
+    (a state and a rate at which h1 or h2 overflows: no bounding function bounds it there).
+
+    The model refuses a batch with any non-finite input (:class:`ModelError`); the batch is
+    then halved until the rows that fail are alone, so a failure costs about
+    2 log2(B) calls per failing row.
+
+    Parameters
+    ----------
+    f
+        Rows (B, d) -> values (B,).
+    x
+        The rows.
+
+    Returns
+    -------
+    ndarray
+        Shape (B,).
+    """
+    try:
+        return np.asarray(f(x), dtype=float)
+    except ModelError:
+        if x.shape[0] == 1:
+            return np.array([math.inf])
+        half = x.shape[0] // 2
+        return np.concatenate([finite_rows(f, x[:half]), finite_rows(f, x[half:])])
 
 #: A bounding function that a local maximisation drives past this factor of its largest
 #: sampled value is taken to have a pole (or a spike that no sample resolves) on the set.
@@ -494,7 +523,7 @@ def _fit_norm_poly(r: Array, target: Array) -> Array:
     c_top = max target / r^top beyond is used: valid on every sample, looser.
     """
     powers = np.stack([r**k for k in range(AUTO_DEGREE + 1)], axis=1)
-    keep = target > 0
+    keep = (target > 0) & np.isfinite(target)   # where it is not finite, nothing bounds it
     if not np.any(keep):
         return np.zeros(powers.shape[1])
     rows = powers[keep] / target[keep, None]
@@ -549,6 +578,11 @@ def _check(name: str, rho: RhoFunction, source: str, factor: float, ratio: Ratio
            + (" and local maximisation" if polished else "")
            + (" <= 1: the bound holds where sampled" if holds
               else f" > 1: {name} is too small at the witness"))
+    if not math.isfinite(value):
+        msg += (f" (||w{name[-1]}|| is not finite there, or {name} is 0 where it is not: "
+                f"no {name} bounds the uncertainty at that state"
+                + (" and rate of sigma; a smaller rate bound, or a smaller operating set, "
+                   "would change that" if sp.rate_names and name == "rho2" else "") + ")")
     return BoundCheck(name, rho.as_dict(), source, factor, value, holds, _witness(sp, x, n),
                       samples, seed, "optimised" if polished else "sampled", region, msg,
                       sound.as_dict())
@@ -614,9 +648,12 @@ def bound_rho1(spec: RobotSpec, ctrl_factory: Callable[[RhoFunction], RobustCont
     sp = _space(spec, 2 * n, with_rates=False)
     probe = ctrl_factory(given or RhoFunction("norm2-polynomial", 1, (1.0,), n))
 
-    def wnorm(x: Array) -> Array:
+    def one(x: Array) -> Array:
         z1, params, _ = _unpack(sp, x)
         return w1_norm(probe, z1, params)
+
+    def wnorm(x: Array) -> Array:
+        return finite_rows(one, x)
 
     region = f"||z1|| <= {sp.radius:g}, sigma in its box"
     if given is None:
@@ -660,9 +697,12 @@ def bound_rho2(spec: RobotSpec, ctrl: RobustController, factor: float, *, sample
     n = spec.n
     sp = _space(spec, 4 * n, with_rates=True)
 
-    def wnorm(x: Array) -> Array:
+    def one(x: Array) -> Array:
         z, params, rates = _unpack(sp, x)
         return w2_norm(ctrl, z, params, rates)
+
+    def wnorm(x: Array) -> Array:
+        return finite_rows(one, x)
 
     region = (f"||z|| <= {sp.radius:g}, sigma in its box"
               + (", |dsigma/dt| <= rate" if sp.rate_names else ""))
@@ -727,5 +767,6 @@ def _fit(sp: _Space, wnorm: Ratio, subsystem: int, n: int, factor: float, sample
 
     worst, _, _ = _max_ratio(ratio, sp, np.random.default_rng([seed, 13, subsystem]),
                              samples, starts)
-    scale = AUTO_MARGIN * max(1.0, worst)
+    # where ||w|| is not finite no inflation helps: the verification reports it
+    scale = AUTO_MARGIN * (max(1.0, worst) if math.isfinite(worst) else 1.0)
     return RhoFunction("norm-polynomial", subsystem, tuple(float(v) * scale for v in coeffs), n)

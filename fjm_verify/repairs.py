@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from . import lyapunov as lyap
 from .assumption_constants import NominalRepair
 from .bounding_functions import BoundCheck
@@ -82,6 +84,12 @@ def bounding(chk: BoundCheck, after: BoundCheck | None = None) -> list[str]:
             "rewrite it so that it is evidently finite and >= 0 (docs/limits.md)")]
     if chk.method == "not run" and chk.samples == 0 and chk.factor > 0:
         return [f"{chk.name}: repair rho1 first (u1 is built from it), then re-verify"]
+    if not chk.holds and chk.factor > 0 and not math.isfinite(chk.ratio):
+        return [f"{chk.name}: no bounding function can dominate an uncertainty that is not "
+                "finite at the witness; shrink controller.region.operating.z_radius"
+                + (", or the rate bounds of the time-varying parameters (h2 holds dsigma/dt)"
+                   if chk.name == "rho2" else "")
+                + ", then re-verify"]
     if not chk.holds and chk.factor > 0 and chk.source == "auto":
         return [f"{chk.name}: the 'auto' fit still falls short by {chk.ratio:.4g}x on fresh "
                 "samples; give it explicitly (scaled up) or raise "

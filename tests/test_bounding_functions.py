@@ -155,3 +155,26 @@ def test_adversarial_rho_is_never_taken_for_a_bounding_function(link_spec, text)
                                              np.random.default_rng(0),
                                    1000, 2)
     assert not sound.holds and sound.status in ("refuted", "undecided"), sound
+
+
+def test_finite_rows_isolates_the_rows_the_model_refuses():
+    """finite_rows: a batch the model refuses (a non-finite value in any row) is halved until
+    the failing rows are alone; they give +inf, every other row its value."""
+    from fjm_verify.errors import ModelError
+
+    calls = []
+
+    def f(x):
+        calls.append(x.shape[0])
+        if np.any(x[:, 0] < 0):
+            raise ModelError("q: expected finite values")
+        return x[:, 0] * 2.0
+
+    x = np.arange(16, dtype=float)[:, None]
+    x[[3, 11]] = -1.0
+    out = bounding_functions.finite_rows(f, x)
+    expect = 2.0 * np.arange(16, dtype=float)
+    expect[[3, 11]] = np.inf
+    assert np.array_equal(out, expect)
+    assert len(calls) <= 1 + 2 * 2 * 4 + 2
+    assert np.array_equal(bounding_functions.finite_rows(f, np.ones((4, 1))), 2 * np.ones(4))

@@ -100,3 +100,19 @@ def test_a_rho1_undefined_away_from_the_setpoint_is_a_verdict_not_a_crash(rho1):
     assert "rho2 is not verified" in by_id["bounding-rho2"].message
     for f in render_figures(cert):      # each figure drawn, or saying why not
         assert (f.svg is not None) != (f.note is not None), f.key
+
+
+def test_an_uncertainty_that_overflows_at_a_large_rate_is_a_verdict_not_a_crash():
+    """A time-varying mass with rate 1e7 (valid: the box and the rate are finite) makes h2
+    overflow at some sampled states and rates (the model then meets non-finite values): the
+    run used to stop with exit 3 ('dq: expected finite values'); now bounding-rho2 fails at
+    that witness, NOT CERTIFIED, and the repair says what would change it."""
+    text = (ROOT / "specs" / "single_link_ct.yaml").read_text()
+    old = "mass: {nominal: 1.0, min: 0.9, max: 1.1}"
+    assert old in text
+    text = text.replace(old, "mass: {nominal: 1.0, min: 0.9, max: 1.1, rate: 1e7}")
+    cert = verify(load_spec_text(text, "fast.yaml"), RunOptions(quick=True, simulate=False))
+    assert cert.verdict == "not-certified"
+    rho2 = {c.id: c for c in cert.checks}["bounding-rho2"]
+    assert not rho2.holds and "is not finite there" in rho2.message
+    assert any(r.startswith("rho2: no bounding function can dominate") for r in cert.repairs)
