@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 from . import limits
@@ -9,8 +10,8 @@ from .assumption_constants import Constants
 from .spec import RobotSpec
 
 
-def coverage(spec: RobotSpec, c: Constants, bounding_samples: int | None = None
-             ) -> dict[str, Any]:
+def coverage(spec: RobotSpec, c: Constants, bounding_samples: int | None = None,
+             sampled: Sequence[tuple[str, str]] = ()) -> dict[str, Any]:
     """What region the certificate covers, and how each part was established.
 
     ``scenario_bound`` states what a clean sample shows (shared/PROOF.md, the scenario
@@ -27,6 +28,9 @@ def coverage(spec: RobotSpec, c: Constants, bounding_samples: int | None = None
     bounding_samples
         Samples of the dominance checks of rho1, rho2; None: no ``bounding`` entry in
         ``scenario_bound`` (the checks did not run).
+    sampled
+        (check id, method) of the other checks whose evidence is a sample
+        (``probabilistic``), such as operating-region's initial radius.
 
     Returns
     -------
@@ -61,7 +65,8 @@ def coverage(spec: RobotSpec, c: Constants, bounding_samples: int | None = None
         "parameters": box,
         "initial_set": region.initial.model_dump(),
         "operating_set": region.operating.model_dump(),
-        "sampled_not_proven": _not_proven(c),
+        "sampled_not_proven": _not_proven(c) + [f"{name}: {method}; a sample, not a proof"
+                                                for name, method in sampled],
         "scenario_bound": scenario,
     }
 

@@ -395,7 +395,9 @@ def _certificate(spec: RobotSpec, options: RunOptions, p: RunProfile, constants:
               "urdf": None if spec.urdf is None else
               {"path": spec.urdf.path, "sha256": spec.urdf.sha256,
                "chain": list(spec.urdf.chain)}},
-        coverage=coverage(spec, constants, bounding_samples),
+        coverage=coverage(spec, constants, bounding_samples, sampled=[
+            (c.id, c.method) for c in checks if c.evidence == "probabilistic"
+            and c.id not in ("bounding-rho1", "bounding-rho2")]),
         constants=_constants_part(constants, rho_k), checks=checks,
         **{k: parts.get(k) for k in PARTS}, repairs=fixes,
         provenance=Provenance.collect(version=__version__, seed=p.seed,

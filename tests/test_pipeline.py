@@ -116,3 +116,22 @@ def test_an_uncertainty_that_overflows_at_a_large_rate_is_a_verdict_not_a_crash(
     rho2 = {c.id: c for c in cert.checks}["bounding-rho2"]
     assert not rho2.holds and "is not finite there" in rho2.message
     assert any(r.startswith("rho2: no bounding function can dominate") for r in cert.repairs)
+
+
+def test_the_coverage_lists_every_sampled_check_and_the_kernels_that_ran():
+    """coverage.sampled_not_proven names each check whose evidence is a sample, the
+    operating-region's r0 included (it listed only the bounding functions, while the verdict
+    line named operating-region as probabilistic); provenance says which kernels ran."""
+    from fjm_verify import dynamics_kernel
+
+    spec = load_spec_text((ROOT / "specs" / "single_link_ct.yaml").read_text(), "ct.yaml")
+    cert = verify(spec, RunOptions(quick=True, simulate=False))
+    sampled = [c.id for c in cert.checks if c.evidence == "probabilistic"]
+    assert "operating-region" in sampled
+    listed = cert.coverage.sampled_not_proven
+    for name in sampled:
+        if name not in ("bounding-rho1", "bounding-rho2"):
+            assert any(line.startswith(f"{name}: ") for line in listed), (name, listed)
+    assert any("rho1 and rho2" in line for line in listed)
+    assert cert.provenance.compiled is bool(dynamics_kernel.AVAILABLE)
+    assert "numba" in cert.provenance.packages

@@ -596,7 +596,8 @@ def _scenario_bound_lines(coverage: Coverage) -> list[str]:
     """What a clean sample shows, one line per sampled family (docs/limits.md)."""
     bound = coverage.scenario_bound
     out = []
-    for part, what in ((bound.constants, "the assumption constants"),
+    for part, what in ((bound.constants, "the sampled estimates of the assumption constants "
+                                         "(a check on a proven bracket does not rest on them)"),
                        (bound.bounding, "the bounding functions")):
         if part is not None:
             out.append(f"{what}: a check that holds on its {num(part.samples)} "
@@ -837,6 +838,9 @@ def build_view(cert: Certificate, figures: Sequence[RenderedFigure] | None = Non
             Row("certificate schema", cert.schema_),
             Row("python", prov.python or "—"),
             Row("platform", prov.platform or "—"),
+            *([Row("kernels", "compiled (numba)" if prov.compiled else
+                   "numpy reference (FJM_VERIFY_COMPILED=0 or no numba)")]
+              if prov.compiled is not None else []),
             Row("date (UTC)", prov.timestamp or "—"),
         ],
         "packages": [(k, v if v is not None else "not installed")

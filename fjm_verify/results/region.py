@@ -124,8 +124,8 @@ class Coverage(Model):
 
 
 #: Packages whose versions go into the provenance.
-PROVENANCE_PACKAGES = ("numpy", "scipy", "cvxpy", "clarabel", "pydantic", "pyyaml", "click",
-                       "jinja2")
+PROVENANCE_PACKAGES = ("numpy", "scipy", "numba", "cvxpy", "clarabel", "pydantic", "pyyaml",
+                       "click", "jinja2")
 
 
 class Provenance(Model):
@@ -145,6 +145,11 @@ class Provenance(Model):
     """Versions of the numerical and reporting dependencies (None: not installed)."""
     timestamp: str
     """When (UTC, ISO 8601) -- the only field that differs between two identical runs."""
+    compiled: bool | None = None
+    """Whether the compiled (numba) kernels ran; False: the numpy reference kernels
+    (``FJM_VERIFY_COMPILED=0``, or numba missing), whose different order of operations moves
+    the simulated numbers and the 'auto' fits in their last digits (docs/performance.md);
+    None: not recorded (an older certificate)."""
 
     @classmethod
     def collect(cls, *, version: str, seed: int, command: str) -> Provenance:
@@ -169,6 +174,8 @@ class Provenance(Model):
         from datetime import UTC, datetime
         from importlib import metadata
 
+        from ..dynamics_kernel import AVAILABLE
+
         packages: dict[str, str | None] = {}
         for name in PROVENANCE_PACKAGES:
             try:
@@ -178,4 +185,5 @@ class Provenance(Model):
         return cls(version=version, seed=seed, command=command,
                    python=sys.version.split()[0], platform=platform.platform(terse=True),
                    packages=packages,
-                   timestamp=datetime.now(UTC).replace(microsecond=0).isoformat())
+                   timestamp=datetime.now(UTC).replace(microsecond=0).isoformat(),
+                   compiled=bool(AVAILABLE))
