@@ -55,7 +55,9 @@ def coverage(spec: RobotSpec, c: Constants, bounding_samples: int | None = None,
     box = {
         p.name: {"nominal": p.param.nominal, "min": p.param.min, "max": p.param.max,
                  "time_varying": p.param.is_time_varying, "rate": p.param.rate,
-                 "variation": p.param.variation}
+                 "variation": p.param.variation,
+                 "variation_checked_until": (float(spec.doc.verification.horizon)
+                                             if p.param.variation is not None else None)}
         for p in spec.uncertain
     }
     region = spec.doc.controller.region

@@ -323,6 +323,9 @@ def _parameter_rows(coverage: Coverage) -> list[dict[str, Any]]:
     for name, p in coverage.parameters.items():
         if p.time_varying:
             variation = p.variation or "time-varying (any signal in the range)"
+            if p.variation and p.variation_checked_until is not None:
+                variation += (f" (shown in [min, max] and within the rate on "
+                              f"[0, {num(p.variation_checked_until)}] s; not checked beyond)")
             rate = num(p.rate) if p.rate is not None else "not stated"
         else:
             variation, rate = "constant (unknown)", "—"

@@ -60,6 +60,10 @@ class ParameterRange(Model):
     variation when one is given."""
     variation: str | None
     """The spec's variation expression sigma(t), if any."""
+    variation_checked_until: Real | None = None
+    """With a variation: the end of the interval [0, horizon] [s] on which it was proven to
+    stay in [min, max] within its rate. The guarantee covers every sigma(t) in the box within
+    the rate, so this signal only while it stays there, which was not checked beyond."""
 
 
 class InitialSet(Model):
