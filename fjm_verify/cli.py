@@ -797,7 +797,10 @@ def sweep_cmd(spec_path: Path, vary: tuple[str, ...], samples: int | None, desig
         outcomes = sw.run_sweep(absolute, data, todo, out, options, stamp, say, header)
         say.done()
         certified = sum(o.status == "certified" for o in outcomes)
-        click.echo((out / "sweep.md").read_text(encoding="utf-8"))
+        from .sweep_report import markdown
+
+        click.echo(markdown(json.loads((out / "sweep.json").read_text(encoding="utf-8")),
+                            terminal=True))
         click.echo(f"sweep: {certified} of {len(todo)} variants certified; summary "
                    f"{out / 'sweep.json'}, {out / 'sweep.html'}")
         need = 1.0 if require_all else require_fraction

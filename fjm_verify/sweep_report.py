@@ -21,19 +21,26 @@ def _fmt(value: Any) -> str:
     return "—" if value is None else str(value)
 
 
-def _cell(text: str) -> str:
-    """A markdown table cell: no table break, no markup (the text may come from a spec)."""
-    text = html.escape(text, quote=False).replace("`", "&#96;")
+def _cell(text: str, terminal: bool = False) -> str:
+    """A markdown table cell: no table break, no markup, no control characters (the text may
+    come from a spec); for a terminal, no HTML entities either (nothing renders them)."""
+    text = "".join(c if c.isprintable() else f"\\x{ord(c):02x}" for c in text)
+    if not terminal:
+        text = html.escape(text, quote=False).replace("`", "&#96;")
     return text.replace("|", "\\|").replace("\n", " ")
 
 
-def markdown(data: Mapping[str, Any]) -> str:
+def markdown(data: Mapping[str, Any], terminal: bool = False) -> str:
     """The summary as a markdown table (one row per variant).
 
     Parameters
     ----------
     data
         :func:`fjm_verify.sweep.summary`.
+    terminal
+        For a terminal (the table the sweep prints): the spec's text with its control
+        characters escaped instead of HTML-escaped (``>=`` printed as itself, not
+        ``&gt;=``).
 
     Returns
     -------
@@ -42,14 +49,17 @@ def markdown(data: Mapping[str, Any]) -> str:
     """
     fields = list(data.get("fields", []))
     counts = ", ".join(f"{v} {k}" for k, v in data.get("counts", {}).items())
-    lines = [f"## fjm-verify sweep of {_cell(str(data.get('spec', '?')))}", "",
+    def cell(text: str) -> str:
+        return _cell(text, terminal)
+
+    lines = [f"## fjm-verify sweep of {cell(str(data.get('spec', '?')))}", "",
              f"{data.get('done', 0)} of {data.get('planned', 0)} variants: {counts or 'none'}",
-             "", "| variant | " + " | ".join(_cell(f) for f in fields)
+             "", "| variant | " + " | ".join(cell(f) for f in fields)
              + " | status | d̄_z | failing checks |",
              "|---|" + "---|" * len(fields) + "---|---|---|"]
     for row in data.get("variants", []):
-        vals = [_cell(_fmt(row["values"].get(f))) for f in fields]
-        fail = ", ".join(row.get("failing", [])) or (_cell(row.get("error", ""))[:120])
+        vals = [cell(_fmt(row["values"].get(f))) for f in fields]
+        fail = ", ".join(row.get("failing", [])) or (cell(row.get("error", ""))[:120])
         lines.append(f"| `{row['id']}` | " + " | ".join(vals)
                      + f" | {row['status']} | {_fmt(row.get('d_z'))} | {fail} |")
     return "\n".join(lines) + "\n"

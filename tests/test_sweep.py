@@ -272,3 +272,19 @@ def test_a_non_finite_d_z_is_written_as_the_certificate_writes_it() -> None:
     assert Outcome(v, "certified", "certified", 2.5).row()["d_z"] == 2.5
     assert Outcome(v, "invalid").row()["d_z"] is None
     json.dumps(Outcome(v, "failed", None, math.nan).row(), allow_nan=False)
+
+
+def test_the_printed_table_has_no_html_entities_and_no_control_characters():
+    """sweep.md is HTML-escaped (a step summary renders it); the table the sweep prints on a
+    terminal is not (it showed 'expected a number &gt;= 0'), but a spec's control characters
+    are escaped there."""
+    from fjm_verify.sweep_report import markdown
+
+    data = {"spec": "s.yaml", "fields": ["f"], "done": 1, "planned": 1,
+            "counts": {"invalid": 1},
+            "variants": [{"id": "v1", "values": {"f": "\x1b[31mred"}, "status": "invalid",
+                          "error": "verification.seed: expected a number >= 0, got -1"}]}
+    md, term = markdown(data), markdown(data, terminal=True)
+    assert "&gt;= 0" in md and ">= 0" not in md
+    assert "expected a number >= 0" in term and "&gt;" not in term
+    assert "\x1b" not in term and "\\x1b[31mred" in term and "\x1b" not in md
