@@ -768,3 +768,17 @@ def polynomial_program(coeffs: tuple[float, ...], squared: bool, n: int
         codes.append(OP_ADD)
         args.append(0.0)
     return np.asarray(codes, dtype=np.int64), np.asarray(args, dtype=np.float64)
+
+
+def in_cache() -> bool:
+    """Whether numba's cache holds the compiled closed loop for this source (its entry
+    kernel :func:`robust`), so that the first simulation loads it instead of compiling it
+    (the first run after an install). True without numba (nothing to compile)
+    or when numba's cache index cannot be read (a progress message, nothing more, rests on
+    it)."""
+    if not AVAILABLE:
+        return True
+    try:
+        return bool(robust._cache._cache_file._load_index())
+    except Exception:   # noqa: BLE001 - numba's internals: assume cached, say nothing
+        return True

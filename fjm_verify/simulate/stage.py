@@ -112,6 +112,11 @@ def run(spec: RobotSpec, model: RobotModel, ctrl: RobustController, guarantee: G
     if pending.in_worker:
         say("comparison: feedback linearisation (and the computed-torque variant) in a second "
             "process, meanwhile")
+    from .. import control_kernel
+
+    if not control_kernel.in_cache():
+        say("search: compiling the closed loop (numba; not in its cache yet, as on the first "
+            "run after an install: this takes a while once, the next runs load it)")
     found = search(spec, ctrl, guarantee, model=model, budget=budget, seed=profile.seed,
                    progress=say)
     comparison = None
