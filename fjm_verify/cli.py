@@ -343,6 +343,16 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
     if formats:
         raise UsageError(f"{formats[0]}: no such spec file; for several formats repeat the "
                          "option: --format json --format html --format pdf")
+    for path in spec_paths:   # 'fjm-verify desing SPEC': a mistyped command, not a spec
+        name = str(path)
+        if not path.exists() and "." not in name and "/" not in name:
+            import difflib
+
+            close = difflib.get_close_matches(name, ["design", "diff", "sweep", "schema",
+                                                     "verify"], n=1)
+            if close:
+                raise UsageError(f"{name}: no such spec file, nor a command; did you mean "
+                                 f"'fjm-verify {close[0]}'?")
     say.enter("spec")
     specs, errors = [], []
     for path in spec_paths:

@@ -626,3 +626,9 @@ def test_a_closed_stdout_still_writes_the_ci_outputs(tmp_path):
     assert "CERTIFIED" in (tmp_path / "s.md").read_text()
     assert "<testsuite" in (tmp_path / "j.xml").read_text()
     assert closed("schema")[0] == 3
+
+
+def test_a_mistyped_command_is_named_as_one(fake_verify):
+    result = _invoke(["desing", LINK_CT])
+    assert result.exit_code == 2
+    assert "did you mean 'fjm-verify design'" in result.output and fake_verify == []

@@ -479,6 +479,14 @@ def test_dh_and_origin_axis_forms_of_the_seed_arm(seed: RobotSpec) -> None:
     assert dh.parameter("links[0].com[0]").nominal == -0.5  # lc1 - a1 in frame 1
 
 
+def test_an_integer_beyond_pythons_string_limit_is_one_clear_problem(minimal_text: str
+                                                                       ) -> None:
+    text = minimal_text + "verification:\n  seed: " + "9" * 5000 + "\n"
+    (msg,) = problems_of(text)
+    assert "verification.seed" in msg and "an integer of 5000 digits" in msg
+    assert "set_int_max_str_digits" not in msg
+
+
 def test_yaml_12_floats_and_timestamps(minimal_text: str) -> None:
     text = minimal_text.replace("eps1: 0.1", "eps1: 1e-1").replace("eps2: 0.1", "eps2: 1E-1")
     s = load_spec_text(text)

@@ -127,6 +127,10 @@ class _Reader:
             except Exception as exc:  # noqa: BLE001 - PyYAML raises KeyError, IndexError, ...
                 detail = str(exc) if isinstance(exc, (yaml.YAMLError, ValueError)) else \
                     "not a valid value of that type"
+                if "integer string conversion" in detail:   # Python's guard on huge ints
+                    digits = sum(ch.isdigit() for ch in str(node.value))
+                    detail = (f"an integer of {digits} digits, far beyond any value a spec "
+                              "can take (docs/limits.md)")
                 self.fail(line, loc, f"cannot read {_short(node.value, 40)} as "
                           f"{_tag_text(node.tag)}: {detail}")
                 return None
