@@ -394,7 +394,8 @@ def _certificate(spec: RobotSpec, options: RunOptions, p: RunProfile, constants:
         spec={"path": spec.path, "name": spec.name, "sha256": spec.sha256,
               "urdf": None if spec.urdf is None else
               {"path": spec.urdf.path, "sha256": spec.urdf.sha256,
-               "chain": list(spec.urdf.chain)}},
+               "chain": list(spec.urdf.chain)},
+              "robot": spec.doc.robot.name},
         coverage=coverage(spec, constants, bounding_samples, sampled=[
             (c.id, c.method) for c in checks if c.evidence == "probabilistic"
             and c.id not in ("bounding-rho1", "bounding-rho2")]),

@@ -789,6 +789,7 @@ def build_view(cert: Certificate, figures: Sequence[RenderedFigure] | None = Non
         "schema": cert.schema_,
         "spec_name": spec.name or "unnamed spec",
         "spec_path": spec.path or "—",
+        "robot_name": spec.robot,
         "spec_sha256": spec.sha256,
         "verdict": cert.verdict,
         "verdict_word": verdict_word,

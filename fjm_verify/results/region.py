@@ -42,6 +42,8 @@ class SpecRef(Model):
     """SHA-256 of the spec file's bytes."""
     urdf: UrdfRef | None = None
     """The URDF the robot was read from, or None (the spec lists its links)."""
+    robot: str | None = None
+    """The spec's ``robot.name`` (None in older certificates)."""
 
 
 class ParameterRange(Model):
