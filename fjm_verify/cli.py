@@ -51,7 +51,8 @@ EXIT_CODES_HELP = f"""
 \b
 Exit codes:
   {EXIT_CERTIFIED}  certified: every assumption and condition holds
-  {EXIT_NOT_CERTIFIED}  not certified: a check fails (the report says why and what would repair it)
+  {EXIT_NOT_CERTIFIED}  not certified: a check fails (the report says why and what would repair it),
+     or the certificate regressed against --baseline
   {EXIT_INVALID}  invalid spec or usage (every problem is listed, with file, line and field)
   {EXIT_INCOMPLETE}  could not complete: a solver failed or its answer did not re-check, a condition
      is inside its round-off bound (undecided), the run was interrupted (Ctrl-C, SIGTERM),
@@ -562,7 +563,18 @@ def _bytes(text: str | bytes) -> bytes:
     return text.encode("utf-8") if isinstance(text, str) else text
 
 
-@main.command("diff", epilog=EXIT_CODES_HELP)
+DIFF_EXIT_HELP = f"""
+\b
+Exit codes:
+  {EXIT_CERTIFIED}  NEW is certified and no weaker than OLD (within --max-regression)
+  {EXIT_NOT_CERTIFIED}  NEW is not certified, or regressed against OLD (a check that held fails, a
+     bound grew beyond --max-regression, a quantity is missing): the table says which
+  {EXIT_INVALID}  a file is missing or not a certificate of the same spec, or bad usage
+  {EXIT_INCOMPLETE}  an internal error (a bug; --debug shows it)
+"""
+
+
+@main.command("diff", epilog=DIFF_EXIT_HELP)
 @click.argument("old", type=_PathArg(dir_okay=False, path_type=Path))
 @click.argument("new", type=_PathArg(dir_okay=False, path_type=Path))
 @click.option("--max-regression", "max_regression", type=click.FloatRange(min=0.0),
