@@ -364,6 +364,12 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
     if errors:
         for failure in errors:
             _stderr(f"fjm-verify: error: {failure}")
+        if os.environ.get("GITHUB_ACTIONS") == "true":   # annotate the spec's lines too
+            from .report import github
+
+            for failure in errors:
+                for line in github.spec_annotations(failure.path, failure.problems):
+                    _stdout(line)
         return EXIT_INVALID
     say.enter("outputs")
     folders = [_out_folder(spec, o, several) for spec in specs]

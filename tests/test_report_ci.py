@@ -452,3 +452,24 @@ def test_quick_notice_is_not_repeated(certified):
     heading = markdown.summary(certified).splitlines()[0]
     assert heading.startswith("## fjm-verify: single_link_ct: CERTIFIED (probabilistic")
     assert "(quick run: fewer samples and scenarios; not a release certificate)" in heading
+
+
+def test_an_invalid_spec_is_annotated_under_github_actions(tmp_path, monkeypatch):
+    """Exit 2 on an invalid spec prints one ::error per problem with its file and line (the
+    spec's problems were only on stderr, so a pull request showed none of them)."""
+    from click.testing import CliRunner
+
+    from fjm_verify.cli import main
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("format: fjm-verify/spec/1\nname: x\nrobot: 3\n")
+    monkeypatch.setenv("GITHUB_ACTIONS", "true")
+    result = CliRunner().invoke(main, [str(bad), "-q"])
+    assert result.exit_code == 2
+    lines = [x for x in result.stdout.splitlines() if x.startswith("::error")]
+    file = str(bad).replace(":", "%3A").replace(",", "%2C")
+    assert f"::error file={file},line=3,title=invalid spec::robot: expected a mapping of " \
+           "fields, got 3" in lines
+    assert len(lines) == 2 and all(",line=" in x for x in lines)
+    monkeypatch.delenv("GITHUB_ACTIONS")
+    assert "::error" not in CliRunner().invoke(main, [str(bad), "-q"]).stdout

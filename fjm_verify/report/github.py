@@ -96,6 +96,35 @@ def error_annotations(
     return lines
 
 
+def spec_annotations(path: str, problems: list[str]) -> list[str]:
+    """Workflow-command lines that annotate an invalid spec, one per problem.
+
+    Parameters
+    ----------
+    path
+        The spec file the problems belong to.
+    problems
+        The problems (:class:`fjm_verify.errors.SpecError`), each ``FILE:LINE: field: ...``
+        where the line is known.
+
+    Returns
+    -------
+    list of str
+        One ``::error file=<file>,line=<line>,title=invalid spec::<problem>`` line per
+        problem (without ``line=`` where the problem names none).
+    """
+    import re
+
+    lines = []
+    for problem in problems:
+        m = re.match(r"^(.+?):(\d+): (.*)$", problem, flags=re.S)
+        props = ({"file": m.group(1).replace("\\", "/"), "line": m.group(2)} if m else
+                 {"file": path.replace("\\", "/")})
+        lines.append(_command("error", {**props, "title": "invalid spec"},
+                              m.group(3) if m else problem))
+    return lines
+
+
 def render(cert: Certificate, context: ReportContext) -> str:
     """The reporter interface: the annotation lines, one per line, pointing at
     ``context.spec_path`` (the certificate's ``spec.path`` when the context names none).
