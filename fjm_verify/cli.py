@@ -92,6 +92,20 @@ def main() -> None:
     fjm-verify schema           print the JSON Schema of the spec format
                                 (--certificate: of certificate.json)
     """
+    _check_environment()
+
+
+def _check_environment() -> None:
+    """The environment variables of ENVIRONMENT_HELP, when set, hold values they take (a
+    typo used to be ignored without a word); a usage error (exit 2) otherwise."""
+    jobs = os.environ.get("FJM_VERIFY_JOBS", "").strip()
+    if jobs and not (jobs.isdigit() and int(jobs) >= 1):
+        raise click.UsageError(f"FJM_VERIFY_JOBS={jobs!r}: expected a whole number >= 1 (the "
+                               "processes a run may use), or unset it")
+    compiled = os.environ.get("FJM_VERIFY_COMPILED", "").strip().lower()
+    if compiled and compiled not in ("0", "1", "false", "true", "no", "yes", "off", "on"):
+        raise click.UsageError(f"FJM_VERIFY_COMPILED={compiled!r}: expected 0 (the numpy "
+                               "kernels) or 1 (compiled, the default), or unset it")
 
 
 class _PathArg(click.Path):

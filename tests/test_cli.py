@@ -632,3 +632,14 @@ def test_a_mistyped_command_is_named_as_one(fake_verify):
     result = _invoke(["desing", LINK_CT])
     assert result.exit_code == 2
     assert "did you mean 'fjm-verify design'" in result.output and fake_verify == []
+
+
+@pytest.mark.parametrize(("name", "value"), [("FJM_VERIFY_JOBS", "abc"),
+                                             ("FJM_VERIFY_JOBS", "0"),
+                                             ("FJM_VERIFY_COMPILED", "maybe")])
+def test_a_malformed_environment_variable_is_a_usage_error(fake_verify, monkeypatch, name,
+                                                           value):
+    monkeypatch.setenv(name, value)
+    result = _invoke([LINK_CT, "-q"])
+    assert result.exit_code == 2 and f"{name}={value!r}" in result.output
+    assert fake_verify == []
