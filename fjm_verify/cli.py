@@ -290,6 +290,9 @@ def _signals_as_interrupts() -> Iterator[None]:
 def _probe_folder(path: Path, option: str) -> None:
     """Create ``path`` and write (then remove) a file in it, or raise UsageError."""
     try:
+        if path.is_symlink() and not path.exists():
+            raise UsageError(f"{option} {path}: is a symbolic link that does not resolve (a "
+                             "loop, or its target is missing)")
         if path.exists() and not path.is_dir():
             raise UsageError(f"{option} {path}: exists and is not a folder")
         path.mkdir(parents=True, exist_ok=True)

@@ -643,3 +643,11 @@ def test_a_malformed_environment_variable_is_a_usage_error(fake_verify, monkeypa
     result = _invoke([LINK_CT, "-q"])
     assert result.exit_code == 2 and f"{name}={value!r}" in result.output
     assert fake_verify == []
+
+
+def test_an_out_folder_that_is_a_symlink_loop_is_named_as_one(fake_verify, tmp_path):
+    (tmp_path / "a").symlink_to(tmp_path / "b")
+    (tmp_path / "b").symlink_to(tmp_path / "a")
+    result = _invoke([LINK_CT, "--out", tmp_path / "a", "-q"])
+    assert result.exit_code == 2 and "symbolic link that does not resolve" in result.output
+    assert fake_verify == []
