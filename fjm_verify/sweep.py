@@ -540,6 +540,16 @@ def run_sweep(spec_path: str, base: Any, todo: Sequence[Variant], out: Path,
             "skipped")
 
     def finish(v: Variant, result: Mapping[str, Any] | None, error: str = "") -> None:
+        # the variant's set and the summary row that lists it, with signals held: an
+        # interrupt between the two left a complete set the summary did not list
+        with bundle._signals_held():
+            record(v, result, error)
+        failed = sum(o.status in ("failed", "invalid") for o in outcomes.values())
+        say(f"sweep: {len(outcomes)}/{len(todo)} done, "
+            f"{len(todo) - len(outcomes)} running or queued, {failed} invalid or failed "
+            f"(variant {v.id}: {outcomes[v.id].status})")
+
+    def record(v: Variant, result: Mapping[str, Any] | None, error: str) -> None:
         if result is None:
             outcomes[v.id] = Outcome(v, "failed", error=error or "the task failed")
         elif result["status"] == "ok":
@@ -557,10 +567,6 @@ def run_sweep(spec_path: str, base: Any, todo: Sequence[Variant], out: Path,
             outcomes[v.id] = Outcome(v, result["status"], error=error)
         write_summary(out, header, [outcomes[t.id] for t in todo if t.id in outcomes],
                       len(todo))
-        failed = sum(o.status in ("failed", "invalid") for o in outcomes.values())
-        say(f"sweep: {len(outcomes)}/{len(todo)} done, "
-            f"{len(todo) - len(outcomes)} running or queued, {failed} invalid or failed "
-            f"(variant {v.id}: {outcomes[v.id].status})")
 
     args = (spec_path, options.quick, options.simulate, timestamp, options.formats)
     if options.serial or not pending:

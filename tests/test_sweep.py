@@ -288,3 +288,37 @@ def test_the_printed_table_has_no_html_entities_and_no_control_characters():
     assert "&gt;= 0" in md and ">= 0" not in md
     assert "expected a number >= 0" in term and "&gt;" not in term
     assert "\x1b" not in term and "\\x1b[31mred" in term and "\x1b" not in md
+
+
+@pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signal masks")
+def test_a_variants_set_and_the_summary_row_that_lists_it_are_one_critical_section(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A Ctrl-C between a variant's certificate set and the summary could leave a complete
+    set that sweep.json did not list: both are now written with SIGINT held."""
+    import yaml
+
+    from fjm_verify.report import bundle
+
+    blocked: list[tuple[str, bool]] = []
+
+    def held() -> bool:
+        return signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+
+    real_set, real_summary = bundle.write_set, sw.write_summary
+    monkeypatch.setattr(bundle, "write_set",
+                        lambda *a, **k: (blocked.append(("set", held())), real_set(*a, **k))[1])
+    monkeypatch.setattr(sw, "write_summary",
+                        lambda *a, **k: (blocked.append(("summary", held())),
+                                         real_summary(*a, **k))[1])
+    files = {"certificate.json": b"{}\n"}
+    monkeypatch.setattr(sw, "run_variant", lambda *a, **k: {
+        "status": "ok", "files": files, "spec": {"name": "x", "sha256": "0" * 64}, "seed": 1,
+        "verdict": "certified", "d_z": 1.0, "failing": [], "reason": ""})
+    data = yaml.safe_load(SPEC.read_text())
+    todo = sw.variants(data, [sw.parse_vary("controller.eps1=0.5,2")], None, 0,
+                       run={"quick": True, "simulate": False})
+    sw.run_sweep(str(SPEC), data, todo, tmp_path / "s", sw.SweepOptions(serial=True,
+                 formats=("json",)), "2026-12-25T00:00:00+00:00", lambda msg: None, {})
+    inside = [h for kind, h in blocked[:-1]]       # the last summary: after the loop
+    assert [k for k, _ in blocked] == ["set", "summary", "set", "summary", "summary"]
+    assert all(inside) and not held()
