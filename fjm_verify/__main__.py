@@ -98,6 +98,8 @@ def run() -> None:
     signal.signal(signal.SIGINT, _record)
     signal.signal(signal.SIGTERM, _record)
     atexit._run_exitfuncs()         # what the interpreter would run at exit
+    if _received and code != 3:     # Click's "Aborted!" (exit 1) on an early Ctrl-C
+        print("fjm-verify: interrupted; the run did not complete (exit 3)", file=sys.stderr)
     if _received:
         code = 3                    # interrupted: never a verdict
     if not _flushed():
