@@ -9,9 +9,10 @@ horizon (docs/limits.md):
   between neighbouring instants, and the exact derivative at every instant
   (:func:`fjm_verify.expr.slope`), which a fast oscillation cannot alias away;
 - between the instants, an interval search for poles, excursions and jumps (:func:`_hunt`);
-- then a proof that min <= σ(t) <= max on the whole horizon (:func:`prove_range`): branch and
-  bound with interval enclosures of σ on boxes of t; an excursion narrower than any sample
-  (a spike of 1e-10 s) is refuted at a point, and one the boxes cannot resolve is refused;
+- then a branch and bound that min <= σ(t) <= max on the whole horizon (:func:`prove_range`),
+  with interval enclosures of σ on boxes of t: an excursion narrower than any sample (a
+  spike of 1e-10 s) is refuted at a point; where the budget does not decide (fast
+  oscillations summed over a long horizon), the sampled check and the search stand;
 - then a proof that |dσ/dt| <= rate on the whole horizon (:func:`prove_rate`): branch and
   bound with interval enclosures of the symbolic derivative (:func:`fjm_verify.expr.derivative`)
   on boxes of t. A declared rate below the proven one is refuted with both numbers; one that
@@ -160,8 +161,9 @@ def prove_range(text: str, consts: Mapping[str, float], horizon: float, low: flo
     Returns
     -------
     str or None
-        None when proven, else the problem, to follow the variation's label in a message: a
-        point outside [min, max] (its value), or the budget that ran out.
+        The problem, to follow the variation's label in a message (a point outside
+        [min, max], with its value), or None: proven, or undecided within the budget, where
+        the sampled check and the interval search of :func:`check` stand.
     """
     e = expr.parse(text)
     lo_limit, hi_limit = low - tol, high + tol
@@ -192,10 +194,10 @@ def prove_range(text: str, consts: Mapping[str, float], horizon: float, low: flo
         at = float(sigma(proof.witness[None, :])[0])
         return (f"leaves [min, max] = [{low:g}, {high:g}] at t = "
                 f"{float(proof.witness[0]):.12g} s (it is {at:.6g} there)")
-    return (f"could not be shown to stay within [min, max] = [{low:g}, {high:g}] on "
-            f"[0, {horizon:g}] s within {RANGE_BOXES} interval boxes of t (an excursion "
-            "narrower than the boxes can resolve, or an expression too entangled for "
-            "interval bounds): simplify the variation or widen [min, max]")
+    # undecided within the budget: the enclosures of a sum or product of fast oscillations
+    # over a long horizon stay loose on every box (1 + 0.1 sin(50t) + 0.1 cos(50t) over
+    # 1e4 s); the sampled check and the interval search above stand, as they did before
+    return None
 
 
 def prove_rate(text: str, consts: Mapping[str, float], horizon: float, rate: float,

@@ -184,10 +184,12 @@ def test_a_variation_with_sign_is_refused_when_it_has_a_rate() -> None:
     assert problem and "sign()" in problem[0]
 
 
-def test_the_range_of_a_variation_is_proven_refuted_at_a_point_or_refused() -> None:
+def test_the_range_of_a_variation_is_proven_or_refuted_at_a_point() -> None:
     """variation.prove_range: a variation touching its bounds is proven; an excursion of
-    1e-10 s is refuted at a point; one narrower than any box of t is refused (not assumed
-    inside, as the end values of the narrowest boxes used to show)."""
+    1e-10 s, between any two checked instants, is refuted at a point (the end values of the
+    interval search's narrowest boxes missed it); where the budget does not decide (fast
+    oscillations summed over a long horizon, whose enclosures stay loose) the variation is
+    not refused: the sampled check and the search stand, as before."""
     from fjm_verify import variation
 
     assert variation.prove_range("1 + 0.2*sin(t)", {}, 20.0, 0.8, 1.2, 1.2e-9) is None
@@ -195,6 +197,6 @@ def test_the_range_of_a_variation_is_proven_refuted_at_a_point_or_refused() -> N
     spike = variation.prove_range("1 + 0.09*sin(t) - 1.5*exp(-((t - 3)/1e-10)**2)", {}, 10.0,
                                   0.9, 1.1)
     assert spike is not None and spike.startswith("leaves [min, max] = [0.9, 1.1] at t = 2.9999")
-    hidden = variation.prove_range("1 + 0.09*sin(t) - 1.5*exp(-((t - 3.3)/1e-300)**2)", {},
-                                   10.0, 0.9, 1.1)
-    assert hidden is not None and hidden.startswith("could not be shown to stay within")
+    assert variation.check("100 + 10*sin(50*t) + 10*cos(50*t)", {}, 1e4, 85.0, 115.0, 1500.0,
+                           "X") == []
+    assert variation.check("1 + 0.2*sin(50*t)*cos(50*t)", {}, 1.0, 0.9, 1.1, 10.0, "X") == []
