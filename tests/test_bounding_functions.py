@@ -178,3 +178,9 @@ def test_finite_rows_isolates_the_rows_the_model_refuses():
     assert np.array_equal(out, expect)
     assert len(calls) <= 1 + 2 * 2 * 4 + 2
     assert np.array_equal(bounding_functions.finite_rows(f, np.ones((4, 1))), 2 * np.ones(4))
+
+    def broken(x):
+        raise ModelError("params: parameter arrays have different lengths [3, 5]")
+
+    with pytest.raises(ModelError, match="different lengths"):   # a bug, not a state
+        bounding_functions.finite_rows(broken, x)
