@@ -326,15 +326,47 @@ def _probe_file(path: Path, option: str) -> Path:
 
 def _set_of(folder: Path) -> str | None:
     """The spec name in the manifest of the certificate set in ``folder`` (None: no set, or
-    a manifest that does not name one)."""
+    a manifest that is not a regular file of at most 1 MB naming one)."""
+    import stat
+
     from .report import bundle
 
+    path = folder / bundle.MANIFEST
     try:
-        data = json.loads((folder / bundle.MANIFEST).read_text(encoding="utf-8"))
+        info = path.stat()
+        if not stat.S_ISREG(info.st_mode) or info.st_size > 1_000_000:
+            return None     # a FIFO would block the read; check_set_files names it
+        data = json.loads(path.read_text(encoding="utf-8"))
         name = data["spec"]["name"]
-    except (OSError, ValueError, TypeError, KeyError):
+    except (OSError, ValueError, TypeError, KeyError, RecursionError):
         return None
     return name if isinstance(name, str) else None
+
+
+def _check_set_folder(folder: Path, name: str | None, extra: tuple[str, ...] = ()) -> None:
+    """Before any work: the files of a certificate set in ``folder`` (and ``extra``) can be
+    replaced (none is a folder, a FIFO or a device), and the set there, if any, is of the
+    spec ``name`` (a run of another spec would replace it; None: not checked); UsageError
+    otherwise."""
+    import stat
+
+    from .report import bundle
+
+    for file in (*bundle.FILES.values(), bundle.MANIFEST, *extra):
+        path = folder / file
+        try:
+            mode = path.lstat().st_mode
+        except OSError:
+            continue
+        if not (stat.S_ISREG(mode) or stat.S_ISLNK(mode)):
+            raise UsageError(f"--out {folder}: {file} there is not a regular file (a folder, "
+                             "a FIFO or a device); the certificate set cannot be written: "
+                             "move it or choose another folder")
+    other = _set_of(folder) if name is not None else None
+    if other is not None and other != name:
+        raise UsageError(f"--out {folder}: holds the certificate set of spec {other!r} "
+                         f"(its {bundle.MANIFEST}); this run of {name!r} would replace it: "
+                         "choose another folder, or remove that set first")
 
 
 def _out_folder(spec: Any, o: _Outputs, several: bool) -> Path:
@@ -411,11 +443,7 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
             raise UsageError(f"{spec.path}: is {real.name} of {taken[real]}, which this run "
                              "writes or removes; move the spec or choose another --out")
     for folder, spec in zip(folders, specs, strict=True):
-        other = _set_of(folder)
-        if other is not None and other != spec.name:
-            raise UsageError(f"--out {folder}: holds the certificate set of spec {other!r} "
-                             f"(its {bundle.MANIFEST}); this run of {spec.name!r} would "
-                             "replace it: choose another folder, or remove that set first")
+        _check_set_folder(folder, spec.name)
     inputs = {Path(os.path.realpath(spec.path)): f"the spec {spec.path}" for spec in specs}
     if o.baseline is not None:
         inputs[Path(os.path.realpath(o.baseline))] = f"the --baseline {o.baseline}"

@@ -651,3 +651,27 @@ def test_an_out_folder_that_is_a_symlink_loop_is_named_as_one(fake_verify, tmp_p
     result = _invoke([LINK_CT, "--out", tmp_path / "a", "-q"])
     assert result.exit_code == 2 and "symbolic link that does not resolve" in result.output
     assert fake_verify == []
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "mkfifo"), reason="POSIX FIFOs")
+def test_set_files_that_cannot_be_replaced_are_refused_before_any_work(fake_verify, tmp_path):
+    """A manifest.json that is a FIFO used to block the run forever, one that is a folder
+    failed the run at its end; a deeply nested one was an internal error."""
+    import os
+
+    fifo = tmp_path / "f"
+    fifo.mkdir()
+    os.mkfifo(fifo / "manifest.json")
+    folder = tmp_path / "d"
+    (folder / "certificate.json").mkdir(parents=True)
+    try:
+        for out in (fifo, folder):
+            result = _invoke([LINK_CT, "--out", out, "-q"])
+            assert result.exit_code == 2 and "is not a regular file" in result.output
+    finally:    # the session's schema check reads every manifest.json the tests left
+        os.unlink(fifo / "manifest.json")
+    nested = tmp_path / "n"
+    nested.mkdir()
+    (nested / "manifest.json").write_text("[" * 200000)
+    assert _invoke([LINK_CT, "--out", nested, "--format", "json", "-q"]).exit_code == 0
+    assert fake_verify == ["single_link_ct"]

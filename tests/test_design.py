@@ -122,6 +122,19 @@ def test_an_input_among_the_files_the_design_writes_is_refused(tmp_path: Path,
     assert src.read_bytes() == before and sorted(p.name for p in out.iterdir()) == [name]
 
 
+def test_a_design_does_not_replace_another_specs_certificate_set(tmp_path: Path) -> None:
+    """The set of spec 'other' in --out: refused before the search (it used to be removed
+    as an earlier design's files)."""
+    out = tmp_path / "o"
+    out.mkdir()
+    manifest = '{"schema": "fjm-verify/manifest/1", "spec": {"name": "other"}}\n'
+    (out / "manifest.json").write_text(manifest)
+    res = CliRunner().invoke(main, ["design", str(_write(tmp_path, _partial("single_link_ct"))),
+                                    "--out", str(out), "--quick"])
+    assert res.exit_code == 2 and "holds the certificate set of spec 'other'" in res.output
+    assert (out / "manifest.json").read_text() == manifest
+
+
 def test_a_bad_robot_field_names_the_file_and_line(tmp_path: Path) -> None:
     data = _partial("single_link_ct")
     data["robot"]["links"][0]["mass"] = {"nominal": -1.0, "min": -2.0, "max": 1.0}

@@ -10,7 +10,7 @@ from typing import Any
 import click
 
 from ..errors import UsageError
-from .run import DesignOptions, design
+from .run import DesignOptions, design, read_partial
 
 #: Designs the full verification tries, best first, before giving up.
 FULL_RUNS = 3
@@ -70,7 +70,10 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
                "design_search.html")
     if os.path.realpath(spec_path) in {os.path.realpath(out / name) for name in written}:
         raise UsageError(f"{spec_path}: is a file this design writes or removes in "
-                               f"--out {out}; copy it elsewhere or choose another --out")
+                         f"--out {out}; copy it elsewhere or choose another --out")
+    name = read_partial(str(spec_path))[0].get("name")   # design.yaml keeps the spec's name
+    cli._check_set_folder(out, name if isinstance(name, str) else None,
+                          extra=written[len(FILES) + 1:])
     outcome = design(str(spec_path), options, say,
                      ready=lambda: cli._probe_folder(out, "--out"))
     part = outcome.part
