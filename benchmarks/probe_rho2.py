@@ -54,7 +54,7 @@ def candidate_spec(search: Path, index: int) -> Path:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     ap.add_argument("spec", nargs="?")
     ap.add_argument("--design", help="a design_search.json of fjm-verify design")
     ap.add_argument("--candidate", type=int, default=0, help="its candidate's index")

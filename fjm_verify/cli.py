@@ -398,8 +398,8 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
         if not path.exists() and "." not in name and "/" not in name:
             import difflib
 
-            close = difflib.get_close_matches(name, ["design", "diff", "sweep", "schema",
-                                                     "verify"], n=1)
+            close = (["--version"] if name == "version" else difflib.get_close_matches(
+                name, ["design", "diff", "sweep", "schema", "verify"], n=1, cutoff=0.75))
             if close:
                 raise UsageError(f"{name}: no such spec file, nor a command; did you mean "
                                  f"'fjm-verify {close[0]}'?")

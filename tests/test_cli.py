@@ -632,6 +632,8 @@ def test_a_mistyped_command_is_named_as_one(fake_verify):
     result = _invoke(["desing", LINK_CT])
     assert result.exit_code == 2
     assert "did you mean 'fjm-verify design'" in result.output and fake_verify == []
+    assert "did you mean 'fjm-verify --version'" in _invoke(["version"]).output
+    assert "did you mean" not in _invoke(["seed"]).output       # not 'sweep'
 
 
 @pytest.mark.parametrize(("name", "value"), [("FJM_VERIFY_JOBS", "abc"),

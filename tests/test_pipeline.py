@@ -135,3 +135,12 @@ def test_the_coverage_lists_every_sampled_check_and_the_kernels_that_ran():
     assert any("rho1 and rho2" in line for line in listed)
     assert cert.provenance.compiled is bool(dynamics_kernel.AVAILABLE)
     assert "numba" in cert.provenance.packages
+
+
+def test_the_provenance_says_which_kernels_ran(monkeypatch):
+    from fjm_verify import dynamics_kernel
+    from fjm_verify.results import Provenance
+
+    for available in (True, False):
+        monkeypatch.setattr(dynamics_kernel, "AVAILABLE", available)
+        assert Provenance.collect(version="x", seed=1, command="c").compiled is available

@@ -485,6 +485,11 @@ def test_an_integer_beyond_pythons_string_limit_is_one_clear_problem(minimal_tex
     (msg,) = problems_of(text)
     assert "verification.seed" in msg and "an integer of 5000 digits" in msg
     assert "set_int_max_str_digits" not in msg
+    # below Python's limit but beyond any float: refused at its field, not accepted (a
+    # 400-digit seed ran) nor failed later (4300 digits: exit 3 in the gain search)
+    for digits in (400, 4300):
+        (msg,) = problems_of(minimal_text + "verification:\n  seed: " + "9" * digits + "\n")
+        assert f"verification.seed: an integer of {digits} digits is beyond" in msg
 
 
 def test_yaml_12_floats_and_timestamps(minimal_text: str) -> None:

@@ -309,7 +309,11 @@ def _magnitude_problems(data: Any, lines: LineMap, path: str) -> list[tuple[int,
                 size = math.inf
             line = _line_of(loc, lines) or 0
             where = f"{path}:{line}: {_fmt_loc(loc)}"
-            if size > limits.MAX_MAGNITUDE and math.isfinite(size):
+            if isinstance(v, int) and not math.isfinite(size):   # beyond any float
+                out.append((line, f"{where}: an integer of {len(str(abs(v)))} digits is beyond "
+                            f"the largest magnitude accepted, {limits.MAX_MAGNITUDE:g} "
+                            "(docs/limits.md)"))
+            elif size > limits.MAX_MAGNITUDE and math.isfinite(size):
                 out.append((line, f"{where}: {_num(v)} is beyond the largest magnitude "
                             f"accepted, {limits.MAX_MAGNITUDE:g} (SI units; docs/limits.md)"))
             elif 0 < size < limits.MIN_POSITIVE and any(
