@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import ast
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -135,6 +135,19 @@ def check(text: str, consts: Mapping[str, float], horizon: float, low: float, hi
     return out
 
 
+def _on_horizon(enclosure: Callable[[np.ndarray, np.ndarray], interval.Interval],
+                value: Callable[[np.ndarray], np.ndarray], horizon: float, boxes: int
+                ) -> interval.Proof:
+    """Branch and bound of f >= 0 on boxes of t covering [0, horizon] (every box is in the
+    set), at most ``boxes`` boxes."""
+    def everywhere(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        return np.ones(lo.shape[0], dtype=bool)
+
+    return interval.branch_and_bound_lower(
+        enclosure, value, np.array([0.0]), np.array([float(horizon)]), everywhere,
+        lambda x: np.ones(x.shape[0], dtype=bool), max_boxes=boxes, max_active=65536)
+
+
 def prove_range(text: str, consts: Mapping[str, float], horizon: float, low: float,
                 high: float, tol: float = 0.0) -> str | None:
     """Prove low - tol <= σ(t) <= high + tol on [0, horizon], or say why not.
@@ -181,12 +194,7 @@ def prove_range(text: str, consts: Mapping[str, float], horizon: float, low: flo
         v = sigma(x)
         return np.minimum(v - lo_limit, hi_limit - v)
 
-    def everywhere(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        return np.ones(lo.shape[0], dtype=bool)
-
-    proof = interval.branch_and_bound_lower(
-        enclosure, value, np.array([0.0]), np.array([float(horizon)]), everywhere,
-        lambda x: np.ones(x.shape[0], dtype=bool), max_boxes=RANGE_BOXES, max_active=65536)
+    proof = _on_horizon(enclosure, value, horizon, RANGE_BOXES)
     if proof.status == "proven":
         return None
     if proof.status == "refuted":
@@ -246,12 +254,7 @@ def prove_rate(text: str, consts: Mapping[str, float], horizon: float, rate: flo
                                 x.shape[:1])
         return limit - np.abs(v)
 
-    def everywhere(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        return np.ones(lo.shape[0], dtype=bool)
-
-    proof = interval.branch_and_bound_lower(
-        enclosure, value, np.array([0.0]), np.array([float(horizon)]), everywhere,
-        lambda x: np.ones(x.shape[0], dtype=bool), max_boxes=RATE_BOXES, max_active=65536)
+    proof = _on_horizon(enclosure, value, horizon, RATE_BOXES)
     if proof.status == "proven":
         return None
     if proof.status == "refuted":
