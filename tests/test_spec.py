@@ -489,7 +489,7 @@ def test_an_integer_beyond_pythons_string_limit_is_one_clear_problem(minimal_tex
     # 400-digit seed ran) nor failed later (4300 digits: exit 3 in the gain search)
     for digits in (400, 4300):
         (msg,) = problems_of(minimal_text + "verification:\n  seed: " + "9" * digits + "\n")
-        assert f"verification.seed: an integer of {digits} digits is beyond" in msg
+        assert "verification.seed: number too large: 9999" in msg
 
 
 def test_yaml_12_floats_and_timestamps(minimal_text: str) -> None:

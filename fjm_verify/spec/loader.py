@@ -310,9 +310,9 @@ def _magnitude_problems(data: Any, lines: LineMap, path: str) -> list[tuple[int,
             line = _line_of(loc, lines) or 0
             where = f"{path}:{line}: {_fmt_loc(loc)}"
             if isinstance(v, int) and not math.isfinite(size):   # beyond any float
-                out.append((line, f"{where}: an integer of {len(str(abs(v)))} digits is beyond "
-                            f"the largest magnitude accepted, {limits.MAX_MAGNITUDE:g} "
-                            "(docs/limits.md)"))
+                # the words of a number field's own refusal (messages.py), so that the two
+                # are one problem there, and an integer field (a seed) refuses it too
+                out.append((line, f"{where}: number too large: {_short(v, 30)}"))
             elif size > limits.MAX_MAGNITUDE and math.isfinite(size):
                 out.append((line, f"{where}: {_num(v)} is beyond the largest magnitude "
                             f"accepted, {limits.MAX_MAGNITUDE:g} (SI units; docs/limits.md)"))
@@ -398,7 +398,8 @@ def _validate(data: Any, lines: LineMap, path: str, sha: str, equations: bool = 
     except ValidationError as exc:
         problems.extend(_format_errors(exc, lines, path, _ALL_FIELDS))
     if problems or doc is None:
-        raise SpecError(path, [text for _, text in sorted(problems, key=lambda p: p[0])])
+        texts = [text for _, text in sorted(problems, key=lambda p: p[0])]
+        raise SpecError(path, list(dict.fromkeys(texts)))     # each problem once
     setpoint = np.array(
         [float(_evaluate(expr.parse(s), consts)) if isinstance(s, str) else float(s)
          for s in doc.controller.setpoint]
