@@ -18,7 +18,6 @@ import os
 import shlex
 import signal
 import sys
-import tempfile
 import threading
 import traceback
 import warnings
@@ -40,6 +39,7 @@ from .errors import (
     Terminated,
     UsageError,
 )
+from .output_paths import check_set_folder, probe_file, probe_folder
 from .progress import Progress
 
 if TYPE_CHECKING:
@@ -287,88 +287,6 @@ def _signals_as_interrupts() -> Iterator[None]:
         signal.signal(signal.SIGTERM, old)
 
 
-def _probe_folder(path: Path, option: str) -> None:
-    """Create ``path`` and write (then remove) a file in it, or raise UsageError."""
-    try:
-        if path.is_symlink() and not path.exists():
-            raise UsageError(f"{option} {path}: is a symbolic link that does not resolve (a "
-                             "loop, or its target is missing)")
-        if path.exists() and not path.is_dir():
-            raise UsageError(f"{option} {path}: exists and is not a folder")
-        path.mkdir(parents=True, exist_ok=True)
-        fd, name = tempfile.mkstemp(prefix=".fjm-verify-probe-", dir=path)
-        os.close(fd)
-        os.unlink(name)
-    except OSError as exc:
-        raise UsageError(f"{option} {path}: cannot write there: {exc.strerror or exc}") \
-            from None
-
-
-def _probe_file(path: Path, option: str) -> Path:
-    """Check that the file ``path`` can be written (its folder is probed), or raise.
-
-    Returns the path with symbolic links resolved: the file is replaced atomically there, so
-    a link stays a link. Anything but a regular file (a device such as /dev/null, a FIFO, a
-    folder) is refused: an atomic replace would put a regular file in its place.
-    """
-    real = Path(os.path.realpath(path))
-    if real.is_dir():
-        raise UsageError(f"{option} {path}: is a folder, expected a file path")
-    if real.exists() and not real.is_file():
-        raise UsageError(f"{option} {path}: exists and is not a regular file (a device, FIFO "
-                         "or socket); it is not written")
-    try:
-        _probe_folder(real.parent, option)
-    except UsageError as exc:
-        raise UsageError(f"{option} {path}: cannot be written ({exc})") from None
-    return real
-
-
-def _set_of(folder: Path) -> str | None:
-    """The spec name in the manifest of the certificate set in ``folder`` (None: no set, or
-    a manifest that is not a regular file of at most 1 MB naming one)."""
-    import stat
-
-    from .report import bundle
-
-    path = folder / bundle.MANIFEST
-    try:
-        info = path.stat()
-        if not stat.S_ISREG(info.st_mode) or info.st_size > 1_000_000:
-            return None     # a FIFO would block the read; check_set_files names it
-        data = json.loads(path.read_text(encoding="utf-8"))
-        name = data["spec"]["name"]
-    except (OSError, ValueError, TypeError, KeyError, RecursionError):
-        return None
-    return name if isinstance(name, str) else None
-
-
-def _check_set_folder(folder: Path, name: str | None, extra: tuple[str, ...] = ()) -> None:
-    """Before any work: the files of a certificate set in ``folder`` (and ``extra``) can be
-    replaced (none is a folder, a FIFO or a device), and the set there, if any, is of the
-    spec ``name`` (a run of another spec would replace it; None: not checked); UsageError
-    otherwise."""
-    import stat
-
-    from .report import bundle
-
-    for file in (*bundle.FILES.values(), bundle.MANIFEST, *extra):
-        path = folder / file
-        try:
-            mode = path.lstat().st_mode
-        except OSError:
-            continue
-        if not (stat.S_ISREG(mode) or stat.S_ISLNK(mode)):
-            raise UsageError(f"--out {folder}: {file} there is not a regular file (a folder, "
-                             "a FIFO or a device); the certificate set cannot be written: "
-                             "move it or choose another folder")
-    other = _set_of(folder) if name is not None else None
-    if other is not None and other != name:
-        raise UsageError(f"--out {folder}: holds the certificate set of spec {other!r} "
-                         f"(its {bundle.MANIFEST}); this run of {name!r} would replace it: "
-                         "choose another folder, or remove that set first")
-
-
 def _out_folder(spec: Any, o: _Outputs, several: bool) -> Path:
     if o.out_dir is not None and not several:
         return o.out_dir
@@ -443,7 +361,7 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
             raise UsageError(f"{spec.path}: is {real.name} of {taken[real]}, which this run "
                              "writes or removes; move the spec or choose another --out")
     for folder, spec in zip(folders, specs, strict=True):
-        _check_set_folder(folder, spec.name)
+        check_set_folder(folder, spec.name)
     inputs = {Path(os.path.realpath(spec.path)): f"the spec {spec.path}" for spec in specs}
     if o.baseline is not None:
         inputs[Path(os.path.realpath(o.baseline))] = f"the --baseline {o.baseline}"
@@ -454,7 +372,7 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
                             "$GITHUB_STEP_SUMMARY")):
         if target is None:
             continue
-        real = _probe_file(target, option)
+        real = probe_file(target, option)
         if real in taken:
             raise UsageError(f"{option} {target}: is a file of {taken[real]}; write it "
                              "elsewhere")
@@ -467,7 +385,7 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
                             summary_path=resolved.get("--summary"))
     # last, as it creates the folders: a refused option above leaves nothing behind
     for folder in folders:
-        _probe_folder(folder, "--out")
+        probe_folder(folder, "--out")
     codes = []
     for spec, folder in zip(specs, folders, strict=True):
         codes.append(_run_guarded(
@@ -856,7 +774,7 @@ def sweep_cmd(spec_path: Path, vary: tuple[str, ...], samples: int | None, desig
         absolute = str(spec_path.resolve())        # a URDF is found from any worker's cwd
         sw.check_fields(todo, absolute, varies)
         out = out_dir or Path("reports") / f"{base_spec.name}-sweep"
-        _probe_folder(out, "--out")
+        probe_folder(out, "--out")
         options = sw.SweepOptions(quick=quick, simulate=simulate,
                                   formats=tuple(dict.fromkeys(("json", *formats))),
                                   workers=workers or 0, scheduler=scheduler, serial=serial)

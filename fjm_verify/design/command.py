@@ -10,7 +10,11 @@ from typing import Any
 import click
 
 from ..errors import UsageError
+from ..output_paths import check_set_folder, probe_folder
 from .run import DesignOptions, design, read_partial
+
+#: The files a design writes into its --out besides the certificate set.
+DESIGN_FILES = ("design.yaml", "design_search.json", "design_search.html")
 
 #: Designs the full verification tries, best first, before giving up.
 FULL_RUNS = 3
@@ -66,16 +70,14 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
     from ..results import DesignSearch
     from ..spec import load_spec_text
 
-    written = (*FILES.values(), MANIFEST, "design.yaml", "design_search.json",
-               "design_search.html")
+    written = (*FILES.values(), MANIFEST, *DESIGN_FILES)
     if os.path.realpath(spec_path) in {os.path.realpath(out / name) for name in written}:
         raise UsageError(f"{spec_path}: is a file this design writes or removes in "
                          f"--out {out}; copy it elsewhere or choose another --out")
     name = read_partial(str(spec_path))[0].get("name")   # design.yaml keeps the spec's name
-    cli._check_set_folder(out, name if isinstance(name, str) else None,
-                          extra=written[len(FILES) + 1:])
+    check_set_folder(out, name if isinstance(name, str) else None, extra=DESIGN_FILES)
     outcome = design(str(spec_path), options, say,
-                     ready=lambda: cli._probe_folder(out, "--out"))
+                     ready=lambda: probe_folder(out, "--out"))
     part = outcome.part
     if not outcome.choices:
         say.done()
