@@ -38,7 +38,7 @@ from .control import (
     h2_nominal,
     state_from_z,
 )
-from .errors import BoundsError, ModelError
+from .errors import BoundsError, NonFiniteError
 from .optimise import maximise_batch
 from .spec import RobotSpec
 
@@ -265,8 +265,8 @@ def finite_rows(f: Ratio, x: Array) -> Array:
     """``f(x)`` per row, +inf for the rows where the model meets a value that is not finite
     (a state and a rate at which h1 or h2 overflows: no bounding function bounds it there).
 
-    The model refuses a batch with any non-finite input (:class:`ModelError`, "expected
-    finite values"); the batch is then halved until the rows that fail are alone, so a
+    The model refuses a batch with any non-finite input (:class:`NonFiniteError`); the
+    batch is then halved until the rows that fail are alone, so a
     failure costs about 2 log2(B) calls per failing row. Any other refusal is raised.
 
     Parameters
@@ -283,9 +283,7 @@ def finite_rows(f: Ratio, x: Array) -> Array:
     """
     try:
         return np.asarray(f(x), dtype=float)
-    except ModelError as exc:
-        if "expected finite values" not in str(exc):
-            raise       # a batch-level refusal (shapes, names): a bug, not a state
+    except NonFiniteError:      # any other ModelError (shapes, names) is a bug: raised
         if x.shape[0] == 1:
             return np.array([math.inf])
         half = x.shape[0] // 2

@@ -53,6 +53,11 @@ class ModelError(FjmError):
     """The dynamics cannot be built or evaluated for the given spec."""
 
 
+class NonFiniteError(ModelError):
+    """The dynamics were asked to evaluate a state or a parameter that is not finite (an
+    overflow upstream, at a state where the uncertainty is not finite)."""
+
+
 class BoundsError(FjmError):
     """An assumption constant or bounding function could not be computed."""
 

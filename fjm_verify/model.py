@@ -55,7 +55,7 @@ from .dynamics_numpy import (
     _kinetic_kernel,
     _potential_kernel,
 )
-from .errors import ModelError
+from .errors import ModelError, NonFiniteError
 from .spec import RobotSpec
 
 #: Configurations evaluated per chunk; bounds the working memory (about 60 n² kB per chunk).
@@ -314,7 +314,7 @@ class RobotModel:
                 raise ModelError(f"params[{k!r}]: expected a number or shape (B,), got shape "
                                  f"{arr.shape}")
             if not np.all(np.isfinite(arr)):
-                raise ModelError(f"params[{k!r}]: expected finite values")
+                raise NonFiniteError(f"params[{k!r}]: expected finite values")
             if arr.ndim == 0:
                 values[k] = float(arr)
             else:
@@ -346,7 +346,7 @@ class RobotModel:
             raise ModelError(f"{label}: expected shape ({self.n},) or (B, {self.n}), got "
                              f"{arr.shape}")
         if not np.all(np.isfinite(arr)):
-            raise ModelError(f"{label}: expected finite values")
+            raise NonFiniteError(f"{label}: expected finite values")
         return arr
 
     def _memoised(self, tag: str, arrays: Sequence[ArrayLike],

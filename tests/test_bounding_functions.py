@@ -160,14 +160,14 @@ def test_adversarial_rho_is_never_taken_for_a_bounding_function(link_spec, text)
 def test_finite_rows_isolates_the_rows_the_model_refuses():
     """finite_rows: a batch the model refuses (a non-finite value in any row) is halved until
     the failing rows are alone; they give +inf, every other row its value."""
-    from fjm_verify.errors import ModelError
+    from fjm_verify.errors import ModelError, NonFiniteError
 
     calls = []
 
     def f(x):
         calls.append(x.shape[0])
         if np.any(x[:, 0] < 0):
-            raise ModelError("q: expected finite values")
+            raise NonFiniteError("q: expected finite values")
         return x[:, 0] * 2.0
 
     x = np.arange(16, dtype=float)[:, None]
