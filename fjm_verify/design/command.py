@@ -82,9 +82,8 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
     if not outcome.choices:
         say.done()
         # an earlier design in this folder would read as this spec's: its files go
-        stale = [out / name for name in (*FILES.values(), MANIFEST, "design.yaml",
-                                         "design_search.html")
-                 if (out / name).exists()]
+        stale = [out / name for name in written    # design_search.json: replaced below
+                 if name != "design_search.json" and (out / name).exists()]
         for path in stale:
             path.unlink()
         if stale:
