@@ -675,12 +675,20 @@ def suggest_nominal(spec: RobotSpec, model: RobotModel, constants: Constants, *,
         rng = np.random.default_rng([seed, _stable_hash("repair")])
         q, sigma = _sample(rng, cfg, box, min(samples, 2000))
         params = _params(box, sigma)
+        # D^-1 K of the fixed sample does not depend on the nominal values: solved once, not
+        # per evaluation (the same operations as _e1_norm_fn's, so the same numbers)
+        d_true = model.inertia(q, params)
+        dinv_k = br.trusted_solve(d_true, np.broadcast_to(model.stiffness(params), d_true.shape))
+        eye = np.eye(spec.n)
+        stiff = _stiffness_names(spec)
 
         def worst(x: NDArray[np.float64]) -> float:
             x = np.clip(x, lo, hi)
-            fn = _e1_norm_fn(spec, model, dict(zip(names, x.tolist(), strict=True)))
+            nominal = dict(zip(names, x.tolist(), strict=True))
+            kbar = np.array([nominal.get(nm, spec.parameter(nm).nominal) for nm in stiff])
             with np.errstate(all="ignore"):
-                v = fn(q, params)
+                e1 = (model.inertia(q, nominal) @ dinv_k) / kbar[:, None] - eye
+                v = br.norm2(e1)
             return float(np.max(v)) if np.all(np.isfinite(v)) else math.inf
 
         f0 = worst(start)
