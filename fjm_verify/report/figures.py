@@ -161,9 +161,9 @@ PRINT_DPI = 150
 
 def _to_png(fig: Any) -> str:
     """The figure as a base64 PNG at :data:`PRINT_DPI`, RGB without an alpha channel (no
-    metadata: deterministic). Always from a figure drawn for it alone: its pixels then do
-    not depend on whether an SVG was written first (the layout engine's result does), so
-    the PDF is the same whichever process draws it.
+    metadata: deterministic). The figure's layout is fixed first (:func:`_fix_layout`), so
+    that its pixels do not depend on whether an SVG was written before: the PDF is the same
+    whichever process draws it.
 
     The figures are opaque, so the alpha channel matplotlib renders carries nothing; a PNG
     with one costs WeasyPrint a second decode and encode per figure (it stores the alpha as
@@ -172,6 +172,7 @@ def _to_png(fig: Any) -> str:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from PIL import Image
 
+    _fix_layout(fig)
     canvas = FigureCanvasAgg(fig)
     dpi = fig.dpi
     fig.dpi = PRINT_DPI
@@ -185,8 +186,29 @@ def _to_png(fig: Any) -> str:
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
+def _fix_layout(fig: Any) -> None:
+    """Run the figure's layout engine once, at :data:`PRINT_DPI` (as a PNG's own savefig
+    would), and keep the axes where it put them: later drawings (PNG, SVG, in any order)
+    then share one layout instead of each computing its own, which costs a text-extent pass
+    of every label (about a third of a figure's drawing time). Idempotent."""
+    from matplotlib.layout_engine import PlaceHolderLayoutEngine
+
+    engine = fig.get_layout_engine()
+    if engine is None or isinstance(engine, PlaceHolderLayoutEngine):   # fixed already
+        return
+    dpi = fig.dpi
+    fig.dpi = PRINT_DPI
+    try:
+        engine.execute(fig)
+    finally:
+        fig.dpi = dpi
+    fig.set_layout_engine("none")
+
+
 def _to_svg(fig: Any, key: str) -> str:
-    """The figure as an inline SVG element, ids prefixed with ``key``."""
+    """The figure as an inline SVG element, ids prefixed with ``key`` (its layout fixed
+    first, :func:`_fix_layout`)."""
+    _fix_layout(fig)
     buf = io.StringIO()
     fig.savefig(buf, format="svg", metadata={"Date": None})
     text = buf.getvalue()
@@ -761,8 +783,6 @@ def render_figures(cert: Certificate, png: bool = False, svg: bool = True,
             try:
                 fig = s.draw(arg, s.key)
                 text = _to_svg(fig, s.key) if svg else ""
-                if png and svg:
-                    fig = s.draw(arg, s.key)
             except FigureDataError as exc:
                 out.append(RenderedFigure(s.key, s.title, "", None,
                                           f"not drawn: malformed data: {exc}", s.source))
