@@ -373,6 +373,36 @@ def test_generated_signals_respect_range_and_rate(seed_spec: RobotSpec) -> None:
     _check_bank(sg.piecewise_from_unit(box, u, h, 3), h)
 
 
+def test_compiled_signals_agree_with_numpy(seed_spec: RobotSpec) -> None:
+    """The compiled σ(t) (signals_kernel) against the numpy reference on a bank of every
+    kind (constants, the spec's variation expressions, piecewise ramps, sinusoids, the
+    optimiser's signals), at times before, inside and after every ramp and in any row order;
+    and a bank whose expression has no program falls back to numpy."""
+    from fjm_verify.simulate import signals_kernel as sk
+
+    if not sk.AVAILABLE:
+        pytest.skip("numba is not installed")
+    box = param_box(seed_spec)
+    rng = np.random.default_rng(11)
+    bank = sg.concat([sg.constant(box, np.tile(box.midpoint, (3, 1))), sg.spec_variation(box),
+                      sg.piecewise(box, 8, 20.0, rng, knots=4), sg.smooth(box, 8, rng),
+                      sg.piecewise_from_unit(box, rng.random((5, box.size, 4)), 20.0, 3)])
+    assert bank._compiled is not None
+    t = np.concatenate([rng.uniform(-2.0, 25.0, 3000), bank.ramp_t.ravel(),
+                        (bank.ramp_t + bank.ramp_d).ravel(), [0.0, math.nan]])
+    idx = rng.integers(0, bank.count, t.size)
+    got, want = bank.values(t, idx), bank.values_numpy(t, idx)
+    assert got.shape == want.shape == (t.size, box.size)
+    np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-15)
+    assert np.isnan(got[-1]).any() and np.isnan(want[-1]).any()
+    # scenario 0 is a constant: exactly its values at every time
+    assert (bank.values(t[:50], np.zeros(50, dtype=np.int64)) == bank.const[0]).all()
+    odd = dataclasses.replace(bank, box=dataclasses.replace(
+        box, variation=tuple("1 +" if v else None for v in box.variation)))
+    assert sk.programs(odd.box.variation, dict(box.constants)) is None
+    assert odd._compiled is None
+
+
 def test_piecewise_signals_reach_their_levels(seed_spec: RobotSpec) -> None:
     """A level change ramps at exactly the rate bound and then holds the new level."""
     box = param_box(seed_spec)

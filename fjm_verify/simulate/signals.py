@@ -20,6 +20,7 @@ Parameters that are uncertain but not time-varying get constants only.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -29,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import expr
+from ..dynamics_kernel import kernel_array
 from ..spec import RobotSpec
 
 Array = NDArray[np.float64]
@@ -143,6 +145,47 @@ class SignalBank:
 
     def values(self, t: Array, idx: IntArray) -> Array:
         """σ at times ``t`` (b,) for scenarios ``idx`` (b,): shape (b, P).
+
+        Parameters
+        ----------
+        t
+            Times [s], shape (b,).
+        idx
+            Scenario of each row, shape (b,).
+
+        Returns
+        -------
+        ndarray
+            σ, shape (b, P).
+        """
+        compiled = self._compiled
+        if compiled is None:
+            return self.values_numpy(t, idx)
+        from .signals_kernel import values
+
+        t = kernel_array(np.asarray(t, dtype=float).reshape(-1))
+        out = np.empty((t.shape[0], self.box.size))
+        values(t, kernel_array(np.asarray(idx).reshape(-1), np.int64), *compiled, out)
+        return out
+
+    @functools.cached_property
+    def _compiled(self) -> tuple[Array, ...] | None:
+        """The bank as :func:`fjm_verify.simulate.signals_kernel.values` reads it, or None
+        where numpy evaluates it (no numba, ``FJM_VERIFY_COMPILED=0``, or an expression
+        without a program)."""
+        from . import signals_kernel as sk
+
+        if not sk.AVAILABLE:
+            return None
+        found = sk.programs(self.box.variation, dict(self.box.constants))
+        if found is None:
+            return None
+        f = kernel_array
+        return (f(self.const), f(self.ramp_t), f(self.ramp_d), f(self.ramp_dl), f(self.sin_a),
+                f(self.sin_w), f(self.sin_p), f(self.use_expr, np.int64), *found)
+
+    def values_numpy(self, t: Array, idx: IntArray) -> Array:
+        """:meth:`values` in numpy (the reference, and the fallback of the compiled one).
 
         Parameters
         ----------
