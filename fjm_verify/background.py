@@ -71,6 +71,34 @@ _UNREADABLE = object()
 """Stands for input that did not pickle or unpickle: :func:`receive` fails at once."""
 
 
+_after: list[tuple[Callable[..., Any], tuple[Any, ...]]] = []
+"""What the shared worker calls after the job that queued it (:func:`after_job`)."""
+
+
+def after_job(fn: Callable[..., Any], *args: Any) -> bool:
+    """In a job of the run's shared worker: call ``fn(*args)`` right after the job's result
+    is sent, before the next job starts (work for a later job of the same process, which
+    would otherwise do it itself; the PDF's figures of the comparison). Its failures are
+    ignored. Anywhere else (in-process, a worker of its own) nothing is queued.
+
+    Parameters
+    ----------
+    fn
+        The function.
+    *args
+        Its arguments.
+
+    Returns
+    -------
+    bool
+        Whether it was queued.
+    """
+    if _running is None:
+        return False
+    _after.append((fn, args))
+    return True
+
+
 def receive(key: str) -> Any:
     """The value the parent sent under ``key`` (:meth:`Pending.send`) to the job that calls
     this: waits for it in a worker; in-process, what was sent before the result was asked.
@@ -241,6 +269,12 @@ def _serve(conn: Connection, imports: tuple[str, ...], idle: tuple[str, ...] = (
                 conn.send(("failed", jid, None))
             except (OSError, ValueError):
                 break
+        while _after:
+            after, after_args = _after.pop(0)
+            try:
+                after(*after_args)
+            except Exception:   # noqa: BLE001 - see after_job
+                pass
     conn.close()
 
 

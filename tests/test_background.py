@@ -163,6 +163,45 @@ def test_idle_tasks_run_when_no_job_waits_and_their_failures_are_ignored(
         background.stop()
 
 
+_LOG: list[str] = []
+
+
+def note(what: str) -> None:
+    _LOG.append(what)
+    if what == "raise":
+        raise RuntimeError("an after-job task that fails")
+
+
+def queues_after(x: int) -> bool:
+    """A job that queues work for after itself (two tasks, the first of which fails)."""
+    return background.after_job(note, "raise") and background.after_job(note, f"after {x}")
+
+
+def log() -> list[str]:
+    return list(_LOG)
+
+
+def test_after_job_runs_after_the_reply_and_before_the_next_job(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """background.after_job: in a job of the shared worker, the task runs after the job's
+    result is sent and before the next job starts, a failing task changes nothing; in-process
+    (and in a worker of its own) nothing is queued."""
+    monkeypatch.setenv("FJM_VERIFY_JOBS", "2")
+    try:
+        assert background.start()
+        first = Pending(queues_after, 1)
+        then = Pending(log)
+        assert first.result() is True
+        assert then.result() == ["raise", "after 1"]
+        assert Pending(log).result() == ["raise", "after 1"]     # run once
+    finally:
+        background.stop()
+    assert Pending(queues_after, 2).result() is False          # a worker of its own
+    monkeypatch.setenv("FJM_VERIFY_JOBS", "1")
+    assert Pending(queues_after, 3).result() is False          # in-process
+    assert _LOG == []
+
+
 def test_a_job_takes_input_sent_while_it_runs(mode: str) -> None:
     """Pending.send / background.receive: in the shared worker the job waits for what the
     parent sends after submitting it; without one (per-job mode has no shared worker for

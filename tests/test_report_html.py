@@ -519,6 +519,30 @@ def test_pdf_figures_are_opaque_rgb_pngs_with_savefigs_pixels(certified: Certifi
     assert (reference[..., :3] == ours).all()
 
 
+def test_figures_drawn_ahead_are_taken_only_for_the_same_data(certified: Certificate,
+                                                               monkeypatch: pytest.MonkeyPatch
+                                                               ) -> None:
+    """figures.draw_ahead (the worker's comparison figures, drawn before the certificate
+    exists): render_figures takes them for a PNG-only drawing of the same data, the same
+    pixels as a fresh drawing; for other data, or with the SVG asked for, it draws."""
+    monkeypatch.setattr(figs, "_AHEAD", {})
+    keys = figs.ahead_keys()
+    assert keys == ["comparison-link", "comparison-motor", "comparison-torque"]
+    assert certified.figures is not None and certified.figures.comparison is not None
+    fresh = figs.render_figures(certified, png=True, svg=False, keys=keys)
+    figs.draw_ahead("figures.comparison", certified.figures.comparison)
+    taken = figs.render_figures(certified, png=True, svg=False, keys=keys)
+    assert all(any(f is g for g in figs._AHEAD.values()) for f in taken)
+    assert [f.png for f in taken] == [f.png for f in fresh] and all(f.png for f in taken)
+    both = figs.render_figures(certified, png=True, svg=True, keys=keys)
+    assert not any(f is g for f in both for g in figs._AHEAD.values())
+    other = certified.figures.comparison.model_copy(update={"scenario": "another"})
+    changed = certified.model_copy(update={"figures": certified.figures.model_copy(
+        update={"comparison": other})})
+    again = figs.render_figures(changed, png=True, svg=False, keys=keys)
+    assert not any(f is g for f in again for g in figs._AHEAD.values())
+
+
 def test_the_pdfs_html_leaves_the_screen_only_tree_out(certified: Certificate,
                                                        html_certified: str) -> None:
     """The simulation tree is for the screen; the PDF's HTML omits it (WeasyPrint would style

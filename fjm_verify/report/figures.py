@@ -728,6 +728,11 @@ def figure_keys() -> list[str]:
     return [s.key for s in _specs()]
 
 
+def ahead_keys() -> list[str]:
+    """The keys of the figures the run's worker draws ahead (:data:`AHEAD`)."""
+    return [s.key for s in _specs() if s.source in AHEAD]
+
+
 def render_figures(cert: Certificate, png: bool = False, svg: bool = True,
                    keys: Collection[str] | None = None) -> list[RenderedFigure]:
     """Draw every figure whose data the certificate carries.
@@ -780,19 +785,59 @@ def render_figures(cert: Certificate, png: bool = False, svg: bool = True,
                                               trivial or s.absent, s.source))
                     continue
                 arg = cert
-            try:
-                fig = s.draw(arg, s.key)
-                text = _to_svg(fig, s.key) if svg else ""
-            except FigureDataError as exc:
-                out.append(RenderedFigure(s.key, s.title, "", None,
-                                          f"not drawn: malformed data: {exc}", s.source))
-                continue
-            label = html.escape(re.sub(r"<[^>]+>", "", s.title), quote=True)
-            text = text.replace('<svg role="img" ', f'<svg role="img" aria-label="{label}" ', 1)
-            out.append(RenderedFigure(s.key, s.title, s.caption, text, None, s.source,
-                                      _to_png(fig) if png else None,
-                                      float(fig.get_size_inches()[0])))
+            ahead = _AHEAD.get((s.key, arg.model_dump_json())) if (
+                _AHEAD and png and not svg and s.from_figures) else None
+            out.append(ahead or _drawn(s, arg, png, svg))
     return out
+
+
+def _drawn(s: _Spec, arg: Any, png: bool, svg: bool) -> RenderedFigure:
+    """Figure ``s`` drawn from its data ``arg``: SVG, PNG or both from one drawing (or a
+    note when the data cannot be drawn)."""
+    try:
+        fig = s.draw(arg, s.key)
+        text = _to_svg(fig, s.key) if svg else ""
+    except FigureDataError as exc:
+        return RenderedFigure(s.key, s.title, "", None, f"not drawn: malformed data: {exc}",
+                              s.source)
+    label = html.escape(re.sub(r"<[^>]+>", "", s.title), quote=True)
+    text = text.replace('<svg role="img" ', f'<svg role="img" aria-label="{label}" ', 1)
+    return RenderedFigure(s.key, s.title, s.caption, text, None, s.source,
+                          _to_png(fig) if png else None, float(fig.get_size_inches()[0]))
+
+
+#: PNG figures drawn in this process before their certificate existed (:func:`draw_ahead`),
+#: by (key, their data as JSON); :func:`render_figures` takes one where the certificate
+#: holds the same data, and draws it otherwise.
+_AHEAD: dict[tuple[str, str], RenderedFigure] = {}
+
+#: The figures the run's worker draws ahead (:func:`draw_ahead`): the comparison's, whose
+#: data its comparison job computes while the main process still searches.
+AHEAD = ("figures.comparison",)
+
+
+def draw_ahead(source: str, data: Any) -> None:
+    """Draw the PNGs of the figures of ``source`` (one of :data:`AHEAD`) from their data now,
+    and keep them for this process's :func:`render_figures` (the PDF's): the run's worker
+    does it right after its comparison job, in time it would otherwise wait for the search.
+    A figure is a function of its data, so the PDF does not change.
+
+    Parameters
+    ----------
+    source
+        The certificate field, e.g. 'figures.comparison'.
+    data
+        Its value as the certificate will hold it (e.g. a ``ComparisonFigure``).
+    """
+    try:
+        import matplotlib
+    except ImportError:
+        return
+    key = data.model_dump_json()
+    with matplotlib.rc_context(_RC):  # type: ignore[arg-type]
+        for s in _specs():
+            if s.source == source:
+                _AHEAD[(s.key, key)] = _drawn(s, data, png=True, svg=False)
 
 
 def in_report_order(figures: Iterable[RenderedFigure]) -> list[RenderedFigure]:

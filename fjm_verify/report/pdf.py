@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .bundle import write_atomically
-from .figures import figure_keys
+from .figures import ahead_keys, figure_keys
 from .html import render_html
 
 if TYPE_CHECKING:
@@ -197,9 +197,12 @@ def pdf_document(cert: Certificate, theirs: Collection[str] = ()) -> bytes:
 
 def pdf_share() -> list[str]:
     """The figures the main process draws for the PDF while a worker pages it
-    (:func:`pdf_document`'s ``theirs``): every second one, so that both processes have
-    their PNGs at about the same time (each figure costs about the same to draw)."""
-    return figure_keys()[1::2]
+    (:func:`pdf_document`'s ``theirs``): every second one of those the worker has not drawn
+    ahead (:func:`fjm_verify.report.figures.draw_ahead`, the comparison's), so that both
+    processes have their PNGs at about the same time (each figure costs about the same to
+    draw)."""
+    ahead = set(ahead_keys())
+    return [k for k in figure_keys() if k not in ahead][0::2]
 
 
 def warm_up() -> None:

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..background import Pending
+from ..background import Pending, after_job
 from ..errors import FjmError
 from ..results import Check, check
 from .compare import Comparison, compare_with_baseline
@@ -108,7 +108,7 @@ def run(spec: RobotSpec, model: RobotModel, ctrl: RobustController, guarantee: G
     """
     budget = profile.search_budget(spec)
     # the comparison needs nothing of the search: a second process runs it meanwhile
-    pending = Pending(_comparisons, spec, model, ctrl, profile, budget.max_steps)
+    pending = Pending(_comparisons_ahead, spec, model, ctrl, profile, budget.max_steps)
     if pending.in_worker:
         say("comparison: feedback linearisation (and the computed-torque variant) in a second "
             "process, meanwhile")
@@ -213,6 +213,24 @@ def _comparisons(spec: RobotSpec, model: RobotModel, ctrl: RobustController,
         except FjmError as exc:
             skipped.append(f"computed-torque variant of the comparison skipped: {exc}")
     return _Comparisons(comparison, variants, tuple(skipped))
+
+
+def _comparisons_ahead(spec: RobotSpec, model: RobotModel, ctrl: RobustController,
+                       profile: RunProfile, max_steps: int) -> _Comparisons:
+    """:func:`_comparisons` as the run's worker computes it: then, before its next job (the
+    PDF), it draws the comparison's figures for the PDF while the main process still searches
+    (:func:`fjm_verify.report.figures.draw_ahead`; nothing is drawn in-process)."""
+    done = _comparisons(spec, model, ctrl, profile, max_steps)
+    if done.comparison is not None:
+        after_job(_draw_ahead, done.comparison.figure())
+    return done
+
+
+def _draw_ahead(figure: dict[str, Any]) -> None:
+    from ..report.figures import draw_ahead
+    from ..results.figures import ComparisonFigure
+
+    draw_ahead("figures.comparison", ComparisonFigure.model_validate(figure))
 
 
 def _rho_source(spec: RobotSpec, i: int) -> str:
