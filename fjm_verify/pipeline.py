@@ -148,7 +148,7 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
             spec, model, ctrl, simulation.guarantee_of(
                 spec, result, design.gains, constants.c1(n), constants.c2, c54.holds,
                 an.uniform_bound),
-            p, say)
+            p, say, ahead={"figures.lambda_min_D": parts["figures"]["lambda_min_D"]})
         parts["simulation"] = found.section
         parts["figures"].update(found.figures)
         checks.append(found.check)

@@ -146,32 +146,36 @@ def test_the_provenance_says_which_kernels_ran(monkeypatch):
         assert Provenance.collect(version="x", seed=1, command="c").compiled is available
 
 
-def test_the_comparison_figure_drawn_ahead_is_the_certificates(monkeypatch):
-    """The run's worker draws the comparison's PDF figures from the comparison it computed
-    (simulate.stage._draw_ahead); the PDF takes them only where their data is the
-    certificate's, so that data, validated there, must be what the certificate holds."""
+def test_the_figures_drawn_ahead_are_the_certificates(monkeypatch):
+    """The run's worker draws the comparison's and lambda_min(D)'s PDF figures from the data
+    it has before the search ends (simulate.stage._draw_ahead); the PDF takes them only
+    where their data is the certificate's, so that data, validated there, must be what the
+    certificate holds."""
     from fjm_verify.report import figures as figs
-    from fjm_verify.results.figures import ComparisonFigure
     from fjm_verify.simulate import stage
 
     monkeypatch.setenv("FJM_VERIFY_JOBS", "1")
-    seen = {}
-    comparisons = stage._comparisons
+    seen: dict = {}
+    comparisons, run = stage._comparisons, stage.run
 
     def keep(*args, **kwargs):
         done = comparisons(*args, **kwargs)
-        seen["comparison"] = done.comparison
+        seen["figures.comparison"] = done.comparison.figure()
         return done
 
+    def keep_ahead(*args, **kwargs):
+        seen.update(kwargs["ahead"])
+        return run(*args, **kwargs)
+
     monkeypatch.setattr(stage, "_comparisons", keep)
+    monkeypatch.setattr(stage, "run", keep_ahead)
     spec = load_spec_text((ROOT / "specs" / "single_link_ct.yaml").read_text(),
                           "single_link_ct.yaml")
     cert = verify(spec, RunOptions(quick=True))
-    assert cert.figures is not None and cert.figures.comparison is not None
-    ahead = ComparisonFigure.model_validate(seen["comparison"].figure())
-    assert ahead.model_dump_json() == cert.figures.comparison.model_dump_json()
+    assert set(seen) == set(figs.AHEAD) and cert.figures is not None
     monkeypatch.setattr(figs, "_AHEAD", {})
-    stage._draw_ahead(seen["comparison"].figure())
+    for source, data in seen.items():
+        stage._draw_ahead(source, data)
     assert {k for k, _ in figs._AHEAD} == set(figs.ahead_keys())
     drawn = figs.render_figures(cert, png=True, svg=False, keys=figs.ahead_keys())
     assert [f.key for f in drawn] == figs.ahead_keys()

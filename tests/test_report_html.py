@@ -522,15 +522,18 @@ def test_pdf_figures_are_opaque_rgb_pngs_with_savefigs_pixels(certified: Certifi
 def test_figures_drawn_ahead_are_taken_only_for_the_same_data(certified: Certificate,
                                                                monkeypatch: pytest.MonkeyPatch
                                                                ) -> None:
-    """figures.draw_ahead (the worker's comparison figures, drawn before the certificate
-    exists): render_figures takes them for a PNG-only drawing of the same data, the same
-    pixels as a fresh drawing; for other data, or with the SVG asked for, it draws."""
+    """figures.draw_ahead (the worker's comparison and lambda_min(D) figures, drawn before
+    the certificate exists): render_figures takes them for a PNG-only drawing of the same
+    data, the same pixels as a fresh drawing; for other data, or with the SVG asked for, it
+    draws."""
     monkeypatch.setattr(figs, "_AHEAD", {})
     keys = figs.ahead_keys()
-    assert keys == ["comparison-link", "comparison-motor", "comparison-torque"]
+    assert keys == ["comparison-link", "comparison-motor", "comparison-torque",
+                    "lambda-min-d"]
     assert certified.figures is not None and certified.figures.comparison is not None
     fresh = figs.render_figures(certified, png=True, svg=False, keys=keys)
-    figs.draw_ahead("figures.comparison", certified.figures.comparison)
+    for source in figs.AHEAD:
+        figs.draw_ahead(source, getattr(certified.figures, source.split(".")[1]).model_dump())
     taken = figs.render_figures(certified, png=True, svg=False, keys=keys)
     assert all(any(f is g for g in figs._AHEAD.values()) for f in taken)
     assert [f.png for f in taken] == [f.png for f in fresh] and all(f.png for f in taken)
@@ -540,7 +543,8 @@ def test_figures_drawn_ahead_are_taken_only_for_the_same_data(certified: Certifi
     changed = certified.model_copy(update={"figures": certified.figures.model_copy(
         update={"comparison": other})})
     again = figs.render_figures(changed, png=True, svg=False, keys=keys)
-    assert not any(f is g for f in again for g in figs._AHEAD.values())
+    assert [any(f is g for g in figs._AHEAD.values()) for f in again] == [
+        False, False, False, True]
 
 
 def test_the_pdfs_html_leaves_the_screen_only_tree_out(certified: Certificate,

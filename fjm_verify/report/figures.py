@@ -24,7 +24,7 @@ import html
 import io
 import math
 import re
-from collections.abc import Callable, Collection, Iterable, Sequence
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -811,12 +811,13 @@ def _drawn(s: _Spec, arg: Any, png: bool, svg: bool) -> RenderedFigure:
 #: holds the same data, and draws it otherwise.
 _AHEAD: dict[tuple[str, str], RenderedFigure] = {}
 
-#: The figures the run's worker draws ahead (:func:`draw_ahead`): the comparison's, whose
-#: data its comparison job computes while the main process still searches.
-AHEAD = ("figures.comparison",)
+#: The figures the run's worker draws ahead (:func:`draw_ahead`), whose data exist before
+#: the search ends: the comparison's (computed by the worker's own comparison job) and
+#: lambda_min(D)'s (from the constants).
+AHEAD = ("figures.comparison", "figures.lambda_min_D")
 
 
-def draw_ahead(source: str, data: Any) -> None:
+def draw_ahead(source: str, data: Mapping[str, Any]) -> None:
     """Draw the PNGs of the figures of ``source`` (one of :data:`AHEAD`) from their data now,
     and keep them for this process's :func:`render_figures` (the PDF's): the run's worker
     does it right after its comparison job, in time it would otherwise wait for the search.
@@ -827,17 +828,24 @@ def draw_ahead(source: str, data: Any) -> None:
     source
         The certificate field, e.g. 'figures.comparison'.
     data
-        Its value as the certificate will hold it (e.g. a ``ComparisonFigure``).
+        Its value as the pipeline puts it into the certificate (validated here by the
+        certificate's model of that field).
     """
     try:
         import matplotlib
     except ImportError:
         return
-    key = data.model_dump_json()
+    from ..results.figures import ComparisonFigure, LambdaMinD
+
+    if source not in AHEAD:
+        raise ValueError(f"draw_ahead: {source!r} is not one of {AHEAD}")
+    value = (ComparisonFigure.model_validate(data) if source == "figures.comparison" else
+             LambdaMinD.model_validate(data))
+    key = value.model_dump_json()
     with matplotlib.rc_context(_RC):  # type: ignore[arg-type]
         for s in _specs():
             if s.source == source:
-                _AHEAD[(s.key, key)] = _drawn(s, data, png=True, svg=False)
+                _AHEAD[(s.key, key)] = _drawn(s, value, png=True, svg=False)
 
 
 def in_report_order(figures: Iterable[RenderedFigure]) -> list[RenderedFigure]:

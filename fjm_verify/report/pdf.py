@@ -197,12 +197,13 @@ def pdf_document(cert: Certificate, theirs: Collection[str] = ()) -> bytes:
 
 def pdf_share() -> list[str]:
     """The figures the main process draws for the PDF while a worker pages it
-    (:func:`pdf_document`'s ``theirs``): every second one of those the worker has not drawn
-    ahead (:func:`fjm_verify.report.figures.draw_ahead`, the comparison's), so that both
-    processes have their PNGs at about the same time (each figure costs about the same to
-    draw)."""
+    (:func:`pdf_document`'s ``theirs``): every third one of those the worker has not drawn
+    ahead (:func:`fjm_verify.report.figures.draw_ahead`: the comparison's and
+    lambda_min(D)'s), so that both processes have their PNGs at about the same time: each
+    figure costs about the same to draw, and the main process's first costs about twice as
+    much (its matplotlib is cold: fonts, the mathtext parser)."""
     ahead = set(ahead_keys())
-    return [k for k in figure_keys() if k not in ahead][0::2]
+    return [k for k in figure_keys() if k not in ahead][0::3]
 
 
 def warm_up() -> None:

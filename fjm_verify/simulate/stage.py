@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -87,7 +87,8 @@ def guarantee_of(spec: RobotSpec, result: LyapunovResult, gains: Gains, c1: floa
 
 
 def run(spec: RobotSpec, model: RobotModel, ctrl: RobustController, guarantee: Guarantee,
-        profile: RunProfile, say: Callable[[str], None]) -> SimulationStage:
+        profile: RunProfile, say: Callable[[str], None],
+        ahead: Mapping[str, Mapping[str, Any]] | None = None) -> SimulationStage:
     """Search for the worst case, run the monitors, compare with feedback linearisation.
 
     Parameters
@@ -100,6 +101,10 @@ def run(spec: RobotSpec, model: RobotModel, ctrl: RobustController, guarantee: G
         The run's budgets (scenarios, search settings, comparison tolerances, seed).
     say
         Progress messages.
+    ahead
+        Data of further PDF figures (certificate field -> its value) that the run's worker
+        draws after its comparison job, as it draws the comparison's
+        (:func:`fjm_verify.report.figures.draw_ahead`).
 
     Returns
     -------
@@ -108,7 +113,8 @@ def run(spec: RobotSpec, model: RobotModel, ctrl: RobustController, guarantee: G
     """
     budget = profile.search_budget(spec)
     # the comparison needs nothing of the search: a second process runs it meanwhile
-    pending = Pending(_comparisons_ahead, spec, model, ctrl, profile, budget.max_steps)
+    pending = Pending(_comparisons_ahead, spec, model, ctrl, profile, budget.max_steps,
+                      dict(ahead or {}))
     if pending.in_worker:
         say("comparison: feedback linearisation (and the computed-torque variant) in a second "
             "process, meanwhile")
@@ -216,21 +222,25 @@ def _comparisons(spec: RobotSpec, model: RobotModel, ctrl: RobustController,
 
 
 def _comparisons_ahead(spec: RobotSpec, model: RobotModel, ctrl: RobustController,
-                       profile: RunProfile, max_steps: int) -> _Comparisons:
+                       profile: RunProfile, max_steps: int,
+                       ahead: dict[str, Mapping[str, Any]]) -> _Comparisons:
     """:func:`_comparisons` as the run's worker computes it: then, before its next job (the
-    PDF), it draws the comparison's figures for the PDF while the main process still searches
-    (:func:`fjm_verify.report.figures.draw_ahead`; nothing is drawn in-process)."""
+    PDF), it draws the comparison's figures and those of ``ahead`` for the PDF while the
+    main process still searches (:func:`fjm_verify.report.figures.draw_ahead`; nothing is
+    drawn in-process)."""
     done = _comparisons(spec, model, ctrl, profile, max_steps)
+    figures = dict(ahead)
     if done.comparison is not None:
-        after_job(_draw_ahead, done.comparison.figure())
+        figures = {"figures.comparison": done.comparison.figure(), **figures}
+    for source, data in figures.items():
+        after_job(_draw_ahead, source, data)
     return done
 
 
-def _draw_ahead(figure: dict[str, Any]) -> None:
+def _draw_ahead(source: str, data: Mapping[str, Any]) -> None:
     from ..report.figures import draw_ahead
-    from ..results.figures import ComparisonFigure
 
-    draw_ahead("figures.comparison", ComparisonFigure.model_validate(figure))
+    draw_ahead(source, data)
 
 
 def _rho_source(spec: RobotSpec, i: int) -> str:
