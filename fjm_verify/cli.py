@@ -296,10 +296,6 @@ def _out_folder(spec: Any, o: _Outputs, several: bool) -> Path:
 def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, quick: bool,
                 simulate: bool, say: Progress, debug: bool) -> int:
     """Check every input, then verify each spec in turn."""
-    from . import gate
-    from .report import bundle
-    from .spec import load_spec
-
     say.enter("command line")
     several = len(spec_paths) > 1
     if several and (o.baseline or o.junit_path or o.summary_path):
@@ -321,6 +317,24 @@ def _verify_all(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, qui
             if close:
                 raise UsageError(f"{name}: no such spec file, nor a command; did you mean "
                                  f"'fjm-verify {close[0]}'?")
+    # the first spec's worker starts now: its imports overlap the reading of the specs
+    _start_worker("pdf" in o.formats)
+    try:
+        return _verify_specs(spec_paths, o, seed, quick, simulate, say, debug)
+    finally:
+        from . import background
+
+        background.stop()     # an invalid spec or option: the worker is not needed
+
+
+def _verify_specs(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, quick: bool,
+                  simulate: bool, say: Progress, debug: bool) -> int:
+    """:func:`_verify_all` once the command line is checked."""
+    from . import gate
+    from .report import bundle
+    from .spec import load_spec
+
+    several = len(spec_paths) > 1
     say.enter("spec")
     specs, errors = [], []
     for path in spec_paths:
@@ -400,6 +414,19 @@ def _write_text(path: Path, text: str) -> None:
     write_atomically(path, text.encode("utf-8"))
 
 
+def _start_worker(pdf: bool) -> None:
+    """The run's one worker (unless it runs already): it imports what its jobs need now, then
+    takes the nominal repair, the section V comparison and the PDF (paged while this process
+    draws the HTML's figures), in that order; meanwhile, the PDF's libraries and caches."""
+    from . import background
+
+    background.start(
+        imports=("fjm_verify.pipeline", "fjm_verify.assumption_constants",
+                 "fjm_verify.simulate.stage"),
+        idle=("matplotlib.figure", "matplotlib.backends.backend_agg", "weasyprint",
+              "fjm_verify.report.pdf", "fjm_verify.report.pdf:warm_up") if pdf else ())
+
+
 def _verify(spec: RobotSpec, out: Path, o: _Outputs, old: Certificate | None,
             seed: int | None, quick: bool, simulate: bool, say: Progress,
             amend: Any = None) -> int | None:
@@ -411,16 +438,8 @@ def _verify(spec: RobotSpec, out: Path, o: _Outputs, old: Certificate | None,
     from .pipeline import RunOptions, verify
 
     command = "fjm-verify " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    # one worker for the run: it imports what its jobs need now, then takes the nominal
-    # repair, the section V comparison and the PDF (paged while this process draws the
-    # HTML's figures), in that order
     pdf = "pdf" in o.formats
-    background.start(
-        imports=("fjm_verify.pipeline", "fjm_verify.assumption_constants",
-                 "fjm_verify.simulate.stage"),
-        # the PDF's libraries and their caches, while the worker waits between its jobs
-        idle=("matplotlib.figure", "matplotlib.backends.backend_agg", "weasyprint",
-              "fjm_verify.report.pdf", "fjm_verify.report.pdf:warm_up") if pdf else ())
+    _start_worker(pdf)      # started already by _verify_all for its first spec
     pdf_job = None
     if pdf:
         from .report.pdf import pdf_document
@@ -434,7 +453,9 @@ def _verify(spec: RobotSpec, out: Path, o: _Outputs, old: Certificate | None,
                 with using(client):
                     cert = verify(spec, RunOptions(seed=seed, quick=quick, command=command,
                                                    simulate=simulate, require=o.require,
-                                                   scenarios=o.scenarios), progress=say)
+                                                   scenarios=o.scenarios,
+                                                   pdf_ahead=pdf_job is not None
+                                                   and pdf_job.in_worker), progress=say)
         finally:
             say.done()
         if amend is not None:

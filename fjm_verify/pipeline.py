@@ -77,6 +77,10 @@ class RunOptions:
     scenarios: int | None = None
     """Scenarios of the worst-case search; None: the spec's verification.samples.scenarios
     (``--quick`` then takes an eighth)."""
+    pdf_ahead: bool = False
+    """A PDF follows, paged by the run's worker: the worker draws the figures whose data it
+    has before the search ends (comparison, lambda_min(D)) right after its comparison job
+    (fjm_verify.report.figures.draw_ahead). Changes no number."""
 
 
 def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = None
@@ -148,7 +152,8 @@ def verify(spec: RobotSpec, options: RunOptions, progress: Progress | None = Non
             spec, model, ctrl, simulation.guarantee_of(
                 spec, result, design.gains, constants.c1(n), constants.c2, c54.holds,
                 an.uniform_bound),
-            p, say, ahead={"figures.lambda_min_D": parts["figures"]["lambda_min_D"]})
+            p, say, ahead={"figures.lambda_min_D": parts["figures"]["lambda_min_D"]}
+            if options.pdf_ahead else None)
         parts["simulation"] = found.section
         parts["figures"].update(found.figures)
         checks.append(found.check)

@@ -146,37 +146,38 @@ def test_the_provenance_says_which_kernels_ran(monkeypatch):
         assert Provenance.collect(version="x", seed=1, command="c").compiled is available
 
 
-def test_the_figures_drawn_ahead_are_the_certificates(monkeypatch):
-    """The run's worker draws the comparison's and lambda_min(D)'s PDF figures from the data
-    it has before the search ends (simulate.stage._draw_ahead); the PDF takes them only
-    where their data is the certificate's, so that data, validated there, must be what the
-    certificate holds."""
+def drawn_ahead_here() -> tuple[int, dict]:
+    """(this process, the figures drawn ahead in it: key -> the data's JSON)."""
+    import os
+
     from fjm_verify.report import figures as figs
-    from fjm_verify.simulate import stage
 
-    monkeypatch.setenv("FJM_VERIFY_JOBS", "1")
-    seen: dict = {}
-    comparisons, run = stage._comparisons, stage.run
+    return os.getpid(), dict(figs._AHEAD)
 
-    def keep(*args, **kwargs):
-        done = comparisons(*args, **kwargs)
-        seen["figures.comparison"] = done.comparison.figure()
-        return done
 
-    def keep_ahead(*args, **kwargs):
-        seen.update(kwargs["ahead"])
-        return run(*args, **kwargs)
+def test_the_worker_draws_the_certificates_figures_ahead(monkeypatch):
+    """With a PDF to follow, the run's worker draws the comparison's and lambda_min(D)'s PDF
+    figures after its comparison job (simulate.stage._comparisons_ahead,
+    background.after_job); the PDF takes them only where their data is the certificate's,
+    so the data the worker drew must be what the certificate holds."""
+    import os
 
-    monkeypatch.setattr(stage, "_comparisons", keep)
-    monkeypatch.setattr(stage, "run", keep_ahead)
+    from fjm_verify import background
+    from fjm_verify.background import Pending
+    from fjm_verify.report import figures as figs
+
+    monkeypatch.setenv("FJM_VERIFY_JOBS", "2")
     spec = load_spec_text((ROOT / "specs" / "single_link_ct.yaml").read_text(),
                           "single_link_ct.yaml")
-    cert = verify(spec, RunOptions(quick=True))
-    assert set(seen) == set(figs.AHEAD) and cert.figures is not None
-    monkeypatch.setattr(figs, "_AHEAD", {})
-    for source, data in seen.items():
-        stage._draw_ahead(source, data)
-    assert {k for k, _ in figs._AHEAD} == set(figs.ahead_keys())
-    drawn = figs.render_figures(cert, png=True, svg=False, keys=figs.ahead_keys())
-    assert [f.key for f in drawn] == figs.ahead_keys()
-    assert all(any(f is g for g in figs._AHEAD.values()) for f in drawn)
+    try:
+        assert background.start()
+        cert = verify(spec, RunOptions(quick=True, pdf_ahead=True))
+        pid, drawn = Pending(drawn_ahead_here).result()    # the worker's next job
+    finally:
+        background.stop()
+    assert pid != os.getpid() and cert.figures is not None
+    sources = {s.key: s.source for s in figs._specs()}
+    assert sorted(k for k, _ in drawn) == sorted(figs.ahead_keys())
+    for (key, data), figure in drawn.items():
+        value = getattr(cert.figures, sources[key].split(".", 1)[1])
+        assert data == value.model_dump_json() and figure.png, key

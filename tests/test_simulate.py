@@ -389,12 +389,24 @@ def test_compiled_signals_agree_with_numpy(seed_spec: RobotSpec) -> None:
                       sg.piecewise_from_unit(box, rng.random((5, box.size, 4)), 20.0, 3)])
     assert bank._compiled is not None
     t = np.concatenate([rng.uniform(-2.0, 25.0, 3000), bank.ramp_t.ravel(),
-                        (bank.ramp_t + bank.ramp_d).ravel(), [0.0, math.nan]])
+                        (bank.ramp_t + bank.ramp_d).ravel(), [0.0, math.nan, math.inf,
+                                                              -math.inf]])
     idx = rng.integers(0, bank.count, t.size)
-    got, want = bank.values(t, idx), bank.values_numpy(t, idx)
+    with np.errstate(all="ignore"):
+        got, want = bank.values(t, idx), bank.values_numpy(t, idx)
     assert got.shape == want.shape == (t.size, box.size)
-    np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-15)
-    assert np.isnan(got[-1]).any() and np.isnan(want[-1]).any()
+    np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-15)   # NaN where numpy's is
+    assert np.isnan(got[-3:]).all()
+    # a ramp of zero length (none is generated) divides as numpy does: a step, NaN at it
+    step = dataclasses.replace(bank, ramp_d=np.where(bank.ramp_dl != 0, 0.0, bank.ramp_d))
+    at = np.concatenate([t[:500], step.ramp_t.ravel()])
+    k = rng.integers(0, bank.count, at.size)
+    with np.errstate(all="ignore"):
+        np.testing.assert_allclose(step.values(at, k), step.values_numpy(at, k), rtol=1e-14,
+                                   atol=1e-15)
+    # one time for several rows broadcasts, as numpy does
+    np.testing.assert_array_equal(bank.values(t[:1], idx[:3]), bank.values_numpy(t[:1],
+                                                                                 idx[:3]))
     # scenario 0 is a constant: exactly its values at every time
     assert (bank.values(t[:50], np.zeros(50, dtype=np.int64)) == bank.const[0]).all()
     odd = dataclasses.replace(bank, box=dataclasses.replace(

@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from .. import expr
 from ..dynamics_kernel import kernel_array
 from ..spec import RobotSpec
+from . import signals_kernel as sk
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -159,13 +160,12 @@ class SignalBank:
             σ, shape (b, P).
         """
         compiled = self._compiled
-        if compiled is None:
-            return self.values_numpy(t, idx)
-        from .signals_kernel import values
-
-        t = kernel_array(np.asarray(t, dtype=float).reshape(-1))
+        t, idx = np.asarray(t, dtype=float), np.asarray(idx)
+        if compiled is None or t.ndim != 1 or t.shape != idx.shape:
+            return self.values_numpy(t, idx)     # (and numpy's broadcasting of the two)
+        t = kernel_array(t)
         out = np.empty((t.shape[0], self.box.size))
-        values(t, kernel_array(np.asarray(idx).reshape(-1), np.int64), *compiled, out)
+        sk.values(t, kernel_array(idx, np.int64), *compiled, out)
         return out
 
     @functools.cached_property
@@ -173,8 +173,6 @@ class SignalBank:
         """The bank as :func:`fjm_verify.simulate.signals_kernel.values` reads it, or None
         where numpy evaluates it (no numba, ``FJM_VERIFY_COMPILED=0``, or an expression
         without a program)."""
-        from . import signals_kernel as sk
-
         if not sk.AVAILABLE:
             return None
         found = sk.programs(self.box.variation, dict(self.box.constants))

@@ -9,9 +9,12 @@ pass per row computes the same sum in the same order,
     σ = c + Σ_m ΔL_m r((t − τ_m)/d_m) + Σ_k a_k sin(ω_k t + φ_k) [+ x(t)],
 
 with the variation expressions x(t) as postfix programs of :func:`fjm_verify.expr.program`
-(data, never code) run by :func:`fjm_verify.control_kernel.run_program`. The numpy method
-stays the reference and the fallback (``FJM_VERIFY_COMPILED=0``, no numba);
-``tests/test_signals.py`` holds the two together.
+(data, never code) run by :func:`fjm_verify.control_kernel.run_program`, with IEEE
+arithmetic as numpy's (a zero-length ramp divides to inf or NaN, a NaN or infinite time
+makes the terms that numpy multiplies by 0 NaN). The numpy method stays the reference and the
+fallback (``FJM_VERIFY_COMPILED=0``, no numba); ``tests/test_simulate.py`` holds the two
+together (to the last bits: numba's sin and cos are not numpy's, nor is einsum's order of
+summation promised).
 """
 
 from __future__ import annotations
@@ -21,12 +24,12 @@ from typing import Any
 import numpy as np
 
 from .. import control_kernel as ck
-from ..dynamics_kernel import _njit, kernel_array
+from ..dynamics_kernel import kernel_array
 
 AVAILABLE = ck.AVAILABLE
 
 
-@_njit
+@ck._njit     # error_model="numpy": x / 0 is inf or NaN, as in numpy
 def values(t, idx, const, ramp_t, ramp_d, ramp_dl, sin_a, sin_w, sin_p, use_expr, codes,
            args, start, out):
     """σ of each row at its time, written into ``out``.
@@ -58,7 +61,9 @@ def values(t, idx, const, ramp_t, ramp_d, ramp_dl, sin_a, sin_w, sin_p, use_expr
         s_i = idx[i]
         ti = t[i]
         value[0] = ti
-        if ti != ti and (m_count or k_count):    # NaN time: numpy's 0 * NaN terms are NaN
+        # a NaN time makes every ramp and sinusoid term NaN in numpy (0 * NaN for the unused
+        # ones); an infinite one every sinusoid term (sin(inf) is NaN), the ramps clip
+        if (ti != ti and (m_count or k_count)) or (k_count and abs(ti) == np.inf):
             for p in range(p_count):
                 out[i, p] = np.nan
             continue

@@ -102,9 +102,9 @@ def run(spec: RobotSpec, model: RobotModel, ctrl: RobustController, guarantee: G
     say
         Progress messages.
     ahead
-        Data of further PDF figures (certificate field -> its value) that the run's worker
-        draws after its comparison job, as it draws the comparison's
-        (:func:`fjm_verify.report.figures.draw_ahead`).
+        When a PDF follows (None: none, or not in the run's worker): the data of PDF figures
+        (certificate field -> its value) that the run's worker draws after its comparison
+        job, as it then draws the comparison's (:func:`fjm_verify.report.figures.draw_ahead`).
 
     Returns
     -------
@@ -114,7 +114,7 @@ def run(spec: RobotSpec, model: RobotModel, ctrl: RobustController, guarantee: G
     budget = profile.search_budget(spec)
     # the comparison needs nothing of the search: a second process runs it meanwhile
     pending = Pending(_comparisons_ahead, spec, model, ctrl, profile, budget.max_steps,
-                      dict(ahead or {}))
+                      None if ahead is None else dict(ahead))
     if pending.in_worker:
         say("comparison: feedback linearisation (and the computed-torque variant) in a second "
             "process, meanwhile")
@@ -223,12 +223,14 @@ def _comparisons(spec: RobotSpec, model: RobotModel, ctrl: RobustController,
 
 def _comparisons_ahead(spec: RobotSpec, model: RobotModel, ctrl: RobustController,
                        profile: RunProfile, max_steps: int,
-                       ahead: dict[str, Mapping[str, Any]]) -> _Comparisons:
-    """:func:`_comparisons` as the run's worker computes it: then, before its next job (the
-    PDF), it draws the comparison's figures and those of ``ahead`` for the PDF while the
-    main process still searches (:func:`fjm_verify.report.figures.draw_ahead`; nothing is
-    drawn in-process)."""
+                       ahead: dict[str, Mapping[str, Any]] | None) -> _Comparisons:
+    """:func:`_comparisons` as the run's worker computes it: then, when a PDF follows
+    (``ahead`` not None), before its next job (the PDF), it draws the comparison's figures
+    and those of ``ahead`` for the PDF while the main process still searches
+    (:func:`fjm_verify.report.figures.draw_ahead`; nothing is drawn in-process)."""
     done = _comparisons(spec, model, ctrl, profile, max_steps)
+    if ahead is None:
+        return done
     figures = dict(ahead)
     if done.comparison is not None:
         figures = {"figures.comparison": done.comparison.figure(), **figures}
