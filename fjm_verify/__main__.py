@@ -55,6 +55,9 @@ def _on_signal(signum: int, frame: FrameType | None) -> None:
     """Record the signal and interrupt: a KeyboardInterrupt, the exception the run's own
     handling (``fjm_verify.cli``) turns into exit 3 and cleans up after."""
     _record(signum, frame)
+    progress = sys.modules.get("fjm_verify.progress")
+    if progress is not None:     # raised again at the next stage if a C callback drops it
+        progress.interrupt_raised(signum)
     raise KeyboardInterrupt
 
 

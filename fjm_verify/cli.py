@@ -278,6 +278,9 @@ def _signals_as_interrupts() -> Iterator[None]:
         return
 
     def on_term(signum: int, frame: Any) -> None:
+        from .progress import interrupt_raised
+
+        interrupt_raised(signum)
         raise Terminated()
 
     old = signal.signal(signal.SIGTERM, on_term)
@@ -661,6 +664,9 @@ def _run_guarded(fn: Any, say: Progress, debug: bool, reraise_interrupt: bool = 
         _stderr(f"fjm-verify: error{where}: {exc}")
         return exc.exit_code
     except KeyboardInterrupt as exc:
+        from .progress import undelivered
+
+        undelivered.clear()         # it stops the run: delivered
         if reraise_interrupt:
             raise
         say.done()

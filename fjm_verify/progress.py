@@ -6,6 +6,7 @@ wall time of each stage for ``--timings`` (never in the certificate).
 from __future__ import annotations
 
 import shutil
+import signal
 import sys
 import time
 
@@ -14,6 +15,26 @@ import click
 #: Progress prefixes of steps inside a stage (the integrator reports within the search and
 #: the comparison): they neither start a stage nor take its time.
 _SUBSTAGES = frozenset({"integrate"})
+
+
+undelivered: list[int] = []
+"""Signals (SIGINT, SIGTERM) the command line's handlers raised as an interrupt that has not
+been seen to stop the run. An exception raised inside a C callback is printed and dropped
+(llvmlite's, while numba loads a cached kernel: "Exception ignored on calling ctypes callback
+function"), and the run would go on to its end; the next stage raises it again
+(:meth:`Progress.__call__`), and the handling of the interrupt (``cli._run_guarded``) clears
+it. Only stage messages raise, and no cleanup path sends one."""
+
+
+def interrupt_raised(signum: int) -> None:
+    """Note that the handler of ``signum`` raises its interrupt now (see :data:`undelivered`).
+
+    Parameters
+    ----------
+    signum
+        The signal.
+    """
+    undelivered.append(signum)
 
 
 class Progress:
@@ -36,6 +57,12 @@ class Progress:
     def __call__(self, msg: str) -> None:
         head, sep, _ = msg.partition(":")
         if sep and len(head) <= 40 and head not in _SUBSTAGES:
+            if undelivered:     # an interrupt that a C callback swallowed: raised here again
+                from .errors import Terminated
+
+                signum = undelivered.pop()
+                undelivered.clear()
+                raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
             self.enter(head)
         if self.quiet:
             return

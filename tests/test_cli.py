@@ -527,6 +527,41 @@ def test_an_interrupt_during_the_imports_is_exit_3_without_a_traceback(signal_na
     assert "Traceback" not in done.stderr and "interrupted" in done.stderr
 
 
+@pytest.mark.parametrize("signal_name", ["SIGINT", "SIGTERM"])
+def test_an_interrupt_a_c_callback_drops_stops_the_run_at_the_next_stage(signal_name,
+                                                                         tmp_path):
+    """A signal whose interrupt is raised inside a C callback (llvmlite's, while numba loads
+    a cached kernel) is printed and dropped there ("Exception ignored on calling ctypes
+    callback function"); the run used to go on to its end and write its set. It stops at the
+    next stage instead: exit 3, no certificate set. Here the signal arrives inside a ctypes
+    callback that the dynamics' model building calls."""
+    import os
+    import subprocess
+    import sys
+
+    code = (f"import ctypes, os, signal, sys\n"
+            f"sys.argv = ['fjm-verify', 'specs/seed_2link.yaml', '--quick', '--format', "
+            f"'json', '--out', {str(tmp_path / 'out')!r}]\n"
+            f"import fjm_verify.pipeline as p\n"
+            f"real = p.build_model\n"
+            f"def in_callback():\n"
+            f"    os.kill(os.getpid(), signal.{signal_name})\n"
+            f"callback = ctypes.CFUNCTYPE(None)(in_callback)\n"
+            f"def build(spec):\n"
+            f"    callback()\n"
+            f"    return real(spec)\n"
+            f"p.build_model = build\n"
+            f"from fjm_verify.__main__ import run; run()\n")
+    env = dict(os.environ, FJM_VERIFY_JOBS="1")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=ROOT, env=env, timeout=300)
+    assert "Exception ignored" in done.stderr, done.stderr[-2000:]   # dropped in the callback
+    assert done.returncode == 3, done.stderr[-2000:]
+    assert "interrupted" in done.stderr or "terminated" in done.stderr
+    assert "alpha:" not in done.stderr, done.stderr[-2000:]      # stopped at the next stage
+    assert not (tmp_path / "out" / "certificate.json").exists()
+
+
 def test_the_process_entry_point_keeps_exit_codes_and_output(tmp_path):
     """``fjm_verify.__main__.run`` (the console script) ends the process without the
     interpreter's teardown: the exit status, stdout and stderr are those of click's main, and
