@@ -66,12 +66,12 @@ def _output_lost(code: int) -> int:
     would have been 0; click's own answer to a broken pipe (exit 1, the code of NOT
     CERTIFIED, with stdout swapped for a wrapper that swallows the rest) is 3 whatever the
     run was: no verdict was delivered."""
-    cli = sys.modules.get("fjm_verify.cli")       # imported by then, unless that failed
+    console = sys.modules.get("fjm_verify.console")   # imported by then, unless that failed
     # by its name (click 8.5 calls it _PacifyFlushWrapper and warns on any use of the old
     # public name, which would print a DeprecationWarning on every run); a test holds it
     if type(sys.stdout).__name__.lstrip("_") == "PacifyFlushWrapper":
         return 3
-    if getattr(cli, "stdout_lost", False):
+    if getattr(console, "stdout_lost", False):
         return code or 3
     return code
 

@@ -29,6 +29,8 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from . import __version__, limits
+from .console import stderr as _stderr
+from .console import stdout as _stdout
 from .errors import (
     EXIT_CERTIFIED,
     EXIT_INCOMPLETE,
@@ -43,7 +45,6 @@ from .output_paths import check_set_folder, probe_file, probe_folder
 from .progress import Progress
 
 if TYPE_CHECKING:
-    from .background import Pending
     from .results import Certificate
     from .spec import RobotSpec
 
@@ -411,12 +412,6 @@ def _verify_specs(spec_paths: tuple[Path, ...], o: _Outputs, seed: int | None, q
     return max(codes)
 
 
-def _write_text(path: Path, text: str) -> None:
-    from .report.bundle import write_atomically
-
-    write_atomically(path, text.encode("utf-8"))
-
-
 def _start_worker(pdf: bool) -> None:
     """The run's one worker (unless it runs already): it imports what its jobs need now, then
     takes the nominal repair, the section V comparison and the PDF (paged while this process
@@ -465,7 +460,9 @@ def _verify(spec: RobotSpec, out: Path, o: _Outputs, old: Certificate | None,
             cert = amend(cert)
             if cert is None:
                 return None
-        return _report(spec, cert, out, o, old, say, pdf_job)
+        from .report.outputs import write_outputs
+
+        return write_outputs(spec, cert, out, o, old, say, pdf_job)
     finally:
         if pdf_job is not None:
             pdf_job.cancel()
@@ -484,76 +481,6 @@ def _dask(o: _Outputs, say: Progress) -> Iterator[Any]:
 
     with client(o.scheduler, o.dask_workers, say, "search") as cl:
         yield cl
-
-
-def _report(spec: RobotSpec, cert: Certificate, out: Path, o: _Outputs, old: Certificate | None,
-            say: Progress, pdf_job: Pending[bytes] | None) -> int:
-    """Render and write every output of one run (the PDF by ``pdf_job``'s worker when it
-    has one); the exit code."""
-    from . import gate
-    from .report import ReportContext, bundle, github, markdown, reporter
-    from .report.github import colour_enabled
-
-    ctx = ReportContext(spec_path=Path(spec.path).as_posix(), progress=say,
-                        colour=colour_enabled(sys.stdout))
-    # every format is rendered in memory first; the set is written all at once, or not at all
-    files = {bundle.FILES["json"]: _bytes(reporter("json")(cert, ctx))}
-    in_worker = pdf_job is not None and pdf_job.in_worker
-    if pdf_job is not None and in_worker:
-        from .report.figures import render_figures
-        from .report.pdf import pdf_share
-
-        # the worker pages the PDF; half of its figures are drawn here meanwhile
-        say("report: paging the PDF in a second process")
-        share = pdf_share()
-        pdf_job.submit(cert, share)
-        pdf_job.send("figures", render_figures(cert, png=True, svg=False, keys=share))
-    if {"html", "pdf"} & set(o.formats):
-        from .report.figures import render_figures
-
-        say("report: drawing figures")
-        ctx = dataclasses.replace(ctx, figures=tuple(render_figures(
-            cert, png="pdf" in o.formats and not in_worker)))
-        if "html" in o.formats:
-            files[bundle.FILES["html"]] = _bytes(reporter("html")(cert, ctx))
-        if "pdf" in o.formats:
-            if in_worker:
-                assert pdf_job is not None
-                say("report: collecting the PDF from the second process")
-                files[bundle.FILES["pdf"]] = pdf_job.result()
-            else:
-                say("report: laying out the PDF")
-                files[bundle.FILES["pdf"]] = _bytes(reporter("pdf")(cert, ctx))
-    say("report: writing the certificate set")
-    written = bundle.write_set(out, files, cert.spec.model_dump(), cert.provenance.seed,
-                               say=say)
-    say.done()
-    path = written[0]
-    _stdout(reporter("table")(cert, ctx))
-    for item in written[:-1]:
-        _stdout(f"certificate: {item}")
-    _stdout(f"manifest: {written[-1]} (the SHA-256 of every file of this run)")
-    if old is not None:
-        decision = gate.compare(old, cert, o.max_regression, old_label=str(o.baseline),
-                                new_label=str(path))
-        ctx = dataclasses.replace(ctx, decision=decision)
-        _stdout("")
-        _stdout(markdown.diff_table(decision))
-    if o.junit_path is not None:
-        _write_text(o.junit_path, str(reporter("junit")(cert, ctx)))
-    md = str(reporter("markdown")(cert, ctx))
-    if o.summary_path is not None:
-        _write_text(o.summary_path, md)
-    github.append_step_summary(md)
-    if os.environ.get("GITHUB_ACTIONS") == "true":
-        annotations = str(reporter("annotations")(cert, ctx))
-        if annotations:
-            _stdout(annotations)
-    return gate.exit_code(cert.verdict, ctx.decision)
-
-
-def _bytes(text: str | bytes) -> bytes:
-    return text.encode("utf-8") if isinstance(text, str) else text
 
 
 DIFF_EXIT_HELP = f"""
@@ -619,32 +546,6 @@ def diff_cmd(old: Path, new: Path, max_regression: float, debug: bool) -> None:
 
     with _signals_as_interrupts():
         sys.exit(_run_guarded(run, say, debug))
-
-
-#: Set when a line for stdout could not be written (a pipe whose reader left): the run
-#: goes on, writes its files, and ``fjm_verify.__main__`` exits 3 where it would exit 0.
-stdout_lost = False
-
-
-def _stdout(text: object) -> None:
-    """A line on stdout; none once stdout is closed (recorded in :data:`stdout_lost`, so
-    that the CI outputs after it are still written and the exit code says so)."""
-    global stdout_lost
-    if stdout_lost:
-        return
-    try:
-        click.echo(text)
-    except (OSError, ValueError):
-        stdout_lost = True
-
-
-def _stderr(text: str) -> None:
-    """A line on stderr; none when stderr is closed (a pipe whose reader left): the exit
-    code still says what happened (click would make any failed write exit 1)."""
-    try:
-        click.echo(text, err=True)
-    except (OSError, ValueError):
-        pass
 
 
 def _run_guarded(fn: Any, say: Progress, debug: bool, reraise_interrupt: bool = False) -> int:

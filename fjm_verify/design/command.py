@@ -65,7 +65,7 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
     int
         0 when the chosen design is certified, 1 otherwise (no design, or not certified).
     """
-    from .. import cli
+    from .. import cli, console
     from ..report.bundle import FILES, MANIFEST, write_atomically
     from ..results import DesignSearch
     from ..spec import load_spec_text
@@ -87,7 +87,7 @@ def run(spec_path: Path, out: Path, options: DesignOptions, quick: bool,
         for path in stale:
             path.unlink()
         if stale:
-            cli._stderr(f"design: removed the earlier design's files from {out}: "
+            console.stderr(f"design: removed the earlier design's files from {out}: "
                         + ", ".join(p.name for p in stale))
         search = DesignSearch.model_validate(part)
         write_atomically(out / "design_search.json",
