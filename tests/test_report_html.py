@@ -8,6 +8,7 @@ specs/single_link_ct.yaml (certified) and specs/seed_2link.yaml (not certified),
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import shutil
@@ -884,14 +885,14 @@ def test_the_pdf_workers_warm_up_changes_no_byte_of_the_pdf() -> None:
 def test_a_pdf_paged_in_a_worker_with_half_its_figures_drawn_here_is_the_same_pdf(
         monkeypatch: pytest.MonkeyPatch) -> None:
     """The CLI's PDF: a worker draws some figures and pages the PDF, this process draws the
-    others (report.pdf.pdf_share) and sends them meanwhile; the bytes are those of the PDF
-    drawn and paged in one process."""
+    others (report.pdf.pdf_share) and sends each as it is drawn, while the worker parses
+    the document; the bytes are those of the PDF drawn and paged in one process."""
     pytest.importorskip("weasyprint", reason="PDF output needs WeasyPrint")
     from fjm_verify import background
     from fjm_verify.report import pdf
 
     cert = Certificate.model_validate_json((GOLD / "not_certified.json").read_text("utf-8"))
-    share = pdf.pdf_share()
+    share = pdf.pdf_share(cert)
     drawn = {f.key for f in figs.render_figures(cert, svg=False) if f.note is None}
     assert drawn & set(share) and drawn - set(share), "both processes draw figures"
     alone = pdf.render_pdf(cert)
@@ -900,8 +901,44 @@ def test_a_pdf_paged_in_a_worker_with_half_its_figures_drawn_here_is_the_same_pd
         assert background.start()
         job = background.Pending.later(pdf.pdf_document)
         job.submit(cert, share)
-        job.send("figures", figs.render_figures(cert, png=True, svg=False, keys=share))
+        figs.render_figures(cert, png=True, svg=True, keys=share,
+                            on_png=lambda f: job.send(f"figure:{f.key}", f))
         assert job.in_worker             # sent to the worker, not computed here
         assert job.result() == alone
     finally:
         background.stop()
+
+
+def test_a_figure_that_arrives_not_as_promised_gives_the_pdf_of_one_process(
+        not_certified: Certificate, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The worker's PDF lays its document out with the parent's figures promised; when one
+    arrives undrawn after all (its data only fail when drawn), the document is redone: the
+    same bytes as one process's PDF, whose figure shows the note."""
+    pytest.importorskip("weasyprint", reason="PDF output needs WeasyPrint")
+    from fjm_verify import background
+    from fjm_verify.report import pdf
+
+    share = pdf.pdf_share(not_certified)
+    planned = [f for f in figs.promised(not_certified, share) if f.pending]
+    assert planned and all(f.png is None and f.width_in == figs.WIDTH for f in planned)
+    broken = planned[0].key
+    real = figs._drawn_in_two
+
+    def fails(s: Any, arg: Any, png: bool, svg: bool, on_png: Any) -> Any:
+        if s.key == broken:
+            s = dataclasses.replace(s, draw=lambda data, key: (_ for _ in ()).throw(
+                figs.FigureDataError("nothing finite")))
+        return real(s, arg, png, svg, on_png)
+
+    monkeypatch.setattr(figs, "_drawn_in_two", fails)
+    alone = pdf.render_pdf(not_certified)
+    assert b"nothing finite" not in alone      # compressed; the note is checked below
+    sent: dict[str, Any] = {}
+    figs.render_figures(not_certified, png=True, svg=False, keys=share,
+                        on_png=lambda f: sent.__setitem__(f"figure:{f.key}", f))
+    assert sent[f"figure:{broken}"].note == "not drawn: malformed data: nothing finite"
+    monkeypatch.setattr(background, "receive", sent.__getitem__)
+    assert pdf.pdf_document(not_certified, share) == alone
+    text = render_html(not_certified, figs.render_figures(not_certified, png=True, svg=False),
+                       raster=True)
+    assert "nothing finite" in text and f'src="fjm-figure:{broken}"' not in text

@@ -24,7 +24,7 @@ import html
 import io
 import math
 import re
-from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -106,6 +106,9 @@ class RenderedFigure:
     inline SVG costs WeasyPrint seconds), or None when not drawn or not asked for."""
     width_in: float = 0.0
     """Printed width [in] of the figure."""
+    pending: bool = False
+    """A figure still to be drawn, whose PNG the PDF fetches when WeasyPrint asks for it
+    (:func:`promised`); ``png`` is None meanwhile."""
 
 
 # ---- data access --------------------------------------------------------------------------
@@ -734,7 +737,9 @@ def ahead_keys() -> list[str]:
 
 
 def render_figures(cert: Certificate, png: bool = False, svg: bool = True,
-                   keys: Collection[str] | None = None) -> list[RenderedFigure]:
+                   keys: Collection[str] | None = None,
+                   on_png: Callable[[RenderedFigure], None] | None = None
+                   ) -> list[RenderedFigure]:
     """Draw every figure whose data the certificate carries.
 
     Parameters
@@ -749,6 +754,10 @@ def render_figures(cert: Certificate, png: bool = False, svg: bool = True,
         Only the figures with these keys (:func:`figure_keys`); None: all. Two processes
         may draw disjoint parts, merged by :func:`in_report_order`: a figure is the same
         whichever process draws it.
+    on_png
+        Called with each figure as the PDF needs it (its PNG, no SVG; or its note when it
+        cannot be drawn) as soon as it exists, before its SVG is written: the run's worker
+        pages the PDF meanwhile (:func:`fjm_verify.report.pdf.pdf_document`).
 
     Returns
     -------
@@ -760,50 +769,116 @@ def render_figures(cert: Certificate, png: bool = False, svg: bool = True,
     try:
         import matplotlib
     except ImportError:
-        return [RenderedFigure(s.key, s.title, "", None,
-                               "not drawn: matplotlib is not installed", s.source)
-                for s in _specs() if keys is None or s.key in keys]
-    out = []
+        out = [RenderedFigure(s.key, s.title, "", None,
+                              "not drawn: matplotlib is not installed", s.source)
+               for s in _specs() if keys is None or s.key in keys]
+        if on_png is not None:
+            for f in out:
+                on_png(f)
+        return out
+    parts: list[RenderedFigure | Callable[[], RenderedFigure]] = []
     with matplotlib.rc_context(_RC):  # type: ignore[arg-type]
-        for s in _specs():
-            if keys is not None and s.key not in keys:
+        for s, arg, skipped in _planned(cert, keys):
+            if skipped is not None:
+                parts.append(skipped)
+                if on_png is not None:
+                    on_png(skipped)
                 continue
-            if s.from_figures:
-                arg = _figure_data(cert.figures, s.source)
-                if arg is None:
-                    out.append(RenderedFigure(s.key, s.title, "", None,
-                                              s.absent, s.source))
-                    continue
-            elif s.source == "design_search":
-                if cert.design_search is None:   # not a design's certificate: no figure
-                    continue
-                arg = cert.design_search
-            else:
-                trivial = _trivial_curve(cert)
-                if _curve_data(cert) is None or trivial is not None:
-                    out.append(RenderedFigure(s.key, s.title, "", None,
-                                              trivial or s.absent, s.source))
-                    continue
-                arg = cert
             ahead = _AHEAD.get((s.key, arg.model_dump_json())) if (
                 _AHEAD and png and not svg and s.from_figures) else None
-            out.append(ahead or _drawn(s, arg, png, svg))
-    return out
+            if ahead is not None:
+                parts.append(ahead)
+            elif on_png is not None:    # every PNG first; the SVGs once all are sent
+                parts.append(_drawn_in_two(s, arg, png, svg, on_png))
+            else:
+                parts.append(_drawn(s, arg, png, svg))
+        return [f if isinstance(f, RenderedFigure) else f() for f in parts]
+
+
+def promised(cert: Certificate, keys: Collection[str]) -> list[RenderedFigure]:
+    """The figures of ``keys`` that :func:`render_figures` would draw, not drawn yet
+    (``pending``: what the PDF's HTML needs of them, their title, caption and width; the PNG
+    comes later), and those it would skip, with their notes.
+
+    Parameters
+    ----------
+    cert
+        The certificate.
+    keys
+        The figures' keys (:func:`figure_keys`).
+
+    Returns
+    -------
+    list of RenderedFigure
+        In report order. A drawing that fails on malformed data (a note only the drawing
+        finds) is not foreseen: the PDF then checks what arrives against what was promised.
+    """
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return render_figures(cert, keys=keys)
+    return [skipped or RenderedFigure(s.key, s.title, s.caption, "", None, s.source,
+                                      None, WIDTH, pending=True)
+            for s, _arg, skipped in _planned(cert, keys)]
+
+
+def _planned(cert: Certificate, keys: Collection[str] | None
+             ) -> Iterator[tuple[_Spec, Any, RenderedFigure | None]]:
+    """Each figure of ``keys`` (None: all) in report order, with the data it draws, or the
+    figure it is without data (a note saying why)."""
+    for s in _specs():
+        if keys is not None and s.key not in keys:
+            continue
+        if s.from_figures:
+            arg = _figure_data(cert.figures, s.source)
+            if arg is None:
+                yield s, None, RenderedFigure(s.key, s.title, "", None, s.absent, s.source)
+                continue
+        elif s.source == "design_search":
+            if cert.design_search is None:   # not a design's certificate: no figure
+                continue
+            arg = cert.design_search
+        else:
+            trivial = _trivial_curve(cert)
+            if _curve_data(cert) is None or trivial is not None:
+                yield s, None, RenderedFigure(s.key, s.title, "", None, trivial or s.absent,
+                                              s.source)
+                continue
+            arg = cert
+        yield s, arg, None
 
 
 def _drawn(s: _Spec, arg: Any, png: bool, svg: bool) -> RenderedFigure:
     """Figure ``s`` drawn from its data ``arg``: SVG, PNG or both from one drawing (or a
     note when the data cannot be drawn)."""
+    return _drawn_in_two(s, arg, png, svg, None)()
+
+
+def _drawn_in_two(s: _Spec, arg: Any, png: bool, svg: bool,
+                  on_png: Callable[[RenderedFigure], None] | None
+                  ) -> Callable[[], RenderedFigure]:
+    """:func:`_drawn` in two steps: the drawing and its PNG now (then ``on_png``, see
+    :func:`render_figures`), and a function that writes the SVG and returns the figure."""
     try:
         fig = s.draw(arg, s.key)
-        text = _to_svg(fig, s.key) if svg else ""
     except FigureDataError as exc:
-        return RenderedFigure(s.key, s.title, "", None, f"not drawn: malformed data: {exc}",
-                              s.source)
-    label = html.escape(re.sub(r"<[^>]+>", "", s.title), quote=True)
-    text = text.replace('<svg role="img" ', f'<svg role="img" aria-label="{label}" ', 1)
-    return RenderedFigure(s.key, s.title, s.caption, text, None, s.source,
-                          _to_png(fig) if png else None, float(fig.get_size_inches()[0]))
+        noted = RenderedFigure(s.key, s.title, "", None, f"not drawn: malformed data: {exc}",
+                               s.source)
+        if on_png is not None:
+            on_png(noted)
+        return lambda: noted
+    raster = _to_png(fig) if png else None
+    width = float(fig.get_size_inches()[0])
+    if on_png is not None:
+        on_png(RenderedFigure(s.key, s.title, s.caption, "", None, s.source, raster, width))
+
+    def finish() -> RenderedFigure:
+        text = _to_svg(fig, s.key) if svg else ""
+        label = html.escape(re.sub(r"<[^>]+>", "", s.title), quote=True)
+        text = text.replace('<svg role="img" ', f'<svg role="img" aria-label="{label}" ', 1)
+        return RenderedFigure(s.key, s.title, s.caption, text, None, s.source, raster, width)
+
+    return finish
 
 
 #: PNG figures drawn in this process before their certificate existed (:func:`draw_ahead`),

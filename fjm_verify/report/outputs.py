@@ -20,6 +20,7 @@ if TYPE_CHECKING:
     from ..progress import Progress
     from ..results import Certificate
     from ..spec import RobotSpec
+    from .figures import RenderedFigure
 
 
 def write_outputs(spec: RobotSpec, cert: Certificate, out: Path, o: Any,
@@ -58,31 +59,37 @@ def write_outputs(spec: RobotSpec, cert: Certificate, out: Path, o: Any,
     # every format is rendered in memory first; the set is written all at once, or not at all
     files = {bundle.FILES["json"]: _bytes(reporter("json")(cert, ctx))}
     in_worker = pdf_job is not None and pdf_job.in_worker
+    drawn: list[RenderedFigure] = []
     if pdf_job is not None and in_worker:
         from .figures import render_figures
         from .pdf import pdf_share
 
-        # the worker pages the PDF; half of its figures are drawn here meanwhile
+        # the worker pages the PDF; the figures it has not drawn ahead are drawn here, and
+        # each PNG is sent as soon as it exists (the worker parses the document meanwhile)
         say("report: paging the PDF in a second process")
-        share = pdf_share()
+        share = pdf_share(cert)
         pdf_job.submit(cert, share)
-        pdf_job.send("figures", render_figures(cert, png=True, svg=False, keys=share))
-    if {"html", "pdf"} & set(o.formats):
-        from .figures import render_figures
+        job = pdf_job
+        drawn = render_figures(cert, png=True, svg="html" in o.formats, keys=share,
+                               on_png=lambda f: job.send(f"figure:{f.key}", f))
+    if "html" in o.formats or ("pdf" in o.formats and not in_worker):
+        from .figures import figure_keys, in_report_order, render_figures
 
         say("report: drawing figures")
-        ctx = dataclasses.replace(ctx, figures=tuple(render_figures(
-            cert, png="pdf" in o.formats and not in_worker)))
-        if "html" in o.formats:
-            files[bundle.FILES["html"]] = _bytes(reporter("html")(cert, ctx))
-        if "pdf" in o.formats:
-            if in_worker:
-                assert pdf_job is not None
-                say("report: collecting the PDF from the second process")
-                files[bundle.FILES["pdf"]] = pdf_job.result()
-            else:
-                say("report: laying out the PDF")
-                files[bundle.FILES["pdf"]] = _bytes(reporter("pdf")(cert, ctx))
+        done = {f.key for f in drawn}
+        ctx = dataclasses.replace(ctx, figures=tuple(in_report_order([*drawn, *render_figures(
+            cert, png="pdf" in o.formats and not in_worker,
+            keys=[k for k in figure_keys() if k not in done])])))
+    if "html" in o.formats:
+        files[bundle.FILES["html"]] = _bytes(reporter("html")(cert, ctx))
+    if "pdf" in o.formats:
+        if in_worker:
+            assert pdf_job is not None
+            say("report: collecting the PDF from the second process")
+            files[bundle.FILES["pdf"]] = pdf_job.result()
+        else:
+            say("report: laying out the PDF")
+            files[bundle.FILES["pdf"]] = _bytes(reporter("pdf")(cert, ctx))
     say("report: writing the certificate set")
     written = bundle.write_set(out, files, cert.spec.model_dump(), cert.provenance.seed,
                                say=say)

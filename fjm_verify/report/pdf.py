@@ -3,15 +3,14 @@
 The page layout lives in the template's CSS (``@page`` header and footer with the spec name,
 the verdict and the page number; ``break-inside: avoid`` on figures, tables and check rows);
 this module only runs the engine. WeasyPrint is given a URL fetcher that refuses every
-request, so rendering never touches the network or the file system even if a certificate
-string looked like a URL: the HTML is self-contained by construction, and this makes it so by
-force.
+request but the document's own figures (``fjm-figure:KEY``, whose PNGs it hands over from
+memory), so rendering never touches the network or the file system even if a certificate
+string looked like a URL.
 """
 
 from __future__ import annotations
 
 import base64
-import binascii
 import logging
 import re
 from collections.abc import Callable, Collection, Iterator, Sequence
@@ -29,34 +28,34 @@ if TYPE_CHECKING:
     from .figures import RenderedFigure
 
 
-_PNG_URI = "data:image/png;base64,"
+#: How the PDF's HTML refers to a figure: ``fjm-figure:`` and the figure's key.
+FIGURE_URL = "fjm-figure:"
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+#: The PNG of a figure by its key, or None when there is none.
+Images = Callable[[str], "bytes | None"]
 
 
 def _refuse(url: str, *args: Any, **kwargs: Any) -> Any:
     raise ValueError(f"the certificate must be self-contained; refused to fetch {url!r}")
 
 
-def _embedded_png(url: str) -> bytes | None:
-    """The bytes of a figure the report embedded (a base64 PNG data URI), else None."""
-    if not url.startswith(_PNG_URI):
+def _figure_png(url: str, images: Images | None) -> bytes | None:
+    """The PNG of the document's figure ``url`` (``fjm-figure:KEY``), else None."""
+    if images is None or not url.startswith(FIGURE_URL):
         return None
-    try:
-        data = base64.b64decode(url[len(_PNG_URI):], validate=True)
-    except (ValueError, binascii.Error):
-        return None
-    return data if data.startswith(_PNG_SIGNATURE) else None
+    data = images(url[len(FIGURE_URL):])
+    return data if data is not None and data.startswith(_PNG_SIGNATURE) else None
 
 
-def _fetcher(weasyprint: Any) -> Any:
-    """A URL fetcher that fetches nothing: the only resources it returns are the PNG figures
-    embedded in the document itself (decoded here, never through urllib). A subclass of
-    ``weasyprint.urls.URLFetcher`` where it exists (WeasyPrint >= 68 requires one), the plain
-    function before."""
+def _fetcher(weasyprint: Any, images: Images | None = None) -> Any:
+    """A URL fetcher that fetches nothing: the only resources it returns are the document's
+    figures, ``images`` of their keys. A subclass of ``weasyprint.urls.URLFetcher`` where it
+    exists (WeasyPrint >= 68 requires one), the plain function before."""
     base = getattr(getattr(weasyprint, "urls", None), "URLFetcher", None)
     if base is None:
         def fetch(url: str, *args: Any, **kwargs: Any) -> Any:
-            data = _embedded_png(url)
+            data = _figure_png(url, images)
             if data is None:
                 return _refuse(url)
             return {"string": data, "mime_type": "image/png"}
@@ -66,12 +65,18 @@ def _fetcher(weasyprint: Any) -> Any:
 
     class Refuse(base):  # type: ignore[misc, valid-type]
         def fetch(self, url: str, headers: Any = None) -> Any:
-            data = _embedded_png(url)
+            data = _figure_png(url, images)
             if data is None:
                 return _refuse(url)
             return response(url, body=data, headers={"Content-Type": "image/png"})
 
     return Refuse(allowed_protocols=())
+
+
+def _pngs(figures: Sequence[RenderedFigure] | None) -> Images:
+    """The PNGs of drawn ``figures`` by key."""
+    drawn = {f.key: f.png for f in figures or () if f.png}
+    return lambda key: base64.b64decode(drawn[key]) if key in drawn else None
 
 
 # WeasyPrint reads the style attributes of inline SVG elements with its HTML CSS parser too,
@@ -111,21 +116,35 @@ def _weasyprint() -> Any:
     return weasyprint
 
 
-def layout(html: str) -> Any:
+def layout(html: str, images: Images | None = None) -> Any:
     """Lay the certificate's HTML out in pages (a ``weasyprint.Document``).
 
-    ``render_pdf`` is ``layout(html).write_pdf()``; the tests inspect the pages (which element
-    landed on which page) through it.
+    ``render_pdf`` is ``layout(html, images).write_pdf()``; the tests inspect the pages
+    (which element landed on which page) through it.
+
+    Parameters
+    ----------
+    html
+        The document.
+    images
+        The PNG of each figure it refers to (``fjm-figure:KEY``), by key; WeasyPrint asks for
+        them in document order once the HTML is parsed and styled, before the layout.
+
+    Returns
+    -------
+    weasyprint.Document
+        The laid-out pages.
     """
     weasyprint = _weasyprint()
     with _quiet_svg_warnings():
-        return weasyprint.HTML(string=html, url_fetcher=_fetcher(weasyprint),
+        return weasyprint.HTML(string=html, url_fetcher=_fetcher(weasyprint, images),
                                media_type="print").render()
 
 
 def render_pdf(cert: Certificate, html: str | None = None,
                progress: Callable[[str], None] | None = None,
-               figures: Sequence[RenderedFigure] | None = None) -> bytes:
+               figures: Sequence[RenderedFigure] | None = None,
+               images: Images | None = None) -> bytes:
     """The certificate as a PDF document.
 
     Parameters
@@ -138,7 +157,10 @@ def render_pdf(cert: Certificate, html: str | None = None,
     progress
         Called with one line before each long step (the CLI's stderr reporter).
     figures
-        The figures already drawn, with their PNGs (drawn here when None).
+        The figures already drawn, with their PNGs (drawn here when None), or promised
+        (:func:`~fjm_verify.report.figures.promised`) when ``images`` delivers them.
+    images
+        The PNGs of the figures by key; None: those of ``figures``.
 
     Returns
     -------
@@ -150,16 +172,20 @@ def render_pdf(cert: Certificate, html: str | None = None,
     OutputError
         When WeasyPrint is not installed (exit code 3: the run's outputs are incomplete).
     """
+    from .figures import render_figures
     from .github import OutputError
 
     say = progress or (lambda msg: None)
     _weasyprint()
     if html is None:
         say("report: rendering the HTML certificate")
+        if figures is None:
+            figures = render_figures(cert, png=True, svg=False)
         html = render_html(cert, figures, raster=True)
     say("report: paging the certificate to PDF (WeasyPrint)")
     with _quiet_svg_warnings():
-        data = layout(html).write_pdf(pdf_identifier=b"fjm-verify-certificate")
+        data = layout(html, images or _pngs(figures)).write_pdf(
+            pdf_identifier=b"fjm-verify-certificate")
     if not isinstance(data, bytes):
         raise OutputError("WeasyPrint returned no PDF")
     return data
@@ -169,13 +195,16 @@ def pdf_document(cert: Certificate, theirs: Collection[str] = ()) -> bytes:
     """The certificate's PDF with its own figures drawn as PNG only: what a worker process
     renders while the main one writes the HTML (fjm_verify.background).
 
+    WeasyPrint parses and styles the document while the parent draws its figures: the
+    HTML refers to them, and the URL fetcher waits for each as WeasyPrint asks for it.
+
     Parameters
     ----------
     cert
         The certificate.
     theirs
-        Keys of figures the parent draws meanwhile and sends as ``"figures"`` (a list of
-        :class:`~fjm_verify.report.figures.RenderedFigure` with their PNGs,
+        Keys of figures the parent draws meanwhile and sends, each as ``"figure:KEY"`` (a
+        :class:`~fjm_verify.report.figures.RenderedFigure` with its PNG, or its note,
         :func:`fjm_verify.background.receive`); the rest are drawn here.
 
     Returns
@@ -184,26 +213,74 @@ def pdf_document(cert: Certificate, theirs: Collection[str] = ()) -> bytes:
         The PDF file's content, the same as :func:`render_pdf` gives.
     """
     from ..background import receive
-    from .figures import in_report_order, render_figures
+    from .figures import in_report_order, promised, render_figures
 
     own = render_figures(cert, png=True, svg=False,
                          keys=[k for k in figure_keys() if k not in theirs])
-    sent = receive("figures") if theirs else []
-    keys = [f.key for f in sent]
-    if len(set(keys)) != len(keys) or not set(keys) <= set(theirs):
-        raise ValueError("pdf_document: the parent sent figures it was not to draw")
-    return render_pdf(cert, figures=in_report_order([*own, *sent]))
+    waited = {f.key: f for f in promised(cert, theirs)}
+    sent: dict[str, RenderedFigure] = {}
+
+    def arrived(key: str) -> RenderedFigure:
+        if key not in sent:
+            sent[key] = receive(f"figure:{key}")
+        return sent[key]
+
+    def as_promised(key: str) -> bool:
+        got, want = arrived(key), waited[key]
+        return (got.key, got.note, got.width_in) == (key, want.note, want.width_in) and (
+            bool(got.png) == want.pending)
+
+    mine = _pngs(own)
+
+    def images(key: str) -> bytes | None:
+        if key not in waited:
+            return mine(key)
+        # not as promised: a blank stands in (no warning), and the document is redone below
+        return base64.b64decode(arrived(key).png or "") if as_promised(key) else _blank()
+
+    planned = in_report_order([*own, *waited.values()])
+    data = render_pdf(cert, figures=planned, images=images)
+    if all(as_promised(k) for k in waited):
+        return data
+    # a figure the parent could not draw after all (malformed data): the document changes
+    return render_pdf(cert, figures=in_report_order([*own, *(arrived(k) for k in waited)]))
 
 
-def pdf_share() -> list[str]:
+def _blank() -> bytes:
+    """A one-pixel white PNG."""
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.new("RGB", (1, 1), "white").save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def pdf_share(cert: Certificate) -> list[str]:
     """The figures the main process draws for the PDF while a worker pages it
-    (:func:`pdf_document`'s ``theirs``): every third one of those the worker has not drawn
-    ahead (:func:`fjm_verify.report.figures.draw_ahead`: the comparison's and
-    lambda_min(D)'s), so that both processes have their PNGs at about the same time: each
-    figure costs about the same to draw, and the main process's first costs about twice as
-    much (its matplotlib is cold: fonts, the mathtext parser)."""
+    (:func:`pdf_document`'s ``theirs``): of those the worker has not drawn ahead
+    (:func:`fjm_verify.report.figures.draw_ahead`: the comparison's and lambda_min(D)'s),
+    the first two thirds. The worker draws the others, then parses and styles the document,
+    which takes about as long as the main process's drawing of its part (its matplotlib
+    cold in the first figure) before WeasyPrint asks for them.
+
+    Parameters
+    ----------
+    cert
+        The certificate.
+
+    Returns
+    -------
+    list of str
+        The figures' keys.
+    """
+    from .figures import promised
+
     ahead = set(ahead_keys())
-    return [k for k in figure_keys() if k not in ahead][0::3]
+    drawn = [f.key for f in promised(cert, [k for k in figure_keys() if k not in ahead])
+             if f.pending]
+    return drawn[:-(len(drawn) // 3) or None]
 
 
 def warm_up() -> None:
