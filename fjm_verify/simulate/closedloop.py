@@ -129,12 +129,11 @@ class ClosedLoop:
     def _diagonal(self, params: Mapping[str, Any], kind: str, b: int) -> Array:
         """K or J diagonal (b, n) straight from the parameter values (no model call)."""
         nominal = self.model.nominal
-        cols = []
+        out = np.empty((b, self.n))
         for i in range(self.n):
             name = f"links[{i}].joint.{kind}"
-            v = params[name] if name in params else nominal[name]
-            cols.append(np.broadcast_to(np.asarray(v, dtype=float), (b,)))
-        return np.stack(cols, axis=1)
+            out[:, i] = params[name] if name in params else nominal[name]
+        return out
 
     def _torque(self, ctrl: Any, q: Array, dq: Array, th: Array, dth: Array,
                 ddq: Array) -> Array:
