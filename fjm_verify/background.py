@@ -8,8 +8,8 @@ or of the computation in the worker (pickling, a crash, an exception) makes the 
 it again in-process, so errors, tracebacks and exit codes are exactly those of a serial run.
 
 A job of the shared worker may take part of its input later, while it runs: the parent
-sends it (:meth:`Pending.send`; the PDF's job draws half of the figures itself and takes the
-other half, which the main process draws meanwhile), the job asks for it with
+sends it (:meth:`Pending.send`; the PDF's job draws some of the figures itself and takes the
+others one by one, which the main process draws meanwhile), the job asks for it with
 :func:`receive`. In-process (no worker, or its fallback) :func:`receive` returns what the
 parent sent before it asked for the result.
 

@@ -497,7 +497,6 @@ def test_figures_are_deterministic_and_carry_no_date(certified: Certificate,
 def test_pdf_figures_are_opaque_rgb_pngs_with_savefigs_pixels(certified: Certificate) -> None:
     """The PDF's figures: PNG without an alpha channel (WeasyPrint would split it into a
     mask, a second encode per figure), the pixels those of matplotlib's own PNG writer."""
-    import base64
     import io
 
     import matplotlib
@@ -513,9 +512,9 @@ def test_pdf_figures_are_opaque_rgb_pngs_with_savefigs_pixels(certified: Certifi
         fig.savefig(buf, format="png", dpi=figs.PRINT_DPI)
     reference = np.asarray(Image.open(buf))
     for f in drawn:
-        img = Image.open(io.BytesIO(base64.b64decode(f.png or "")))
+        img = Image.open(io.BytesIO(f.png or b""))
         assert img.format == "PNG" and img.mode == "RGB"
-    ours = np.asarray(Image.open(io.BytesIO(base64.b64decode(drawn[0].png or ""))))
+    ours = np.asarray(Image.open(io.BytesIO(drawn[0].png or b"")))
     assert reference.shape[:2] == ours.shape[:2] and (reference[..., 3] == 255).all()
     assert (reference[..., :3] == ours).all()
 
@@ -907,6 +906,41 @@ def test_a_pdf_paged_in_a_worker_with_half_its_figures_drawn_here_is_the_same_pd
         assert job.result() == alone
     finally:
         background.stop()
+
+
+def test_the_print_html_given_as_it_is_has_its_figures_drawn_on_demand(
+        not_certified: Certificate) -> None:
+    """render_pdf(cert, html=...) with the print HTML, which refers to its figures: they
+    are drawn as WeasyPrint asks for them, the same bytes as a PDF drawn in one go."""
+    pytest.importorskip("weasyprint", reason="PDF output needs WeasyPrint")
+    from fjm_verify.report import pdf
+
+    drawn = figs.render_figures(not_certified, png=True, svg=False)
+    printed = render_html(not_certified, drawn, raster=True)
+    assert printed.count('src="fjm-figure:') == sum(1 for f in drawn if f.png) > 0
+    assert pdf.render_pdf(not_certified, html=printed) == pdf.render_pdf(not_certified)
+
+
+def test_a_figure_the_parent_never_sends_fails_the_pdf_job_after_one_wait(
+        not_certified: Certificate, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The worker's PDF job waits once for each figure of the parent's; one that does not
+    come fails the job (the parent then pages the PDF itself) instead of WeasyPrint laying
+    the document out without it."""
+    pytest.importorskip("weasyprint", reason="PDF output needs WeasyPrint")
+    from fjm_verify import background
+    from fjm_verify.report import pdf
+
+    share = pdf.pdf_share(not_certified)
+    asked: list[str] = []
+
+    def never(key: str) -> Any:
+        asked.append(key)
+        raise LookupError(f"{key}: not sent")
+
+    monkeypatch.setattr(background, "receive", never)
+    with pytest.raises(LookupError, match="not sent"):
+        pdf.pdf_document(not_certified, share)
+    assert sorted(asked) == sorted(f"figure:{k}" for k in share)
 
 
 def test_a_figure_that_arrives_not_as_promised_gives_the_pdf_of_one_process(

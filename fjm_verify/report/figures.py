@@ -19,7 +19,6 @@ pyplot: no global backend, no global figure registry, rcParams only inside a
 
 from __future__ import annotations
 
-import base64
 import html
 import io
 import math
@@ -101,9 +100,9 @@ class RenderedFigure:
     """Why the figure is not drawn ('not computed: ...'), or None when it is."""
     source: str
     """Which certificate field the figure draws, e.g. 'figures.worst_z'."""
-    png: str | None = None
-    """The same figure rasterised at :data:`PRINT_DPI`, base64 PNG (the PDF's figure: paging
-    inline SVG costs WeasyPrint seconds), or None when not drawn or not asked for."""
+    png: bytes | None = None
+    """The same figure rasterised at :data:`PRINT_DPI`, a PNG file's bytes (the PDF's figure:
+    paging inline SVG costs WeasyPrint seconds), or None when not drawn or not asked for."""
     width_in: float = 0.0
     """Printed width [in] of the figure."""
     pending: bool = False
@@ -162,8 +161,8 @@ _HREF = re.compile(r'href="#([^"]+)"')
 PRINT_DPI = 150
 
 
-def _to_png(fig: Any) -> str:
-    """The figure as a base64 PNG at :data:`PRINT_DPI`, RGB without an alpha channel (no
+def _to_png(fig: Any) -> bytes:
+    """The figure as a PNG at :data:`PRINT_DPI`, RGB without an alpha channel (no
     metadata: deterministic). The figure's layout is fixed first (:func:`_fix_layout`), so
     that its pixels do not depend on whether an SVG was written before: the PDF is the same
     whichever process draws it.
@@ -186,7 +185,7 @@ def _to_png(fig: Any) -> str:
     buf = io.BytesIO()
     Image.frombuffer("RGBA", size, rgba, "raw", "RGBA", 0, 1).convert("RGB").save(
         buf, format="PNG")
-    return base64.b64encode(buf.getvalue()).decode("ascii")
+    return buf.getvalue()
 
 
 def _fix_layout(fig: Any) -> None:
@@ -788,6 +787,8 @@ def render_figures(cert: Certificate, png: bool = False, svg: bool = True,
                 _AHEAD and png and not svg and s.from_figures) else None
             if ahead is not None:
                 parts.append(ahead)
+                if on_png is not None:
+                    on_png(ahead)
             elif on_png is not None:    # every PNG first; the SVGs once all are sent
                 parts.append(_drawn_in_two(s, arg, png, svg, on_png))
             else:

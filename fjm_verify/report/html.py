@@ -56,7 +56,7 @@ def symbols(text: str) -> Any:
 
 def render_html(cert: Certificate, figures: Sequence[RenderedFigure] | None = None,
                 raster: bool = False) -> str:
-    """The certificate as one self-contained HTML document.
+    """The certificate as one self-contained HTML document (or, ``raster``, the PDF's).
 
     Parameters
     ----------
@@ -65,13 +65,15 @@ def render_html(cert: Certificate, figures: Sequence[RenderedFigure] | None = No
     figures
         Its figures when already drawn; drawn here when None.
     raster
-        Figures as embedded PNG images (the PDF's HTML) instead of inline SVG.
+        The PDF's HTML: figures as references to their PNGs (``<img src="fjm-figure:KEY">``,
+        which only the PDF's URL fetcher resolves: :func:`fjm_verify.report.pdf.layout`)
+        instead of inline SVG.
 
     Returns
     -------
     str
-        HTML5 with inline CSS and inline SVG (or PNG) figures; no script, no external
-        reference.
+        HTML5 with inline CSS and inline SVG figures; no script, no external reference (with
+        ``raster``, no reference but its figures').
     """
     view = build_view(cert, figures, raster)
     return str(_environment().get_template("certificate.html.j2").render(**view))

@@ -10,7 +10,6 @@ string looked like a URL.
 
 from __future__ import annotations
 
-import base64
 import logging
 import re
 from collections.abc import Callable, Collection, Iterator, Sequence
@@ -73,10 +72,23 @@ def _fetcher(weasyprint: Any, images: Images | None = None) -> Any:
     return Refuse(allowed_protocols=())
 
 
-def _pngs(figures: Sequence[RenderedFigure] | None) -> Images:
+def _pngs(figures: Sequence[RenderedFigure]) -> Images:
     """The PNGs of drawn ``figures`` by key."""
-    drawn = {f.key: f.png for f in figures or () if f.png}
-    return lambda key: base64.b64decode(drawn[key]) if key in drawn else None
+    drawn = {f.key: f.png for f in figures if f.png}
+    return drawn.get
+
+
+def _on_demand(cert: Certificate) -> Images:
+    """The PNG of each figure of ``cert`` drawn when asked for (an HTML given as it is)."""
+    from .figures import figure_keys, render_figures
+
+    def draw(key: str) -> bytes | None:
+        if key not in figure_keys():
+            return None
+        return next((f.png for f in render_figures(cert, png=True, svg=False, keys=[key])),
+                    None)
+
+    return draw
 
 
 # WeasyPrint reads the style attributes of inline SVG elements with its HTML CSS parser too,
@@ -182,9 +194,11 @@ def render_pdf(cert: Certificate, html: str | None = None,
         if figures is None:
             figures = render_figures(cert, png=True, svg=False)
         html = render_html(cert, figures, raster=True)
+    if images is None:
+        images = _pngs(figures) if figures is not None else _on_demand(cert)
     say("report: paging the certificate to PDF (WeasyPrint)")
     with _quiet_svg_warnings():
-        data = layout(html, images or _pngs(figures)).write_pdf(
+        data = layout(html, images).write_pdf(
             pdf_identifier=b"fjm-verify-certificate")
     if not isinstance(data, bytes):
         raise OutputError("WeasyPrint returned no PDF")
@@ -218,12 +232,20 @@ def pdf_document(cert: Certificate, theirs: Collection[str] = ()) -> bytes:
     own = render_figures(cert, png=True, svg=False,
                          keys=[k for k in figure_keys() if k not in theirs])
     waited = {f.key: f for f in promised(cert, theirs)}
-    sent: dict[str, RenderedFigure] = {}
+    sent: dict[str, RenderedFigure | Exception] = {}
 
     def arrived(key: str) -> RenderedFigure:
+        """The parent's figure ``key``; a failure to receive it is kept and raised again
+        (the job fails, and the parent computes the PDF itself), never waited for twice."""
         if key not in sent:
-            sent[key] = receive(f"figure:{key}")
-        return sent[key]
+            try:
+                sent[key] = receive(f"figure:{key}")
+            except Exception as exc:   # noqa: BLE001 - raised again below, outside WeasyPrint
+                sent[key] = exc
+        got = sent[key]
+        if isinstance(got, Exception):
+            raise got
+        return got
 
     def as_promised(key: str) -> bool:
         got, want = arrived(key), waited[key]
@@ -235,12 +257,16 @@ def pdf_document(cert: Certificate, theirs: Collection[str] = ()) -> bytes:
     def images(key: str) -> bytes | None:
         if key not in waited:
             return mine(key)
-        # not as promised: a blank stands in (no warning), and the document is redone below
-        return base64.b64decode(arrived(key).png or "") if as_promised(key) else _blank()
+        # not as promised, or not received (WeasyPrint would only log the error): a blank
+        # stands in, and the document is redone below, or the failure raised
+        try:
+            return arrived(key).png if as_promised(key) else _blank()
+        except Exception:   # noqa: BLE001 - kept by arrived(), raised after the layout
+            return _blank()
 
     planned = in_report_order([*own, *waited.values()])
     data = render_pdf(cert, figures=planned, images=images)
-    if all(as_promised(k) for k in waited):
+    if all(as_promised(k) for k in waited):   # raises what was not received
         return data
     # a figure the parent could not draw after all (malformed data): the document changes
     return render_pdf(cert, figures=in_report_order([*own, *(arrived(k) for k in waited)]))
@@ -261,7 +287,8 @@ def pdf_share(cert: Certificate) -> list[str]:
     """The figures the main process draws for the PDF while a worker pages it
     (:func:`pdf_document`'s ``theirs``): of those the worker has not drawn ahead
     (:func:`fjm_verify.report.figures.draw_ahead`: the comparison's and lambda_min(D)'s),
-    the first two thirds. The worker draws the others, then parses and styles the document,
+    all but the last third (rounded down: two of three, all of one or two). The worker
+    draws the others, then parses and styles the document,
     which takes about as long as the main process's drawing of its part (its matplotlib
     cold in the first figure) before WeasyPrint asks for them.
 
