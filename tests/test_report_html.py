@@ -57,6 +57,15 @@ def html_not_certified(not_certified: Certificate) -> str:
     return render_html(not_certified)
 
 
+@pytest.fixture(scope="module")
+def pdf_not_certified(not_certified: Certificate) -> bytes:
+    """The not-certified gold certificate's PDF, drawn and paged in this process."""
+    pytest.importorskip("weasyprint", reason="PDF output needs WeasyPrint")
+    from fjm_verify.report.pdf import render_pdf
+
+    return render_pdf(not_certified)
+
+
 def _with_check(cert: Certificate, index: int, **update: Any) -> Certificate:
     """``cert`` with ``checks[index]`` updated."""
     checks = list(cert.checks)
@@ -882,6 +891,7 @@ def test_the_pdf_workers_warm_up_changes_no_byte_of_the_pdf() -> None:
 
 
 def test_a_pdf_paged_in_a_worker_with_half_its_figures_drawn_here_is_the_same_pdf(
+        not_certified: Certificate, pdf_not_certified: bytes,
         monkeypatch: pytest.MonkeyPatch) -> None:
     """The CLI's PDF: a worker draws some figures and pages the PDF, this process draws the
     others (report.pdf.pdf_share) and sends each as it is drawn, while the worker parses
@@ -890,11 +900,11 @@ def test_a_pdf_paged_in_a_worker_with_half_its_figures_drawn_here_is_the_same_pd
     from fjm_verify import background
     from fjm_verify.report import pdf
 
-    cert = Certificate.model_validate_json((GOLD / "not_certified.json").read_text("utf-8"))
+    cert = not_certified
     share = pdf.pdf_share(cert)
     drawn = {f.key for f in figs.render_figures(cert, svg=False) if f.note is None}
     assert drawn & set(share) and drawn - set(share), "both processes draw figures"
-    alone = pdf.render_pdf(cert)
+    alone = pdf_not_certified
     monkeypatch.setenv("FJM_VERIFY_JOBS", "2")
     try:
         assert background.start()
@@ -909,7 +919,7 @@ def test_a_pdf_paged_in_a_worker_with_half_its_figures_drawn_here_is_the_same_pd
 
 
 def test_the_print_html_given_as_it_is_has_its_figures_drawn_on_demand(
-        not_certified: Certificate) -> None:
+        not_certified: Certificate, pdf_not_certified: bytes) -> None:
     """render_pdf(cert, html=...) with the print HTML, which refers to its figures: they
     are drawn as WeasyPrint asks for them, the same bytes as a PDF drawn in one go."""
     pytest.importorskip("weasyprint", reason="PDF output needs WeasyPrint")
@@ -918,7 +928,7 @@ def test_the_print_html_given_as_it_is_has_its_figures_drawn_on_demand(
     drawn = figs.render_figures(not_certified, png=True, svg=False)
     printed = render_html(not_certified, drawn, raster=True)
     assert printed.count('src="fjm-figure:') == sum(1 for f in drawn if f.png) > 0
-    assert pdf.render_pdf(not_certified, html=printed) == pdf.render_pdf(not_certified)
+    assert pdf.render_pdf(not_certified, html=printed) == pdf_not_certified
 
 
 def test_a_figure_the_parent_never_sends_fails_the_pdf_job_after_one_wait(
