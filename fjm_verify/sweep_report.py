@@ -76,7 +76,8 @@ def _plot(data: Mapping[str, Any]) -> str:
         return ""
     import matplotlib
 
-    from .report.figures import _RC, _new_figure, _to_svg
+    from .report.figures import _RC, _to_svg
+    from .report.plots import _new_figure
 
     with matplotlib.rc_context(_RC):  # type: ignore[arg-type]
         fig, axes = _new_figure(3.0)
