@@ -80,11 +80,9 @@ def _pngs(figures: Sequence[RenderedFigure]) -> Images:
 
 def _on_demand(cert: Certificate) -> Images:
     """The PNG of each figure of ``cert`` drawn when asked for (an HTML given as it is)."""
-    from .figures import figure_keys, render_figures
+    from .figures import render_figures
 
-    def draw(key: str) -> bytes | None:
-        if key not in figure_keys():
-            return None
+    def draw(key: str) -> bytes | None:   # an unknown key draws nothing: None
         return next((f.png for f in render_figures(cert, png=True, svg=False, keys=[key])),
                     None)
 
@@ -288,9 +286,9 @@ def pdf_share(cert: Certificate) -> list[str]:
     (:func:`pdf_document`'s ``theirs``): of those the worker has not drawn ahead
     (:func:`fjm_verify.report.figures.draw_ahead`: the comparison's and lambda_min(D)'s),
     all but the last third (rounded down: two of three, all of one or two). The worker
-    draws the others, then parses and styles the document,
-    which takes about as long as the main process's drawing of its part (its matplotlib
-    cold in the first figure) before WeasyPrint asks for them.
+    draws the others, then parses and styles the document, which takes about as long as
+    the main process's drawing of its part (its matplotlib cold in the first figure) before
+    WeasyPrint asks for them.
 
     Parameters
     ----------
